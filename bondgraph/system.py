@@ -1,0 +1,191 @@
+"""The derived system: what `derive_equations` hands to code generation.
+
+A derived system is the descriptor form of a bond graph's causal equations::
+
+    M(x, p) xdot = F(x, u, p, t)          (n_states rows)
+    y = g(x, xdot, u, p, t)                (outputs: every bond's effort, flow, power)
+
+``M`` is never inverted symbolically. Rows of ``M`` that are unit vectors are
+kinematic rows (``theta_dot = omega``); the others are dynamic rows. Output
+expressions may contain the rate symbols ``<state>_dot`` (efforts of
+derivative-causality inertias are accelerations times masses); a kernel computes
+``xdot`` first and then the outputs.
+
+Names are identifier-safe (namespaced element names ``thigh.J`` become
+``thigh_J`` in symbol names) so that every expression string can be parsed
+back with ``sympy.sympify`` using only the state, input, parameter and rate
+names and ``t``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+__all__ = ["DerivedSystem", "StateInfo"]
+
+
+@dataclass(frozen=True)
+class StateInfo:
+    """One state of a derived system.
+
+    Attributes
+    ----------
+    name : str
+        Identifier-safe symbol name, e.g. ``v_link1_J`` or ``link1_theta``.
+    kind : str
+        ``"flow"`` (an inertia's flow, e.g. a velocity), ``"momentum"`` (an
+        inertia's generalised momentum), ``"displacement"`` (a capacitor's
+        generalised displacement, or an integrated flow needed by a modulus).
+    element : str
+        The element (or, for an integrated displacement, the element or
+        junction whose flow is integrated) the state belongs to.
+    """
+
+    name: str
+    kind: str
+    element: str
+
+
+@dataclass(frozen=True)
+class DerivedSystem:
+    """Descriptor-form equations ``M(x, p) xdot = F(x, u, p, t)`` of a bond graph.
+
+    Attributes
+    ----------
+    name : str
+        The graph's name.
+    states : tuple of sympy.Symbol, length n_states
+        State vector ``x`` in its documented order: storage elements in
+        integral causality in declaration order, then integrated
+        displacements in declaration order.
+    state_info : tuple of StateInfo
+    rates : tuple of sympy.Symbol
+        ``xdot`` symbols, named ``<state>_dot``.
+    inputs : tuple of sympy.Symbol
+        External inputs ``u`` in declaration order.
+    params : tuple of sympy.Symbol
+        Parameters ``p`` in declaration order.
+    param_defaults : dict of str -> float
+        Numeric default of every parameter (derived defaults evaluated).
+    param_default_exprs : dict of str -> sympy.Expr
+        Defaults that are expressions of other parameters (e.g.
+        ``J1 = m1*l1**2/12``); recomputed from overrides unless given.
+    t : sympy.Symbol
+        Time.
+    M : sympy.Matrix, shape (n_states, n_states)
+    F : sympy.Matrix, shape (n_states, 1)
+    outputs : dict of str -> sympy.Expr
+        ``e_<bond>``, ``f_<bond>``, ``P_<bond>`` for every bond, in bond order.
+    bonds : tuple of dict
+        One record per bond: ``index``, ``name``, ``tail``, ``head``,
+        ``effort_in`` (the element that receives effort: the causal stroke end).
+    dependent : tuple of str
+        Storage elements in derivative causality.
+    loops : tuple of tuple of str
+        Algebraic loops found (the tear variables of each, by name).
+    """
+
+    name: str
+    states: tuple
+    state_info: tuple
+    rates: tuple
+    inputs: tuple
+    params: tuple
+    param_defaults: dict
+    t: sp.Symbol
+    M: sp.Matrix
+    F: sp.Matrix
+    outputs: dict
+    bonds: tuple = ()
+    dependent: tuple = ()
+    loops: tuple = ()
+    param_default_exprs: dict = field(default_factory=dict)
+
+    # -- names ---------------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        return len(self.states)
+
+    @property
+    def n_params(self) -> int:
+        return len(self.params)
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.inputs)
+
+    @property
+    def state_names(self) -> tuple:
+        return tuple(s.name for s in self.states)
+
+    @property
+    def param_names(self) -> tuple:
+        return tuple(s.name for s in self.params)
+
+    @property
+    def input_names(self) -> tuple:
+        return tuple(s.name for s in self.inputs)
+
+    @property
+    def state_index(self) -> dict:
+        return {s.name: i for i, s in enumerate(self.states)}
+
+    @property
+    def param_index(self) -> dict:
+        return {s.name: i for i, s in enumerate(self.params)}
+
+    # -- views -----------------------------------------------------------------
+    def kinematic_rows(self) -> tuple:
+        """Indices ``i`` whose row of ``M`` is the unit vector ``e_i``."""
+        rows = []
+        n = self.n_states
+        for i in range(n):
+            if all((self.M[i, j] == (1 if i == j else 0)) for j in range(n)):
+                rows.append(i)
+        return tuple(rows)
+
+    def to_json_dict(self) -> dict:
+        """The JSON contract of ``bondleg equations --format json``.
+
+        ``{"states", "inputs", "params": {name: default}, "M", "F", "outputs"}``
+        plus ``"rates"`` (the ``xdot`` names outputs may use), ``"t"`` and
+        ``"bonds"``. Every expression is a string ``sympy.sympify`` parses.
+        """
+        return {
+            "name": self.name,
+            "states": list(self.state_names),
+            "rates": [r.name for r in self.rates],
+            "inputs": list(self.input_names),
+            "params": {k: float(v) for k, v in self.param_defaults.items()},
+            "t": self.t.name,
+            "M": [[sp.sstr(self.M[i, j]) for j in range(self.n_states)] for i in range(self.n_states)],
+            "F": [sp.sstr(self.F[i, 0]) for i in range(self.n_states)],
+            "outputs": {k: sp.sstr(v) for k, v in self.outputs.items()},
+            "bonds": [dict(b) for b in self.bonds],
+            "dependent": list(self.dependent),
+        }
+
+    def content_hash(self) -> str:
+        """A hash of everything that determines generated code (not the defaults)."""
+        h = hashlib.sha256()
+        payload = {
+            "states": list(self.state_names),
+            "inputs": list(self.input_names),
+            "params": list(self.param_names),
+            "M": [sp.srepr(e) for e in self.M],
+            "F": [sp.srepr(e) for e in self.F],
+            "outputs": {k: sp.srepr(v) for k, v in self.outputs.items()},
+        }
+        h.update(json.dumps(payload, sort_keys=True).encode())
+        return h.hexdigest()
+
+    def __repr__(self) -> str:
+        return (
+            f"DerivedSystem({self.name!r}, states={list(self.state_names)}, "
+            f"inputs={list(self.input_names)}, params={list(self.param_names)}, "
+            f"dependent={list(self.dependent)})"
+        )
