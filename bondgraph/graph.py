@@ -361,6 +361,8 @@ class BondGraph:
                 local.update(_law_symbols(el, attr))
                 parsed = sub._parse(raw, local, f"{el.label} `{attr}`")
                 exprs[attr] = parsed.xreplace(mapping) if isinstance(parsed, sp.Basic) else parsed
+            if getattr(el, "state", None):
+                exprs["state"] = sanitize(pre) + el.state
             self.add(el.renamed(pre + el.name, exprs))
         for b in sub._bonds:
             self._bonds.append(Bond(pre + b.tail, pre + b.head, pre + b.name))

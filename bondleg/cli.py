@@ -45,6 +45,11 @@ def main(argv: list[str] | None = None) -> int:
     except BondGraphError as err:
         print(f"bondleg {args.command}: error: {err}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # e.g. `bondleg equations ... | head`
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
