@@ -35,6 +35,7 @@ import networkx as nx
 import sympy as sp
 from sympy.matrices.exceptions import NonInvertibleMatrixError
 
+from ._symbolic import Memo, linear_split, memo_xreplace, time_derivative
 from .causality import Causality, assign_causality
 from .errors import DerivationError, ModelError
 from .graph import LAW_SYMBOLS, FrozenGraph, T, sanitize
@@ -313,6 +314,7 @@ def derive_equations(
     # ---- derivative causality: d/dt of the kinematic maps -------------------------------------
     Dsub = {}
     rate_of = dict(zip(state_syms, rates))
+    dcache = Memo()
     for i, D in Dsyms.items():
         el = els[i]
         inp = element_flow(i) if el.kind == "I" else element_effort(i)
@@ -325,12 +327,10 @@ def derive_equations(
                 f"derivative is not available; give the input as an expression of t, or make "
                 f"{el.label} a state"
             )
-        d = sp.diff(f_expr, T)
-        for xs in f_expr.free_symbols & set(state_syms):
-            d += sp.diff(f_expr, xs) * rate_of[xs]
-        Dsub[D] = d
+        Dsub[D] = time_derivative(f_expr, rate_of, T, dcache)
     if Dsub:
-        value = {k: v.xreplace(Dsub) for k, v in value.items()}
+        xcache = Memo()
+        value = {k: memo_xreplace(v, Dsub, xcache) for k, v in value.items()}
 
     # ---- one residual per state ----------------------------------------------------------------
     residuals = []
@@ -350,18 +350,15 @@ def derive_equations(
     for sym, ei, _ in fg.displacements:
         residuals.append(rate_of[sym] - sp.sympify(element_flow(ei)).xreplace(value))
     n = len(state_syms)
-    res = sp.Matrix(residuals) if n else sp.zeros(0, 1)
-    zero_rates = {r: 0 for r in rates}
-    M = res.jacobian(rates) if n else sp.zeros(0, 0)
-    for idx, entry in enumerate(M):
-        if entry.free_symbols & set(rates):
-            row = idx // n
-            raise DerivationError(
-                f"the equation of state {names[row]!r} is nonlinear in the state derivatives; "
-                f"this happens with nonlinear inertances in derivative causality"
-            )
-    Fm = -res.xreplace(zero_rates)
-    M = sp.Matrix(M)
+    M = sp.zeros(n, n)
+    Fm = sp.zeros(n, 1)
+    lcache = Memo()
+    for row, r in enumerate(residuals):
+        c0, co = linear_split(r, rates, lcache, what=f"the equation of state {names[row]!r}")
+        Fm[row] = -c0
+        for j, rt in enumerate(rates):
+            if rt in co:
+                M[row, j] = co[rt]
     # eliminate explicit (kinematic) rows from the others
     explicit = [i for i in range(n) if all(M[i, j] == (1 if i == j else 0) for j in range(n))]
     for i in explicit:
@@ -376,9 +373,10 @@ def derive_equations(
 
     # ---- outputs: every bond's effort, flow, power ---------------------------------------------
     outputs = {}
+    ocache = Memo()
     for b in range(nb):
-        e_ = value[E[b]].xreplace(rate_known)
-        f_ = value[Fv[b]].xreplace(rate_known)
+        e_ = memo_xreplace(value[E[b]], rate_known, ocache)
+        f_ = memo_xreplace(value[Fv[b]], rate_known, ocache)
         outputs[f"e_{bsafe[b]}"] = e_
         outputs[f"f_{bsafe[b]}"] = f_
         outputs[f"P_{bsafe[b]}"] = e_ * f_
@@ -476,21 +474,29 @@ def _solve_loop(members, rules, dep, value, els, fg):
     for v in nx.topological_sort(sub):
         local[v] = sp.sympify(rules[v].expr).xreplace(local)
     resid = [sp.sympify(rules[t].residual).xreplace({k: w for k, w in local.items() if k not in tears}) for t in tears]
-    # every other variable of the loop is now in terms of the tears
-    R = sp.Matrix(resid)
-    A = R.jacobian(tears)
+    # every other variable of the loop is now in terms of the tears: R(T) = A T - b = 0
     elems = sorted({els[rules[v].element].label for v in members})
-    if any(a.free_symbols & set(tears) for a in A):
+    lcache = Memo()
+    n_t = len(tears)
+    A = sp.zeros(n_t, n_t)
+    b = sp.zeros(n_t, 1)
+    try:
+        for i, r in enumerate(resid):
+            c0, co = linear_split(r, tears, lcache, what="loop equation")
+            b[i] = -c0
+            for j, tj in enumerate(tears):
+                if tj in co:
+                    A[i, j] = co[tj]
+    except DerivationError as err:
         raise DerivationError(
             f"a nonlinear algebraic loop through {', '.join(elems)}; the causal equations "
             f"cannot be solved symbolically; break it with a storage element or linearise the law"
-        )
-    b = -R.xreplace({t: 0 for t in tears})
+        ) from err
     try:
-        if len(tears) == 1:
+        if n_t == 1:
             if A[0, 0] == 0:
                 raise ZeroDivisionError
-            sol = [sp.together(b[0] / A[0, 0]) if A.has(sp.Pow) else b[0] / A[0, 0]]
+            sol = [b[0] / A[0, 0]]
         else:
             sol = list(A.LUsolve(b))
     except (ZeroDivisionError, ValueError, NonInvertibleMatrixError) as err:
@@ -501,8 +507,9 @@ def _solve_loop(members, rules, dep, value, els, fg):
         ) from err
     solmap = dict(zip(tears, sol))
     out = {}
+    xcache = Memo()
     for v in members:
-        out[v] = solmap[v] if v in solmap else local[v].xreplace(solmap)
+        out[v] = solmap[v] if v in solmap else memo_xreplace(local[v], solmap, xcache)
     return out
 
 

@@ -1,0 +1,155 @@
+"""Memoised symbolic operations on expression DAGs.
+
+Causal evaluation builds expressions that share large subexpressions (a body's
+velocity appears in every bond downstream of it). sympy's own ``diff``,
+``jacobian`` and ``xreplace`` walk such expressions as trees, re-visiting every
+shared subtree; these versions visit each distinct subexpression once.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from .errors import DerivationError
+
+__all__ = ["Memo", "memo_xreplace", "time_derivative", "linear_split"]
+
+
+class Memo(dict):
+    """A cache keyed by sympy expressions (structural hash)."""
+
+
+def memo_xreplace(expr, mapping: dict, cache: Memo | None = None):
+    """``expr.xreplace(mapping)`` visiting each distinct subexpression once."""
+    if cache is None:
+        cache = Memo()
+    if not mapping:
+        return expr
+    return _xr(sp.sympify(expr), mapping, cache)
+
+
+def _xr(e, mapping, cache):
+    hit = cache.get(e)
+    if hit is not None:
+        return hit
+    if e in mapping:
+        r = mapping[e]
+    elif not e.args or e.is_Atom:
+        r = e
+    else:
+        args = [_xr(a, mapping, cache) for a in e.args]
+        if all(a is b for a, b in zip(args, e.args)):
+            r = e
+        else:
+            r = e.func(*args)
+    cache[e] = r
+    return r
+
+
+def time_derivative(expr, rate_of: dict, t: sp.Symbol, cache: Memo | None = None):
+    """``d/dt expr`` by the chain rule, ``rate_of`` mapping each state to its rate symbol.
+
+    Symbols not in ``rate_of`` (parameters) are constant; ``t`` has rate 1.
+    """
+    if cache is None:
+        cache = Memo()
+    return _ddt(sp.sympify(expr), rate_of, t, cache)
+
+
+def _ddt(e, rate_of, t, cache):
+    hit = cache.get(e)
+    if hit is not None:
+        return hit
+    if e.is_Symbol:
+        r = rate_of.get(e, sp.Integer(1) if e == t else sp.Integer(0))
+    elif e.is_Number or e.is_NumberSymbol or not e.args:
+        r = sp.Integer(0)
+    elif e.is_Add:
+        r = sp.Add(*[_ddt(a, rate_of, t, cache) for a in e.args])
+    elif e.is_Mul:
+        terms = []
+        args = e.args
+        for i, a in enumerate(args):
+            d = _ddt(a, rate_of, t, cache)
+            if d != 0:
+                terms.append(sp.Mul(*(args[:i] + (d,) + args[i + 1:])))
+        r = sp.Add(*terms)
+    elif e.is_Pow:
+        base, ex = e.args
+        db = _ddt(base, rate_of, t, cache)
+        de = _ddt(ex, rate_of, t, cache)
+        r = sp.Integer(0)
+        if db != 0:
+            r += ex * base ** (ex - 1) * db
+        if de != 0:
+            r += e * sp.log(base) * de
+    elif isinstance(e, sp.Function):
+        terms = []
+        for i, a in enumerate(e.args):
+            d = _ddt(a, rate_of, t, cache)
+            if d != 0:
+                terms.append(e.fdiff(i + 1) * d)
+        r = sp.Add(*terms)
+    else:  # anything else: let sympy do it
+        r = sp.diff(e, t) + sp.Add(*[sp.diff(e, s) * rs for s, rs in rate_of.items() if e.has(s)])
+    cache[e] = r
+    return r
+
+
+def linear_split(expr, syms, cache: Memo | None = None, what: str = "expression"):
+    """Split an expression known to be linear in `syms`: ``expr = c0 + sum_k c_k syms[k]``.
+
+    Returns
+    -------
+    c0, coeffs : sympy.Expr, dict sym -> sympy.Expr
+
+    Raises
+    ------
+    DerivationError
+        If `expr` is not linear in `syms` (a product of two of them, or one under a function).
+    """
+    if cache is None:
+        cache = Memo()
+    symset = frozenset(syms)
+    return _lin(sp.sympify(expr), symset, cache, what)
+
+
+_ZERO = sp.Integer(0)
+
+
+def _lin(e, syms, cache, what):
+    hit = cache.get(e)
+    if hit is not None:
+        return hit
+    if e in syms:
+        r = (_ZERO, {e: sp.Integer(1)})
+    elif not e.args:
+        r = (e, {})
+    elif e.is_Add:
+        c0 = []
+        co: dict = {}
+        for a in e.args:
+            a0, ac = _lin(a, syms, cache, what)
+            c0.append(a0)
+            for s, c in ac.items():
+                co.setdefault(s, []).append(c)
+        r = (sp.Add(*c0), {s: sp.Add(*cs) for s, cs in co.items()})
+    elif e.is_Mul:
+        parts = [_lin(a, syms, cache, what) for a in e.args]
+        lin_idx = [i for i, (_, ac) in enumerate(parts) if ac]
+        if not lin_idx:
+            r = (e, {})
+        elif len(lin_idx) > 1:
+            raise DerivationError(f"{what} is not linear in {sorted(map(str, syms))}: product {e}")
+        else:
+            k = lin_idx[0]
+            other = sp.Mul(*(a for i, a in enumerate(e.args) if i != k))
+            a0, ac = parts[k]
+            r = (other * a0, {s: other * c for s, c in ac.items()})
+    else:
+        parts = [_lin(a, syms, cache, what) for a in e.args]
+        if any(ac for _, ac in parts):
+            raise DerivationError(f"{what} is not linear in {sorted(map(str, syms))}: {e}")
+        r = (e, {})
+    cache[e] = r
+    return r

@@ -1,0 +1,9 @@
+"""Shared fixtures: a seeded random generator."""
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20140101)
