@@ -1,0 +1,183 @@
+"""Printers from planned statements (:mod:`codegen._symbolic`) to Python or C source.
+
+Both printers write small integer powers as products (``x**3 -> x*x*x``,
+``x**-2 -> 1.0/(x*x)``) so that the numba kernel and the exported C agree to
+rounding, and print ``Heaviside`` and ``sign`` as conditional expressions.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+from sympy.printing.pycode import PythonCodePrinter
+
+__all__ = ["py_expr", "c_expr", "py_kernel", "c_kernel_body", "used_inputs"]
+
+_MAX_UNROLL = 8
+
+
+def _int_pow(printer, expr):
+    """Return the product form of ``b**n`` for a small integer ``n``, else None."""
+    b, e = expr.base, expr.exp
+    if e.is_Integer and 1 <= abs(int(e)) <= _MAX_UNROLL:
+        n = abs(int(e))
+        base = printer.parenthesize(b, 100)  # always parenthesise compound bases
+        body = "*".join([base] * n)
+        if n > 1:
+            body = f"({body})"
+        return body if e > 0 else f"(1.0/{body})"
+    if e == sp.S.Half:
+        return f"{printer._sqrt()}({printer._print(b)})"
+    if e == -sp.S.Half:
+        return f"(1.0/{printer._sqrt()}({printer._print(b)}))"
+    return None
+
+
+class _PyPrinter(PythonCodePrinter):
+    def _sqrt(self):
+        return "math.sqrt"
+
+    def _print_Pow(self, expr, rational=False):
+        s = _int_pow(self, expr)
+        return s if s is not None else super()._print_Pow(expr, rational)
+
+    def _print_Integer(self, expr):
+        return f"{int(expr)}.0"
+
+    def _print_Rational(self, expr):
+        return f"({int(expr.p)}.0/{int(expr.q)}.0)"
+
+    def _print_Heaviside(self, expr):
+        a = self._print(expr.args[0])
+        h0 = expr.args[1] if len(expr.args) > 1 else sp.S.Half
+        return f"(1.0 if {a} > 0.0 else (0.0 if {a} < 0.0 else {self._print(sp.Float(h0))}))"
+
+    def _print_sign(self, expr):
+        a = self._print(expr.args[0])
+        return f"(1.0 if {a} > 0.0 else (-1.0 if {a} < 0.0 else 0.0))"
+
+    def _print_Max(self, expr):
+        return "max(" + ", ".join(self._print(a) for a in expr.args) + ")"
+
+    def _print_Min(self, expr):
+        return "min(" + ", ".join(self._print(a) for a in expr.args) + ")"
+
+
+class _CPrinter(C99CodePrinter):
+    def _sqrt(self):
+        return "sqrt"
+
+    def _print_Pow(self, expr, rational=False):
+        s = _int_pow(self, expr)
+        return s if s is not None else super()._print_Pow(expr)
+
+    def _print_Heaviside(self, expr):
+        a = self._print(expr.args[0])
+        h0 = expr.args[1] if len(expr.args) > 1 else sp.S.Half
+        return f"(({a}) > 0.0 ? 1.0 : (({a}) < 0.0 ? 0.0 : {self._print(sp.Float(h0))}))"
+
+    def _print_sign(self, expr):
+        a = self._print(expr.args[0])
+        return f"(({a}) > 0.0 ? 1.0 : (({a}) < 0.0 ? -1.0 : 0.0))"
+
+
+_PY = _PyPrinter({"fully_qualified_modules": True, "standard": "python3"})
+_C = _CPrinter()
+
+
+def py_expr(e) -> str:
+    """Python (numba) source of a scalar sympy expression."""
+    return _PY.doprint(sp.sympify(e))
+
+
+def c_expr(e) -> str:
+    """C99 source of a scalar sympy expression."""
+    return _C.doprint(sp.sympify(e)).replace("\n", " ")
+
+
+def used_inputs(statements):
+    """Names of ``xs_i``, ``us_i``, ``ps_i`` and ``tt`` that the statements read."""
+    used = set()
+    for s in statements:
+        if s[0] in ("let", "out"):
+            exprs = [s[2]]
+        elif s[0] == "tol":
+            exprs = s[2]
+        else:
+            continue
+        for e in exprs:
+            for sym in sp.sympify(e).free_symbols:
+                used.add(sym.name)
+    return used
+
+
+def _unpack(used, n_x, n_u, n_p):
+    """(name, array, index) for every used state/input/parameter, in order."""
+    out = []
+    for arr, prefix, count in (("x", "xs_", n_x), ("u", "us_", n_u), ("p", "ps_", n_p)):
+        for i in range(count):
+            if f"{prefix}{i}" in used:
+                out.append((f"{prefix}{i}", arr, i))
+    return out
+
+
+def py_kernel(name, statements, n_x, n_u, n_p, doc):
+    """Source of one numba kernel ``name(t, x, u, p, out) -> int``."""
+    used = used_inputs(statements)
+    lines = [
+        "@kernel",
+        f"def {name}(t, x, u, p, out):",
+        '    """' + doc.replace("\n", "\n    ") + '\n    """',
+    ]
+    if "tt" in used:
+        lines.append("    tt = t")
+    for var, arr, i in _unpack(used, n_x, n_u, n_p):
+        lines.append(f"    {var} = {arr}[{i}]")
+    for s in statements:
+        kind = s[0]
+        if kind == "let":
+            lines.append(f"    {s[1]} = {py_expr(s[2])}")
+        elif kind == "tol":
+            terms = [f"abs({py_expr(e)})" for e in s[2]]
+            if not terms:
+                lines.append(f"    {s[1]} = 0.0")
+            elif len(terms) == 1:
+                lines.append(f"    {s[1]} = {1e-12!r} * {terms[0]}")
+            else:
+                lines.append(f"    {s[1]} = {1e-12!r} * max({', '.join(terms)})")
+        elif kind == "check":
+            lines.append(f"    if abs({s[1]}) <= piv_tol:")
+            lines.append(f"        return {s[2]}")
+        elif kind == "out":
+            lines.append(f"    out[{s[1]}] = {py_expr(s[2])}")
+    lines.append("    return 0")
+    return "\n".join(lines) + "\n"
+
+
+def c_kernel_body(statements, n_x, n_u, n_p, indent="    "):
+    """Body of a C function with ``t, x, u, p, out`` in scope, returning an int status."""
+    used = used_inputs(statements)
+    lines = []
+    if "tt" in used:
+        lines.append(f"{indent}const double tt = t;")
+    for var, arr, i in _unpack(used, n_x, n_u, n_p):
+        lines.append(f"{indent}const double {var} = {arr}[{i}];")
+    for s in statements:
+        kind = s[0]
+        if kind == "let":
+            lines.append(f"{indent}const double {s[1]} = {c_expr(s[2])};")
+        elif kind == "tol":
+            terms = [f"fabs({c_expr(e)})" for e in s[2]]
+            if not terms:
+                lines.append(f"{indent}const double {s[1]} = 0.0;")
+            else:
+                acc = terms[0]
+                for tm in terms[1:]:
+                    acc = f"fmax({acc}, {tm})"
+                lines.append(f"{indent}const double {s[1]} = 1e-12 * {acc};")
+        elif kind == "check":
+            lines.append(f"{indent}if (fabs({s[1]}) <= piv_tol) return {s[2]};")
+        elif kind == "out":
+            lines.append(f"{indent}out[{s[1]}] = {c_expr(s[2])};")
+    lines.append(f"{indent}return 0;")
+    return "\n".join(lines) + "\n"

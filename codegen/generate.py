@@ -1,0 +1,274 @@
+"""Generation of a model's numba module as Python source text.
+
+For a derived system ``M(x, p) xdot = F(x, u, p, t)``, ``y = g(x, xdot, u, p, t)``
+and event functions ``e_k(x, xdot, u, p, t)``, the generated module holds::
+
+    rhs(t, x, u, p, xdot) -> int        xdot = M^-1 F by an unrolled factorisation
+    outputs(t, x, u, p, y) -> int       y = g(...), computing xdot first when g needs it
+    events(t, x, u, p, g) -> int        g_k = e_k(...)
+    integrate(...), integrate_batch(...) the compiled integrators (codegen._integrator_src)
+    SPEC                                names, defaults, event settings (JSON-able dict)
+
+Kernels return 0, or ``1 + i`` when the pivot of the row of state ``i`` is
+singular. The parameter vector ``p`` is an argument: no value is compiled in.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import pprint
+from dataclasses import dataclass
+from importlib import metadata
+
+import sympy as sp
+
+from . import _symbolic as sym
+from ._integrator_src import SOURCE as INTEGRATOR_SOURCE
+from ._printers import py_expr, py_kernel
+from .errors import CodegenError
+
+__all__ = ["GENERATOR_VERSION", "EventSpec", "normalize_events", "model_key", "generate_module",
+           "plan_all"]
+
+#: Bump when generated code changes; part of every cache key.
+GENERATOR_VERSION = "1.0"
+
+
+@dataclass(frozen=True)
+class EventSpec:
+    """An event function ``g(x, u, p, t) = 0`` given at compile time.
+
+    Parameters
+    ----------
+    name : str
+    expr : sympy.Expr or str
+        In the system's state, input, parameter and output names, rates and ``t``.
+    terminal : bool
+        Default: stop the integration at the first root.
+    direction : int
+        Default: -1 (falling zero crossings only), +1 (rising), 0 (both).
+    """
+
+    name: str
+    expr: object
+    terminal: bool = False
+    direction: int = 0
+
+
+def _versions():
+    out = {"generator": GENERATOR_VERSION, "python": platform.python_version()}
+    for pkg in ("numba", "sympy", "numpy"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:  # pragma: no cover
+            out[pkg] = "none"
+    return out
+
+
+def normalize_events(system, events):
+    """Events as a list of :class:`EventSpec` with sympy expressions in the system's symbols.
+
+    Output names in an event expression are replaced by their output expressions.
+
+    Raises
+    ------
+    CodegenError
+        On an unparsable expression, an unknown name, a bad direction or a
+        duplicate event name.
+    """
+    if not events:
+        return []
+    if isinstance(events, dict):
+        items = []
+        for name, spec in events.items():
+            if isinstance(spec, EventSpec):
+                items.append(EventSpec(name, spec.expr, spec.terminal, spec.direction))
+            elif isinstance(spec, dict):
+                items.append(EventSpec(name, **spec))
+            else:
+                items.append(EventSpec(name, spec))
+    else:
+        items = list(events)
+    ns = {s.name: s for s in (*system.states, *system.inputs, *system.params, *system.rates)}
+    ns[system.t.name] = system.t
+    out_syms = {name: sp.Symbol(name) for name in system.outputs}
+    local = dict(out_syms)
+    local.update(ns)
+    result, seen = [], set()
+    for ev in items:
+        if not isinstance(ev, EventSpec):
+            raise CodegenError(
+                f"`events` entries must be EventSpec or name -> expression pairs; got {ev!r}")
+        if ev.name in seen:
+            raise CodegenError(f"event `{ev.name}` is given twice; give each event one name")
+        seen.add(ev.name)
+        if ev.direction not in (-1, 0, 1):
+            raise CodegenError(
+                f"event `{ev.name}`: `direction` is {ev.direction!r}; use -1, 0 or +1")
+        try:
+            e = sp.sympify(ev.expr, locals=local) if isinstance(ev.expr, str) else sp.sympify(ev.expr)
+        except (sp.SympifyError, SyntaxError, TypeError) as err:
+            raise CodegenError(f"event `{ev.name}`: cannot parse {ev.expr!r}: {err}") from err
+        e = e.xreplace({out_syms[k]: sp.sympify(system.outputs[k]) for k in out_syms})
+        # output names arrive as plain symbols from strings; substitute those by name too
+        by_name = {s: sp.sympify(system.outputs[s.name]) for s in e.free_symbols
+                   if s.name in system.outputs and s.name not in ns}
+        if by_name:
+            e = e.xreplace(by_name)
+        unknown = sorted(s.name for s in e.free_symbols if s.name not in ns)
+        if unknown:
+            raise CodegenError(
+                f"event `{ev.name}` uses {', '.join(f'`{u}`' for u in unknown)}, which is not "
+                f"a state, input, parameter, output, rate or `{system.t.name}`")
+        # identify symbols by name (a string parses to assumption-free symbols)
+        e = e.xreplace({s: ns[s.name] for s in e.free_symbols if s.name in ns})
+        result.append(EventSpec(ev.name, e, bool(ev.terminal), int(ev.direction)))
+    return result
+
+
+def model_key(system, events) -> str:
+    """Cache key of the generated module: system content, events, generator and library versions."""
+    h = hashlib.sha256()
+    payload = {
+        "system": system.content_hash(),
+        "events": [(e.name, sp.srepr(e.expr)) for e in events],
+        "versions": _versions(),
+    }
+    h.update(json.dumps(payload, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def _doc(system, what):
+    states = ", ".join(f"{i}: {n}" for i, n in enumerate(system.state_names))
+    params = ", ".join(f"{i}: {n}" for i, n in enumerate(system.param_names)) or "(none)"
+    inputs = ", ".join(f"{i}: {n}" for i, n in enumerate(system.input_names)) or "(none)"
+    return (f"{what} of {system.name!r}.\n\n"
+            f"Returns 0, or 1 + i if the mass-matrix pivot of state i is singular.\n\n"
+            f"x (states): {states}\n"
+            f"u (inputs): {inputs}\n"
+            f"p (params): {params}")
+
+
+def plan_all(system, events):
+    """Analyse ``system`` and plan its rhs, outputs and events kernels.
+
+    Returns
+    -------
+    dict
+        ``renamed``, ``kin``, ``dyn``, ``symmetric`` and the statement lists
+        ``rhs``, ``outputs``, ``events``.
+    """
+    R = sym.rename(system)
+    kin, dyn = sym.kinematic_and_dynamic(R.M)
+    A = R.M.extract(list(dyn), list(dyn)) if dyn else sp.zeros(0, 0)
+    symmetric = sym.is_symmetric(A) if dyn else True
+    rd = set(R.rd)
+    rhs_st = sym.plan_kernel(R, [], solve=True, kin=kin, dyn=dyn, symmetric=symmetric,
+                             out_xdot=True)
+    outs = list(R.outputs)
+    need = any(e.free_symbols & rd for e in outs)
+    out_st = sym.plan_kernel(R, outs, solve=need, kin=kin, dyn=dyn, symmetric=symmetric,
+                             out_xdot=False)
+    evs = [sp.sympify(e.expr).xreplace(R.subs) for e in events]
+    need = any(e.free_symbols & rd for e in evs)
+    ev_st = sym.plan_kernel(R, evs, solve=need, kin=kin, dyn=dyn, symmetric=symmetric,
+                            out_xdot=False)
+    return {"renamed": R, "kin": kin, "dyn": dyn, "symmetric": symmetric,
+            "rhs": rhs_st, "outputs": out_st, "events": ev_st}
+
+
+def _default_exprs(system, R):
+    """Derived parameter defaults as Python expressions in ``ps_i`` names."""
+    out = {}
+    index = system.param_index
+    for name, e in (system.param_default_exprs or {}).items():
+        if name not in index:
+            raise CodegenError(
+                f"`param_default_exprs` names `{name}`, which is not a parameter of "
+                f"{system.name!r}; parameters: {', '.join(system.param_names)}")
+        e = sp.sympify(e)
+        bad = sorted(s.name for s in e.free_symbols if s.name not in index)
+        if bad:
+            raise CodegenError(
+                f"derived default of `{name}` uses {', '.join(bad)}, which are not parameters")
+        e = e.xreplace({s: R.ps[index[s.name]] for s in e.free_symbols})
+        deps = sorted(int(s.name[3:]) for s in e.free_symbols)
+        out[name] = {"code": py_expr(e), "deps": deps}
+    return out
+
+
+def generate_module(system, events, key: str) -> str:
+    """Source text of the numba module of ``system`` (see module docstring).
+
+    Parameters
+    ----------
+    system : bondgraph.system.DerivedSystem
+    events : list of EventSpec
+        From :func:`normalize_events`.
+    key : str
+        From :func:`model_key`; recorded in the module.
+    """
+    plan = plan_all(system, events)
+    R = plan["renamed"]
+    n, nu, np_ = system.n_states, system.n_inputs, system.n_params
+    uses_t = any(R.tt in R.F[i, 0].free_symbols for i in range(n)) or any(
+        R.tt in e.free_symbols for e in R.M)
+    spec = {
+        "name": system.name,
+        "key": key,
+        "generator": GENERATOR_VERSION,
+        "state_names": list(system.state_names),
+        "param_names": list(system.param_names),
+        "input_names": list(system.input_names),
+        "output_names": list(system.outputs),
+        "event_names": [e.name for e in events],
+        "event_terminal": [bool(e.terminal) for e in events],
+        "event_direction": [int(e.direction) for e in events],
+        "param_defaults": [
+            (float(system.param_defaults[p]) if p in system.param_defaults else None)
+            for p in system.param_names],
+        "param_default_exprs": _default_exprs(system, R),
+        "kinematic_rows": list(plan["kin"]),
+        "dynamic_rows": list(plan["dyn"]),
+        "factorisation": ("LDLT" if plan["symmetric"] else "LU") if plan["dyn"] else "none",
+        "autonomous": (not uses_t) and nu == 0,
+    }
+    parts = [
+        f'"""Generated by bondleg codegen {GENERATOR_VERSION} for {system.name!r}. Do not edit.\n\n'
+        "    M(x, p) xdot = F(x, u, p, t),   y = g(x, xdot, u, p, t)\n\n"
+        f"states: {', '.join(system.state_names)}\n"
+        f"params: {', '.join(system.param_names) or '(none)'}\n"
+        f"inputs: {', '.join(system.input_names) or '(none)'}\n"
+        f"factorisation of the dynamic block: {spec['factorisation']}\n"
+        '"""',
+        "import math",
+        "",
+        "import numpy as np",
+        "",
+        "from codegen._jit import kernel, parallel_kernel, prange, carray, c_rhs_callback, "
+        "c_rhs_u_callback",
+        "",
+        f"SPEC = {pprint.pformat(spec, width=100, sort_dicts=False)}",
+        f"N_STATES = {n}",
+        f"N_INPUTS = {nu}",
+        f"N_PARAMS = {np_}",
+        f"N_OUTPUTS = {len(system.outputs)}",
+        f"N_EVENTS = {len(events)}",
+        f"AUTONOMOUS = {bool(spec['autonomous'])}",
+        "ZERO_U = np.zeros(max(N_INPUTS, 1))",
+        "",
+        "",
+        py_kernel("rhs", plan["rhs"], n, nu, np_, _doc(system, "xdot = M^-1 F")),
+        "",
+        py_kernel("outputs", plan["outputs"], n, nu, np_,
+                  _doc(system, "Outputs y = g(x, xdot, u, p, t)") + "\ny: "
+                  + ", ".join(f"{i}: {k}" for i, k in enumerate(system.outputs))),
+        "",
+        py_kernel("events", plan["events"], n, nu, np_,
+                  _doc(system, "Event functions") + "\ng: "
+                  + ", ".join(f"{i}: {e.name}" for i, e in enumerate(events))),
+        INTEGRATOR_SOURCE,
+    ]
+    return "\n".join(parts)
