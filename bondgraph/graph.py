@@ -251,7 +251,9 @@ class BondGraph:
         """Add a bond with power from `tail` to `head`; returns its index.
 
         `tail` and `head` are element names, elements, or submodel port names
-        (``"thigh.O1_x"``). The bond's name defaults to ``b<index>``.
+        (``"thigh.O1_x"``). The bond's name defaults to the name of the one-port
+        element it joins (``thigh.J``), else ``b<index>``; output names use it
+        (``e_thigh_J``, ``f_thigh_J``, ``P_thigh_J``).
         """
         idx = len(self._bonds)
         what = f"bond {idx} ({tail!r} -> {head!r})"
@@ -263,7 +265,12 @@ class BondGraph:
                 self._port_uses[key] = self._port_uses.get(key, 0) + 1
         if t == h:
             raise ModelError(f"{what}: a bond must join two different elements")
-        bname = name if name is not None else f"b{idx}"
+        if name is None:
+            # a bond to a one-port element is named after it (one-ports have one bond)
+            one = [e for e in (h, t) if self._elements[e].kind in ONE_PORT_KINDS]
+            bname = one[0] if one and not any(b.name == one[0] for b in self._bonds) else f"b{idx}"
+        else:
+            bname = name
         if any(b.name == bname for b in self._bonds):
             raise ModelError(f"{what}: duplicate bond name {bname!r}; bond names must be unique")
         self._bonds.append(Bond(t, h, bname))

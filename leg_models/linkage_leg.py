@@ -1,0 +1,224 @@
+"""The Linkage Leg of Ragusila & Emami (2014) as a bond graph (their Fig. 3).
+
+Five planar rigid-body modules (:mod:`leg_models.rigid_body`) and a toe-ground model:
+
+- ``thigh`` {O0 O1 O4}, ``tibia`` {O1 O2}, ``foot`` {O5 O2 O3} (a straight bar,
+  parallel to the thigh), ``tendon`` {O4 O5} (parallel to the tibia): the
+  parallelogram four-bar, a closed kinematic chain;
+- ``robot``: the robot body, a point mass at the hip O0 whose pitch is held fixed;
+- revolute joints at O0 (robot-thigh), O1 (thigh-tibia), O2 (tibia-foot),
+  O4 (thigh-tendon) and O5 (tendon-foot);
+- the knee spring ``knee_spring`` (a C of stiffness ``k_knee`` on the relative
+  angular velocity of tibia and thigh), the hip motor ``hip_motor`` (an Se on the
+  thigh's rotation), and the ground model at the toe O3: ``ground_kx``,
+  ``ground_ky`` (C, ``k_ground``) and ``ground_cx``, ``ground_cy`` (R, ``c_ground``)
+  holding the toe to its touchdown point.
+
+One graph serves every phase; the phase is a choice of parameters (stance:
+``k_knee``, ``k_ground``, ``c_ground`` on, ``kp = kd = 0``; swing: springs and
+ground off, hip law on), so a compiled kernel runs both.
+
+States (in this order): ``thigh_omega, tibia_omega`` (absolute angular rates;
+hip rate ``th1' = thigh_omega``, knee rate ``th2' = tibia_omega - thigh_omega``),
+``robot_vx, robot_vy`` (hip velocity), ``q_knee`` (``th2 - th2_rest``),
+``q_ground_x, q_ground_y`` (toe displacement from its touchdown point), then the
+body angles ``thigh_theta`` (= th1), ``tibia_theta`` (= th1 + th2),
+``foot_theta`` (= th1), ``tendon_theta`` (= th1 + th2), and the hip position
+``hip_x, hip_y``. Every other inertia is dependent (derivative causality), so
+any of ``m1..m4, mrobot, I3, I4`` can be set to 0 at run time.
+
+Hip torque (swing): ``tau = J_hip (kp (th_td - th1) - kd th1') + u_hip``, with
+``u_hip`` an input (the open-loop replay of a recorded torque).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bondgraph import BondGraph, C, R, Se
+
+from .rigid_body import joint_torque, planar_body, point_mass, revolute
+
+__all__ = [
+    "build",
+    "ELEMENTS",
+    "ELEMENT_PARAMS",
+    "PHASES",
+    "param_values",
+    "initial_state",
+    "hip_knee",
+    "toe_position",
+    "loop_residual",
+]
+
+#: the step-1 candidate set S of the paper, in its order
+ELEMENTS = ("m1", "m2", "m3", "m4", "mrobot", "I3", "I4")
+#: parameters zeroed for each element of S (a mass removes both translational
+#: inertias of its body and its weight, both through the one parameter)
+ELEMENT_PARAMS = {e: (e,) for e in ELEMENTS}
+PHASES = ("stance", "swing")
+
+GEOMETRY = ("a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "x3")
+
+
+def build(name: str = "linkage-leg") -> BondGraph:
+    """The Linkage Leg bond graph (defaults: case 3 of REFERENCE.md, stance parameters)."""
+    g = BondGraph(name, doc="Linkage Leg (Ragusila & Emami 2014, Fig. 3)")
+    defaults = dict(
+        a1=0.45, a2=0.20, a3=0.25, a4=0.56, a5=0.50, a6=0.20, a7=0.70, a8=0.56, x3=0.35,
+        m1=0.5, m2=0.5, m3=0.5, m4=0.1, mrobot=10.0,
+        I1=0.5 * 0.45**2 / 12, I2=0.5 * 0.56**2 / 12, I3=0.5 * 0.70**2 / 12, I4=0.1 * 0.56**2 / 12,
+        g=9.81, k_knee=38.4 * 180 / math.pi, k_ground=1.0e4, c_ground=100.0,
+        J_hip=0.0, kp=0.0, kd=0.0, th_td=-math.pi / 4,
+    )
+    units = dict(k_knee="N m/rad", k_ground="N/m", c_ground="N s/m", J_hip="kg m^2", kp="1/s^2",
+                 kd="1/s", th_td="rad", g="m/s^2")
+    for k, v in defaults.items():
+        unit = units.get(k, "m" if k in GEOMETRY else ("kg" if k.startswith("m") else "kg m^2"))
+        g.param(k, v, unit=unit)
+    u_hip = g.input("u_hip", doc="open-loop hip torque (N m), added to the closed-loop law")
+
+    thigh = planar_body({"O0": ("-a/2", 0), "O1": ("a/2", 0), "O4": ("a3 - a/2", 0)},
+                        geometry={"a": 0.45, "a3": 0.25}, rotation="state", translation="dependent",
+                        name="thigh")
+    tibia = planar_body({"O1": ("-a/2", 0), "O2": ("a/2", 0)}, geometry={"a": 0.56},
+                        rotation="state", translation="dependent", name="tibia")
+    # foot frame x from O5 towards O3; its centre is x3 from O3
+    foot = planar_body({"O3": ("x3", 0), "O2": ("x3 - a5", 0), "O5": ("x3 - a5 - a6", 0)},
+                       geometry={"x3": 0.35, "a5": 0.5, "a6": 0.2}, rotation="dependent",
+                       translation="dependent", name="foot")
+    tendon = planar_body({"O4": ("-a/2", 0), "O5": ("a/2", 0)}, geometry={"a": 0.56},
+                         rotation="dependent", translation="dependent", name="tendon")
+    robot = point_mass(translation="state", name="robot")
+    g.add_submodel(thigh, "thigh", params=dict(m="m1", J="I1", g="g", a="a1", a3="a3"))
+    g.add_submodel(tibia, "tibia", params=dict(m="m2", J="I2", g="g", a="a4"))
+    g.add_submodel(foot, "foot", params=dict(m="m3", J="I3", g="g", x3="x3", a5="a5", a6="a6"))
+    g.add_submodel(tendon, "tendon", params=dict(m="m4", J="I4", g="g", a="a8"))
+    g.add_submodel(robot, "robot", params=dict(m="mrobot", g="g"))
+    # joints
+    g.bond("robot.x", "thigh.O0_x")
+    g.bond("robot.y", "thigh.O0_y")
+    revolute(g, "thigh.O1", "tibia.O1")
+    revolute(g, "tibia.O2", "foot.O2")
+    revolute(g, "thigh.O4", "tendon.O4")
+    revolute(g, "tendon.O5", "foot.O5")
+    # knee spring on th2 = tibia angle - thigh angle
+    joint_torque(g, "thigh.omega", "tibia.omega", "knee",
+                 [C("knee_spring", stiffness="k_knee", state="q_knee")])
+    # hip motor on the thigh (the robot body's pitch is held fixed)
+    th1 = g.symbol("thigh.theta")
+    w1 = g.flow_of("thigh.J")
+    P = {k: g.symbol(k) for k in ("J_hip", "kp", "kd", "th_td")}
+    g.add(Se("hip_motor", P["J_hip"] * (P["kp"] * (P["th_td"] - th1) - P["kd"] * w1) + u_hip))
+    g.bond("hip_motor", "thigh.omega")
+    # ground model at the toe O3
+    for ax in "xy":
+        g.add(C(f"ground_k{ax}", stiffness="k_ground", state=f"q_ground_{ax}"),
+              R(f"ground_c{ax}", "c_ground"))
+        g.bond(f"foot.O3_{ax}", f"ground_k{ax}")
+        g.bond(f"foot.O3_{ax}", f"ground_c{ax}")
+    g.displacement("hip_x", of="robot.vx", doc="hip O0 position x")
+    g.displacement("hip_y", of="robot.vy", doc="hip O0 position y")
+    return g
+
+
+def param_values(lp, phase: str, *, j_hip: float | None = None) -> dict:
+    """Graph parameter values for a :class:`~leg_models.parameters.LegParameters` and phase.
+
+    Parameters
+    ----------
+    lp : LegParameters
+    phase : {"stance", "swing"}
+    j_hip : float, optional
+        Hip inertia used by the swing torque law (default: the full leg's at the
+        swing initial configuration, ``lp.swing_j_hip``).
+    """
+    if phase not in PHASES:
+        from bondgraph.errors import ModelError
+
+        raise ModelError(f"phase {phase!r}: must be one of {PHASES}")
+    v = {k: getattr(lp, k) for k in GEOMETRY}
+    v.update(lp.masses)
+    v.update(lp.inertias)
+    v["g"] = lp.g
+    v["th_td"] = lp.hip_th_td
+    if phase == "stance":
+        v.update(k_knee=lp.k_knee, k_ground=lp.k_ground, c_ground=lp.c_ground, J_hip=0.0, kp=0.0, kd=0.0)
+    else:
+        v.update(k_knee=0.0, k_ground=0.0, c_ground=0.0,
+                 J_hip=lp.swing_j_hip if j_hip is None else j_hip, kp=lp.hip_kp, kd=lp.hip_kd)
+    return v
+
+
+def initial_state(lp, phase: str, state_names) -> np.ndarray:
+    """The initial state vector (in `state_names` order) of a phase.
+
+    Stance: the touchdown state (toe at its anchor, knee spring at rest); swing:
+    the swing initial state with the hip at the height that puts the toe on the
+    ground (``y = 0``), as just after lift-off.
+    """
+    if phase == "stance":
+        (x, y, th1, th2), (vx, vy, d1, d2) = lp.stance_q0, lp.stance_qd0
+        toe = np.array([x, y]) + lp.toe_from_hip(th1, th2)
+        qk, qx, qy = 0.0, 0.0, 0.0
+        x, y = x - toe[0], y - toe[1]  # world frame with the toe anchor at the origin
+    else:
+        (x, y, th1, th2), (vx, vy, d1, d2) = lp.swing_q0, lp.swing_qd0
+        toe = lp.toe_from_hip(th1, th2)
+        x, y = 0.0, -toe[1]
+        qk, qx, qy = th2 - lp.knee_rest, 0.0, 0.0
+    values = dict(
+        thigh_omega=d1, tibia_omega=d1 + d2, robot_vx=vx, robot_vy=vy, q_knee=qk,
+        q_ground_x=qx, q_ground_y=qy, thigh_theta=th1, tibia_theta=th1 + th2, foot_theta=th1,
+        tendon_theta=th1 + th2, hip_x=x, hip_y=y,
+    )
+    missing = [n for n in state_names if n not in values]
+    if missing:
+        from bondgraph.errors import ModelError
+
+        raise ModelError(f"initial_state: unknown states {missing} (is this the Linkage Leg model?)")
+    return np.array([values[n] for n in state_names], dtype=float)
+
+
+def hip_knee(x: np.ndarray, state_names) -> tuple:
+    """Hip and knee angles ``th1 = thigh_theta``, ``th2 = tibia_theta - thigh_theta`` (rad)."""
+    idx = {n: i for i, n in enumerate(state_names)}
+    x = np.asarray(x)
+    th1 = x[..., idx["thigh_theta"]]
+    return th1, x[..., idx["tibia_theta"]] - th1
+
+
+def toe_position(x: np.ndarray, state_names, p: dict) -> np.ndarray:
+    """World position of the toe O3 from the hip position and the thigh/tibia angles, shape (..., 2)."""
+    idx = {n: i for i, n in enumerate(state_names)}
+    x = np.asarray(x)
+    th1 = x[..., idx["thigh_theta"]]
+    th12 = x[..., idx["tibia_theta"]]
+    r = p["a1"] + p["a5"]
+    return np.stack([
+        x[..., idx["hip_x"]] + r * np.cos(th1) + p["a4"] * np.cos(th12),
+        x[..., idx["hip_y"]] + r * np.sin(th1) + p["a4"] * np.sin(th12),
+    ], axis=-1)
+
+
+def loop_residual(x: np.ndarray, state_names, p: dict) -> np.ndarray:
+    """Distance between O5 reached through thigh-tendon and through tibia-foot (m).
+
+    Uses the four integrated body angles, so it measures how well the
+    integration keeps the closed chain closed.
+    """
+    idx = {n: i for i, n in enumerate(state_names)}
+    x = np.asarray(x)
+
+    def u(a):
+        return np.stack([np.cos(a), np.sin(a)], axis=-1)
+
+    th_thigh = x[..., idx["thigh_theta"]]
+    th_tibia = x[..., idx["tibia_theta"]]
+    th_foot = x[..., idx["foot_theta"]]
+    th_tendon = x[..., idx["tendon_theta"]]
+    via_tendon = p["a3"] * u(th_thigh) + p["a8"] * u(th_tendon)
+    via_foot = p["a1"] * u(th_thigh) + p["a4"] * u(th_tibia) - p["a6"] * u(th_foot)
+    return np.linalg.norm(via_tendon - via_foot, axis=-1)
