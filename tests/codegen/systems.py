@@ -186,3 +186,11 @@ ALL = {
     "double_pendulum": double_pendulum, "two_mass": two_mass, "nonsym": nonsymmetric,
     "integrator": integrator, "blowup": blowup,
 }
+
+
+class EventSpecs:
+    """Compile-time events used by the tests."""
+
+    from codegen.generate import EventSpec as _E
+
+    ground = _E("ground", "h", terminal=True, direction=-1)
