@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from bondgraph._symbolic import Memo, memo_free_symbols, memo_xreplace
+
 from .errors import CodegenError
 
 __all__ = ["Renamed", "rename", "plan_kernel", "is_symmetric", "kinematic_and_dynamic",
@@ -86,20 +88,23 @@ def rename(system) -> Renamed:
     rd = tuple(sp.Symbol(f"rd_{i}") for i in range(n))
     tt = sp.Symbol("tt")
     subs = {}
-    for a, b in zip(system.states, xs):
+    for a, b in zip(system.states, xs, strict=False):
         subs[a] = b
-    for a, b in zip(system.inputs, us):
+    for a, b in zip(system.inputs, us, strict=False):
         subs[a] = b
-    for a, b in zip(system.params, ps):
+    for a, b in zip(system.params, ps, strict=False):
         subs[a] = b
     subs[system.t] = tt
     base = set(subs)
     with_rates = dict(subs)
-    for a, b in zip(system.rates, rd):
+    for a, b in zip(system.rates, rd, strict=False):
         with_rates[a] = b
 
+    fs_cache = Memo()
+
     def check(expr, where, allowed):
-        extra = sorted((s.name for s in expr.free_symbols if s not in allowed), key=str)
+        extra = sorted((s.name for s in memo_free_symbols(expr, fs_cache) if s not in allowed),
+                       key=str)
         if extra:
             raise CodegenError(
                 f"system {system.name!r}: {where} contains {', '.join(f'`{e}`' for e in extra)}, "
@@ -111,13 +116,15 @@ def rename(system) -> Renamed:
             check(M[i, j], f"M[{i}, {j}]", base)
         check(F[i, 0], f"F[{i}]", base)
     allowed_out = set(with_rates)
+    xr_cache = Memo()
     outs = []
     for name, e in system.outputs.items():
         e = sp.sympify(e)
         check(e, f"output `{name}`", allowed_out)
-        outs.append(e.xreplace(with_rates))
-    Mi = M.xreplace(subs)
-    Fi = F.xreplace(subs)
+        outs.append(memo_xreplace(e, with_rates, xr_cache))
+    # expressions share large subexpressions: visit each distinct one once
+    Mi = M.applyfunc(lambda e: memo_xreplace(e, with_rates, xr_cache))
+    Fi = F.applyfunc(lambda e: memo_xreplace(e, with_rates, xr_cache))
     return Renamed(Mi, Fi, tuple(outs), xs, us, ps, rd, tt, with_rates)
 
 
@@ -148,15 +155,17 @@ def is_symmetric(A: sp.Matrix, n_points: int = 4, seed: int = 1234) -> bool:
     pending = [(i, j) for i in range(m) for j in range(i + 1, m) if A[i, j] != A[j, i]]
     if not pending:
         return True
-    syms = sorted(set().union(*(A[i, j].free_symbols | A[j, i].free_symbols for i, j in pending)),
-                  key=str)
+    syms = sorted(set().union(*(memo_free_symbols(A[i, j]) | memo_free_symbols(A[j, i])
+                                for i, j in pending)), key=str)
+    # evaluate through a cse'd lambdified function: the entries share large subexpressions
+    f = sp.lambdify(syms, [A[i, j] - A[j, i] for i, j in pending] + [A[i, j] for i, j in pending],
+                    "math", cse=True)
     rng = random.Random(seed)
+    k = len(pending)
     for _ in range(n_points):
-        point = {s: sp.Float(rng.uniform(0.3, 1.7)) for s in syms}
-        for i, j in pending:
-            a = complex(A[i, j].evalf(subs=point))
-            b = complex(A[j, i].evalf(subs=point))
-            if abs(a - b) > 1e-10 * max(1.0, abs(a), abs(b)):
+        vals = f(*[rng.uniform(0.3, 1.7) for _ in syms])
+        for d, a in zip(vals[:k], vals[k:]):
+            if abs(d) > 1e-10 * max(1.0, abs(a)):
                 return False
     return True
 
@@ -261,7 +270,7 @@ def plan_kernel(R: Renamed, exprs, *, solve: bool, kin, dyn, symmetric: bool, ou
             sol = (_ldlt if symmetric else _lu)(A, B, dyn, st)
             for a, i in enumerate(dyn):
                 st.append(("let", XD[i].name, sol[a]))
-    to_xd = {r: x for r, x in zip(R.rd, XD)}
+    to_xd = {r: x for r, x in zip(R.rd, XD, strict=False)}
     for s, e in after:
         st.append(("let", s.name, e.xreplace(to_xd)))
     if out_xdot:

@@ -33,7 +33,7 @@ __all__ = ["cache_dir", "get_or_derive", "load_module", "write_module", "module_
 #: imported from disk), ``derived`` (derive_fn calls), ``derived_hits``.
 STATS = {"generated": 0, "loaded": 0, "derived": 0, "derived_hits": 0}
 
-_MODULES: dict = {}  # key -> imported module, for this process
+_MODULES: dict = {}  # key -> (imported module, body text), for this process
 
 
 def cache_dir() -> Path:
@@ -111,11 +111,13 @@ def load_module(key: str, generate):
 
     Returns
     -------
-    module, bool
-        The imported module and whether it came from the cache (no generation).
+    module, bool, str
+        The imported module, whether it came from the cache (no generation),
+        and the module body text.
     """
     if key in _MODULES:
-        return _MODULES[key], True
+        mod, body = _MODULES[key]
+        return mod, True, body
     path = module_path(key)
     if path.exists():
         try:
@@ -133,8 +135,8 @@ def load_module(key: str, generate):
                               "rebuilding it", CodegenCacheWarning, stacklevel=3)
             else:
                 STATS["loaded"] += 1
-                _MODULES[key] = mod
-                return mod, True
+                _MODULES[key] = (mod, body)
+                return mod, True, body
     body = generate()
     path = write_module(key, body)
     try:
@@ -143,14 +145,14 @@ def load_module(key: str, generate):
         raise CodegenError(
             f"the generated kernel module {path} does not import ({err}); this is a bug in "
             "codegen, please report it with the model") from err
-    _MODULES[key] = mod
-    return mod, False
+    _MODULES[key] = (mod, body)
+    return mod, False, body
 
 
 def load_source(key: str, body: str):
     """Import a module from its source body (pickle restore), writing it to the cache if needed."""
     if key in _MODULES:
-        return _MODULES[key]
+        return _MODULES[key][0]
     path = module_path(key)
     ok = False
     if path.exists():
@@ -161,7 +163,7 @@ def load_source(key: str, body: str):
     if not ok:
         _atomic_write(path, _wrap(key, body).encode())
     mod = _import(key, path)
-    _MODULES[key] = mod
+    _MODULES[key] = (mod, body)
     return mod
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -217,7 +218,7 @@ class CompiledModel:
         self.n_outputs = len(self.output_names)
         self.state_index = {n: i for i, n in enumerate(self.state_names)}
         self.param_index = {n: i for i, n in enumerate(self.param_names)}
-        self.path = cache.module_path(key)
+        self.path = Path(module.__file__)
         self._derived_order = self._order_derived()
         self._c_rhs = None
         self._c_rhs_u = None
@@ -715,14 +716,5 @@ def compile_model(system, events=None) -> CompiledModel:
 
     evs = normalize_events(system, events)
     key = model_key(system, evs)
-    holder = {}
-
-    def gen():
-        holder["body"] = generate_module(system, evs, key)
-        return holder["body"]
-
-    mod, hit = cache.load_module(key, gen)
-    body = holder.get("body")
-    if body is None:
-        body = cache._unwrap(cache.module_path(key).read_text(), key)
+    mod, hit, body = cache.load_module(key, lambda: generate_module(system, evs, key))
     return CompiledModel(mod, key, hit, body)

@@ -165,7 +165,7 @@ def test_piecewise_linear_input_table(compiled):
     # exact integral of the table (linear pieces, a jump at 0.3, held constant after 2.0)
     def exact(tq):
         total = 0.0
-        for a, b, ua, ub in zip(ut[:-1], ut[1:], uv[:-1, 0], uv[1:, 0]):
+        for a, b, ua, ub in zip(ut[:-1], ut[1:], uv[:-1, 0], uv[1:, 0], strict=True):
             if b <= a or tq <= a:
                 continue
             e = min(b, tq)

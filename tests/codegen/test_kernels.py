@@ -156,6 +156,6 @@ def test_unknown_symbol_is_named(S):
 
 def test_codegen_imports_without_numba(run_python):
     code = ("import sys, codegen, codegen.generate, codegen.cache, codegen.model, "
-            "codegen.export_c, codegen.errors\n"
+            "codegen.c_export, codegen.errors\n"
             "assert 'numba' not in sys.modules, 'numba imported'\n")
     run_python(code)
