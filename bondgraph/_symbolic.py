@@ -12,7 +12,7 @@ import sympy as sp
 
 from .errors import DerivationError
 
-__all__ = ["Memo", "memo_xreplace", "time_derivative", "linear_split"]
+__all__ = ["Memo", "memo_xreplace", "memo_free_symbols", "time_derivative", "linear_split"]
 
 
 class Memo(dict):
@@ -153,3 +153,64 @@ def _lin(e, syms, cache, what):
         r = (e, {})
     cache[e] = r
     return r
+
+
+def memo_free_symbols(expr, cache: Memo | None = None) -> frozenset:
+    """``expr.free_symbols`` visiting each distinct subexpression once."""
+    if cache is None:
+        cache = Memo()
+    return _fs(sp.sympify(expr), cache)
+
+
+def _fs(e, cache):
+    hit = cache.get(e)
+    if hit is not None:
+        return hit
+    if e.is_Symbol:
+        r = frozenset((e,))
+    elif not e.args:
+        r = frozenset()
+    else:
+        r = frozenset().union(*(_fs(a, cache) for a in e.args))
+    cache[e] = r
+    return r
+
+
+def dag_digest(exprs, h=None):
+    """A SHA-256 digest of expressions, each distinct subexpression serialised once.
+
+    Equal digests mean structurally equal expressions (the node list in
+    post-order: class name, atom text or argument ids), without expanding the
+    shared subexpressions into a tree as ``srepr`` does.
+    """
+    import hashlib
+
+    h = h or hashlib.sha256()
+    ids: dict = {}
+
+    def visit(e):
+        k = ids.get(e)
+        if k is not None:
+            return k
+        if not e.args:
+            text = f"{type(e).__name__}:{e!r}"
+            if e.is_Symbol:
+                text += f":{sorted(e.assumptions0.items())}"
+        else:
+            text = f"{type(e).__name__}(" + ",".join(str(visit(a)) for a in e.args) + ")"
+        k = len(ids)
+        ids[e] = k
+        h.update(text.encode())
+        h.update(b";")
+        return k
+
+    import sys
+
+    old = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(old, 100000))
+    try:
+        roots = [visit(sp.sympify(e)) for e in exprs]
+    finally:
+        sys.setrecursionlimit(old)
+    h.update(("roots:" + ",".join(map(str, roots))).encode())
+    return h.hexdigest()

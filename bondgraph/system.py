@@ -170,18 +170,25 @@ class DerivedSystem:
         }
 
     def content_hash(self) -> str:
-        """A hash of everything that determines generated code (not the defaults)."""
+        """A hash of everything that determines generated code (not the defaults).
+
+        Expressions are hashed as DAGs (each distinct subexpression once), so this
+        stays fast for models whose expressions share large subexpressions.
+        """
+        from ._symbolic import dag_digest
+
         h = hashlib.sha256()
-        payload = {
+        head = {
+            "name": self.name,
             "states": list(self.state_names),
+            "rates": [r.name for r in self.rates],
             "inputs": list(self.input_names),
             "params": list(self.param_names),
-            "M": [sp.srepr(e) for e in self.M],
-            "F": [sp.srepr(e) for e in self.F],
-            "outputs": {k: sp.srepr(v) for k, v in self.outputs.items()},
+            "outputs": list(self.outputs),
         }
-        h.update(json.dumps(payload, sort_keys=True).encode())
-        return h.hexdigest()
+        h.update(json.dumps(head, sort_keys=True).encode())
+        exprs = list(self.M) + list(self.F) + list(self.outputs.values())
+        return dag_digest(exprs, h)
 
     def __repr__(self) -> str:
         return (
