@@ -111,7 +111,7 @@ MAX_FACTOR = 10.0
 EPS = 2.220446049250313e-16
 
 
-@kernel
+@leaf_kernel
 def interp_u(t, ut, uv, hint, u):
     """u(t) from the piecewise-linear table (ut, uv), held constant outside it."""
     m = ut.shape[0]
@@ -140,14 +140,14 @@ def interp_u(t, ut, uv, hint, u):
         u[j] = uv[k, j] + s * (uv[k + 1, j] - uv[k, j])
 
 
-@kernel
+@leaf_kernel
 def fun(t, x, p, ut, uv, hint, u, xdot):
     """xdot = f(t, x) with u interpolated; returns the rhs status."""
     interp_u(t, ut, uv, hint, u)
     return rhs(t, x, u, p, xdot)
 
 
-@kernel
+@leaf_kernel
 def rms_norm(v, scale):
     n = v.shape[0]
     acc = 0.0
@@ -157,7 +157,7 @@ def rms_norm(v, scale):
     return math.sqrt(acc / n)
 
 
-@kernel
+@leaf_kernel
 def first_nonfinite(v):
     for i in range(v.shape[0]):
         if not math.isfinite(v[i]):
@@ -165,37 +165,40 @@ def first_nonfinite(v):
     return -1
 
 
-@kernel
-def dense_eval(method, t_old, h, y_old, K, s, y):
-    """Interpolant at t_old + s h into y (K: stage derivatives or k1, k2)."""
+@leaf_kernel
+def dense_eval(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, s, y):
+    """Interpolant at t_old + s h into y (s0..s6: DP stage derivatives; RB: k1, k2)."""
     n = y.shape[0]
     if method == 0:
-        s2 = s * s
-        s3 = s2 * s
-        s4 = s3 * s
+        s2_ = s * s
+        s3_ = s2_ * s
+        s4_ = s3_ * s
+        q0 = DP_P[0, 0] * s + DP_P[0, 1] * s2_ + DP_P[0, 2] * s3_ + DP_P[0, 3] * s4_
+        q2 = DP_P[2, 0] * s + DP_P[2, 1] * s2_ + DP_P[2, 2] * s3_ + DP_P[2, 3] * s4_
+        q3 = DP_P[3, 0] * s + DP_P[3, 1] * s2_ + DP_P[3, 2] * s3_ + DP_P[3, 3] * s4_
+        q4 = DP_P[4, 0] * s + DP_P[4, 1] * s2_ + DP_P[4, 2] * s3_ + DP_P[4, 3] * s4_
+        q5 = DP_P[5, 0] * s + DP_P[5, 1] * s2_ + DP_P[5, 2] * s3_ + DP_P[5, 3] * s4_
+        q6 = DP_P[6, 0] * s + DP_P[6, 1] * s2_ + DP_P[6, 2] * s3_ + DP_P[6, 3] * s4_
         for i in range(n):
-            acc = 0.0
-            for st in range(7):
-                acc += K[st, i] * (DP_P[st, 0] * s + DP_P[st, 1] * s2 + DP_P[st, 2] * s3
-                                   + DP_P[st, 3] * s4)
-            y[i] = y_old[i] + h * acc
+            y[i] = y_old[i] + h * (q0 * s0[i] + q2 * s2[i] + q3 * s3[i] + q4 * s4[i]
+                                   + q5 * s5[i] + q6 * s6[i])
     else:
         c1 = s * (1.0 - s) / (1.0 - 2.0 * RB_D)
         c2 = s * (s - 2.0 * RB_D) / (1.0 - 2.0 * RB_D)
         for i in range(n):
-            y[i] = y_old[i] + h * (c1 * K[0, i] + c2 * K[1, i])
+            y[i] = y_old[i] + h * (c1 * s0[i] + c2 * s1[i])
 
 
-@kernel
-def event_at(method, t_old, h, y_old, K, tau, p, ut, uv, hint, u, yq, g):
+@leaf_kernel
+def event_at(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, tau, p, ut, uv, hint, u, yq, g):
     """g(tau) on the interpolant of the current step; returns the events status."""
-    dense_eval(method, t_old, h, y_old, K, (tau - t_old) / h, yq)
+    dense_eval(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, (tau - t_old) / h, yq)
     interp_u(tau, ut, uv, hint, u)
     return events(tau, yq, u, p, g)
 
 
-@kernel
-def locate_root(method, t_old, h, y_old, K, k, ta, tb, ga, gb, p, ut, uv, hint, u, yq, g):
+@leaf_kernel
+def locate_root(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, k, ta, tb, ga, gb, p, ut, uv, hint, u, yq, g):
     """Brent's method for g_k = 0 on [ta, tb] with g_k(ta) ga <= 0 <= ... gb.
 
     Returns the root; the bracket is narrowed to 4 eps |t| + 1e-13.
@@ -260,12 +263,12 @@ def locate_root(method, t_old, h, y_old, K, k, ta, tb, ga, gb, p, ut, uv, hint, 
             b += tol
         else:
             b -= tol
-        event_at(method, t_old, h, y_old, K, b, p, ut, uv, hint, u, yq, g)
+        event_at(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, b, p, ut, uv, hint, u, yq, g)
         fb = g[k]
     return b
 
 
-@kernel
+@leaf_kernel
 def lu_factor(A, piv):
     """In-place LU with partial pivoting; returns False if a pivot is zero."""
     n = A.shape[0]
@@ -294,7 +297,7 @@ def lu_factor(A, piv):
     return True
 
 
-@kernel
+@leaf_kernel
 def lu_solve(A, piv, b):
     """Solve A x = b in place with the factors of lu_factor."""
     n = A.shape[0]
@@ -340,7 +343,13 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
     y_new = np.empty(n)
     f = np.empty(n)
     f_new = np.empty(n)
-    K = np.empty((7, n))
+    s0 = np.empty(n)
+    s1 = np.empty(n)
+    s2 = np.empty(n)
+    s3 = np.empty(n)
+    s4 = np.empty(n)
+    s5 = np.empty(n)
+    s6 = np.empty(n)
     yt = np.empty(n)
     yq = np.empty(n)
     err = np.empty(n)
@@ -513,42 +522,42 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                 finite = True
                 if method == 0:
                     for i in range(n):
-                        K[0, i] = f[i]
+                        s0[i] = f[i]
                     for i in range(n):
-                        yt[i] = y[i] + h * DP_A21 * K[0, i]
-                    st = fun(t + DP_C2 * h, yt, p, ut, uv, hint, u, K[1])
+                        yt[i] = y[i] + h * DP_A21 * s0[i]
+                    st = fun(t + DP_C2 * h, yt, p, ut, uv, hint, u, s1)
                     if st == 0:
                         for i in range(n):
-                            yt[i] = y[i] + h * (DP_A31 * K[0, i] + DP_A32 * K[1, i])
-                        st = fun(t + DP_C3 * h, yt, p, ut, uv, hint, u, K[2])
+                            yt[i] = y[i] + h * (DP_A31 * s0[i] + DP_A32 * s1[i])
+                        st = fun(t + DP_C3 * h, yt, p, ut, uv, hint, u, s2)
                     if st == 0:
                         for i in range(n):
-                            yt[i] = y[i] + h * (DP_A41 * K[0, i] + DP_A42 * K[1, i]
-                                                + DP_A43 * K[2, i])
-                        st = fun(t + DP_C4 * h, yt, p, ut, uv, hint, u, K[3])
+                            yt[i] = y[i] + h * (DP_A41 * s0[i] + DP_A42 * s1[i]
+                                                + DP_A43 * s2[i])
+                        st = fun(t + DP_C4 * h, yt, p, ut, uv, hint, u, s3)
                     if st == 0:
                         for i in range(n):
-                            yt[i] = y[i] + h * (DP_A51 * K[0, i] + DP_A52 * K[1, i]
-                                                + DP_A53 * K[2, i] + DP_A54 * K[3, i])
-                        st = fun(t + DP_C5 * h, yt, p, ut, uv, hint, u, K[4])
+                            yt[i] = y[i] + h * (DP_A51 * s0[i] + DP_A52 * s1[i]
+                                                + DP_A53 * s2[i] + DP_A54 * s3[i])
+                        st = fun(t + DP_C5 * h, yt, p, ut, uv, hint, u, s4)
                     if st == 0:
                         for i in range(n):
-                            yt[i] = y[i] + h * (DP_A61 * K[0, i] + DP_A62 * K[1, i]
-                                                + DP_A63 * K[2, i] + DP_A64 * K[3, i]
-                                                + DP_A65 * K[4, i])
-                        st = fun(t + h, yt, p, ut, uv, hint, u, K[5])
+                            yt[i] = y[i] + h * (DP_A61 * s0[i] + DP_A62 * s1[i]
+                                                + DP_A63 * s2[i] + DP_A64 * s3[i]
+                                                + DP_A65 * s4[i])
+                        st = fun(t + h, yt, p, ut, uv, hint, u, s5)
                     if st == 0:
                         for i in range(n):
-                            y_new[i] = y[i] + h * (DP_B1 * K[0, i] + DP_B3 * K[2, i]
-                                                   + DP_B4 * K[3, i] + DP_B5 * K[4, i]
-                                                   + DP_B6 * K[5, i])
-                        st = fun(t + h, y_new, p, ut, uv, hint, u, K[6])
+                            y_new[i] = y[i] + h * (DP_B1 * s0[i] + DP_B3 * s2[i]
+                                                   + DP_B4 * s3[i] + DP_B5 * s4[i]
+                                                   + DP_B6 * s5[i])
+                        st = fun(t + h, y_new, p, ut, uv, hint, u, s6)
                     nfev += 6
                     if st == 0:
                         for i in range(n):
-                            f_new[i] = K[6, i]
-                            err[i] = h * (DP_E1 * K[0, i] + DP_E3 * K[2, i] + DP_E4 * K[3, i]
-                                          + DP_E5 * K[4, i] + DP_E6 * K[5, i] + DP_E7 * K[6, i])
+                            f_new[i] = s6[i]
+                            err[i] = h * (DP_E1 * s0[i] + DP_E3 * s2[i] + DP_E4 * s3[i]
+                                          + DP_E5 * s4[i] + DP_E6 * s5[i] + DP_E7 * s6[i])
                 else:
                     # W = I - h d J
                     hd = h * RB_D
@@ -562,30 +571,30 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                     else:
                         # k1 = W \ (f0 + h d T)
                         for i in range(n):
-                            K[0, i] = f[i] + hd * dfdt[i]
-                        lu_solve(W, piv, K[0])
+                            s0[i] = f[i] + hd * dfdt[i]
+                        lu_solve(W, piv, s0)
                         for i in range(n):
-                            yt[i] = y[i] + 0.5 * h * K[0, i]
+                            yt[i] = y[i] + 0.5 * h * s0[i]
                         st = fun(t + 0.5 * h, yt, p, ut, uv, hint, u, f1)
                         nfev += 1
                         if st == 0:
                             # k2 = W \ (f1 - k1) + k1
                             for i in range(n):
-                                K[1, i] = f1[i] - K[0, i]
-                            lu_solve(W, piv, K[1])
+                                s1[i] = f1[i] - s0[i]
+                            lu_solve(W, piv, s1)
                             for i in range(n):
-                                K[1, i] += K[0, i]
-                                y_new[i] = y[i] + h * K[1, i]
+                                s1[i] += s0[i]
+                                y_new[i] = y[i] + h * s1[i]
                             st = fun(t + h, y_new, p, ut, uv, hint, u, f_new)
                             nfev += 1
                         if st == 0:
                             # k3 = W \ (f2 - e32 (k2 - f1) - 2 (k1 - f0) + h d T)
                             for i in range(n):
-                                k3[i] = (f_new[i] - RB_E32 * (K[1, i] - f1[i])
-                                         - 2.0 * (K[0, i] - f[i]) + hd * dfdt[i])
+                                k3[i] = (f_new[i] - RB_E32 * (s1[i] - f1[i])
+                                         - 2.0 * (s0[i] - f[i]) + hd * dfdt[i])
                             lu_solve(W, piv, k3)
                             for i in range(n):
-                                err[i] = h / 6.0 * (K[0, i] - 2.0 * K[1, i] + k3[i])
+                                err[i] = h / 6.0 * (s0[i] - 2.0 * s1[i] + k3[i])
                 if st != 0:
                     status = ST_SINGULAR
                     detail = st - 1
@@ -647,7 +656,7 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                         # skip the trivial zero at the start of a step that ended on it
                         if g_old[k] == 0.0 and g_new[k] == 0.0:
                             continue
-                        ev_root[k] = locate_root(method, t, h, y, K, k, t, t_new, g_old[k],
+                        ev_root[k] = locate_root(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, k, t, t_new, g_old[k],
                                                  g_new[k], p, ut, uv, hint, u, yq, g_tmp)
                         # insertion by time
                         j = n_found
@@ -662,7 +671,7 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                     if n_events < max_ev:
                         ev_t[n_events] = te
                         ev_k[n_events] = k
-                        dense_eval(method, t, h, y, K, (te - t) / h, yq)
+                        dense_eval(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, (te - t) / h, yq)
                         for i in range(n):
                             ev_x[n_events, i] = yq[i]
                     n_events += 1
@@ -679,7 +688,7 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                     for i in range(n):
                         yq[i] = y_new[i]
                 else:
-                    dense_eval(method, t, h, y, K, (te - t) / h, yq)
+                    dense_eval(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, (te - t) / h, yq)
                 st = write_point(te, yq, n_out, p, ut, uv, hint, u, want_y, out_x, out_y, yd)
                 if st != 0:
                     status = ST_SINGULAR

@@ -125,7 +125,7 @@ def py_kernel(name, statements, n_x, n_u, n_p, doc):
     """Source of one numba kernel ``name(t, x, u, p, out) -> int``."""
     used = used_inputs(statements)
     lines = [
-        "@kernel",
+        "@leaf_kernel",
         f"def {name}(t, x, u, p, out):",
         '    """' + doc.replace("\n", "\n    ") + '\n    """',
     ]

@@ -33,7 +33,7 @@ __all__ = ["GENERATOR_VERSION", "EventSpec", "normalize_events", "model_key", "g
            "plan_all"]
 
 #: Bump when generated code changes; part of every cache key.
-GENERATOR_VERSION = "1.0"
+GENERATOR_VERSION = "1.2"
 
 
 @dataclass(frozen=True)
@@ -247,8 +247,8 @@ def generate_module(system, events, key: str) -> str:
         "",
         "import numpy as np",
         "",
-        "from codegen._jit import kernel, parallel_kernel, prange, carray, c_rhs_callback, "
-        "c_rhs_u_callback",
+        "from codegen._jit import kernel, leaf_kernel, parallel_kernel, prange, carray, "
+        "c_rhs_callback, c_rhs_u_callback",
         "",
         f"SPEC = {pprint.pformat(spec, width=100, sort_dicts=False)}",
         f"N_STATES = {n}",

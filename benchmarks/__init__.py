@@ -1,0 +1,1 @@
+"""Benchmarks of bondleg (not tests): ``python -m benchmarks.run``."""
