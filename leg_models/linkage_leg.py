@@ -27,8 +27,9 @@ body angles ``thigh_theta`` (= th1), ``tibia_theta`` (= th1 + th2),
 ``hip_x, hip_y``. Every other inertia is dependent (derivative causality), so
 any of ``m1..m4, mrobot, I3, I4`` can be set to 0 at run time.
 
-Hip torque (swing): ``tau = J_hip (kp (th_td - th1) - kd th1') + u_hip``, with
-``u_hip`` an input (the open-loop replay of a recorded torque).
+Hip torque (swing): ``tau = J_hip (kp (th_td - th1) - kd th1') + u_scale u_hip``,
+with ``u_hip`` an input (the open-loop replay of a recorded torque) and ``u_scale``
+the replay's scale (a parameter, so a batch shares one input table).
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ __all__ = [
     "param_values",
     "initial_state",
     "hip_knee",
+    "hip_inertia",
     "toe_position",
     "loop_residual",
 ]
@@ -71,7 +73,7 @@ def build(name: str = "linkage-leg") -> BondGraph:
         m1=0.5, m2=0.5, m3=0.5, m4=0.1, mrobot=10.0,
         I1=0.5 * 0.45**2 / 12, I2=0.5 * 0.56**2 / 12, I3=0.5 * 0.70**2 / 12, I4=0.1 * 0.56**2 / 12,
         g=9.81, k_knee=38.4 * 180 / math.pi, k_ground=1.0e4, c_ground=100.0,
-        J_hip=0.0, kp=0.0, kd=0.0, th_td=-math.pi / 4,
+        J_hip=0.0, kp=0.0, kd=0.0, th_td=-math.pi / 4, u_scale=1.0,
     )
     units = dict(k_knee="N m/rad", k_ground="N/m", c_ground="N s/m", J_hip="kg m^2", kp="1/s^2",
                  kd="1/s", th_td="rad", g="m/s^2")
@@ -110,8 +112,9 @@ def build(name: str = "linkage-leg") -> BondGraph:
     # hip motor on the thigh (the robot body's pitch is held fixed)
     th1 = g.symbol("thigh.theta")
     w1 = g.flow_of("thigh.J")
-    P = {k: g.symbol(k) for k in ("J_hip", "kp", "kd", "th_td")}
-    g.add(Se("hip_motor", P["J_hip"] * (P["kp"] * (P["th_td"] - th1) - P["kd"] * w1) + u_hip))
+    P = {k: g.symbol(k) for k in ("J_hip", "kp", "kd", "th_td", "u_scale")}
+    g.add(Se("hip_motor", P["J_hip"] * (P["kp"] * (P["th_td"] - th1) - P["kd"] * w1)
+             + P["u_scale"] * u_hip))
     g.bond("hip_motor", "thigh.omega")
     # ground model at the toe O3
     for ax in "xy":
@@ -144,6 +147,7 @@ def param_values(lp, phase: str, *, j_hip: float | None = None) -> dict:
     v.update(lp.inertias)
     v["g"] = lp.g
     v["th_td"] = lp.hip_th_td
+    v["u_scale"] = 1.0
     if phase == "stance":
         v.update(k_knee=lp.k_knee, k_ground=lp.k_ground, c_ground=lp.c_ground, J_hip=0.0, kp=0.0, kd=0.0)
     else:
@@ -180,6 +184,18 @@ def initial_state(lp, phase: str, state_names) -> np.ndarray:
 
         raise ModelError(f"initial_state: unknown states {missing} (is this the Linkage Leg model?)")
     return np.array([values[n] for n in state_names], dtype=float)
+
+
+def hip_inertia(lp, th1: float, th2: float, zero=()) -> float:
+    """The leg's moment of inertia about the hip O0 at ``(th1, th2)`` with the elements `zero` removed."""
+    zero = set(zero)
+    c = lp.centres_from_hip(th1, th2)
+    J = 0.0
+    for k, (m, I) in enumerate((("m1", "I1"), ("m2", "I2"), ("m3", "I3"), ("m4", "I4"))):
+        mk = 0.0 if m in zero else getattr(lp, m)
+        Ik = 0.0 if I in zero else getattr(lp, I)
+        J += Ik + mk * float(c[k] @ c[k])
+    return J
 
 
 def hip_knee(x: np.ndarray, state_names) -> tuple:
