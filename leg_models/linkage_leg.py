@@ -65,8 +65,22 @@ PHASES = ("stance", "swing")
 GEOMETRY = ("a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "x3")
 
 
-def build(name: str = "linkage-leg") -> BondGraph:
-    """The Linkage Leg bond graph (defaults: case 3 of REFERENCE.md, stance parameters)."""
+def build(name: str = "linkage-leg", *, without: tuple = ()) -> BondGraph:
+    """The Linkage Leg bond graph (defaults: case 3 of REFERENCE.md, stance parameters).
+
+    Parameters
+    ----------
+    without : tuple of str
+        Elements of S to leave out of the graph altogether (``"m2"``: the tibia
+        without translational inertias and weight; ``"I3"``: the foot without
+        rotational inertia). For checking that zeroing them at run time is the same.
+    """
+    from bondgraph.errors import ModelError
+
+    bad = [w for w in without if w not in ELEMENTS or w == "mrobot"]
+    if bad:
+        raise ModelError(f"`without`: {bad} cannot be left out; choose from m1, m2, m3, m4, I3, I4")
+    wo = set(without)
     g = BondGraph(name, doc="Linkage Leg (Ragusila & Emami 2014, Fig. 3)")
     defaults = dict(
         a1=0.45, a2=0.20, a3=0.25, a4=0.56, a5=0.50, a6=0.20, a7=0.70, a8=0.56, x3=0.35,
@@ -84,15 +98,17 @@ def build(name: str = "linkage-leg") -> BondGraph:
 
     thigh = planar_body({"O0": ("-a/2", 0), "O1": ("a/2", 0), "O4": ("a3 - a/2", 0)},
                         geometry={"a": 0.45, "a3": 0.25}, rotation="state", translation="dependent",
-                        name="thigh")
+                        mass="m1" not in wo, name="thigh")
     tibia = planar_body({"O1": ("-a/2", 0), "O2": ("a/2", 0)}, geometry={"a": 0.56},
-                        rotation="state", translation="dependent", name="tibia")
+                        rotation="state", translation="dependent", mass="m2" not in wo, name="tibia")
     # foot frame x from O5 towards O3; its centre is x3 from O3
     foot = planar_body({"O3": ("x3", 0), "O2": ("x3 - a5", 0), "O5": ("x3 - a5 - a6", 0)},
                        geometry={"x3": 0.35, "a5": 0.5, "a6": 0.2}, rotation="dependent",
-                       translation="dependent", name="foot")
+                       translation="dependent", mass="m3" not in wo, inertia="I3" not in wo,
+                       name="foot")
     tendon = planar_body({"O4": ("-a/2", 0), "O5": ("a/2", 0)}, geometry={"a": 0.56},
-                         rotation="dependent", translation="dependent", name="tendon")
+                         rotation="dependent", translation="dependent", mass="m4" not in wo,
+                         inertia="I4" not in wo, name="tendon")
     robot = point_mass(translation="state", name="robot")
     g.add_submodel(thigh, "thigh", params=dict(m="m1", J="I1", g="g", a="a1", a3="a3"))
     g.add_submodel(tibia, "tibia", params=dict(m="m2", J="I2", g="g", a="a4"))

@@ -60,6 +60,8 @@ def planar_body(
     rotation: str | None = "state",
     translation: str | None = "dependent",
     gravity: bool = True,
+    mass: bool = True,
+    inertia: bool = True,
     name: str = "planar_body",
 ) -> BondGraph:
     """A planar rigid body as a submodel (blocks A-F of Fig. 1).
@@ -77,6 +79,10 @@ def planar_body(
         translational inertias.
     gravity : bool
         Add the weight ``-m g`` on the vertical velocity junction.
+    mass, inertia : bool
+        Leave out the translational inertias and the weight (``mass=False``) or
+        the rotational inertia (``inertia=False``): the body rebuilt without
+        them, to compare with setting ``m`` or ``J`` to 0 at run time.
 
     Returns
     -------
@@ -99,16 +105,19 @@ def planar_body(
     for k, v in (geometry or {}).items():
         g.param(k, v, doc="geometry", unit="m")
     # F: translation in the world frame
-    g.add(One("vx"), One("vy"), I("mx", "m", state="vx", prefer=translation),
-          I("my", "m", state="vy", prefer=translation))
-    g.bond("vx", "mx")
-    g.bond("vy", "my")
-    if gravity:
-        g.add(Se("gravity", "-m*g"))
-        g.bond("gravity", "vy")
+    g.add(One("vx"), One("vy"))
+    if mass:
+        g.add(I("mx", "m", state="vx", prefer=translation), I("my", "m", state="vy", prefer=translation))
+        g.bond("vx", "mx")
+        g.bond("vy", "my")
+        if gravity:
+            g.add(Se("gravity", "-m*g"))
+            g.bond("gravity", "vy")
     # A: rotation
-    g.add(One("w"), I("J", "J", state="omega", prefer=rotation))
-    g.bond("w", "J")
+    g.add(One("w"))
+    if inertia:
+        g.add(I("J", "J", state="omega", prefer=rotation))
+        g.bond("w", "J")
     g.displacement("theta", of="w", doc="body angle from the world x axis")
     for P, (rx, ry) in points.items():
         if not isinstance(P, str) or not P.isidentifier():
