@@ -29,6 +29,12 @@ def _double_pendulum():
     return double_pendulum()
 
 
+def _linkage_leg():
+    from leg_models.linkage_leg import build
+
+    return build()
+
+
 MODELS = {
     e.name: e
     for e in (
@@ -38,6 +44,7 @@ MODELS = {
         ModelEntry("two-masses", "two inertias on one 1-junction (derivative causality)", examples.two_masses, True),
         ModelEntry("r-loop", "Se -> 1{R1} -> 0{R2} -> 1{R3, C}: an algebraic loop", examples.r_loop, True),
         ModelEntry("double-pendulum", "two planar rigid bodies, pinned (dependent translations)", _double_pendulum, False),
+        ModelEntry("linkage-leg", "the Linkage Leg: five rigid bodies, closed four-bar, knee spring, toe-ground model", _linkage_leg, False),
     )
 }
 

@@ -23,7 +23,8 @@ def register(sub) -> None:
                    help="override a parameter (repeatable)")
     p.add_argument("--x0", dest="x0", action="append", default=[], metavar="STATE=VALUE",
                    help="initial value of a state (repeatable; others start at 0)")
-    p.add_argument("--t-end", type=float, required=True, help="end time in s")
+    p.add_argument("--t-end", type=float, default=None,
+                   help="end time in s (required, except for the Linkage Leg's phases)")
     p.add_argument("--dt", type=float, default=None, help="output interval (default t_end/1000)")
     p.add_argument("--out", required=True, help="CSV file to write")
     p.add_argument("--outputs", action="store_true", help="also write the model's outputs")
@@ -32,6 +33,9 @@ def register(sub) -> None:
     p.add_argument("--rtol", type=float, default=1e-6)
     p.add_argument("--atol", type=float, default=1e-9)
     p.add_argument("--max-steps", type=int, default=1_000_000)
+    from bondleg.leg_cli import add_arguments
+
+    add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -53,9 +57,14 @@ def _pairs(items, flag):
 def run(args) -> int:
     import numpy as np
 
+    from bondleg.leg_cli import LEG_MODELS, run_leg
     from bondleg.models import get_model
     from codegen import CodegenError, compile_model
 
+    if args.model in LEG_MODELS:
+        return run_leg(args)
+    if args.t_end is None:
+        raise CodegenError(f"`--t-end` is required for {args.model!r}")
     if not args.t_end > 0:
         raise CodegenError(f"`--t-end` must be positive; got {args.t_end}")
     dt = args.dt if args.dt is not None else args.t_end / 1000
