@@ -19,10 +19,16 @@ faster than lambdify + solve_ivp.
 
 from __future__ import annotations
 
+import os
+
+if __name__ == "__main__":
+    # the lambdify baseline's numpy.linalg.solve must not leave OpenBLAS threads spinning
+    # against the numba threads of the batch measurement (2 cores)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import ctypes
 import json
-import os
 import platform
 import shutil
 import statistics
@@ -102,7 +108,7 @@ def _time(fn, repeat=1):
     return (time.perf_counter() - t0) / repeat
 
 
-def bench(model_name="double_pendulum", rounds=7, t_end=2.0, n_rhs_loop=2_000_000,
+def bench(model_name="double_pendulum", rounds=7, t_end=10.0, n_rhs_loop=2_000_000,
           batch=256):
     """Run every measurement; returns the results dict (also written as JSON)."""
     from scipy.integrate import solve_ivp
@@ -118,7 +124,7 @@ def bench(model_name="double_pendulum", rounds=7, t_end=2.0, n_rhs_loop=2_000_00
     n = model.n_states
     x0 = np.zeros(n)
     x0[: min(2, n)] = [1.2, -0.4][: min(2, n)]
-    t_eval = np.linspace(0.0, t_end, 201)
+    t_eval = np.linspace(0.0, t_end, 1001)
     rtol, atol = 1e-8, 1e-10
     K = model.kernels
     u = np.zeros(max(model.n_inputs, 1))
@@ -157,8 +163,21 @@ def bench(model_name="double_pendulum", rounds=7, t_end=2.0, n_rhs_loop=2_000_00
     Xb = np.tile(x0, (batch, 1)) + np.linspace(0, 0.2, batch)[:, None]
     Pb = np.tile(p, (batch, 1))
 
+    # the integrator kernel alone, with the arguments simulate() prepares
+    prep = model._prepare(t_eval, None, None, rtol, atol, "dopri5", 10_000_000, None, None)
+    (te_, ut, uv, term, dirs, act, rtol_, atol_, meth, max_steps, h_max, h_first) = prep
+    ox, oy = np.empty((len(t_eval), n)), np.empty((len(t_eval), 0))
+    et, ek, ex = np.empty(1), np.empty(1, dtype=np.int64), np.empty((1, n))
+    info, finfo = np.zeros(8, dtype=np.int64), np.zeros(2)
+
+    def kernel_sim():
+        K.integrate(x0, p, te_, ut, uv, rtol_, atol_, h_max, h_first, max_steps, meth, term,
+                    dirs, act, False, ox, oy, et, ek, ex, info, finfo)
+
+    kernel_sim()
     rows = {k: [] for k in ("rhs_numba_loop", "rhs_c_loop", "rhs_numba_from_python",
-                            "rhs_lambdify", "sim_numba", "sim_c", "sim_scipy_lambdify",
+                            "rhs_lambdify", "sim_numba", "sim_numba_kernel", "sim_c",
+                            "sim_scipy_lambdify",
                             "batch_prange", "batch_python_loop")}
     n_lam = 2000
     for _ in range(rounds):
@@ -173,6 +192,7 @@ def bench(model_name="double_pendulum", rounds=7, t_end=2.0, n_rhs_loop=2_000_00
         rows["rhs_lambdify"].append(_time(lambda: f_lam(0.0, xq), repeat=n_lam) * 1e9)
         rows["sim_numba"].append(
             _time(lambda: model.simulate(x0, t_eval, p=p, rtol=rtol, atol=atol), 20) * 1e3)
+        rows["sim_numba_kernel"].append(_time(kernel_sim, 20) * 1e3)
         rows["sim_c"].append(_time(c_sim, 20) * 1e3)
         rows["sim_scipy_lambdify"].append(_time(scipy_sim) * 1e3)
         rows["batch_prange"].append(
@@ -185,6 +205,7 @@ def bench(model_name="double_pendulum", rounds=7, t_end=2.0, n_rhs_loop=2_000_00
         "rhs_numba_vs_c": med["rhs_numba_loop"] / med["rhs_c_loop"],
         "rhs_lambdify_vs_numba": med["rhs_lambdify"] / med["rhs_numba_loop"],
         "sim_numba_vs_c": med["sim_numba"] / med["sim_c"],
+        "sim_numba_kernel_vs_c": med["sim_numba_kernel"] / med["sim_c"],
         "sim_scipy_lambdify_vs_numba": med["sim_scipy_lambdify"] / med["sim_numba"],
         "batch_speedup_prange": med["batch_python_loop"] / med["batch_prange"],
     }
@@ -221,8 +242,10 @@ def format_table(r) -> str:
         f"{'RHS, numba kernel called from Python':44s} {m['rhs_numba_from_python']:9.1f} ns",
         f"{'RHS, lambdify + numpy.linalg.solve':44s} {m['rhs_lambdify']:9.0f} ns  "
         f"{q['rhs_lambdify_vs_numba']:.0f}x numba",
-        f"{'simulation, numba Dormand-Prince':44s} {m['sim_numba']:9.3f} ms  "
+        f"{'simulation, numba CompiledModel.simulate()':44s} {m['sim_numba']:9.3f} ms  "
         f"{q['sim_numba_vs_c']:.2f}x C",
+        f"{'simulation, numba integrate() kernel alone':44s} {m['sim_numba_kernel']:9.3f} ms  "
+        f"{q['sim_numba_kernel_vs_c']:.2f}x C",
         f"{'simulation, C Dormand-Prince (gcc -O3)':44s} {m['sim_c']:9.3f} ms  1.00x C",
         f"{'simulation, solve_ivp RK45 + lambdify':44s} {m['sim_scipy_lambdify']:9.1f} ms  "
         f"{q['sim_scipy_lambdify_vs_numba']:.0f}x numba",

@@ -319,7 +319,7 @@ def lu_solve(A, piv, b):
         b[i] = acc / A[i, i]
 
 
-@kernel
+@leaf_kernel
 def write_point(t, y, n_out, p, ut, uv, hint, u, want_y, out_x, out_y, yd):
     """Store y at output index n_out (and the outputs if asked); returns a status."""
     n = y.shape[0]

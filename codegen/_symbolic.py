@@ -164,7 +164,7 @@ def is_symmetric(A: sp.Matrix, n_points: int = 4, seed: int = 1234) -> bool:
     k = len(pending)
     for _ in range(n_points):
         vals = f(*[rng.uniform(0.3, 1.7) for _ in syms])
-        for d, a in zip(vals[:k], vals[k:]):
+        for d, a in zip(vals[:k], vals[k:], strict=True):
             if abs(d) > 1e-10 * max(1.0, abs(a)):
                 return False
     return True

@@ -33,7 +33,7 @@ __all__ = ["GENERATOR_VERSION", "EventSpec", "normalize_events", "model_key", "g
            "plan_all"]
 
 #: Bump when generated code changes; part of every cache key.
-GENERATOR_VERSION = "1.2"
+GENERATOR_VERSION = "1.3"
 
 
 @dataclass(frozen=True)
