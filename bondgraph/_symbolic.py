@@ -214,3 +214,63 @@ def dag_digest(exprs, h=None):
         sys.setrecursionlimit(old)
     h.update(("roots:" + ",".join(map(str, roots))).encode())
     return h.hexdigest()
+
+
+def tree_size(expr, cache: Memo | None = None) -> int:
+    """Number of nodes of `expr` written out as a tree (shared subexpressions counted each time)."""
+    if cache is None:
+        cache = Memo()
+
+    def size(e):
+        hit = cache.get(e)
+        if hit is not None:
+            return hit
+        r = 1 + sum(size(a) for a in e.args)
+        cache[e] = r
+        return r
+
+    return size(sp.sympify(expr))
+
+
+def fast_str(expr, cache: Memo | None = None) -> str:
+    """A string ``sympy.sympify`` parses back to `expr`, built once per distinct subexpression.
+
+    Composite operands are parenthesised; Add terms keep their internal order
+    (no sorting), which is what makes ``sympy.sstr`` slow on large expressions.
+    """
+    if cache is None:
+        cache = Memo()
+
+    def atom_str(e):
+        if e.is_Rational and not e.is_Integer:
+            return f"({e.p}/{e.q})"
+        if e.is_Float:
+            return repr(float(e))
+        return str(e)
+
+    def s(e):
+        hit = cache.get(e)
+        if hit is not None:
+            return hit
+        if not e.args:
+            r = atom_str(e)
+        elif e.is_Add:
+            r = " + ".join(p(a) for a in e.args)
+        elif e.is_Mul:
+            r = "*".join(p(a) for a in e.args)
+        elif e.is_Pow:
+            r = f"{p(e.args[0])}**{p(e.args[1])}"
+        elif isinstance(e, sp.Function):
+            r = f"{type(e).__name__}({', '.join(s(a) for a in e.args)})"
+        else:
+            r = sp.sstr(e)
+        cache[e] = r
+        return r
+
+    def p(e):
+        r = s(e)
+        if e.args or (e.is_Number and e.is_negative) or (e.is_Rational and not e.is_Integer):
+            return f"({r})"
+        return r
+
+    return s(sp.sympify(expr))

@@ -148,13 +148,34 @@ class DerivedSystem:
                 rows.append(i)
         return tuple(rows)
 
-    def to_json_dict(self) -> dict:
+    def to_json_dict(self, *, fast: bool | None = None) -> dict:
         """The JSON contract of ``bondleg equations --format json``.
 
         ``{"states", "inputs", "params": {name: default}, "M", "F", "outputs"}``
         plus ``"rates"`` (the ``xdot`` names outputs may use), ``"t"`` and
         ``"bonds"``. Every expression is a string ``sympy.sympify`` parses.
+
+        Parameters
+        ----------
+        fast : bool, optional
+            Print with :func:`bondgraph._symbolic.fast_str` (fully parenthesised,
+            built once per distinct subexpression) instead of ``sympy.sstr``.
+            Default: only for large models (over 20,000 tree nodes in all).
         """
+        from ._symbolic import Memo, fast_str, tree_size
+
+        exprs = list(self.M) + list(self.F) + list(self.outputs.values())
+        if fast is None:
+            cache = Memo()
+            fast = sum(tree_size(e, cache) for e in exprs) > 20_000
+        if fast:
+            pcache = Memo()
+
+            def pr(e):
+                return fast_str(e, pcache)
+        else:
+            pr = sp.sstr
+        n = self.n_states
         return {
             "name": self.name,
             "states": list(self.state_names),
@@ -162,9 +183,9 @@ class DerivedSystem:
             "inputs": list(self.input_names),
             "params": {k: float(v) for k, v in self.param_defaults.items()},
             "t": self.t.name,
-            "M": [[sp.sstr(self.M[i, j]) for j in range(self.n_states)] for i in range(self.n_states)],
-            "F": [sp.sstr(self.F[i, 0]) for i in range(self.n_states)],
-            "outputs": {k: sp.sstr(v) for k, v in self.outputs.items()},
+            "M": [[pr(self.M[i, j]) for j in range(n)] for i in range(n)],
+            "F": [pr(self.F[i, 0]) for i in range(n)],
+            "outputs": {k: pr(v) for k, v in self.outputs.items()},
             "bonds": [dict(b) for b in self.bonds],
             "dependent": list(self.dependent),
         }

@@ -35,6 +35,12 @@ def _linkage_leg():
     return build()
 
 
+def _slip():
+    from leg_models.slip import build_slip
+
+    return build_slip()
+
+
 MODELS = {
     e.name: e
     for e in (
@@ -44,6 +50,7 @@ MODELS = {
         ModelEntry("two-masses", "two inertias on one 1-junction (derivative causality)", examples.two_masses, True),
         ModelEntry("r-loop", "Se -> 1{R1} -> 0{R2} -> 1{R3, C}: an algebraic loop", examples.r_loop, True),
         ModelEntry("double-pendulum", "two planar rigid bodies, pinned (dependent translations)", _double_pendulum, False),
+        ModelEntry("slip", "spring-loaded inverted pendulum in stance (point mass, massless leg spring)", _slip, True),
         ModelEntry("linkage-leg", "the Linkage Leg: five rigid bodies, closed four-bar, knee spring, toe-ground model", _linkage_leg, False),
     )
 }

@@ -305,7 +305,8 @@ def run_sweep(model, base_params, x0, t_eval, elements: dict, *, test_states=(),
               events=None, u=None, rtol: float = 1e-6, atol=1e-9, method: str = "dopri5",
               retry_method: str | None = "rosenbrock23", batch_size: int | None = None,
               max_steps: int = 1_000_000, max_step: float | None = None,
-              progress: Callable[[int, int], None] | None = None) -> SweepResult:
+              progress: Callable[[int, int], None] | None = None,
+              adjust: Callable | None = None) -> SweepResult:
     """Sweep every subset of candidate elements: zero their parameters, simulate, score.
 
     Parameters
@@ -348,6 +349,10 @@ def run_sweep(model, base_params, x0, t_eval, elements: dict, *, test_states=(),
         outputs are needed, keeping each call's output array below ~200 MB).
     progress : callable(done, total), optional
         Called after every batch call.
+    adjust : callable(subset, p) -> None, optional
+        Called with each subset (a tuple of element names) and its parameter
+        row after zeroing, to set parameters that depend on what was removed
+        (e.g. the hip-torque replay scale of a simplified leg); edits `p` in place.
 
     Returns
     -------
@@ -386,6 +391,8 @@ def run_sweep(model, base_params, x0, t_eval, elements: dict, *, test_states=(),
         for el in c:
             # p_j = 0 for every parameter j of every removed element
             P[i, col_of[el]] = 0.0
+        if adjust is not None:
+            adjust(tuple(c), P[i])
 
     need_y = o_idx.size > 0
     S, n_t = len(subsets), te.size

@@ -32,19 +32,28 @@ def test_equations_json_contract(name, capsys):
     assert all(isinstance(v, float) for v in data["params"].values())
     # every expression parses with plain sympify and uses only the declared names and t
     allowed = set(data["states"]) | set(data["inputs"]) | set(data["params"]) | set(data["rates"]) | {"t"}
-    exprs = [e for row in data["M"] for e in row] + data["F"] + list(data["outputs"].values())
+    outs = list(data["outputs"].values())
+    if len(outs) > 100:  # the Linkage Leg: 414 outputs, tens of MB; parse a sample of them
+        outs = outs[::40]
+    exprs = [e for row in data["M"] for e in row] + data["F"] + outs
     for e in exprs:
         parsed = sp.sympify(e)
         assert {s.name for s in parsed.free_symbols} <= allowed, e
-    # and the parsed equations are the derived ones
+    # and the parsed equations are the derived ones: at 5 seeded random points, 1e-12 relative
+    import numpy as np
+
     system = get_model(name)
-    names = {s.name: s for s in list(system.states) + list(system.params) + list(system.inputs)}
-    for i in range(n):
-        Fi = sp.sympify(data["F"][i], locals=names)
-        assert sp.simplify(Fi - system.F[i]) == 0
-        for j in range(n):
-            Mij = sp.sympify(data["M"][i][j], locals=names)
-            assert sp.simplify(Mij - system.M[i, j]) == 0
+    syms = list(system.states) + list(system.inputs) + list(system.params)
+    names = {s.name: s for s in syms}
+    Mj = sp.Matrix([[sp.sympify(e, locals=names) for e in row] for row in data["M"]])
+    Fj = sp.Matrix([sp.sympify(e, locals=names) for e in data["F"]])
+    f = sp.lambdify(syms, [Mj, Fj, sp.Matrix(system.M), sp.Matrix(system.F)], "numpy", cse=True)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        vals = rng.uniform(0.2, 1.5, len(syms))
+        Ma, Fa, Mb, Fb = (np.array(v, float) for v in f(*vals))
+        np.testing.assert_allclose(Ma, Mb, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(Fa, Fb, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("fmt", ["text", "latex"])
