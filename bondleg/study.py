@@ -295,8 +295,11 @@ def reduced_graph(lp, phase: str, removed, ranking: dict, cfg: StudyConfig) -> d
     from bondgraph import derive
     from reduction import reduce_graph
 
-    cut = ranking.get("reduced", [])
-    info = {"cut": len(cut), "kept": len(ranking.get("kept", []))}
+    # never cut: the test elements (hip and knee), the hip motor, the robot body's translation,
+    # and one bond on each junction whose flow a body angle integrates (the J bonds)
+    protected = {"thigh.J", "tibia.J", "foot.J", "tendon.J", "hip_motor", "robot.mx", "robot.my"}
+    cut = [b for b in ranking.get("reduced", []) if b not in protected]
+    info = {"cut": len(cut), "kept": len(ranking.get("kept", [])), "protected": sorted(protected)}
     try:
         g2 = reduce_graph(LL.build(), cut, name=f"linkage-leg-{phase}-reduced")
         system = derive(g2)
@@ -359,12 +362,17 @@ def _pct(a, b):
 
 
 def double_pendulum_vs_leg(lp, level: int, removed, cfg: StudyConfig) -> dict:
-    """The equivalent double pendulum against the leg at `level` (swing, torque replayed)."""
-    from leg_models.equivalents import dp_params_from_leg
+    """The equivalent double pendulum against the leg with `removed` zeroed (swing, torque replayed).
+
+    The pendulum is lumped from the elements the leg keeps
+    (:func:`leg_models.equivalents.dp_params_from_kept`).
+    """
+    from leg_models.equivalents import dp_params_from_kept
 
     legrun = leg.simulate_phase(lp, "swing", zero=tuple(removed), dt=cfg.dt, rtol=cfg.rtol, atol=cfg.atol)
     cm = _dp_model()
-    pv = dp_params_from_leg(lp, level)
+    kept = [e for e in LL.ELEMENTS if e not in removed]
+    pv = dp_params_from_kept(lp, kept)
     j_dp = pv["J1"] + pv["m1"] * pv["c1"] ** 2 + pv["J2"] + pv["m2"] * float(np.sum((
         lp.a1 * np.array([math.cos(lp.swing_th1), math.sin(lp.swing_th1)])
         + pv["c2"] * np.array([math.cos(lp.swing_th1 + lp.swing_th2), math.sin(lp.swing_th1 + lp.swing_th2)])) ** 2))
@@ -380,7 +388,10 @@ def double_pendulum_vs_leg(lp, level: int, removed, cfg: StudyConfig) -> dict:
     d2 = r.x[:, cm.state_index["link2_theta"]] - d1
     n = min(len(d1), len(legrun.th1))
     return {
-        "level": level, "removed": list(removed), "params": pv,
+        "level": level, "removed": list(removed), "kept": kept, "params": pv,
+        "structure": ("both links massive" if pv["m1"] > 0 and pv["m2"] > 0 else
+                      "massless first link" if pv["m2"] > 0 else "massless second link"),
+        "left_out": ["m4"] if "m4" in kept else [],
         "hip_max_diff_pct": _pct(d1[:n], legrun.th1[:n]), "knee_max_diff_pct": _pct(d2[:n], legrun.th2[:n]),
         "hip_max_diff_deg": float(np.degrees(np.max(np.abs(d1[:n] - legrun.th1[:n])))),
         "knee_max_diff_deg": float(np.degrees(np.max(np.abs(d2[:n] - legrun.th2[:n])))),
@@ -541,25 +552,30 @@ def evaluate_claims(s: dict, cfg: StudyConfig) -> list:
         "; ".join(ev6) or "not run", "depends on the kept-stage count (here " + str(cfg.stages) + ")")
     # 7 level 4 -> DP with both links massive; level 5 -> massless first link
     ev7, ok7 = [], None
-    k4 = s["step2"].get("swing_case3_level4")
-    k5 = s["step2"].get("swing_case3_level5")
-    if k4 and k5 and "kept" in k4 and "kept" in k5:
-        kept4, kept5 = set(k4["kept"]), set(k5["kept"])
-        thigh4 = any(b in kept4 for b in ("thigh.mx", "thigh.my"))
-        foot4 = any(b in kept4 for b in ("foot.mx", "foot.my"))
-        thigh5 = any(b in kept5 for b in ("thigh.mx", "thigh.my"))
-        tibia5 = any(b in kept5 for b in ("tibia.mx", "tibia.my"))
-        ok7 = thigh4 and foot4 and tibia5 and not thigh5
-        ev7.append(f"level 4 kept stages hold thigh mass bonds: {thigh4}, foot (m3) mass bonds: {foot4}; "
-                   f"level 5 holds tibia mass bonds: {tibia5}, thigh mass bonds: {thigh5}")
+    dpk = s["equivalents"].get("double_pendulum", {})
+    if dpk:
+        ok7 = True
+        for c in cases:
+            a, b = dpk.get(f"case{c}_level4"), dpk.get(f"case{c}_level5")
+            if not a or not b:
+                continue
+            ok7 &= a["structure"] == "both links massive" and b["structure"] == "massless first link"
+            ev7.append(f"case {c}: level 4 keeps {', '.join(a['kept'])} -> {a['structure']}; level 5 keeps "
+                       f"{', '.join(b['kept'])} -> {b['structure']}")
     add(7, "Swing level 4 reduces to a double pendulum with both links massive; level 5 to one with a massless first link",
-        ok7, "; ".join(ev7) or "not run (needs swing, case 3)", "structural once claim 3 holds")
+        ok7, "; ".join(ev7) or "not run (needs swing)", "follows claim 3: it holds exactly when level 4 keeps m1 and m3")
     # 8 DP within 10 % / 5 %
     dp = s["equivalents"].get("double_pendulum", {})
     if dp:
-        ok8 = all(v["hip_max_diff_pct"] <= 10 and v["knee_max_diff_pct"] <= 5 for k, v in dp.items() if k.endswith("level4"))
-        ev8 = "; ".join(f"{k}: hip {v['hip_max_diff_pct']:.3g} %, knee {v['knee_max_diff_pct']:.3g} % of range"
-                        for k, v in dp.items() if k.endswith("level4"))
+        ours = {k: v for k, v in dp.items() if k.endswith("_level4") and "paper" not in k}
+        paper = {k: v for k, v in dp.items() if k.endswith("paper_level4")}
+        ok8 = all(v["hip_max_diff_pct"] <= 10 and v["knee_max_diff_pct"] <= 5 for v in ours.values())
+        ev8 = "this study's level-4 leg: " + "; ".join(
+            f"{k.split('_')[0]} (keeps {', '.join(v['kept'])}; {v['structure']}): hip {v['hip_max_diff_pct']:.3g} %, "
+            f"knee {v['knee_max_diff_pct']:.3g} % of range" for k, v in ours.items())
+        ev8 += ". The paper's level-4 leg ({m1, m3} kept): " + "; ".join(
+            f"{k.split('_')[0]}: hip {v['hip_max_diff_pct']:.3g} %, knee {v['knee_max_diff_pct']:.3g} %"
+            for k, v in paper.items())
         add(8, "The double pendulum is within 10 % (hip) and 5 % (knee) of the level-4 leg", ok8, ev8, sens_line(8))
     # 9 stance level 6 -> SLIP within 0.02 m
     sl = s["equivalents"].get("slip", {})
@@ -878,6 +894,10 @@ def run_study(cfg: StudyConfig, progress: _Progress | None = None) -> dict:
                 eq["double_pendulum"][f"case{case}_level{level}"] = parts.get(
                     f"dp_case{case}_level{level}",
                     lambda lp=lp, level=level, removed=removed: double_pendulum_vs_leg(lp, level, removed, cfg))
+            # the paper's level-4 leg ({m1, m3} kept), whatever this reproduction's step 1 found
+            eq["double_pendulum"][f"case{case}_paper_level4"] = parts.get(
+                f"dp_case{case}_paper_level4",
+                lambda lp=lp: double_pendulum_vs_leg(lp, 4, ("m2", "m4", "I3", "I4"), cfg))
         if "stance" in cfg.phases:
             removed = _removed_at(summary["step1"][f"stance_case{case}"], 6) or []
             eq["slip"][f"case{case}"] = parts.get(

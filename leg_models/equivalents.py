@@ -21,7 +21,7 @@ from bondgraph import BondGraph, Se
 
 from .rigid_body import planar_body, point_mass, revolute
 
-__all__ = ["floating_double_pendulum", "dp_params_from_leg"]
+__all__ = ["floating_double_pendulum", "dp_params_from_leg", "dp_params_from_kept"]
 
 
 def floating_double_pendulum(name: str = "floating-double-pendulum") -> BondGraph:
@@ -80,3 +80,27 @@ def dp_params_from_leg(lp, level: int) -> dict:
 
         raise ModelError(f"`level` must be 4 or 5 (the paper's swing levels), got {level}")
     return base
+
+
+def dp_params_from_kept(lp, kept) -> dict:
+    """Double-pendulum parameters lumped from whichever leg elements are `kept`.
+
+    Link 1 turns with the thigh: ``m1`` at ``a1/2`` and rotational inertia
+    ``I1`` plus the foot's ``I3`` (the parallelogram turns the foot with the
+    thigh). Link 2 turns with the tibia: ``m2`` at ``a4/2`` and ``m3`` lumped at O2
+    (exact for ``x3 = 0.5``), rotational inertia ``I2`` plus the tendon's ``I4``
+    (it turns with the tibia) plus the parallel-axis terms about the lumped
+    centre. The tendon's mass ``m4`` rides on the four-bar and has no place in a
+    double pendulum: it is left out (reported by the caller).
+    """
+    kept = set(kept)
+
+    def v(name):
+        return getattr(lp, name) if name in kept or name in ("I1", "I2") else 0.0
+
+    m2, m3 = v("m2"), v("m3")
+    mass2 = m2 + m3
+    c2 = (m2 * lp.a4 / 2 + m3 * lp.a4) / mass2 if mass2 > 0 else lp.a4 / 2
+    J2 = v("I2") + v("I4") + m2 * (lp.a4 / 2 - c2) ** 2 + m3 * (lp.a4 - c2) ** 2
+    return dict(l1=lp.a1, mrobot=lp.mrobot if "mrobot" in kept else 0.0, g=lp.g, J1=v("I1") + v("I3"),
+                c1=lp.a1 / 2, m1=v("m1"), m2=mass2, c2=c2, J2=J2)
