@@ -25,6 +25,7 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run
+	$(PY) -m benchmarks.bench_sweep
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bondgraph codegen leg_models reduction tests benchmarks
