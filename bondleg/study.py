@@ -298,10 +298,28 @@ def reduced_graph(lp, phase: str, removed, ranking: dict, cfg: StudyConfig) -> d
     # never cut: the test elements (hip and knee), the hip motor, the robot body's translation,
     # and one bond on each junction whose flow a body angle integrates (the J bonds)
     protected = {"thigh.J", "tibia.J", "foot.J", "tendon.J", "hip_motor", "robot.mx", "robot.my"}
-    cut = [b for b in ranking.get("reduced", []) if b not in protected]
-    info = {"cut": len(cut), "kept": len(ranking.get("kept", [])), "protected": sorted(protected)}
+    # The reduced bonds of the junction structure (joints, moment arms, rotations) are drawn grey
+    # but kept: cutting a kinematic bond of the closed four-bar would change the mechanism's
+    # constraints, not remove a negligible energy path. The one-port elements on reduced bonds
+    # (inertias, weights, springs, dampers) are removed, each replaced by zero effort on its
+    # 1-junction (no force), or zero flow on a 0-junction.
+    g = LL.build()
+    fg = g.freeze()
+    names = {el.name: el for el in fg.elements}
+    cut, zero = [], {}
+    for b in ranking.get("reduced", []):
+        if b in protected or b not in names or names[b].is_junction:
+            continue
+        i = fg.index(b)
+        (bi, _), = fg.incidence[i]
+        other = fg.elements[fg.other_end(bi, i)]
+        cut.append(b)
+        zero[b] = "effort" if other.kind == "1" else "flow"
+    info = {"cut": len(cut), "cut_elements": cut, "kept": len(ranking.get("kept", [])),
+            "grey_kinematic": len(ranking.get("reduced", [])) - len(cut),
+            "protected": sorted(protected)}
     try:
-        g2 = reduce_graph(LL.build(), cut, name=f"linkage-leg-{phase}-reduced")
+        g2 = reduce_graph(g, cut, zero=zero, name=f"linkage-leg-{phase}-reduced")
         system = derive(g2)
         ev = [codegen.EventSpec("liftoff", leg.LIFTOFF, True, -1)] if "e_ground_ky" in system.outputs \
             and "e_ground_cy" in system.outputs else []
@@ -783,6 +801,24 @@ def _equivalents_md(eq) -> str:
     return "\n".join(out)
 
 
+def _reduced_md(red) -> str:
+    if not red:
+        return ""
+    out = ["", "# Reduced graphs (step 2, case 3)", "",
+           "One-port elements on reduced bonds removed (zero effort on their 1-junction); reduced bonds "
+           "of the junction structure drawn grey but kept (cutting a kinematic bond of the closed "
+           "four-bar changes its constraints). Compared with the leg at the same level.", ""]
+    for k, v in red.items():
+        if v.get("status") == "failed":
+            out.append(f"- {k}: failed: {v.get('message')}")
+            continue
+        out.append(f"- {k}: removed {v['cut']} elements ({', '.join(v.get('cut_elements', []))}); "
+                   f"{v.get('grey_kinematic', 0)} kinematic bonds grey; {v.get('n_states')} states; "
+                   f"max difference hip {v.get('max_diff_hip_deg', float('nan')):.3g} deg, knee "
+                   f"{v.get('max_diff_knee_deg', float('nan')):.3g} deg, body {v.get('max_diff_body_m', float('nan')):.3g} m")
+    return "\n".join(out) + "\n"
+
+
 STUDY_SCHEMA = {
     "type": "object",
     "required": ["table4", "rankings", "equivalents", "claims", "timings"],
@@ -947,7 +983,7 @@ def _write_reports(s: dict, out: Path, cfg: StudyConfig) -> None:
                     w.writerow([level, " ".join(rk["removed"]), j + 1, row["bond"], f"{row['importance']:.6g}",
                                 row["stage"], int(row["kept"]), row["activity_rank"]])
             _atomic_write(out / f"ranking_{phase}_case{case}.csv", buf.getvalue())
-    _atomic_write(out / "equivalents.md", _equivalents_md(s["equivalents"]))
+    _atomic_write(out / "equivalents.md", _equivalents_md(s["equivalents"]) + _reduced_md(s.get("reduced", {})))
     _atomic_write(out / "claims.md", _claims_md(s["claims"]))
     slim = json.loads(json.dumps({k: v for k, v in s.items() if k not in ("step1", "step2")},
                                  default=_json_default))
