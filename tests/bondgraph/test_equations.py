@@ -222,3 +222,47 @@ def test_gyrator_dc_motor():
     xd = explicit(s)
     assert same(xd[0], (V - Ra * i - k * w) / La)
     assert same(xd[1], (k * i - b * w) / J)
+
+
+# --------------------------------------------------------------------------- nonlinear laws
+def test_nonlinear_spring_and_damper_laws():
+    # Se -> 1{I, C(e = k q^3), R(e = b f |f|)}:  m v' = F - k q^3 - b v |v|,  q' = v
+    g = BondGraph("duffing")
+    g.params({"F": 1.0, "m": 1.0, "k": 2.0, "b": 0.3})
+    g.add(Se("F", "F"), One("v"), I("mass", "m"), C("spring", law="k*q**3"), R("damper", law="b*f*Abs(f)"))
+    g.bond("F", "v"); g.bond("v", "mass"); g.bond("v", "spring"); g.bond("v", "damper")
+    s = derive(g)
+    F, m, k, b, v, q = (S(n) for n in ("F", "m", "k", "b", "v_mass", "q_spring"))
+    assert same(s.M[0, 0], m)
+    assert same(s.F[0], F - k * q**3 - b * v * sp.Abs(v))
+    assert same(s.F[1], v)
+
+
+def test_resistor_law_inverted_when_causality_needs_it():
+    # Se -> 1{R(e = r f^3), C}: the R must give its flow: f = (e/r)^(1/3), so dq/dt = ((F - q/c)/r)^(1/3)
+    g = BondGraph("cubic-r")
+    g.params({"F": 1.0, "r": 2.0, "c": 1.0})
+    g.add(Se("F", "F"), One("j"), R("R", law="r*f**3"), C("C", compliance="c", state="q"))
+    g.bond("F", "j"); g.bond("j", "R"); g.bond("j", "C")
+    # a law with three complex roots has no unique real inverse: a clear error, not a guess
+    with pytest.raises(DerivationError, match=r"R 'R': causality needs the inverse of its law"):
+        derive(g)
+    g2 = BondGraph("lin-r")
+    g2.params({"F": 1.0, "r": 2.0, "c": 1.0})
+    g2.add(Se("F", "F"), One("j"), R("R", conductance_law="e/r"), C("C", compliance="c", state="q"))
+    g2.bond("F", "j"); g2.bond("j", "R"); g2.bond("j", "C")
+    s = derive(g2)
+    assert same(s.F[0], (S("F") - S("q") / S("c")) / S("r"))
+
+
+def test_modulated_source_driven_by_time_and_state():
+    # Se = A sin(w t) - kfb * v (state feedback through flow_of) on a mass: m v' = A sin(w t) - kfb v
+    g = BondGraph("driven")
+    g.params({"A": 1.0, "w": 2.0, "kfb": 0.5, "m": 1.0})
+    g.add(I("mass", "m"))
+    v = g.flow_of("mass")
+    g.add(Se("drive", sp.Symbol("A", real=True) * sp.sin(sp.Symbol("w", real=True) * S("t"))
+             - sp.Symbol("kfb", real=True) * v), One("j"))
+    g.bond("drive", "j"); g.bond("j", "mass")
+    s = derive(g)
+    assert same(s.F[0], S("A") * sp.sin(S("w") * S("t")) - S("kfb") * S("v_mass"))
