@@ -73,7 +73,7 @@ def rebuild_per_subset(subsets=(("m4",), ("I3", "I4"), ("m2", "m4", "I3")), rtol
         x0 = LL.initial_state(lp, "stance", system.state_names)
         u = [0.0]
 
-        def rhs(t, x):
+        def rhs(t, x, fM=fM, fF=fF, u=u, p=p):
             return np.linalg.solve(np.array(fM(x, u, p), float), np.array(fF(x, u, p), float).ravel())
 
         sol = solve_ivp(rhs, (0.0, 0.15), x0, rtol=rtol, atol=atol)

@@ -19,7 +19,7 @@ from .errors import (
     ModelError,
     ValidationError,
 )
-from .graph import T, BondGraph, FrozenGraph, sanitize
+from .graph import BondGraph, FrozenGraph, T, sanitize
 from .system import DerivedSystem, StateInfo
 
 __all__ = [

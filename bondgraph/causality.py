@@ -156,7 +156,7 @@ def _propagate(st: _State, queue: list) -> None:
             r0 = None if eff[b0] is None else (eff[b0] == j)
             r1 = None if eff[b1] is None else (eff[b1] == j)
             through = el.kind in ("TF", "MTF")  # receives effort on exactly one port
-            for (ra, ba), (rb, bb) in (((r0, b0), (r1, b1)), ((r1, b1), (r0, b0))):
+            for (ra, _ba), (_rb, bb) in (((r0, b0), (r1, b1)), ((r1, b1), (r0, b0))):
                 if ra is None:
                     continue
                 want_recv = (not ra) if through else ra

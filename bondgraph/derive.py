@@ -128,7 +128,7 @@ def derive_equations(
         storage_state[i] = sym
         state_syms.append(sym)
         state_info.append(StateInfo(nm, kind, el.name))
-    for sym, ei, dname in fg.displacements:
+    for sym, ei, _dname in fg.displacements:
         state_syms.append(sym)
         state_info.append(StateInfo(sym.name, "displacement", els[ei].name))
     names = [s.name for s in state_syms]
@@ -147,7 +147,6 @@ def derive_equations(
     # ---- causal rules -----------------------------------------------------------------------
     rules: dict[sp.Symbol, _Rule] = {}
     Dsyms: dict[int, sp.Symbol] = {}  # derivative-causality storage -> symbol for d/dt(input)
-    dyn_rows: list = []  # (state index, residual without rates substituted yet)
 
     for i, el in enumerate(els):
         inc = fg.incidence[i]
@@ -284,7 +283,7 @@ def derive_equations(
     for sym, var, ei in fg.probes:
         probe_map[sym] = element_flow(ei) if var == "f" else element_effort(ei)
     if probe_map:
-        for v, r in rules.items():
+        for r in rules.values():
             r.expr = sp.sympify(r.expr).xreplace(probe_map)
             r.residual = sp.sympify(r.residual).xreplace(probe_map)
 

@@ -352,7 +352,7 @@ class BondGraph:
             dsym = sp.Symbol(sanitize(newname), real=True)
             mapping[d.symbol] = dsym
             self._displacements[newname] = Displacement(newname, dsym, pre + d.element, d.doc)
-        for pkey, pr in sub._probes.items():
+        for pr in sub._probes.values():
             el = pre + pr.element
             nm = f"{pr.var}__{sanitize(el)}"
             if nm not in self._probes:

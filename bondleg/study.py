@@ -24,7 +24,7 @@ import os
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -900,7 +900,7 @@ def run_study(cfg: StudyConfig, progress: _Progress | None = None) -> dict:
         removed = _removed_at(summary["step1"][f"{phase}_case{case}"], level) or []
         summary["step2"][f"{phase}_case{case}_level{level}"] = parts.get(
             f"step2_{phase}_case{case}_level{level}",
-            lambda lp=load_case(case), phase=phase, removed=removed: step2(lp, phase, removed, cfg))
+            lambda case=case, phase=phase, removed=removed: step2(load_case(case), phase, removed, cfg))
     prog("step 2: energy rankings", len(jobs), len(jobs))
     timings["step2_s"] = time.perf_counter() - t0
     summary["rankings"] = {k: {"removed": v.get("removed"), "n_stages": v.get("n_stages"),

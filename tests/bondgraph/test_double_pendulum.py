@@ -11,8 +11,8 @@ import numpy as np
 import sympy as sp
 import sympy.physics.mechanics as me
 
-from leg_models.double_pendulum import double_pendulum
 from bondgraph import derive
+from leg_models.double_pendulum import double_pendulum
 
 
 def lagrange_reference():

@@ -11,7 +11,21 @@ import sympy as sp
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from bondgraph import GY, MTF, TF, BondGraph, C, I, One, R, Se, Sf, Zero, assign_causality, derive_equations
+from bondgraph import (
+    GY,
+    MTF,
+    TF,
+    BondGraph,
+    C,
+    I,
+    One,
+    R,
+    Se,
+    Sf,
+    Zero,
+    assign_causality,
+    derive_equations,
+)
 from bondgraph.errors import CausalityConflict, DerivationError
 
 
