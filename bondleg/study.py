@@ -63,6 +63,9 @@ class StudyConfig:
         Integrator tolerances of the sweep.
     signed : bool
         Step 2 on signed energies instead of absolute.
+    analyse : {"all", "elements"}
+        Step 2 on every bond, or only on the bonds of one-port elements (inertias,
+        springs, dampers, sources).
     reduced : bool
         Build, compile and simulate the reduced graphs (case 3; a few seconds each).
     sensitivity : bool
@@ -80,6 +83,7 @@ class StudyConfig:
     signed: bool = False
     reduced: bool = True
     sensitivity: bool = True
+    analyse: str = "all"
 
     def key(self) -> str:
         d = dataclasses.asdict(self)
@@ -198,8 +202,8 @@ def step1(lp, phase: str, cfg: StudyConfig, progress=None):
 
     cm, pv, u, x0, te, events, adjust = _phase_setup(lp, phase, cfg.dt)
     res = run_sweep(cm, pv, x0, te, LL.ELEMENT_PARAMS, test_states=TEST_STATES, unit="deg",
-                    events=events, u=u, rtol=cfg.rtol, atol=cfg.atol, adjust=adjust,
-                    progress=progress)
+                    levels=range(0, len(LL.ELEMENTS)), events=events, u=u, rtol=cfg.rtol,
+                    atol=cfg.atol, adjust=adjust, progress=progress)
     return res
 
 
@@ -263,7 +267,12 @@ def step2(lp, phase: str, removed, cfg: StudyConfig) -> dict:
         output_names = run.output_names
         t = run.t
 
-    t, P, names = power_matrix(_R, system)
+    if cfg.analyse not in ("all", "elements"):
+        raise ModelError(f"`analyse` must be 'all' or 'elements', got {cfg.analyse!r}")
+    bonds = None
+    if cfg.analyse == "elements":
+        bonds = [b["name"] for b in system.bonds if b["name"] in (b["tail"], b["head"])]
+    t, P, names = power_matrix(_R, system, bonds=bonds)
     rk = rank_by_energy(t, P, names, r=cfg.r, signed=cfg.signed)
     act = activity_index(t, P, names)
     act_rank = {b: i + 1 for i, b in enumerate(act.order)}

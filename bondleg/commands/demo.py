@@ -15,7 +15,7 @@ def run(args) -> int:
     from bondleg.commands import study
 
     ns = argparse.Namespace(cases="1,2,3", phases="swing,stance", out=args.out, workers=None, r=1.5,
-                            stages=3, signed=False, no_reduced=False, no_sensitivity=False, quiet=False)
+                            stages=3, signed=False, analyse="all", no_reduced=False, no_sensitivity=False, quiet=False)
     rc = study.run(ns)
     print(f"open {args.out}/claims.md and {args.out}/table4.md to read the results")
     return rc

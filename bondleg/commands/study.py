@@ -18,6 +18,8 @@ def register(sub) -> None:
     p.add_argument("--r", type=float, default=1.5, help="step-2 stage cut-off (default 1.5)")
     p.add_argument("--stages", type=int, default=3, help="stages the reduced graphs keep (default 3)")
     p.add_argument("--signed", action="store_true", help="step 2 on signed energies")
+    p.add_argument("--analyse", choices=("all", "elements"), default="all",
+                   help="step 2 on every bond (default) or only the bonds of one-port elements")
     p.add_argument("--no-reduced", action="store_true", help="skip compiling the reduced graphs")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity re-checks")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -47,6 +49,7 @@ def run(args) -> int:
     cfg = StudyConfig(cases=_ints(args.cases, "--cases"),
                       phases=tuple(x.strip() for x in args.phases.split(",") if x.strip()),
                       out=args.out, r=args.r, stages=args.stages, signed=args.signed,
+                      analyse=args.analyse,
                       reduced=not args.no_reduced, sensitivity=not args.no_sensitivity)
     s = run_study(cfg, progress=_Progress(enabled=not args.quiet))
     t = s["timings"]

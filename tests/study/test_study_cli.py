@@ -30,11 +30,11 @@ def test_study_json_schema_and_content(study_dir):
     data = json.loads((study_dir / "study.json").read_text())
     validate_summary(data)
     rows = data["table4"]
-    assert len(rows) == 8 and {r["level"] for r in rows} == set(range(8))
+    assert len(rows) == 7 and {r["level"] for r in rows} == set(range(7))
     assert rows[0]["removed"] == [] and rows[0]["cost"] == 0
-    # level 7 (everything removed) is singular: reported as failed, never a NaN cost
-    assert rows[7]["removed"] is None and rows[7]["cost"] is None
-    # the sweep ran 127 subsets (plus retries), never NaN
+    assert all(r["cost"] is not None and r["cost"] == r["cost"] for r in rows)  # never NaN
+    assert all("mrobot" not in r["removed"] for r in rows)
+    # the sweep ran the 127 subsets of levels 0..6 (plus any stiff retries)
     assert data["timings"]["step1_simulations"] >= 127
     assert all(isinstance(c["holds"], (bool, type(None))) for c in data["claims"])
     assert {c["id"] for c in data["claims"]} >= {1, 5, 6, 9, 10}
