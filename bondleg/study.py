@@ -37,7 +37,7 @@ from . import leg
 
 __all__ = ["StudyConfig", "run_study", "STUDY_SCHEMA", "validate_summary", "ANALYSED_LEVELS"]
 
-STUDY_VERSION = 2
+STUDY_VERSION = 3
 #: the levels step 2 analyses per phase (the paper's: swing 4 and 5, stance 6)
 ANALYSED_LEVELS = {"swing": (4, 5), "stance": (6,)}
 TEST_STATES = ("thigh_theta", "q_knee")  # th1 and th2 - th2_rest: same differences as (th1, th2)
