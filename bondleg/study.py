@@ -877,7 +877,14 @@ def run_study(cfg: StudyConfig, progress: _Progress | None = None) -> dict:
     t_total = time.perf_counter()
     timings = {}
     t0 = time.perf_counter()
-    leg.compiled_leg()
+    cm = leg.compiled_leg()
+    # load (or JIT-compile) the batch integrators before timing the sweep: step1_s is the
+    # wall time of the simulations themselves
+    lp3 = load_case(3)
+    x_w = LL.initial_state(lp3, "stance", cm.state_names)[None, :]
+    p_w = cm.params(**leg.phase_inputs(lp3, "stance")[0])[None, :]
+    for meth in ("dopri5", "rosenbrock23"):
+        cm.simulate_batch(x_w, np.array([0.0, 1e-3]), p_w, events=False, method=meth)
     timings["compile_s"] = time.perf_counter() - t0
     parts = _Parts(out, cfg.key())
     summary: dict = {"config": dataclasses.asdict(cfg), "step1": {}, "step2": {}, "equivalents": {},
