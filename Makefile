@@ -28,7 +28,7 @@ bench: $(STAMP)
 	$(PY) -m benchmarks.bench_sweep
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check bondgraph codegen leg_models reduction tests benchmarks
+	$(VENV)/bin/ruff check bondleg bondgraph codegen leg_models reduction tests benchmarks
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
