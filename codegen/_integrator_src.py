@@ -141,13 +141,6 @@ def interp_u(t, ut, uv, hint, u):
 
 
 @leaf_kernel
-def fun(t, x, p, ut, uv, hint, u, xdot):
-    """xdot = f(t, x) with u interpolated; returns the rhs status."""
-    interp_u(t, ut, uv, hint, u)
-    return rhs(t, x, u, p, xdot)
-
-
-@leaf_kernel
 def rms_norm(v, scale):
     n = v.shape[0]
     acc = 0.0
@@ -187,6 +180,9 @@ def dense_eval(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, s, y):
         c2 = s * (s - 2.0 * RB_D) / (1.0 - 2.0 * RB_D)
         for i in range(n):
             y[i] = y_old[i] + h * (c1 * s0[i] + c2 * s1[i])
+
+
+dense_eval_inline = inline_kernel(dense_eval.py_func)
 
 
 @leaf_kernel
@@ -320,56 +316,75 @@ def lu_solve(A, piv, b):
 
 
 @leaf_kernel
-def write_point(t, y, n_out, p, ut, uv, hint, u, want_y, out_x, out_y, yd):
-    """Store y at output index n_out (and the outputs if asked); returns a status."""
-    n = y.shape[0]
-    for i in range(n):
-        out_x[n_out, i] = y[i]
-    if want_y:
-        interp_u(t, ut, uv, hint, u)
-        st = outputs(t, y, u, p, out_y[n_out])
-        if st != 0:
-            return st
-    return 0
+def write_outputs(t, y, n_out, p, ut, uv, hint, u, out_y):
+    """The outputs at y into out_y[n_out]; returns the outputs status."""
+    interp_u(t, ut, uv, hint, u)
+    return outputs(t, y, u, p, out_y[n_out])
+
+
+# rows of the (N_WORK, n) work array of integrate_core
+N_WORK = 18
 
 
 @kernel
 def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
               ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k, ev_x, info, finfo):
-    """Integrate from t_eval[0] to t_eval[-1]; see the module docstring for the layout."""
+    """Integrate from t_eval[0] to t_eval[-1]; see the module docstring for the layout.
+
+    Allocates the work arrays and runs :func:`integrate_core`, which is compiled
+    without reference counting (no atomic increments in the step loop).
+    """
+    n = N_STATES
+    n_ev = max(N_EVENTS, 1)
+    work = np.empty((N_WORK, n))
+    mwork = np.empty((2, n, n))
+    ework = np.zeros((4, n_ev))
+    iwork = np.zeros(n + n_ev + 1, dtype=np.int64)
+    u = np.zeros(max(N_INPUTS, 1))
+    integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
+                   ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k, ev_x, info, finfo,
+                   work, mwork, ework, iwork, u)
+
+
+@leaf_kernel
+def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
+                   ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k, ev_x, info, finfo,
+                   work, mwork, ework, iwork, u):
+    """The integrator of :func:`integrate` on caller-provided work arrays (no allocation)."""
     n = N_STATES
     n_t = t_eval.shape[0]
-    y = np.empty(n)
-    y_new = np.empty(n)
-    f = np.empty(n)
-    f_new = np.empty(n)
-    s0 = np.empty(n)
-    s1 = np.empty(n)
-    s2 = np.empty(n)
-    s3 = np.empty(n)
-    s4 = np.empty(n)
-    s5 = np.empty(n)
-    s6 = np.empty(n)
-    yt = np.empty(n)
-    yq = np.empty(n)
-    err = np.empty(n)
-    scale = np.empty(n)
-    u = np.zeros(max(N_INPUTS, 1))
-    hint = np.zeros(1, dtype=np.int64)
-    yd = np.empty(n)
+    y = work[0]
+    y_new = work[1]
+    f = work[2]
+    f_new = work[3]
+    s0 = work[4]
+    s1 = work[5]
+    s2 = work[6]
+    s3 = work[7]
+    s4 = work[8]
+    s5 = work[9]
+    s6 = work[10]
+    yt = work[11]
+    yq = work[12]
+    err = work[13]
+    scale = work[14]
+    f1 = work[15]
+    k3 = work[16]
+    dfdt = work[17]
     n_ev = max(N_EVENTS, 1)
-    g_old = np.zeros(n_ev)
-    g_new = np.zeros(n_ev)
-    g_tmp = np.zeros(n_ev)
-    ev_root = np.zeros(n_ev)
-    ev_order = np.zeros(n_ev, dtype=np.int64)
+    g_old = ework[0]
+    g_new = ework[1]
+    g_tmp = ework[2]
+    ev_root = ework[3]
+    ev_order = iwork[0:n_ev]
+    piv = iwork[n_ev:n_ev + n]
+    hint = iwork[n_ev + n:n_ev + n + 1]
+    hint[0] = 0
+    for j in range(u.shape[0]):
+        u[j] = 0.0
     # Rosenbrock work
-    J = np.empty((n, n))
-    W = np.empty((n, n))
-    piv = np.zeros(n, dtype=np.int64)
-    dfdt = np.zeros(n)
-    f1 = np.empty(n)
-    k3 = np.empty(n)
+    J = mwork[0]
+    W = mwork[1]
     for i in range(info.shape[0]):
         info[i] = 0
     max_ev = ev_t.shape[0]
@@ -397,7 +412,11 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
             status = ST_NONFINITE
             detail = bad
             break
-        st = write_point(t0, y, 0, p, ut, uv, hint, u, want_y, out_x, out_y, yd)
+        for i in range(n):
+            out_x[0, i] = y[i]
+        st = 0
+        if want_y:
+            st = write_outputs(t0, y, 0, p, ut, uv, hint, u, out_y)
         if st != 0:
             status = ST_SINGULAR
             detail = st - 1
@@ -405,7 +424,9 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
         n_out = 1
         if n_t == 1 or tf <= t0:
             break
-        st = fun(t, y, p, ut, uv, hint, u, f)
+        if N_INPUTS > 0:
+            interp_u(t, ut, uv, hint, u)
+        st = rhs(t, y, u, p, f)
         nfev += 1
         if st != 0:
             status = ST_SINGULAR
@@ -440,7 +461,10 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
             h0 = min(h0, span)
             for i in range(n):
                 yt[i] = y[i] + h0 * f[i]
-            st = fun(t + h0, yt, p, ut, uv, hint, u, f_new)
+            tc = t + h0
+            if N_INPUTS > 0:
+                interp_u(tc, ut, uv, hint, u)
+            st = rhs(tc, yt, u, p, f_new)
             nfev += 1
             if st != 0:
                 status = ST_SINGULAR
@@ -483,7 +507,9 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                     yj = y[j]
                     y[j] = yj + dj
                     dj = y[j] - yj
-                    st = fun(t, y, p, ut, uv, hint, u, yt)
+                    if N_INPUTS > 0:
+                        interp_u(t, ut, uv, hint, u)
+                    st = rhs(t, y, u, p, yt)
                     nfev += 1
                     y[j] = yj
                     if st != 0:
@@ -499,7 +525,10 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                         dfdt[i] = 0.0
                 else:
                     dt_ = math.sqrt(EPS) * max(abs(t), 1e-3)
-                    st = fun(t + dt_, y, p, ut, uv, hint, u, yt)
+                    tc = t + dt_
+                    if N_INPUTS > 0:
+                        interp_u(tc, ut, uv, hint, u)
+                    st = rhs(tc, y, u, p, yt)
                     nfev += 1
                     if st != 0:
                         status = ST_SINGULAR
@@ -525,33 +554,51 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                         s0[i] = f[i]
                     for i in range(n):
                         yt[i] = y[i] + h * DP_A21 * s0[i]
-                    st = fun(t + DP_C2 * h, yt, p, ut, uv, hint, u, s1)
+                    tc = t + DP_C2 * h
+                    if N_INPUTS > 0:
+                        interp_u(tc, ut, uv, hint, u)
+                    st = rhs(tc, yt, u, p, s1)
                     if st == 0:
                         for i in range(n):
                             yt[i] = y[i] + h * (DP_A31 * s0[i] + DP_A32 * s1[i])
-                        st = fun(t + DP_C3 * h, yt, p, ut, uv, hint, u, s2)
+                        tc = t + DP_C3 * h
+                        if N_INPUTS > 0:
+                            interp_u(tc, ut, uv, hint, u)
+                        st = rhs(tc, yt, u, p, s2)
                     if st == 0:
                         for i in range(n):
                             yt[i] = y[i] + h * (DP_A41 * s0[i] + DP_A42 * s1[i]
                                                 + DP_A43 * s2[i])
-                        st = fun(t + DP_C4 * h, yt, p, ut, uv, hint, u, s3)
+                        tc = t + DP_C4 * h
+                        if N_INPUTS > 0:
+                            interp_u(tc, ut, uv, hint, u)
+                        st = rhs(tc, yt, u, p, s3)
                     if st == 0:
                         for i in range(n):
                             yt[i] = y[i] + h * (DP_A51 * s0[i] + DP_A52 * s1[i]
                                                 + DP_A53 * s2[i] + DP_A54 * s3[i])
-                        st = fun(t + DP_C5 * h, yt, p, ut, uv, hint, u, s4)
+                        tc = t + DP_C5 * h
+                        if N_INPUTS > 0:
+                            interp_u(tc, ut, uv, hint, u)
+                        st = rhs(tc, yt, u, p, s4)
                     if st == 0:
                         for i in range(n):
                             yt[i] = y[i] + h * (DP_A61 * s0[i] + DP_A62 * s1[i]
                                                 + DP_A63 * s2[i] + DP_A64 * s3[i]
                                                 + DP_A65 * s4[i])
-                        st = fun(t + h, yt, p, ut, uv, hint, u, s5)
+                        tc = t + h
+                        if N_INPUTS > 0:
+                            interp_u(tc, ut, uv, hint, u)
+                        st = rhs(tc, yt, u, p, s5)
                     if st == 0:
                         for i in range(n):
                             y_new[i] = y[i] + h * (DP_B1 * s0[i] + DP_B3 * s2[i]
                                                    + DP_B4 * s3[i] + DP_B5 * s4[i]
                                                    + DP_B6 * s5[i])
-                        st = fun(t + h, y_new, p, ut, uv, hint, u, s6)
+                        tc = t + h
+                        if N_INPUTS > 0:
+                            interp_u(tc, ut, uv, hint, u)
+                        st = rhs(tc, y_new, u, p, s6)
                     nfev += 6
                     if st == 0:
                         for i in range(n):
@@ -575,7 +622,10 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                         lu_solve(W, piv, s0)
                         for i in range(n):
                             yt[i] = y[i] + 0.5 * h * s0[i]
-                        st = fun(t + 0.5 * h, yt, p, ut, uv, hint, u, f1)
+                        tc = t + 0.5 * h
+                        if N_INPUTS > 0:
+                            interp_u(tc, ut, uv, hint, u)
+                        st = rhs(tc, yt, u, p, f1)
                         nfev += 1
                         if st == 0:
                             # k2 = W \ (f1 - k1) + k1
@@ -585,7 +635,10 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                             for i in range(n):
                                 s1[i] += s0[i]
                                 y_new[i] = y[i] + h * s1[i]
-                            st = fun(t + h, y_new, p, ut, uv, hint, u, f_new)
+                            tc = t + h
+                            if N_INPUTS > 0:
+                                interp_u(tc, ut, uv, hint, u)
+                            st = rhs(tc, y_new, u, p, f_new)
                             nfev += 1
                         if st == 0:
                             # k3 = W \ (f2 - e32 (k2 - f1) - 2 (k1 - f0) + h d T)
@@ -600,11 +653,18 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                     detail = st - 1
                     break
                 if finite:
+                    # rms_norm(err, scale) with scale = atol + rtol max(|y|, |y_new|),
+                    # and the finiteness of y_new and f_new, in one pass
+                    acc = 0.0
+                    all_finite = True
                     for i in range(n):
-                        scale[i] = atol[i] + max(abs(y[i]), abs(y_new[i])) * rtol
-                    error_norm = rms_norm(err, scale)
-                    finite = math.isfinite(error_norm) and first_nonfinite(y_new) < 0 \
-                        and first_nonfinite(f_new) < 0
+                        sc = atol[i] + max(abs(y[i]), abs(y_new[i])) * rtol
+                        r = err[i] / sc
+                        acc += r * r
+                        if not (math.isfinite(y_new[i]) and math.isfinite(f_new[i])):
+                            all_finite = False
+                    error_norm = math.sqrt(acc / n)
+                    finite = math.isfinite(error_norm) and all_finite
                 if not finite:
                     # a non-finite trial step: shrink and retry, give up after 60 tries
                     n_bad += 1
@@ -686,10 +746,17 @@ def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, meth
                 te = t_eval[n_out]
                 if te == t_new:
                     for i in range(n):
-                        yq[i] = y_new[i]
+                        out_x[n_out, i] = y_new[i]
+                    st = 0
+                    if want_y:
+                        st = write_outputs(te, y_new, n_out, p, ut, uv, hint, u, out_y)
                 else:
-                    dense_eval(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, (te - t) / h, yq)
-                st = write_point(te, yq, n_out, p, ut, uv, hint, u, want_y, out_x, out_y, yd)
+                    dense_eval_inline(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, (te - t) / h, yq)
+                    for i in range(n):
+                        out_x[n_out, i] = yq[i]
+                    st = 0
+                    if want_y:
+                        st = write_outputs(te, yq, n_out, p, ut, uv, hint, u, out_y)
                 if st != 0:
                     status = ST_SINGULAR
                     detail = st - 1

@@ -13,8 +13,8 @@ import numba
 import numpy as np
 from numba import carray, prange, types
 
-__all__ = ["kernel", "leaf_kernel", "parallel_kernel", "prange", "carray", "c_rhs_callback", "c_rhs_u_callback",
-           "NUMBA_VERSION", "np"]
+__all__ = ["kernel", "leaf_kernel", "inline_kernel", "parallel_kernel", "prange", "carray",
+           "c_rhs_callback", "c_rhs_u_callback", "NUMBA_VERSION", "np"]
 
 NUMBA_VERSION = numba.__version__
 
@@ -37,6 +37,18 @@ def leaf_kernel(fn):
     compile, so this also enforces "no allocation in the hot path".
     """
     return numba.njit(_nrt=False, **_OPTS)(fn)
+
+
+def inline_kernel(fn):
+    """Like :func:`leaf_kernel`, inlined into its callers at numba IR level (``inline='always'``).
+
+    A numba call passes every array argument as ~7 scalars (meminfo, parent, size,
+    itemsize, data, shape, strides); for small helpers in the step loop that costs
+    more than their body. Only for small functions called from an NRT-free caller:
+    inlined into a reference-counting caller, the array aliases get atomic
+    increments, and each inlined site is typed again (compile time).
+    """
+    return numba.njit(_nrt=False, inline="always", **_OPTS)(fn)
 
 
 def parallel_kernel(fn):

@@ -33,7 +33,7 @@ __all__ = ["GENERATOR_VERSION", "EventSpec", "normalize_events", "model_key", "g
            "plan_all"]
 
 #: Bump when generated code changes; part of every cache key.
-GENERATOR_VERSION = "1.3"
+GENERATOR_VERSION = "1.4"
 
 
 @dataclass(frozen=True)
@@ -247,7 +247,7 @@ def generate_module(system, events, key: str) -> str:
         "",
         "import numpy as np",
         "",
-        "from codegen._jit import kernel, leaf_kernel, parallel_kernel, prange, carray, "
+        "from codegen._jit import kernel, leaf_kernel, inline_kernel, parallel_kernel, prange, carray, "
         "c_rhs_callback, c_rhs_u_callback",
         "",
         f"SPEC = {pprint.pformat(spec, width=100, sort_dicts=False)}",
