@@ -47,6 +47,7 @@ MESSAGES = {
 METHODS = {"dopri5": 0, "rk45": 0, "RK45": 0, "rosenbrock23": 1, "ros23": 1, "stiff": 1}
 
 _N_INFO = 8
+_EPS = float(np.finfo(float).eps)
 
 
 def _message(status, detail, state_names, t_reached):
@@ -220,6 +221,7 @@ class CompiledModel:
         self.param_index = {n: i for i, n in enumerate(self.param_names)}
         self.path = Path(module.__file__)
         self._derived_order = self._order_derived()
+        self._derived_code = {}  # name -> compiled code object of its default expression
         self._c_rhs = None
         self._c_rhs_u = None
 
@@ -306,7 +308,11 @@ class CompiledModel:
                     f"cannot compute the default of `{name}`: {', '.join(missing)} has no value; "
                     f"pass it, e.g. model.params({missing[0]}=...)")
             ns["math"] = math
-            values[self.param_index[name]] = float(eval(exprs[name]["code"], ns))  # noqa: S307
+            code = self._derived_code.get(name)
+            if code is None:
+                code = compile(exprs[name]["code"], f"<default of {name}>", "eval")
+                self._derived_code[name] = code
+            values[self.param_index[name]] = float(eval(code, ns))  # noqa: S307
         missing = [self.param_names[i] for i, v in enumerate(values) if v is None]
         if missing:
             raise CodegenError(
@@ -408,6 +414,10 @@ class CompiledModel:
         te = np.ascontiguousarray(t_eval, dtype=np.float64)
         if te.ndim != 1 or te.shape[0] < 1:
             raise CodegenError("`t_eval` must be a non-empty 1-dimensional array")
+        # fast path: finite ends and positive differences imply every entry is finite
+        if (te.shape[0] > 1 and math.isfinite(te[0]) and math.isfinite(te[-1])
+                and np.diff(te).min() > 0):
+            return te
         if not np.all(np.isfinite(te)):
             raise CodegenError("`t_eval` contains non-finite values")
         if te.shape[0] > 1 and np.any(np.diff(te) <= 0):
@@ -421,9 +431,11 @@ class CompiledModel:
         rtol = float(rtol)
         if not (rtol > 0 and math.isfinite(rtol)):
             raise CodegenError(f"`rtol` must be positive; got {rtol}")
-        if rtol < 100 * np.finfo(float).eps:
+        if rtol < 100 * _EPS:
             warnings.warn(f"`rtol` = {rtol} is below 100 eps; using 100 eps", stacklevel=3)
-            rtol = 100 * np.finfo(float).eps
+            rtol = 100 * _EPS
+        if isinstance(atol, float) and atol >= 0:
+            return rtol, np.full(self.n_states, atol)
         a = np.asarray(atol, dtype=np.float64)
         if a.ndim == 0:
             a = np.full(self.n_states, float(a))
@@ -575,9 +587,11 @@ class CompiledModel:
     def _result(self, te, out_x, out_y, ev_t, ev_k, ev_x, info, finfo, max_events):
         status, detail, nrhs, nsteps, nout, nev, nrej, njac = (int(v) for v in info[:8])
         td, xd = self._event_dicts(ev_t, ev_k, ev_x, nev, max_events)
+        # out_x and out_y are this call's own buffers: keep them whole when they are full
+        full = nout == out_x.shape[0]
         return SimulationResult(
-            t=te[:nout].copy(), x=out_x[:nout].copy(),
-            y=None if out_y is None else out_y[:nout].copy(), status=status,
+            t=te[:nout].copy(), x=out_x if full else out_x[:nout].copy(),
+            y=None if out_y is None else (out_y if full else out_y[:nout].copy()), status=status,
             message=_message(status, detail, self.state_names, float(finfo[0])),
             t_events=td, x_events=xd, n_rhs=nrhs, n_steps=nsteps, n_rejected=nrej, n_jac=njac,
             t_reached=float(finfo[0]), state_names=self.state_names,
