@@ -97,8 +97,6 @@ def graphs(draw):
             g.bond(f"j{0}", "Iextra")
             target = "Iextra"
         g.displacement("theta", of=target)
-    elif not modulated:
-        pass
     return g
 
 
