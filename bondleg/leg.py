@@ -36,11 +36,9 @@ __all__ = [
     "simulate_phase",
     "simulate_step",
     "swing_torque",
-    "SWING_T_END",
     "STANCE_T_MAX",
 ]
 
-SWING_T_END = None  # from the parameter file (0.63 s in the shipped cases)
 STANCE_T_MAX = 1.0  # a stance that has not lifted off by then is reported as such
 
 LIFTOFF = "-(e_ground_ky + e_ground_cy)"
