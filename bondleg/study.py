@@ -394,15 +394,13 @@ def double_pendulum_vs_leg(lp, level: int, removed, cfg: StudyConfig) -> dict:
     The pendulum is lumped from the elements the leg keeps
     (:func:`leg_models.equivalents.dp_params_from_kept`).
     """
-    from leg_models.equivalents import dp_params_from_kept
+    from leg_models.equivalents import dp_hip_inertia, dp_params_from_kept
 
     legrun = leg.simulate_phase(lp, "swing", zero=tuple(removed), dt=cfg.dt, rtol=cfg.rtol, atol=cfg.atol)
     cm = _dp_model()
     kept = [e for e in LL.ELEMENTS if e not in removed]
     pv = dp_params_from_kept(lp, kept)
-    j_dp = pv["J1"] + pv["m1"] * pv["c1"] ** 2 + pv["J2"] + pv["m2"] * float(np.sum((
-        lp.a1 * np.array([math.cos(lp.swing_th1), math.sin(lp.swing_th1)])
-        + pv["c2"] * np.array([math.cos(lp.swing_th1 + lp.swing_th2), math.sin(lp.swing_th1 + lp.swing_th2)])) ** 2))
+    j_dp = dp_hip_inertia(pv, lp.swing_th1, lp.swing_th2)
     t_tab, tau = leg._full_swing_torque(lp, 1e-10, 1e-12)
     pv.update(kp=0.0, kd=0.0, u_scale=j_dp / lp.swing_j_hip)
     th1, th2 = lp.swing_th1, lp.swing_th2

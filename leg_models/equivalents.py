@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import math
 
-from bondgraph import BondGraph, Se
+from bondgraph import BondGraph
 
-from .rigid_body import planar_body, point_mass, revolute
+from .rigid_body import hip_motor, planar_body, point_mass, revolute
 
-__all__ = ["floating_double_pendulum", "dp_params_from_leg", "dp_params_from_kept"]
+__all__ = ["floating_double_pendulum", "dp_params_from_leg", "dp_params_from_kept", "dp_hip_inertia"]
 
 
 def floating_double_pendulum(name: str = "floating-double-pendulum") -> BondGraph:
@@ -35,7 +35,7 @@ def floating_double_pendulum(name: str = "floating-double-pendulum") -> BondGrap
         ("u_scale", 1.0, ""),
     ):
         g.param(k, v, unit=unit)
-    u_hip = g.input("u_hip", doc="open-loop hip torque (N m)")
+    g.input("u_hip", doc="open-loop hip torque (N m)")
     link1 = planar_body({"O0": ("-c", 0), "O1": ("l - c", 0)}, geometry={"l": 0.45, "c": 0.225},
                         rotation="state", translation="dependent", name="link")
     link2 = planar_body({"O1": ("-c", 0)}, geometry={"c": 0.28}, rotation="state",
@@ -46,12 +46,7 @@ def floating_double_pendulum(name: str = "floating-double-pendulum") -> BondGrap
     g.bond("robot.x", "link1.O0_x")
     g.bond("robot.y", "link1.O0_y")
     revolute(g, "link1.O1", "link2.O1")
-    th1 = g.symbol("link1.theta")
-    w1 = g.flow_of("link1.J")
-    P = {k: g.symbol(k) for k in ("J_hip", "kp", "kd", "th_td", "u_scale")}
-    g.add(Se("hip_motor", P["J_hip"] * (P["kp"] * (P["th_td"] - th1) - P["kd"] * w1)
-             + P["u_scale"] * u_hip))
-    g.bond("hip_motor", "link1.omega")
+    hip_motor(g, "link1")
     g.displacement("hip_x", of="robot.vx")
     g.displacement("hip_y", of="robot.vy")
     return g
@@ -80,6 +75,13 @@ def dp_params_from_leg(lp, level: int) -> dict:
 
         raise ModelError(f"`level` must be 4 or 5 (the paper's swing levels), got {level}")
     return base
+
+
+def dp_hip_inertia(pv: dict, th1: float, th2: float) -> float:
+    """The double pendulum's moment of inertia about the hip at ``(th1, th2)``."""
+    c2 = (pv["l1"] * math.cos(th1) + pv["c2"] * math.cos(th1 + th2),
+          pv["l1"] * math.sin(th1) + pv["c2"] * math.sin(th1 + th2))
+    return pv["J1"] + pv["m1"] * pv["c1"] ** 2 + pv["J2"] + pv["m2"] * (c2[0] ** 2 + c2[1] ** 2)
 
 
 def dp_params_from_kept(lp, kept) -> dict:

@@ -38,9 +38,9 @@ import math
 
 import numpy as np
 
-from bondgraph import BondGraph, C, R, Se
+from bondgraph import BondGraph, C, R
 
-from .rigid_body import joint_torque, planar_body, point_mass, revolute
+from .rigid_body import hip_motor, joint_torque, planar_body, point_mass, revolute
 
 __all__ = [
     "build",
@@ -94,7 +94,7 @@ def build(name: str = "linkage-leg", *, without: tuple = ()) -> BondGraph:
     for k, v in defaults.items():
         unit = units.get(k, "m" if k in GEOMETRY else ("kg" if k.startswith("m") else "kg m^2"))
         g.param(k, v, unit=unit)
-    u_hip = g.input("u_hip", doc="open-loop hip torque (N m), added to the closed-loop law")
+    g.input("u_hip", doc="open-loop hip torque (N m), added to the closed-loop law")
 
     thigh = planar_body({"O0": ("-a/2", 0), "O1": ("a/2", 0), "O4": ("a3 - a/2", 0)},
                         geometry={"a": 0.45, "a3": 0.25}, rotation="state", translation="dependent",
@@ -126,12 +126,7 @@ def build(name: str = "linkage-leg", *, without: tuple = ()) -> BondGraph:
     joint_torque(g, "thigh.omega", "tibia.omega", "knee",
                  [C("knee_spring", stiffness="k_knee", state="q_knee")])
     # hip motor on the thigh (the robot body's pitch is held fixed)
-    th1 = g.symbol("thigh.theta")
-    w1 = g.flow_of("thigh.J")
-    P = {k: g.symbol(k) for k in ("J_hip", "kp", "kd", "th_td", "u_scale")}
-    g.add(Se("hip_motor", P["J_hip"] * (P["kp"] * (P["th_td"] - th1) - P["kd"] * w1)
-             + P["u_scale"] * u_hip))
-    g.bond("hip_motor", "thigh.omega")
+    hip_motor(g, "thigh")
     # ground model at the toe O3
     for ax in "xy":
         g.add(C(f"ground_k{ax}", stiffness="k_ground", state=f"q_ground_{ax}"),

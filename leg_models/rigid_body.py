@@ -43,7 +43,7 @@ import sympy as sp
 from bondgraph import MTF, TF, BondGraph, I, One, Se, Zero
 from bondgraph.errors import ModelError
 
-__all__ = ["planar_body", "point_mass", "revolute", "pin_to_ground", "joint_torque"]
+__all__ = ["planar_body", "point_mass", "revolute", "pin_to_ground", "joint_torque", "hip_motor"]
 
 
 def _is_zero(v) -> bool:
@@ -186,6 +186,20 @@ def pin_to_ground(g: BondGraph, point: str, name: str) -> None:
     g.add(Sf(f"{name}_x", 0), Sf(f"{name}_y", 0))
     g.bond(f"{name}_x", f"{point}_x")
     g.bond(f"{name}_y", f"{point}_y")
+
+
+def hip_motor(g: BondGraph, body: str, name: str = "hip_motor") -> None:
+    """The hip torque on `body` (the robot body's pitch is held fixed, so the reaction does no work).
+
+    ``tau = J_hip (kp (th_td - theta) - kd omega) + u_scale u_hip`` with the body's angle
+    ``theta`` and rate ``omega``; the parameters ``J_hip, kp, kd, th_td, u_scale`` and the
+    input ``u_hip`` must already be declared in `g`.
+    """
+    th = g.symbol(f"{body}.theta")
+    w = g.flow_of(f"{body}.J")
+    P = {k: g.symbol(k) for k in ("J_hip", "kp", "kd", "th_td", "u_scale", "u_hip")}
+    g.add(Se(name, P["J_hip"] * (P["kp"] * (P["th_td"] - th) - P["kd"] * w) + P["u_scale"] * P["u_hip"]))
+    g.bond(name, f"{body}.omega")
 
 
 def joint_torque(g: BondGraph, parent: str, child: str, name: str, elements=()) -> str:
