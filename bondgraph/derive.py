@@ -12,10 +12,13 @@ How it is formed:
 2. The causal rules form a dependency graph on these variables. Its strongly
    connected components are the algebraic (zero-order) loops. Acyclic parts
    are evaluated in order; each loop is torn: tear variables are chosen first
-   where a causal rule would divide by a modulated modulus (an MTF in reverse
-   causality), then greedily until the rest is acyclic; the tear equations are
-   used in their acausal (division-free) form, which is linear for linear
-   elements, and solved symbolically.
+   where a causal rule would divide by a modulus that can vanish (a TF or MTF
+   in reverse causality whose modulus is not a number: a moment arm, a
+   rotation), then greedily until the rest is acyclic. The tear equations are
+   used in their acausal (division-free) form ``A(x) T = b``, which is linear
+   for linear elements, and solved by Cramer's rule ``T = adj(A) b / det(A)``
+   (fraction-free), so the only denominator is ``det(A)``: it vanishes exactly
+   at the singular configurations of a closed chain, never at a regular one.
 3. A storage element in derivative causality (a dependent inertia) has effort
    ``e = m d/dt f(x, t)``: its input flow is a known function of the states
    (its kinematic map), differentiated by the chain rule
@@ -54,10 +57,6 @@ class _Rule:
         self.residual = residual
         self.element = element
         self.divides = divides
-
-
-def _moving(expr, moving: set) -> bool:
-    return bool(getattr(expr, "free_symbols", set()) & moving)
 
 
 def _invert_law(law, sym_in, sym_out, label: str):
@@ -142,7 +141,6 @@ def derive_equations(
             f"elements explicit `state=` names"
         )
     rates = [sp.Symbol(f"{s.name}_dot", real=True) for s in state_syms]
-    moving = set(state_syms) | {T} | set(fg.inputs) | {pr[0] for pr in fg.probes}
 
     # ---- causal rules -----------------------------------------------------------------------
     rules: dict[sp.Symbol, _Rule] = {}
@@ -224,7 +222,9 @@ def derive_equations(
         elif el.is_two_port:
             (b0, _), (b1, _) = inc if inc[0][1] > 0 else (inc[1], inc[0])
             n = el.modulus
-            mod_moves = _moving(n, moving)
+            # a rule that divides by a modulus that can vanish (any non-numeric modulus:
+            # a modulated one, or a parameter such as a moment arm) is torn instead
+            divides = not sp.sympify(n).is_Number
             if k in ("TF", "MTF"):
                 r0 = E[b0] - n * E[b1]
                 r1 = Fv[b1] - n * Fv[b0]
@@ -232,8 +232,8 @@ def derive_equations(
                     rules[E[b0]] = _Rule(n * E[b1], r0, i)
                     rules[Fv[b1]] = _Rule(n * Fv[b0], r1, i)
                 else:
-                    rules[E[b1]] = _Rule(E[b0] / n, r0, i, divides=mod_moves)
-                    rules[Fv[b0]] = _Rule(Fv[b1] / n, r1, i, divides=mod_moves)
+                    rules[E[b1]] = _Rule(E[b0] / n, r0, i, divides=divides)
+                    rules[Fv[b0]] = _Rule(Fv[b1] / n, r1, i, divides=divides)
             else:
                 r0 = E[b0] - n * Fv[b1]
                 r1 = E[b1] - n * Fv[b0]
@@ -241,8 +241,8 @@ def derive_equations(
                     rules[E[b0]] = _Rule(n * Fv[b1], r0, i)
                     rules[E[b1]] = _Rule(n * Fv[b0], r1, i)
                 else:
-                    rules[Fv[b1]] = _Rule(E[b0] / n, r0, i, divides=mod_moves)
-                    rules[Fv[b0]] = _Rule(E[b1] / n, r1, i, divides=mod_moves)
+                    rules[Fv[b1]] = _Rule(E[b0] / n, r0, i, divides=divides)
+                    rules[Fv[b0]] = _Rule(E[b1] / n, r1, i, divides=divides)
         elif k == "0":
             kb, ks = next((b, sg) for b, sg in inc if eff[b] == i)
             total = sum(sg * Fv[b] for b, sg in inc)
@@ -491,13 +491,20 @@ def _solve_loop(members, rules, dep, value, els, fg):
             f"a nonlinear algebraic loop through {', '.join(elems)}; the causal equations "
             f"cannot be solved symbolically; break it with a storage element or linearise the law"
         ) from err
+    # Cramer's rule, fraction-free: T = adj(A) b / det(A). The only denominator is det(A),
+    # which vanishes exactly where the loop's equations stop determining its variables (a
+    # singular configuration of the mechanism). An LU solve would divide by its pivots, which
+    # can vanish at regular configurations (a coupler passing through horizontal).
     try:
         if n_t == 1:
-            if A[0, 0] == 0:
-                raise ZeroDivisionError
-            sol = [b[0] / A[0, 0]]
+            det = A[0, 0]
+            sol = [b[0]]
         else:
-            sol = list(A.LUsolve(b))
+            det = A.det(method="bareiss")
+            sol = list(A.adjugate(method="bareiss") * b)
+        if det == 0:
+            raise ZeroDivisionError
+        sol = [s_ / det for s_ in sol]
     except (ZeroDivisionError, ValueError, NonInvertibleMatrixError) as err:
         raise DerivationError(
             f"the algebraic loop through {', '.join(elems)} is structurally singular: its "
