@@ -25,7 +25,7 @@ def memo_xreplace(expr, mapping: dict, cache: Memo | None = None):
         cache = Memo()
     if not mapping:
         return expr
-    return _xr(sp.sympify(expr), mapping, cache)
+    return _xr(sp.sympify(expr, strict=True), mapping, cache)
 
 
 def _xr(e, mapping, cache):
@@ -53,7 +53,7 @@ def time_derivative(expr, rate_of: dict, t: sp.Symbol, cache: Memo | None = None
     """
     if cache is None:
         cache = Memo()
-    return _ddt(sp.sympify(expr), rate_of, t, cache)
+    return _ddt(sp.sympify(expr, strict=True), rate_of, t, cache)
 
 
 def _ddt(e, rate_of, t, cache):
@@ -111,7 +111,7 @@ def linear_split(expr, syms, cache: Memo | None = None, what: str = "expression"
     if cache is None:
         cache = Memo()
     symset = frozenset(syms)
-    return _lin(sp.sympify(expr), symset, cache, what)
+    return _lin(sp.sympify(expr, strict=True), symset, cache, what)
 
 
 _ZERO = sp.Integer(0)
@@ -159,7 +159,7 @@ def memo_free_symbols(expr, cache: Memo | None = None) -> frozenset:
     """``expr.free_symbols`` visiting each distinct subexpression once."""
     if cache is None:
         cache = Memo()
-    return _fs(sp.sympify(expr), cache)
+    return _fs(sp.sympify(expr, strict=True), cache)
 
 
 def _fs(e, cache):
@@ -209,7 +209,7 @@ def dag_digest(exprs, h=None):
     old = sys.getrecursionlimit()
     sys.setrecursionlimit(max(old, 100000))
     try:
-        roots = [visit(sp.sympify(e)) for e in exprs]
+        roots = [visit(sp.sympify(e, strict=True)) for e in exprs]
     finally:
         sys.setrecursionlimit(old)
     h.update(("roots:" + ",".join(map(str, roots))).encode())
@@ -229,11 +229,12 @@ def tree_size(expr, cache: Memo | None = None) -> int:
         cache[e] = r
         return r
 
-    return size(sp.sympify(expr))
+    return size(sp.sympify(expr, strict=True))
 
 
 def fast_str(expr, cache: Memo | None = None) -> str:
-    """A string ``sympy.sympify`` parses back to `expr`, built once per distinct subexpression.
+    """A string :func:`bondgraph.expressions.parse_expression` reads back to `expr`, built once
+    per distinct subexpression.
 
     Composite operands are parenthesised; Add terms keep their internal order
     (no sorting), which is what makes ``sympy.sstr`` slow on large expressions.
@@ -241,11 +242,15 @@ def fast_str(expr, cache: Memo | None = None) -> str:
     if cache is None:
         cache = Memo()
 
+    from .expressions import contract_str
+
     def atom_str(e):
         if e.is_Rational and not e.is_Integer:
             return f"({e.p}/{e.q})"
         if e.is_Float:
             return repr(float(e))
+        if e is sp.E:
+            return "exp(1)"
         return str(e)
 
     def s(e):
@@ -260,10 +265,15 @@ def fast_str(expr, cache: Memo | None = None) -> str:
             r = "*".join(p(a) for a in e.args)
         elif e.is_Pow:
             r = f"{p(e.args[0])}**{p(e.args[1])}"
+        elif isinstance(e, sp.Piecewise):
+            *pairs, (last, cond) = e.args
+            r = s(last)
+            for ex, c in reversed(pairs):
+                r = f"where({contract_str(c)}, {s(ex)}, {r})"
         elif isinstance(e, sp.Function):
             r = f"{type(e).__name__}({', '.join(s(a) for a in e.args)})"
         else:
-            r = sp.sstr(e)
+            r = contract_str(e)
         cache[e] = r
         return r
 
@@ -273,4 +283,4 @@ def fast_str(expr, cache: Memo | None = None) -> str:
             return f"({r})"
         return r
 
-    return s(sp.sympify(expr))
+    return s(sp.sympify(expr, strict=True))

@@ -224,7 +224,7 @@ def derive_equations(
             n = el.modulus
             # a rule that divides by a modulus that can vanish (any non-numeric modulus:
             # a modulated one, or a parameter such as a moment arm) is torn instead
-            divides = not sp.sympify(n).is_Number
+            divides = not sp.sympify(n, strict=True).is_Number
             if k in ("TF", "MTF"):
                 r0 = E[b0] - n * E[b1]
                 r1 = Fv[b1] - n * Fv[b0]
@@ -284,8 +284,8 @@ def derive_equations(
         probe_map[sym] = element_flow(ei) if var == "f" else element_effort(ei)
     if probe_map:
         for r in rules.values():
-            r.expr = sp.sympify(r.expr).xreplace(probe_map)
-            r.residual = sp.sympify(r.residual).xreplace(probe_map)
+            r.expr = sp.sympify(r.expr, strict=True).xreplace(probe_map)
+            r.residual = sp.sympify(r.residual, strict=True).xreplace(probe_map)
 
     # ---- evaluate in causal order, tearing loops ---------------------------------------------
     allvars = set(rules)
@@ -295,7 +295,7 @@ def derive_equations(
     dep = nx.DiGraph()
     dep.add_nodes_from(rules)
     for v, r in rules.items():
-        for s_ in sp.sympify(r.expr).free_symbols & allvars:
+        for s_ in sp.sympify(r.expr, strict=True).free_symbols & allvars:
             dep.add_edge(s_, v)  # s_ must be known before v
     value: dict = {}
     loops = []
@@ -305,7 +305,7 @@ def derive_equations(
         if len(members) == 1:
             (v,) = members
             if not dep.has_edge(v, v):
-                value[v] = sp.sympify(rules[v].expr).xreplace(value)
+                value[v] = sp.sympify(rules[v].expr, strict=True).xreplace(value)
                 continue
         value.update(_solve_loop(members, rules, dep, value, els, fg))
         loops.append(tuple(sorted(str(m) for m in members)))
@@ -317,7 +317,7 @@ def derive_equations(
     for i, D in Dsyms.items():
         el = els[i]
         inp = element_flow(i) if el.kind == "I" else element_effort(i)
-        f_expr = sp.sympify(inp).xreplace(value)
+        f_expr = sp.sympify(inp, strict=True).xreplace(value)
         bad = f_expr.free_symbols & (set(Dsyms.values()) | set(fg.inputs))
         if bad:
             what = ", ".join(sorted(str(s) for s in bad))
@@ -345,9 +345,9 @@ def derive_equations(
             else:
                 residuals.append(xd - e_el)
         else:
-            residuals.append(xd - sp.sympify(element_flow(i)).xreplace(value))
+            residuals.append(xd - sp.sympify(element_flow(i), strict=True).xreplace(value))
     for sym, ei, _ in fg.displacements:
-        residuals.append(rate_of[sym] - sp.sympify(element_flow(ei)).xreplace(value))
+        residuals.append(rate_of[sym] - sp.sympify(element_flow(ei), strict=True).xreplace(value))
     n = len(state_syms)
     M = sp.zeros(n, n)
     Fm = sp.zeros(n, 1)
@@ -422,7 +422,7 @@ def _param_defaults(fg: FrozenGraph):
         elif isinstance(p.default, (int, float)):
             values[p.symbol] = float(p.default)
         else:
-            d = sp.sympify(p.default)
+            d = sp.sympify(p.default, strict=True)
             if d.free_symbols:
                 exprs[p.name] = d
             else:
@@ -471,8 +471,8 @@ def _solve_loop(members, rules, dep, value, els, fg):
     tears = sorted(set(tears), key=str)
     local = dict(value)
     for v in nx.topological_sort(sub):
-        local[v] = sp.sympify(rules[v].expr).xreplace(local)
-    resid = [sp.sympify(rules[t].residual).xreplace({k: w for k, w in local.items() if k not in tears}) for t in tears]
+        local[v] = sp.sympify(rules[v].expr, strict=True).xreplace(local)
+    resid = [sp.sympify(rules[t].residual, strict=True).xreplace({k: w for k, w in local.items() if k not in tears}) for t in tears]
     # every other variable of the loop is now in terms of the tears: R(T) = A T - b = 0
     elems = sorted({els[rules[v].element].label for v in members})
     lcache = Memo()

@@ -65,11 +65,11 @@ ONE_PORT_KINDS = ("Se", "Sf", "C", "I", "R")
 def _check_name(name: Any, kind: str) -> str:
     if not isinstance(name, str) or not name:
         raise ModelError(f"{kind} element: name must be a non-empty string, got {name!r}")
-    bad = [ch for ch in name if not (ch.isalnum() or ch in "._")]
+    bad = [ch for ch in name if not (ch.isascii() and (ch.isalnum() or ch in "._"))]
     if bad or name[0].isdigit() or name.startswith(".") or name.endswith(".") or ".." in name:
         raise ModelError(
-            f"{kind} {name!r}: names may use letters, digits, '_' and '.' (as a namespace "
-            f"separator), and may not start with a digit; rename it"
+            f"{kind} {name[:60]!r}: names may use ASCII letters, digits, '_' and '.' (as a "
+            f"namespace separator), and may not start with a digit; rename it"
         )
     return name
 
@@ -91,6 +91,11 @@ class Element:
 
     def __post_init__(self):
         _check_name(self.name, self.kind)
+        state = getattr(self, "state", None)
+        if state is not None:
+            from .expressions import check_identifier
+
+            check_identifier(state, f"{self.kind} {self.name!r}: `state`")
 
     @property
     def label(self) -> str:

@@ -37,6 +37,7 @@ from .elements import (
     Element,
 )
 from .errors import ModelError, ValidationError
+from .expressions import check_identifier, parse_expression
 
 __all__ = ["BondGraph", "FrozenGraph", "Param", "Bond", "Port", "sanitize", "T"]
 
@@ -47,6 +48,16 @@ T = sp.Symbol("t", real=True)
 def sanitize(name: str) -> str:
     """The identifier-safe symbol name of a (namespaced) name: ``thigh.J`` -> ``thigh_J``."""
     return name.replace(".", "_")
+
+
+def _check_graph_name(name) -> str:
+    if not isinstance(name, str) or not name:
+        raise ModelError(f"BondGraph: name must be a non-empty string, got {name!r}")
+    if len(name) > 100 or not all(ch.isascii() and (ch.isalnum() or ch in "_-.+ ") for ch in name):
+        raise ModelError(
+            f"BondGraph name {name[:60]!r}: use at most 100 ASCII letters, digits, spaces and "
+            f"'_-.+'; rename it")
+    return name
 
 
 def _suggest(name: str, known) -> str:
@@ -115,9 +126,7 @@ class BondGraph:
     """
 
     def __init__(self, name: str, doc: str = ""):
-        if not isinstance(name, str) or not name:
-            raise ModelError(f"BondGraph: name must be a non-empty string, got {name!r}")
-        self.name = name
+        self.name = _check_graph_name(name)
         self.doc = doc
         self._elements: dict[str, Element] = {}
         self._bonds: list[Bond] = []
@@ -133,6 +142,7 @@ class BondGraph:
 
     # ------------------------------------------------------------------ declarations
     def _check_free_symbol_name(self, name: str, what: str):
+        check_identifier(name, what, dotted=True)
         for table, label in (
             (self._params, "parameter"),
             (self._inputs, "input"),
@@ -265,6 +275,8 @@ class BondGraph:
                 self._port_uses[key] = self._port_uses.get(key, 0) + 1
         if t == h:
             raise ModelError(f"{what}: a bond must join two different elements")
+        if name is not None:
+            check_identifier(name, f"{what}: bond name", dotted=True, reserved=())
         if name is None:
             # a bond to a one-port element is named after it (one-ports have one bond)
             one = [e for e in (h, t) if self._elements[e].kind in ONE_PORT_KINDS]
@@ -278,6 +290,7 @@ class BondGraph:
 
     def port(self, name: str, element: str, *, optional: bool = False, doc: str = "") -> None:
         """Expose a junction of this graph as a named port (for use as a submodel)."""
+        check_identifier(name, "port", reserved=())
         if name in self._ports:
             raise ModelError(f"port {name!r}: declared twice in graph {self.name!r}")
         el = self._resolve(element, f"port {name!r}")
@@ -339,7 +352,7 @@ class BondGraph:
             if pname not in params:
                 default = p.default
                 if default is not None and not isinstance(default, (int, float)):
-                    default = sp.sympify(sub._parse(default, sub_ns, f"parameter {pname!r} default")).xreplace(mapping)
+                    default = sp.sympify(sub._parse(default, sub_ns, f"parameter {pname!r} default"), strict=True).xreplace(mapping)
                 self._params[pre + pname] = Param(pre + pname, mapping[p.symbol], default, p.doc, p.unit)
         for iname, sym in sub._inputs.items():
             if iname in inputs:
@@ -408,15 +421,14 @@ class BondGraph:
         if isinstance(raw, bool):
             raise ModelError(f"{what}: expected a number or an expression, got {raw!r}")
         if isinstance(raw, (int, float)):
-            return sp.Float(raw) if isinstance(raw, float) else sp.Integer(raw)
+            return parse_expression(raw, ns, what=what)
         if isinstance(raw, sp.Basic):
             expr = raw
         elif isinstance(raw, str):
-            safe = {k: v for k, v in ns.items() if k.isidentifier()}
-            try:
-                expr = sp.sympify(raw, locals=safe)
-            except (sp.SympifyError, SyntaxError, TypeError) as err:
-                raise ModelError(f"{what}: cannot parse {raw!r} as an expression ({err})") from err
+            expr = parse_expression(
+                raw, ns, what=what,
+                unknown=lambda n: (f"unknown parameter {n!r}; declare it with "
+                                   f"graph.param({n!r}, default)"))
         else:
             raise ModelError(f"{what}: expected a number, parameter name or sympy expression, got {raw!r}")
         known = set(ns.values())

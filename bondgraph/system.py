@@ -12,9 +12,10 @@ derivative-causality inertias are accelerations times masses); a kernel computes
 ``xdot`` first and then the outputs.
 
 Names are identifier-safe (namespaced element names ``thigh.J`` become
-``thigh_J`` in symbol names) so that every expression string can be parsed
-back with ``sympy.sympify`` using only the state, input, parameter and rate
-names and ``t``.
+``thigh_J`` in symbol names) so that every expression string of the JSON form
+can be read back with :func:`bondgraph.expressions.parse_expression` (which
+never evaluates code) using only the state, input, parameter and rate names
+and ``t``; :meth:`DerivedSystem.from_json_dict` does that.
 """
 
 from __future__ import annotations
@@ -153,7 +154,9 @@ class DerivedSystem:
 
         ``{"states", "inputs", "params": {name: default}, "M", "F", "outputs"}``
         plus ``"rates"`` (the ``xdot`` names outputs may use), ``"t"`` and
-        ``"bonds"``. Every expression is a string ``sympy.sympify`` parses.
+        ``"bonds"``. Every expression is a string that
+        :func:`bondgraph.expressions.parse_expression` reads (never ``sympify``,
+        which runs Python); :meth:`from_json_dict` reads the whole form back.
 
         Parameters
         ----------
@@ -174,7 +177,7 @@ class DerivedSystem:
             def pr(e):
                 return fast_str(e, pcache)
         else:
-            pr = sp.sstr
+            from .expressions import contract_str as pr
         n = self.n_states
         return {
             "name": self.name,
@@ -189,6 +192,79 @@ class DerivedSystem:
             "bonds": [dict(b) for b in self.bonds],
             "dependent": list(self.dependent),
         }
+
+    @classmethod
+    def from_json_dict(cls, d: dict) -> "DerivedSystem":
+        """Read the JSON form of :meth:`to_json_dict` back, parsing every expression safely.
+
+        Raises
+        ------
+        ModelError
+            Naming the field (``M[1][0]``, ``outputs.P_mass``) that is missing,
+            malformed, or holds an expression that is refused.
+        """
+        from .errors import ModelError
+        from .expressions import check_identifier, parse_expression
+
+        if not isinstance(d, dict):
+            raise ModelError(f"equations JSON: expected an object, got {type(d).__name__}")
+
+        def field_(key, kind):
+            if key not in d:
+                raise ModelError(f"equations JSON: missing field {key!r}")
+            v = d[key]
+            if not isinstance(v, kind):
+                raise ModelError(f"equations JSON: field {key!r} must be a {kind.__name__}, got "
+                                 f"{type(v).__name__}")
+            return v
+
+        def names(key):
+            out = field_(key, list)
+            for i, n in enumerate(out):
+                check_identifier(n, f"equations JSON {key}[{i}]", reserved=())
+            return out
+
+        states, rates, inputs = names("states"), names("rates"), names("inputs")
+        params = field_("params", dict)
+        for n in params:
+            check_identifier(n, "equations JSON params", reserved=())
+        if len(rates) != len(states):
+            raise ModelError(f"equations JSON: {len(rates)} rates for {len(states)} states")
+        tname = d.get("t", "t")
+        check_identifier(tname, "equations JSON t", reserved=())
+        sym = {n: sp.Symbol(n, real=True) for n in [*states, *rates, *inputs, *params, tname]}
+        if len(sym) != len(states) + len(rates) + len(inputs) + len(params) + 1:
+            raise ModelError("equations JSON: a name is used twice among states, rates, inputs, "
+                             "params and t")
+        base = {k: v for k, v in sym.items() if k not in rates}
+        big = 1 << 24  # machine-written equations: long, but shallow (depth is still bounded)
+        n = len(states)
+        Mraw, Fraw = field_("M", list), field_("F", list)
+        if len(Mraw) != n or any(not isinstance(r, list) or len(r) != n for r in Mraw):
+            raise ModelError(f"equations JSON: `M` must be {n} rows of {n} expressions")
+        if len(Fraw) != n:
+            raise ModelError(f"equations JSON: `F` must have {n} expressions")
+        M = sp.ImmutableMatrix(n, n, [parse_expression(Mraw[i][j], base, what=f"M[{i}][{j}]",
+                                                       max_length=big)
+                                      for i in range(n) for j in range(n)])
+        F = sp.ImmutableMatrix(n, 1, [parse_expression(Fraw[i], base, what=f"F[{i}]", max_length=big)
+                                      for i in range(n)])
+        outs = {}
+        for k, v in field_("outputs", dict).items():
+            check_identifier(k, "equations JSON outputs", reserved=())
+            outs[k] = parse_expression(v, sym, what=f"outputs.{k}", max_length=big)
+        defaults = {}
+        for k, v in params.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ModelError(f"equations JSON: params.{k} must be a number, got {v!r}")
+            defaults[k] = float(v)
+        return cls(
+            name=str(d.get("name", "system")), states=tuple(sym[s_] for s_ in states),
+            state_info=tuple(StateInfo(s_, "unknown", "") for s_ in states),
+            rates=tuple(sym[r] for r in rates), inputs=tuple(sym[u] for u in inputs),
+            params=tuple(sym[p] for p in params), param_defaults=defaults, t=sym[tname], M=M,
+            F=F, outputs=outs, bonds=tuple(dict(b) for b in d.get("bonds", ())),
+            dependent=tuple(d.get("dependent", ())))
 
     def content_hash(self) -> str:
         """A hash of everything that determines generated code (not the defaults).

@@ -87,12 +87,12 @@ _C = _CPrinter()
 
 def py_expr(e) -> str:
     """Python (numba) source of a scalar sympy expression."""
-    return _PY.doprint(sp.sympify(e))
+    return _PY.doprint(sp.sympify(e, strict=True))
 
 
 def c_expr(e) -> str:
     """C99 source of a scalar sympy expression."""
-    return _C.doprint(sp.sympify(e)).replace("\n", " ")
+    return _C.doprint(sp.sympify(e, strict=True)).replace("\n", " ")
 
 
 def used_inputs(statements):
@@ -106,7 +106,7 @@ def used_inputs(statements):
         else:
             continue
         for e in exprs:
-            for sym in sp.sympify(e).free_symbols:
+            for sym in sp.sympify(e, strict=True).free_symbols:
                 used.add(sym.name)
     return used
 
@@ -127,7 +127,7 @@ def py_kernel(name, statements, n_x, n_u, n_p, doc):
     lines = [
         "@leaf_kernel",
         f"def {name}(t, x, u, p, out):",
-        '    """' + doc.replace("\n", "\n    ") + '\n    """',
+        "    " + repr(doc),  # user names reach generated source only through repr()
     ]
     if "tt" in used:
         lines.append("    tt = t")

@@ -119,7 +119,7 @@ def rename(system) -> Renamed:
     xr_cache = Memo()
     outs = []
     for name, e in system.outputs.items():
-        e = sp.sympify(e)
+        e = sp.sympify(e, strict=True)
         check(e, f"output `{name}`", allowed_out)
         outs.append(memo_xreplace(e, with_rates, xr_cache))
     # expressions share large subexpressions: visit each distinct one once
@@ -297,9 +297,9 @@ def _prune(st):
             if s[1] not in needed:
                 continue
             for e in s[2]:
-                needed.update(x.name for x in sp.sympify(e).free_symbols)
+                needed.update(x.name for x in sp.sympify(e, strict=True).free_symbols)
         else:
-            needed.update(x.name for x in sp.sympify(s[2]).free_symbols)
+            needed.update(x.name for x in sp.sympify(s[2], strict=True).free_symbols)
         kept.append(s)
     return kept[::-1]
 

@@ -47,10 +47,15 @@ __all__ = ["planar_body", "point_mass", "revolute", "pin_to_ground", "joint_torq
 
 
 def _is_zero(v) -> bool:
-    try:
-        return sp.sympify(v) == 0
-    except (sp.SympifyError, TypeError):
-        return False
+    """Whether an arm component is exactly zero (a number, or a string that is a zero literal)."""
+    if isinstance(v, str):
+        try:
+            return float(v) == 0.0
+        except ValueError:
+            return False  # an expression: kept (it is parsed safely when the graph is frozen)
+    if isinstance(v, sp.Basic):
+        return v == 0
+    return isinstance(v, (int, float)) and v == 0
 
 
 def planar_body(

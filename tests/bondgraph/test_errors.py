@@ -161,5 +161,5 @@ def test_bad_element_arguments():
         I("x")
     with pytest.raises(ModelError, match=r"C 'c': give exactly one of `compliance`, `stiffness` or `law`"):
         C("c", compliance=1.0, stiffness=2.0)
-    with pytest.raises(ModelError, match=r"names may use letters"):
+    with pytest.raises(ModelError, match=r"names may use ASCII letters"):
         R("bad name", 1.0)
