@@ -5,27 +5,41 @@ Data flow::
     BondGraph (mutable builder) --freeze()--> FrozenGraph
     assign_causality(FrozenGraph)          -> Causality
     derive_equations(FrozenGraph, Causality) -> DerivedSystem   # M(x, p) xdot = F(x, u, p, t)
+
+The names below are imported on first use, so ``import bondgraph.errors`` or
+``import bondgraph.model`` does not import sympy.
 """
 
-from .causality import Causality, assign_causality
-from .derive import derive, derive_equations
-from .elements import GY, MGY, MTF, TF, C, I, One, OneJunction, R, Se, Sf, Zero, ZeroJunction
-from .errors import (
-    AmbiguousCausality,
-    BondGraphError,
-    CausalityConflict,
-    CausalityError,
-    DerivationError,
-    ModelError,
-    ValidationError,
-)
-from .graph import BondGraph, FrozenGraph, T, sanitize
-from .system import DerivedSystem, StateInfo
+from __future__ import annotations
 
-__all__ = [
-    "BondGraph", "FrozenGraph", "T", "sanitize",
-    "Se", "Sf", "C", "I", "R", "TF", "GY", "MTF", "MGY", "Zero", "One", "ZeroJunction", "OneJunction",
-    "Causality", "assign_causality", "derive_equations", "derive", "DerivedSystem", "StateInfo",
-    "BondGraphError", "ModelError", "ValidationError", "CausalityError", "CausalityConflict",
-    "AmbiguousCausality", "DerivationError",
-]
+import importlib
+
+_WHERE = {
+    "Causality": "causality", "assign_causality": "causality",
+    "derive": "derive", "derive_equations": "derive",
+    "GY": "elements", "MGY": "elements", "MTF": "elements", "TF": "elements", "C": "elements",
+    "I": "elements", "One": "elements", "OneJunction": "elements", "R": "elements",
+    "Se": "elements", "Sf": "elements", "Zero": "elements", "ZeroJunction": "elements",
+    "AmbiguousCausality": "errors", "BondGraphError": "errors", "CausalityConflict": "errors",
+    "CausalityError": "errors", "DerivationError": "errors", "ModelError": "errors",
+    "ValidationError": "errors",
+    "BondGraph": "graph", "FrozenGraph": "graph", "T": "graph", "sanitize": "graph",
+    "DerivedSystem": "system", "StateInfo": "system",
+    "ModelSpec": "model", "ParameterSet": "model", "Phase": "model", "PhaseSequence": "model",
+    "Transition": "model", "EventDef": "model", "Bound": "model",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'bondgraph' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__

@@ -32,7 +32,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(err) -> str:
+    text = str(err).strip() or type(err).__name__
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return "; ".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line; every error ends in one line on stderr and an exit status.
+
+    0 success; 1 a numerical failure (the run's message says why) or an I/O failure;
+    2 bad input (a model, file, parameter or option that is wrong, with what to do);
+    130 interrupted (Ctrl-C). ``BONDLEG_DEBUG=1`` shows the traceback of an internal error.
+    """
+    import os
+
     from bondgraph.errors import BondGraphError
 
     parser = build_parser()
@@ -40,16 +54,32 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    cmd = f"bondleg {args.command}"
     try:
         return int(args.func(args) or 0)
     except BondGraphError as err:
-        print(f"bondleg {args.command}: error: {err}", file=sys.stderr)
-        return 1
+        print(f"{cmd}: error: {_one_line(err)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{cmd}: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:  # e.g. `bondleg equations ... | head`
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as err:
+        where = f" ({err.filename})" if getattr(err, "filename", None) else ""
+        print(f"{cmd}: error: {err.strerror or err}{where}", file=sys.stderr)
+        return 1
+    except (RecursionError, MemoryError) as err:
+        print(f"{cmd}: error: the input is too large or too deeply nested ({type(err).__name__})",
+              file=sys.stderr)
+        return 2
+    except Exception as err:  # noqa: BLE001 - a bug: one line, the traceback on request
+        if os.environ.get("BONDLEG_DEBUG"):
+            raise
+        print(f"{cmd}: internal error: {type(err).__name__}: {_one_line(err)} (a bug; rerun "
+              "with BONDLEG_DEBUG=1 for the traceback and report it)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

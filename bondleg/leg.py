@@ -1,8 +1,11 @@
-"""Simulating the Linkage Leg: phases, the full step, zeroed elements, the hip-torque replay.
+"""The Linkage Leg from Python: its phases, the full step, zeroed elements, the hip-torque replay.
 
-One compiled kernel serves every phase and every zeroed combination: the phase
-is a parameter choice (:func:`leg_models.linkage_leg.param_values`) and zeroing
-an element of S = {m1, m2, m3, m4, mrobot, I3, I4} sets its parameter to 0.
+A thin layer over the generic :class:`bondleg.runtime.Model` of the built-in
+``linkage-leg`` (:func:`leg_models.linkage_leg.model_spec`): every phase and
+every zeroed combination runs on one compiled kernel (the phase is a parameter
+choice, zeroing an element of S = {m1, m2, m3, m4, mrobot, I3, I4} sets its
+parameter to 0). What this adds is the leg's own view of a run: hip and knee
+angles, the hip path relative to the start.
 
 Events (compiled with the model)::
 
@@ -12,8 +15,8 @@ Events (compiled with the model)::
 Swing hip torque: the full model runs the closed-loop law
 ``tau = J_hip (kp (th_td - th1) - kd th1')``; a simplified model (some element
 zeroed) replays the full model's recorded torque scaled by the ratio of hip
-inertias ``J_hip,simplified / J_hip,full`` (open loop, REFERENCE.md section 3),
-or, with ``hip="closed"``, runs the law with its own ``J_hip``.
+inertias ``J_hip,simplified / J_hip,full`` (open loop, the paper's rule), or,
+with ``hip="closed"``, runs the law with its own ``J_hip``.
 """
 
 from __future__ import annotations
@@ -25,50 +28,56 @@ import numpy as np
 
 from bondgraph.errors import ModelError
 from leg_models import linkage_leg as LL
-from leg_models.parameters import LegParameters, load_case
+from leg_models.linkage_leg import LIFTOFF, TOUCHDOWN  # noqa: F401 - re-exported
+from leg_models.parameters import LegParameters
+
+from .runtime import grid
 
 __all__ = [
     "LegRun",
     "StepRun",
+    "leg_model",
     "leg_system",
     "compiled_leg",
+    "parameter_set",
     "phase_inputs",
     "simulate_phase",
     "simulate_step",
     "swing_torque",
-    "STANCE_T_MAX",
 ]
 
-STANCE_T_MAX = 1.0  # a stance that has not lifted off by then is reported as such
-
-LIFTOFF = "-(e_ground_ky + e_ground_cy)"
-TOUCHDOWN = "hip_y + (a1 + a5)*sin(thigh_theta) + a4*sin(tibia_theta)"
-
 
 @functools.lru_cache(maxsize=1)
+def leg_model():
+    """The built-in ``linkage-leg`` :class:`~bondleg.runtime.Model` (one per process)."""
+    from .runtime import load_model
+
+    return load_model("linkage-leg")
+
+
 def leg_system():
-    """The derived Linkage Leg (cached in this process)."""
-    from bondgraph import derive
-
-    return derive(LL.build())
+    """The derived Linkage Leg (disk-cached)."""
+    return leg_model().system()
 
 
-@functools.lru_cache(maxsize=1)
 def compiled_leg():
     """The compiled Linkage Leg with its lift-off and touchdown events (disk-cached kernels)."""
-    import codegen
-
-    return codegen.compile_model(
-        leg_system(),
-        events=[
-            codegen.EventSpec("liftoff", LIFTOFF, terminal=True, direction=-1),
-            codegen.EventSpec("touchdown", TOUCHDOWN, terminal=True, direction=-1),
-        ],
-    )
+    return leg_model().compiled()
 
 
-def _lp(case) -> LegParameters:
-    return case if isinstance(case, LegParameters) else load_case(case)
+_PSETS: dict = {}
+
+
+def parameter_set(case):
+    """The ParameterSet of a case number, a case name, a file path or a LegParameters."""
+    if isinstance(case, LegParameters):
+        hit = _PSETS.get(id(case))
+        if hit is None or hit[0] is not case:
+            if len(_PSETS) > 32:
+                _PSETS.clear()
+            hit = _PSETS[id(case)] = (case, LL.parameter_set(case))
+        return hit[1]
+    return leg_model().parameter_set(case)
 
 
 def _check_zero(zero) -> tuple:
@@ -96,7 +105,8 @@ class LegRun:
     t : ndarray, shape (n,)
     x : ndarray, shape (n, n_states)
     th1, th2 : ndarray, shape (n,)
-        Hip and knee angles (rad), REFERENCE.md section 2.
+        Hip and knee angles (rad): ``th1`` the thigh from the body's x axis, ``th2``
+        the tibia relative to the thigh.
     hip : ndarray, shape (n, 2)
         Hip O0 position relative to its position at the start of the run (m).
     status : int
@@ -105,7 +115,7 @@ class LegRun:
     t_end : float
         Where the run ended (the event time for a terminal event).
     y : ndarray or None
-        Outputs (every bond's effort, flow, power) when asked for.
+        Outputs (every bond's effort, flow, power, and the named ones) when asked for.
     params : dict
         The parameter values used.
     """
@@ -128,6 +138,7 @@ class LegRun:
     n_rhs: int = 0
     method: str = "dopri5"
     t_events: dict = field(default_factory=dict)
+    x_events: dict = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -146,6 +157,21 @@ class LegRun:
                 f"t_end={self.t_end:.6g}, status={self.status}: {self.message})")
 
 
+def _leg_run(run, zero=()) -> LegRun:
+    names = run.state_names
+    th1, th2 = LL.hip_knee(run.x, names)
+    idx = {n: i for i, n in enumerate(names)}
+    hip = run.x[:, [idx["hip_x"], idx["hip_y"]]]
+    if len(hip):
+        hip = hip - hip[0]
+    return LegRun(
+        phase=run.phase, case=run.parameter_set, zero=tuple(zero), t=run.t, x=run.x, th1=th1,
+        th2=th2, hip=hip, status=run.status, message=run.message, t_end=run.t_end, y=run.y,
+        output_names=run.output_names, params=dict(run.values), state_names=names,
+        n_rhs=run.n_rhs, method=run.method, t_events=dict(run.t_events),
+        x_events=dict(run.x_events))
+
+
 def swing_torque(lp: LegParameters, t, x, state_names, j_hip: float | None = None) -> np.ndarray:
     """The closed-loop hip torque ``J_hip (kp (th_td - th1) - kd th1')`` along a trajectory."""
     idx = {n: i for i, n in enumerate(state_names)}
@@ -155,15 +181,13 @@ def swing_torque(lp: LegParameters, t, x, state_names, j_hip: float | None = Non
     return J * (lp.hip_kp * (lp.hip_th_td - th1) - lp.hip_kd * w1)
 
 
-@functools.lru_cache(maxsize=8)
-def _full_swing_torque(case_key, rtol, atol):
-    lp = _lp(case_key)
-    run = simulate_phase(lp, "swing", dt=1e-3, rtol=rtol, atol=atol, hip="closed")
-    return run.t.copy(), swing_torque(lp, run.t, run.x, run.state_names)
+def full_swing_torque(case, rtol: float = 1e-10, atol: float = 1e-12):
+    """The full leg's recorded swing hip torque ``(t, tau)`` on the 1 ms grid (cached)."""
+    return LL.swing_torque_history(leg_model(), parameter_set(case), rtol, atol)
 
 
-def phase_inputs(lp: LegParameters, phase: str, zero=(), hip: str = "replay",
-                 rtol: float = 1e-10, atol: float = 1e-12, overrides: dict | None = None):
+def phase_inputs(lp, phase: str, zero=(), hip: str = "replay", rtol: float = 1e-10,
+                 atol: float = 1e-12, overrides: dict | None = None):
     """Parameter values and the input table of a phase with `zero` removed.
 
     Returns
@@ -175,32 +199,15 @@ def phase_inputs(lp: LegParameters, phase: str, zero=(), hip: str = "replay",
     zero = _check_zero(zero)
     if hip not in ("replay", "closed"):
         raise ModelError(f"`hip` must be 'replay' or 'closed', got {hip!r}")
-    j_full = lp.swing_j_hip
-    j_simple = LL.hip_inertia(lp, lp.swing_th1, lp.swing_th2, zero)
-    pv = LL.param_values(lp, phase, j_hip=j_simple if hip == "closed" else j_full)
-    for z in zero:
-        for pn in LL.ELEMENT_PARAMS[z]:
-            pv[pn] = 0.0
-    for k, v in (overrides or {}).items():
-        if k not in pv:
-            raise ModelError(f"`set`: unknown parameter {k!r}; parameters are {', '.join(pv)}")
-        pv[k] = float(v)
-    u = None
-    if phase == "swing" and zero and hip == "replay":
-        t_tab, tau = _full_swing_torque(lp, rtol, atol)
-        pv.update(kp=0.0, kd=0.0, u_scale=j_simple / j_full)
-        u = (t_tab, tau[:, None])
-    return pv, u
-
-
-def _grid(t0: float, t_end: float, dt: float) -> np.ndarray:
-    if not dt > 0:
-        raise ModelError(f"`dt` must be positive, got {dt}")
-    n = int(np.floor((t_end - t0) / dt + 1e-9))
-    te = t0 + dt * np.arange(n + 1)
-    if te[-1] < t_end - 1e-12:
-        te = np.append(te, t_end)
-    return te
+    m = leg_model()
+    ps = parameter_set(lp)
+    values = m.values(phase, ps, zero=zero, overrides=overrides)
+    ph = m.spec.phase(phase)
+    if ph.prepare is None:
+        return values, None
+    ctx = {"model": m, "phase": phase, "values": values, "zero": zero, "parameter_set": ps,
+           "overrides": dict(overrides or {}), "rtol": rtol, "atol": atol, "options": {"hip": hip}}
+    return ph.prepare(ctx)
 
 
 def simulate_phase(case=3, phase: str = "stance", *, zero=(), overrides: dict | None = None,
@@ -212,59 +219,30 @@ def simulate_phase(case=3, phase: str = "stance", *, zero=(), overrides: dict | 
     Parameters
     ----------
     case : int, str, path or LegParameters
-        1, 2, 3 (the shipped cases) or a parameter file.
+        1, 2, 3 (the shipped cases), a case name, or a parameter file.
     phase : {"stance", "swing"}
     zero : iterable of str
         Elements of S to remove (set to 0).
     overrides : dict, optional
         Parameter values to set (graph parameter names, e.g. ``{"c_ground": 0}``).
     t_end : float, optional
-        Stance: the longest it may last (default 1 s; it ends at lift-off).
-        Swing: its duration (default from the parameter file, 0.63 s).
+        Stance: the longest it may last (default the file's ``stance.t_max_s``; it ends at
+        lift-off). Swing: its duration (default the file's ``swing.duration_s``).
     dt : float
         Output grid step (rows at ``t = k dt``).
     hip : {"replay", "closed"}
         Swing hip torque of a simplified model (see the module docstring).
+    x0 : dict, optional
+        Initial state values by state name, over the phase's own initial state.
     """
     if phase not in LL.PHASES:
         raise ModelError(f"`phase` must be one of {', '.join(LL.PHASES)}, got {phase!r}")
-    lp = _lp(case)
     zero = _check_zero(zero)
-    cm = compiled_leg()
-    pv, u = phase_inputs(lp, phase, zero, hip=hip, overrides=overrides)
-    p = cm.params(**pv)
-    if x0 is None:
-        x0 = LL.initial_state(lp, phase, cm.state_names)
-    if phase == "stance":
-        t_stop = STANCE_T_MAX if t_end is None else float(t_end)
-        events = {"liftoff": {"terminal": True, "direction": -1}}
-    else:
-        t_stop = lp.swing_duration if t_end is None else float(t_end)
-        events = False
-    te = _grid(0.0, t_stop, dt)
-    r = cm.simulate(x0, te, p, u=u, events=events, outputs=outputs, rtol=rtol, atol=atol,
-                    method=method)
-    if not r.success and method == "dopri5":
-        r2 = cm.simulate(x0, te, p, u=u, events=events, outputs=outputs, rtol=rtol, atol=atol,
-                         method="rosenbrock23")
-        if r2.success:
-            r, method = r2, "rosenbrock23"
-    return _leg_run(r, lp, phase, zero, pv, method)
-
-
-def _leg_run(r, lp, phase, zero, pv, method) -> LegRun:
-    names = r.state_names
-    th1, th2 = LL.hip_knee(r.x, names)
-    idx = {n: i for i, n in enumerate(names)}
-    hip = r.x[:, [idx["hip_x"], idx["hip_y"]]]
-    if len(hip):
-        hip = hip - hip[0]
-    return LegRun(
-        phase=phase, case=lp.name, zero=tuple(zero), t=r.t, x=r.x, th1=th1, th2=th2, hip=hip,
-        status=r.status, message=r.message, t_end=r.t_reached, y=r.y,
-        output_names=r.output_names, params=pv, state_names=names, n_rhs=r.n_rhs, method=method,
-        t_events={k: v for k, v in r.t_events.items() if len(v)},
-    )
+    run = leg_model().simulate(phase, parameter_set(case), zero=zero, overrides=overrides,
+                               x0=x0, t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=method,
+                               outputs="all" if outputs else False,
+                               options={"hip": hip} if phase == "swing" else None)
+    return _leg_run(run, zero)
 
 
 @dataclass(frozen=True)
@@ -313,36 +291,34 @@ def simulate_step(case=3, *, dt: float = 1e-3, rtol: float = 1e-10, atol: float 
 
     The swing runs the closed-loop hip law; at touchdown the ground model is
     anchored at the toe, the knee spring's rest angle is the touchdown knee
-    angle, and the stance parameters take over.
+    angle, and the stance parameters take over (the ``step`` phase sequence).
     """
-    lp = _lp(case)
-    cm = compiled_leg()
-    names = cm.state_names
-    idx = {n: i for i, n in enumerate(names)}
-    pv_sw, _ = phase_inputs(lp, "swing")
-    x0 = LL.initial_state(lp, "swing", names)
-    te = _grid(0.0, swing_t_max, dt)
-    r1 = cm.simulate(x0, te, cm.params(**pv_sw), events={"touchdown": {"terminal": True, "direction": -1}},
-                     outputs=outputs, rtol=rtol, atol=atol)
-    swing = _leg_run(r1, lp, "swing", (), pv_sw, "dopri5")
-    if r1.status != 1 or not len(r1.t_events.get("touchdown", ())):
-        raise ModelError(f"the swing did not touch down within {swing_t_max} s ({r1.message})")
-    t_td = float(r1.t_events["touchdown"][0])
-    x_td = np.array(r1.x_events["touchdown"][0], float)
-    x_td[idx["q_knee"]] = 0.0
-    x_td[idx["q_ground_x"]] = 0.0
-    x_td[idx["q_ground_y"]] = 0.0
-    pv_st, _ = phase_inputs(lp, "stance")
-    grid = _grid(0.0, t_td + STANCE_T_MAX, dt)
-    te2 = np.concatenate([[t_td], grid[grid > t_td + 1e-12]])
-    r2 = cm.simulate(x_td, te2, cm.params(**pv_st),
-                     events={"liftoff": {"terminal": True, "direction": -1}},
-                     outputs=outputs, rtol=rtol, atol=atol)
-    stance_full = _leg_run(r2, lp, "stance", (), pv_st, "dopri5")
-    keep = slice(1, None)  # drop the touchdown row: rows stay on the grid t = k dt
-    stance = LegRun(**{**stance_full.__dict__, "t": stance_full.t[keep], "x": stance_full.x[keep],
-                       "th1": stance_full.th1[keep], "th2": stance_full.th2[keep],
-                       "hip": stance_full.hip[keep],
-                       "y": None if stance_full.y is None else stance_full.y[keep]})
-    t_lo = float(r2.t_events["liftoff"][0]) if len(r2.t_events.get("liftoff", ())) else float("nan")
+    m = leg_model()
+    run = m.simulate("step", parameter_set(case), dt=dt, rtol=rtol, atol=atol,
+                     t_end=swing_t_max + 1.0, outputs="all" if outputs else False)
+    if "touchdown" not in run.t_events:
+        raise ModelError(f"the swing did not touch down within {swing_t_max} s ({run.message})")
+    t_td = float(run.t_events["touchdown"][0])
+    if t_td > swing_t_max:
+        raise ModelError(f"the swing did not touch down within {swing_t_max} s (at {t_td:.4f} s)")
+    parts = []
+    for k, name in enumerate(run.segments):
+        sel = run.segment == k
+        from dataclasses import replace
+
+        part = replace(run, phase=name, t=run.t[sel], x=run.x[sel],
+                       y=None if run.y is None else run.y[sel], segment=run.segment[sel])
+        parts.append(part)
+    swing = _leg_run(parts[0])
+    stance = _leg_run(parts[1]) if len(parts) > 1 else None
+    if stance is None:
+        raise ModelError(f"the step stopped after the swing: {run.message}")
+    # the stance's hip path continues the swing's (relative to the step's start)
+    t_lo = float(run.t_events["liftoff"][0]) if "liftoff" in run.t_events else float("nan")
     return StepRun(swing=swing, stance=stance, t_touchdown=t_td, t_liftoff=t_lo)
+
+
+def _grid(t0: float, t_end: float, dt: float) -> np.ndarray:
+    if not dt > 0:
+        raise ModelError(f"`dt` must be positive, got {dt}")
+    return grid(t0, t_end, dt)

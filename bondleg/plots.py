@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["angles_figure", "step_figure", "save"]
+__all__ = ["angles_figure", "step_figure", "run_figure", "save", "guess_unit"]
 
 
 def _figure(nrows=1, ncols=2, size=(10, 3.8)):
@@ -80,3 +80,67 @@ def save(fig, path) -> None:
     if not path.lower().endswith((".png", ".svg", ".pdf")):
         raise ModelError(f"`--plot {path}`: the file must end in .png, .svg or .pdf")
     fig.savefig(path, dpi=120)
+
+
+def guess_unit(name: str, units: dict) -> str:
+    """The unit of a state or output: the model's own, else from the naming conventions."""
+    if name in units:
+        return units[name]
+    if name.endswith("theta") or name in ("th1", "th2"):
+        return "rad"
+    if name.endswith("omega"):
+        return "rad/s"
+    if name.startswith("P_"):
+        return "W"
+    if name.endswith(("_vx", "_vy")) or name.startswith("v_"):
+        return "m/s"
+    if name in ("x", "y") or name.endswith(("_x", "_y")):
+        return "m"
+    return ""
+
+
+def run_figure(run, spec=None, *, modified: bool = False, columns=None):
+    """A run's states and named outputs over time, one panel per unit (rad, rad/s, m, ...).
+
+    Parameters
+    ----------
+    run : bondleg.runtime.Run
+    spec : bondgraph.model.ModelSpec, optional
+        Gives the default columns (``spec.plot``, else every state) and the units.
+    modified : bool
+        Say in the title that parameters or the initial state were changed.
+    columns : list of str, optional
+    """
+    units = dict(getattr(spec, "units", {}) or {})
+    if columns is None:
+        columns = list(getattr(spec, "plot", ()) or ()) or list(run.state_names)
+    groups: dict = {}
+    for c in columns:
+        groups.setdefault(guess_unit(c, units), []).append(c)
+    n = len(groups)
+    fig, ax = _figure(1, n, (max(5.0, 4.6 * n), 3.8))
+    bounds = []
+    if len(run.segments) > 1:
+        for k in range(1, len(run.segments)):
+            i = int(np.argmax(run.segment == k))
+            bounds.append((run.t[i], run.segments[k]))
+    for a, (unit, cols) in zip(ax, groups.items()):
+        for c in cols:
+            a.plot(run.t, run.column(c), label=c)
+        for tb, name in bounds:
+            a.axvline(tb, color="0.5", ls="--", lw=0.8)
+            a.annotate(f"{name} from here", (tb, 1.0), xycoords=("data", "axes fraction"),
+                       fontsize="small", ha="right", va="top", rotation=90)
+        a.set(xlabel="time (s)", ylabel=unit or "value")
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize="small", loc="best")
+    title = f"{run.model}: {run.phase}, parameters {run.parameter_set}"
+    if run.zero:
+        title += f", zero {', '.join(run.zero)}"
+    if modified:
+        title += " (modified by --set/--x0/--option)"
+    if not run.success:
+        title += f"\nstopped: {run.message[:80]}"
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

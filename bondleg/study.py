@@ -183,7 +183,7 @@ def _phase_setup(lp, phase: str, dt: float):
     else:
         te = leg._grid(0.0, lp.swing_duration, dt)
         events = False
-        t_tab, tau = leg._full_swing_torque(lp, 1e-10, 1e-12)
+        t_tab, tau = leg.full_swing_torque(lp, 1e-10, 1e-12)
         u = (t_tab, tau[:, None])
         pv.update(kp=0.0, kd=0.0)  # every subset, the reference too, replays the torque
         j_full = lp.swing_j_hip
@@ -401,7 +401,7 @@ def double_pendulum_vs_leg(lp, level: int, removed, cfg: StudyConfig) -> dict:
     kept = [e for e in LL.ELEMENTS if e not in removed]
     pv = dp_params_from_kept(lp, kept)
     j_dp = dp_hip_inertia(pv, lp.swing_th1, lp.swing_th2)
-    t_tab, tau = leg._full_swing_torque(lp, 1e-10, 1e-12)
+    t_tab, tau = leg.full_swing_torque(lp, 1e-10, 1e-12)
     pv.update(kp=0.0, kd=0.0, u_scale=j_dp / lp.swing_j_hip)
     th1, th2 = lp.swing_th1, lp.swing_th2
     (vx, vy) = lp.swing_body_velocity
@@ -642,7 +642,7 @@ def sensitivity(cfg: StudyConfig) -> dict:
     out = {}
     for name, fn in SENSITIVITY_VARIANTS.items():
         lp = fn(base)
-        leg._full_swing_torque.cache_clear()
+
         res = {}
         if "swing" in cfg.phases:
             sw = step1(lp, "swing", cfg)
@@ -668,7 +668,7 @@ def sensitivity(cfg: StudyConfig) -> dict:
             res["9"] = sl["derived"]["max_diff_m"] <= 0.02
             res["9_numbers"] = [sl["derived"]["max_diff_m"], sl["fitted"]["max_diff_m"]]
         out[name] = res
-    leg._full_swing_torque.cache_clear()
+
     return out
 
 

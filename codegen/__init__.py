@@ -20,7 +20,8 @@ from .c_export import export_c
 from .cache import get_or_derive
 from .errors import CodegenCacheWarning, CodegenError
 from .generate import EventSpec
-from .model import MESSAGES, BatchResult, CompiledModel, SimulationResult, compile_model
+from .model import MESSAGES, BatchResult, CompiledModel, SimulationResult, compile_model, load_cached
 
 __all__ = ["compile_model", "CompiledModel", "SimulationResult", "BatchResult", "EventSpec",
-           "export_c", "get_or_derive", "CodegenError", "CodegenCacheWarning", "MESSAGES"]
+           "export_c", "get_or_derive", "CodegenError", "CodegenCacheWarning", "MESSAGES",
+           "load_cached"]

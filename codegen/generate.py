@@ -36,7 +36,7 @@ __all__ = ["GENERATOR_VERSION", "EventSpec", "normalize_events", "model_key", "g
            "plan_all"]
 
 #: Bump when generated code changes; part of every cache key.
-GENERATOR_VERSION = "1.4"
+GENERATOR_VERSION = "1.5"
 
 
 @dataclass(frozen=True)
@@ -200,6 +200,27 @@ def plan_all(system, events):
             "rhs": rhs_st, "outputs": out_st, "events": ev_st}
 
 
+def _unused_params(system, events) -> list:
+    """Parameters that no equation, output, event or used default expression reads."""
+    from bondgraph._symbolic import Memo, memo_free_symbols
+
+    cache = Memo()
+    used = set()
+    for e in (*system.M, *system.F, *system.outputs.values(), *(ev.expr for ev in events)):
+        used |= {s.name for s in memo_free_symbols(e, cache)}
+    exprs = dict(system.param_default_exprs or {})
+    changed = True
+    while changed:  # a parameter read by the default of a used one is used
+        changed = False
+        for name, e in exprs.items():
+            if name in used:
+                for s in sp.sympify(e, strict=True).free_symbols:
+                    if s.name not in used:
+                        used.add(s.name)
+                        changed = True
+    return [p for p in system.param_names if p not in used]
+
+
 def _default_exprs(system, R):
     """Derived parameter defaults as Python expressions in ``ps_i`` names."""
     out = {}
@@ -254,6 +275,7 @@ def generate_module(system, events, key: str) -> str:
         "kinematic_rows": list(plan["kin"]),
         "dynamic_rows": list(plan["dyn"]),
         "factorisation": ("LDLT" if plan["symmetric"] else "LU") if plan["dyn"] else "none",
+        "unused_params": _unused_params(system, events),
         "autonomous": (not uses_t) and nu == 0,
     }
     # user text (names) reaches the module only through repr(): a valid literal whatever it holds

@@ -732,3 +732,25 @@ def compile_model(system, events=None) -> CompiledModel:
     key = model_key(system, evs)
     mod, hit, body = cache.load_module(key, lambda: generate_module(system, evs, key))
     return CompiledModel(mod, key, hit, body)
+
+
+def load_cached(key: str):
+    """The compiled model whose kernel key is `key`, from the disk cache; None if absent.
+
+    Needs neither sympy nor the model's equations: the kernel module is imported
+    directly (its checksum is verified first).
+    """
+    path = cache.module_path(key)
+    if not path.is_file():
+        return None
+    try:
+        body = cache._unwrap(path.read_text(), key)
+    except (OSError, UnicodeDecodeError):
+        return None
+    if body is None:
+        return None
+    try:
+        mod = cache.load_source(key, body)
+    except Exception:  # noqa: BLE001 - a broken entry is rebuilt by the caller
+        return None
+    return CompiledModel(mod, key, True, body)

@@ -38,12 +38,11 @@ import math
 
 import numpy as np
 
-from bondgraph import BondGraph, C, R
-
-from .rigid_body import hip_motor, joint_torque, planar_body, point_mass, revolute
-
 __all__ = [
     "build",
+    "model_spec",
+    "parameter_set",
+    "initial_state_values",
     "ELEMENTS",
     "ELEMENT_PARAMS",
     "PHASES",
@@ -65,8 +64,8 @@ PHASES = ("stance", "swing")
 GEOMETRY = ("a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "x3")
 
 
-def build(name: str = "linkage-leg", *, without: tuple = ()) -> BondGraph:
-    """The Linkage Leg bond graph (defaults: case 3 of REFERENCE.md, stance parameters).
+def build(name: str = "linkage-leg", *, without: tuple = ()):
+    """The Linkage Leg bond graph (defaults: case 3, stance parameters).
 
     Parameters
     ----------
@@ -75,7 +74,10 @@ def build(name: str = "linkage-leg", *, without: tuple = ()) -> BondGraph:
         without translational inertias and weight; ``"I3"``: the foot without
         rotational inertia). For checking that zeroing them at run time is the same.
     """
+    from bondgraph import BondGraph, C, R
     from bondgraph.errors import ModelError
+
+    from .rigid_body import hip_motor, joint_torque, planar_body, point_mass, revolute
 
     bad = [w for w in without if w not in ELEMENTS or w == "mrobot"]
     if bad:
@@ -91,6 +93,8 @@ def build(name: str = "linkage-leg", *, without: tuple = ()) -> BondGraph:
     )
     units = dict(k_knee="N m/rad", k_ground="N/m", c_ground="N s/m", J_hip="kg m^2", kp="1/s^2",
                  kd="1/s", th_td="rad", g="m/s^2")
+    # a2 (O1O4) and a7 (O3O5) follow from the parallelogram: a2 = a1 - a3, a7 = a5 + a6
+    defaults.update(a2="a1 - a3", a7="a5 + a6")
     for k, v in defaults.items():
         unit = units.get(k, "m" if k in GEOMETRY else ("kg" if k.startswith("m") else "kg m^2"))
         g.param(k, v, unit=unit)
@@ -174,6 +178,17 @@ def initial_state(lp, phase: str, state_names) -> np.ndarray:
     the swing initial state with the hip at the height that puts the toe on the
     ground (``y = 0``), as just after lift-off.
     """
+    values = initial_state_values(lp, phase)
+    missing = [n for n in state_names if n not in values]
+    if missing:
+        from bondgraph.errors import ModelError
+
+        raise ModelError(f"initial_state: unknown states {missing} (is this the Linkage Leg model?)")
+    return np.array([values[n] for n in state_names], dtype=float)
+
+
+def initial_state_values(lp, phase: str) -> dict:
+    """The initial state of a phase as ``{state name: value}`` (see :func:`initial_state`)."""
     if phase == "stance":
         (x, y, th1, th2), (vx, vy, d1, d2) = lp.stance_q0, lp.stance_qd0
         toe = np.array([x, y]) + lp.toe_from_hip(th1, th2)
@@ -184,17 +199,11 @@ def initial_state(lp, phase: str, state_names) -> np.ndarray:
         toe = lp.toe_from_hip(th1, th2)
         x, y = 0.0, -toe[1]
         qk, qx, qy = th2 - lp.knee_rest, 0.0, 0.0
-    values = dict(
+    return dict(
         thigh_omega=d1, tibia_omega=d1 + d2, robot_vx=vx, robot_vy=vy, q_knee=qk,
         q_ground_x=qx, q_ground_y=qy, thigh_theta=th1, tibia_theta=th1 + th2, foot_theta=th1,
         tendon_theta=th1 + th2, hip_x=x, hip_y=y,
     )
-    missing = [n for n in state_names if n not in values]
-    if missing:
-        from bondgraph.errors import ModelError
-
-        raise ModelError(f"initial_state: unknown states {missing} (is this the Linkage Leg model?)")
-    return np.array([values[n] for n in state_names], dtype=float)
 
 
 def hip_inertia(lp, th1: float, th2: float, zero=()) -> float:
@@ -249,3 +258,168 @@ def loop_residual(x: np.ndarray, state_names, p: dict) -> np.ndarray:
     via_tendon = p["a3"] * u(th_thigh) + p["a8"] * u(th_tendon)
     via_foot = p["a1"] * u(th_thigh) + p["a4"] * u(th_tibia) - p["a6"] * u(th_foot)
     return np.linalg.norm(via_tendon - via_foot, axis=-1)
+
+
+# ----------------------------------------------------------------------------------------------
+# The model description every command shares (bondgraph.model.ModelSpec)
+# ----------------------------------------------------------------------------------------------
+LIFTOFF = "-(e_ground_ky + e_ground_cy)"
+TOUCHDOWN = "hip_y + (a1 + a5)*sin(thigh_theta) + a4*sin(tibia_theta)"
+#: the loop gap of the parallelogram (m): O5 reached through the tendon minus through the foot
+LOOP_GAP = ("sqrt((a3*cos(thigh_theta) + a8*cos(tendon_theta) - a1*cos(thigh_theta)"
+            " - a4*cos(tibia_theta) + a6*cos(foot_theta))**2"
+            " + (a3*sin(thigh_theta) + a8*sin(tendon_theta) - a1*sin(thigh_theta)"
+            " - a4*sin(tibia_theta) + a6*sin(foot_theta))**2)")
+#: the largest loop gap an initial state may have (m)
+LOOP_TOLERANCE = 1e-9
+
+
+def parameter_set(lp):
+    """The :class:`~bondgraph.model.ParameterSet` of a :class:`LegParameters` (one case file)."""
+    from bondgraph.model import ParameterSet
+
+    stance, swing = param_values(lp, "stance"), param_values(lp, "swing")
+    common = {k: v for k, v in stance.items() if swing.get(k) == v}
+    return ParameterSet(
+        name=lp.name, values=common,
+        phase_values={"stance": {k: v for k, v in stance.items() if k not in common},
+                      "swing": {k: v for k, v in swing.items() if k not in common}},
+        initial_states={"stance": initial_state_values(lp, "stance"),
+                        "swing": initial_state_values(lp, "swing")},
+        durations={"stance": lp.stance_t_max, "swing": lp.swing_duration},
+        source=lp.path, doc=f"Linkage Leg parameter set {lp.name}", data=lp)
+
+
+def _relations(v: dict) -> list:
+    """The parallelogram: tibia = tendon (a4 = a8), O1O4 = O2O5 (a1 - a3 = a6), 0 <= x3 <= a7."""
+    from .parameters import PARALLELOGRAM_TOLERANCE_M as tol
+
+    out = []
+    if abs(v["a4"] - v["a8"]) > tol:
+        out.append(f"`a8` (tendon O4O5) = {v['a8']:g} must equal `a4` (tibia O1O2) = {v['a4']:g} "
+                   "for the four-bar to be a parallelogram")
+    if abs(v["a1"] - v["a3"] - v["a6"]) > tol:
+        out.append(f"`a1` - `a3` (O1O4) = {v['a1'] - v['a3']:g} must equal `a6` (O2O5) = "
+                   f"{v['a6']:g} for the four-bar to be a parallelogram")
+    if v["a3"] >= v["a1"]:
+        out.append(f"`a3` (O0O4) = {v['a3']:g} must be shorter than the thigh `a1` = {v['a1']:g}")
+    if v["x3"] > v["a5"] + v["a6"]:
+        out.append(f"`x3` = {v['x3']:g}: the foot's centre lies on O3O5, so x3 <= a5 + a6 = "
+                   f"{v['a5'] + v['a6']:g}")
+    return out
+
+
+def _state_check(x: dict, v: dict) -> list:
+    gap = float(loop_residual(np.array([x[n] for n in x]), list(x), v))
+    if gap > LOOP_TOLERANCE:
+        return [f"the four-bar loop (O5 through the tendon vs through the foot) is open by "
+                f"{gap:.3g} m (limit {LOOP_TOLERANCE:g} m); thigh_theta must equal foot_theta and "
+                "tibia_theta must equal tendon_theta"]
+    return []
+
+
+def _assemble(x: dict, v: dict, given: set) -> dict:
+    """Close the parallelogram from the thigh and tibia angles (foot = thigh, tendon = tibia)."""
+    x = dict(x)
+    for dep, ind in (("foot_theta", "thigh_theta"), ("tendon_theta", "tibia_theta")):
+        if dep not in given:
+            x[dep] = x[ind]
+    return x
+
+
+def _swing_prepare(ctx):
+    """Swing hip torque of a simplified leg: replay the full leg's (default) or close the loop.
+
+    ``hip = "replay"``: the full model's closed-loop torque history, recorded once per
+    parameter set, drives the simplified leg open loop, scaled by the ratio of hip inertias
+    ``J_hip,simplified / J_hip,full`` (``u_scale``). ``hip = "closed"``: the law runs with the
+    simplified leg's own ``J_hip``. The full leg (nothing zeroed) always runs the closed law.
+    """
+    lp = ctx["parameter_set"].data
+    values, zero = dict(ctx["values"]), ctx["zero"]
+    if lp is None or not zero:
+        return values, None
+    j_full = lp.swing_j_hip
+    j_simple = hip_inertia(lp, lp.swing_th1, lp.swing_th2, zero)
+    if ctx["options"]["hip"] == "closed":
+        if "J_hip" not in ctx["overrides"]:
+            values["J_hip"] = j_simple
+        return values, None
+    t_tab, tau = swing_torque_history(ctx["model"], ctx["parameter_set"], ctx["rtol"], ctx["atol"])
+    values.update(kp=0.0, kd=0.0, u_scale=j_simple / j_full)
+    return values, (t_tab, tau[:, None])
+
+
+_TORQUE_CACHE: dict = {}
+
+
+def swing_torque_history(model, pset, rtol: float = 1e-10, atol: float = 1e-12):
+    """The full leg's closed-loop swing hip torque on its 1 ms grid: ``(t, tau)`` (cached)."""
+    lp = pset.data
+    key = (id(model), id(pset), rtol, atol)
+    hit = _TORQUE_CACHE.get(key)
+    if hit is None or hit[0] is not pset:
+        run = model.simulate("swing", params=pset, dt=1e-3, rtol=rtol, atol=atol, outputs=False)
+        idx = {n: i for i, n in enumerate(run.state_names)}
+        th1, w1 = run.x[:, idx["thigh_theta"]], run.x[:, idx["thigh_omega"]]
+        tau = lp.swing_j_hip * (lp.hip_kp * (lp.hip_th_td - th1) - lp.hip_kd * w1)
+        if len(_TORQUE_CACHE) > 16:
+            _TORQUE_CACHE.clear()
+        _TORQUE_CACHE[key] = hit = (pset, run.t.copy(), tau)
+    return hit[1], hit[2]
+
+
+def model_spec():
+    """The Linkage Leg as a :class:`~bondgraph.model.ModelSpec`: phases stance, swing, step."""
+    from bondgraph.model import (
+        NONNEGATIVE,
+        POSITIVE,
+        Bound,
+        EventDef,
+        ModelSpec,
+        Phase,
+        PhaseSequence,
+        Transition,
+    )
+
+    from .parameters import PARAMS_DIR, load_case
+
+    sets = {}
+    for path in sorted(PARAMS_DIR.glob("case*.json")):
+        ps = parameter_set(load_case(path))
+        sets[path.stem] = ps
+    bounds = {k: POSITIVE for k in ("a1", "a3", "a4", "a5", "a6", "a8")}
+    bounds["x3"] = Bound(0.0, why="the foot's centre lies on O3O5")
+    for k in ("m1", "m2", "m3", "m4", "mrobot", "I1", "I2", "I3", "I4", "g", "k_knee", "k_ground",
+              "c_ground", "J_hip", "kp", "kd"):
+        bounds[k] = NONNEGATIVE
+    phases = {
+        "stance": Phase("stance", doc="toe held by the ground model, knee spring on; ends at "
+                        "lift-off", events={"liftoff": {"terminal": True, "direction": -1}},
+                        t_end=1.0, dt=1e-3, x0="stance"),
+        "swing": Phase("swing", doc="knee free, no ground force, hip law on; body in flight",
+                       events={}, t_end=0.63, dt=1e-3, x0="swing", options={"hip": ("replay", "closed")},
+                       prepare=_swing_prepare),
+        "step": PhaseSequence("step", ("swing", "stance"), (Transition(
+            "touchdown", {"q_knee": 0.0, "q_ground_x": 0.0, "q_ground_y": 0.0},
+            doc="the ground model anchors at the toe; the knee spring rests at the touchdown angle"),),
+            doc="swing until the toe touches down, then stance until lift-off (the paper's Fig. 4)",
+            t_max=2.5),
+    }
+    return ModelSpec(
+        name="linkage-leg",
+        description="the Linkage Leg: five rigid bodies, closed four-bar, knee spring, toe-ground model",
+        build=build, parameter_sets=sets, default_parameter_set="case3",
+        load_parameter_set=lambda path: parameter_set(load_case(path)),
+        phases=phases, default_phase="stance",
+        events={"liftoff": EventDef(LIFTOFF, True, -1, "vertical ground force back to 0"),
+                "touchdown": EventDef(TOUCHDOWN, True, -1, "toe height falls through 0")},
+        outputs={"th1": "thigh_theta", "th2": "tibia_theta - thigh_theta",
+                 "toe_x": "hip_x + (a1 + a5)*cos(thigh_theta) + a4*cos(tibia_theta)",
+                 "toe_y": TOUCHDOWN, "loop_gap": LOOP_GAP},
+        removable=dict(ELEMENT_PARAMS), bounds=bounds, relations=_relations,
+        state_check=_state_check, assemble=_assemble, plot=("th1", "th2", "hip_x", "hip_y"),
+        units={"th1": "rad", "th2": "rad", "toe_x": "m", "toe_y": "m", "loop_gap": "m",
+               "hip_x": "m", "hip_y": "m"},
+        tolerances=(1e-10, 1e-12),
+    )

@@ -14,7 +14,9 @@ def register(sub) -> None:
         description="Generate standalone C99 (or the numba module) for a model's right-hand side "
         "and outputs: cse'd scalar code with an unrolled solve of M xdot = F.",
     )
-    p.add_argument("--model", required=True, help="a built-in model (see `bondleg models`)")
+    from ._common import add_model_argument
+
+    add_model_argument(p)
     p.add_argument("--emit", choices=("c", "python"), default="c", help="what to write (default c)")
     p.add_argument("--out", required=True, help="output directory (created if missing)")
     p.add_argument("--name", default=None, help="C symbol and file prefix (default: the model name)")
@@ -22,12 +24,13 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
+    from bondleg.runtime import load_model
 
-    from bondleg.models import get_model
+    from ._common import output_dir
 
-    system = get_model(args.model)
-    out = Path(args.out)
+    model = load_model(args.model)
+    system = model.system()
+    out = output_dir(args.out, "--out")
     if args.emit == "c":
         from codegen import export_c
 
@@ -38,7 +41,7 @@ def run(args) -> int:
     from codegen.c_export import c_identifier
     from codegen.generate import generate_module, model_key, normalize_events
 
-    evs = normalize_events(system, None)
+    evs = normalize_events(system, model.event_specs())
     body = generate_module(system, evs, model_key(system, evs))
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{c_identifier(args.name or system.name)}_kernels.py"

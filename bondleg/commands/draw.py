@@ -18,7 +18,9 @@ def register(sub) -> None:
         description="Draw a built-in model's bond graph: elements labelled kind:name, bonds "
         "with power half-arrows at the head and causal strokes at the end that receives effort.",
     )
-    p.add_argument("--model", required=True, help="a built-in model (see `bondleg models`)")
+    from ._common import add_model_argument
+
+    add_model_argument(p)
     p.add_argument("--out", required=True, help="output file, .png or .svg")
     p.add_argument("--no-causality", action="store_true", help="leave out the causal strokes")
     p.add_argument("--layout", choices=LAYOUTS, default="kamada", help="layout (default kamada)")
@@ -35,16 +37,21 @@ def run(args) -> int:
 
     from bondgraph.errors import ModelError
     from bondleg.draw import FORMATS, draw_bond_graph, save_figure
-    from bondleg.models import get_graph
+    from bondleg.runtime import load_model
+
+    from ._common import output_path
 
     ext = Path(args.out).suffix.lower()
     if ext not in FORMATS:
         raise ModelError(
             f"`--out {args.out}`: unknown file extension {ext or '(none)'!r}; use "
             f"{' or '.join(FORMATS)}")
+    output_path(args.out, "--out")
+    if args.dpi is not None and not (args.dpi > 0 and args.dpi < 5000):
+        raise ModelError(f"`--dpi {args.dpi}`: must be a positive number below 5000")
     grey = [int(g) if g.isdigit() else g for g in args.grey]
     try:
-        fig = draw_bond_graph(get_graph(args.model), causality=not args.no_causality,
+        fig = draw_bond_graph(load_model(args.model).graph(), causality=not args.no_causality,
                               grey=grey or None, highlight=args.highlight or None,
                               layout=args.layout)
     except ModelError as err:

@@ -1,4 +1,9 @@
-"""``bondleg equations --model NAME [--format text|latex|json]``: the derived equations."""
+"""``bondleg equations --model MODEL [--format text|latex|json]``: the derived equations.
+
+The text and LaTeX forms show a simplified display form of each entry (trigonometric
+identities such as ``sin^2 + cos^2 = 1`` applied, for models small enough); the JSON form
+and the compiled code keep the exact form the derivation produced.
+"""
 
 from __future__ import annotations
 
@@ -11,16 +16,18 @@ def register(sub) -> None:
         help="print the causal equations M(x, p) xdot = F(x, u, p, t) of a model",
         description="Derive and print M(x, p) xdot = F(x, u, p, t) and every bond's effort, flow and power.",
     )
-    p.add_argument("--model", required=True, help="a built-in model (see `bondleg models`)")
+    from ._common import add_model_argument
+
+    add_model_argument(p)
     p.add_argument("--format", choices=("text", "latex", "json"), default="text")
     p.add_argument("--no-outputs", action="store_true", help="text/latex: leave out the bond outputs")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from bondleg.models import get_model
+    from bondleg.runtime import load_model
 
-    system = get_model(args.model)
+    system = load_model(args.model).system()
     if args.format == "json":
         print(json.dumps(system.to_json_dict(), indent=2))
         return 0
@@ -33,7 +40,11 @@ def format_system(system, latex: bool = False, outputs: bool = True) -> str:
 
     lines = []
     n = system.n_states
-    pr = sp.latex if latex else sp.sstr
+    show = _display_form(system)
+
+    def pr(e):
+        return sp.latex(show(e)) if latex else sp.sstr(show(e))
+
     lines.append(f"% model {system.name}" if latex else f"model {system.name}")
     lines.append(("% " if latex else "") + f"states x = [{', '.join(system.state_names)}]")
     lines.append(("% " if latex else "") + f"params p = {dict(system.param_defaults)}")
@@ -42,17 +53,46 @@ def format_system(system, latex: bool = False, outputs: bool = True) -> str:
     if system.dependent:
         lines.append(("% " if latex else "") + f"dependent (derivative causality): {', '.join(system.dependent)}")
     if latex:
-        lines.append(r"M = " + sp.latex(sp.Matrix(system.M)))
-        lines.append(r"F = " + sp.latex(sp.Matrix(system.F)))
+        lines.append(r"M = " + sp.latex(sp.Matrix(system.M).applyfunc(show)))
+        lines.append(r"F = " + sp.latex(sp.Matrix(system.F).applyfunc(show)))
     else:
         lines.append("M(x, p) xdot = F(x, u, p, t):")
         for i in range(n):
             lhs = " + ".join(
-                f"({sp.sstr(system.M[i, j])})*{system.rates[j]}" for j in range(n) if system.M[i, j] != 0
+                f"({pr(system.M[i, j])})*{system.rates[j]}" for j in range(n) if system.M[i, j] != 0
             ) or "0"
-            lines.append(f"  {lhs} = {sp.sstr(system.F[i])}")
+            lines.append(f"  {lhs} = {pr(system.F[i])}")
     if outputs:
         lines.append(("% " if latex else "") + "bond outputs:")
         for k, v in system.outputs.items():
-            lines.append(f"  {k} = {pr(v)}" if not latex else f"{k} = {sp.latex(v)}")
+            lines.append(f"  {k} = {pr(v)}" if not latex else f"{k} = {pr(v)}")
     return "\n".join(lines)
+
+
+#: entries larger than this (tree nodes) are shown as derived: simplifying them takes too long
+_SIMPLIFY_LIMIT = 400
+
+
+def _display_form(system):
+    """A function giving the display form of an entry: simplified when it is small."""
+    import sympy as sp
+
+    from bondgraph._symbolic import Memo, tree_size
+
+    cache = Memo()
+    memo = {}
+
+    def show(e):
+        e = sp.sympify(e, strict=True)
+        if e in memo:
+            return memo[e]
+        r = e
+        if tree_size(e, cache) <= _SIMPLIFY_LIMIT:
+            try:
+                r = sp.simplify(sp.trigsimp(e))
+            except (TypeError, ValueError, RecursionError):
+                r = e
+        memo[e] = r
+        return r
+
+    return show

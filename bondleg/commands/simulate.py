@@ -1,119 +1,133 @@
-"""``bondleg simulate --model NAME [--set p=v ...] --t-end T [--dt DT] --out traj.csv``.
+"""``bondleg simulate --model MODEL [--phase P] [--params SET] ... --out run.csv [--plot run.png]``.
 
-Compiles the model (or loads it from the kernel cache), integrates
-``M(x, p) xdot = F(x, u, p, t)`` from ``x0`` (zero unless ``--x0 name=value``)
-and writes a CSV: a header row ``t,<states...>[,<outputs...>]`` and one row per
-output time ``0, dt, 2 dt, ..., t_end``. ``--plot fig.png`` also draws the states.
+Any model (built-in, model file, Python builder) and any of its phases, with
+the same meaning of every flag for every model. The CSV has a header row and
+one row per output time: ``t``, ``phase`` (for a phase sequence), every state,
+the model's named outputs, and with ``--outputs`` every output (``--bonds``:
+every bond's power ``P_<bond>``). Rows are at ``t = k dt``.
+
+Exit status: 0 success, 1 the integration failed (the message says why) or a
+file could not be written, 2 bad input.
 """
 
 from __future__ import annotations
 
 import sys
 
+from ._common import add_model_argument, output_path, pairs, positive
+
+PLOT_FORMATS = (".png", ".svg", ".pdf")
+
 
 def register(sub) -> None:
     p = sub.add_parser(
         "simulate",
-        help="simulate a model and write its trajectory as CSV",
-        description="Integrate a model with the compiled Dormand-Prince 5(4) (or Rosenbrock "
-        "2(3), --method rosenbrock23) integrator and write t and the states per row.",
+        help="simulate a model (any phase) and write its trajectory as CSV and/or a plot",
+        description="Integrate a model's phase with the compiled Dormand-Prince 5(4) integrator "
+        "(or the stiff method) and write t, the states and the model's named outputs per row.",
     )
-    p.add_argument("--model", required=True, help="a built-in model (see `bondleg models`)")
+    add_model_argument(p)
+    p.add_argument("--phase", default=None, help="the phase to run (default: the model's first; "
+                   "`bondleg models --model M` lists them)")
+    p.add_argument("--params", "--case", dest="params", default=None, metavar="SET",
+                   help="parameter set: a name (e.g. case3, or just 3), or a parameter file")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a parameter (repeatable)")
+                   help="override a parameter (repeatable); checked like a parameter file")
     p.add_argument("--x0", dest="x0", action="append", default=[], metavar="STATE=VALUE",
-                   help="initial value of a state (repeatable; others start at 0)")
-    p.add_argument("--t-end", type=float, default=None,
-                   help="end time in s (required, except for the Linkage Leg's phases)")
-    p.add_argument("--dt", type=float, default=None, help="output interval (default t_end/1000)")
-    p.add_argument("--out", required=True, help="CSV file to write")
-    p.add_argument("--outputs", action="store_true", help="also write the model's outputs")
-    p.add_argument("--plot", default=None, help="also save a plot of the states to this file")
+                   help="initial value of a state (repeatable), over the phase's initial state")
+    p.add_argument("--zero", default="", metavar="A,B",
+                   help="comma-separated removable elements to set to 0 (e.g. m1,I3)")
+    p.add_argument("--option", dest="options", action="append", default=[], metavar="NAME=VALUE",
+                   help="a phase option (repeatable), e.g. --option hip=closed")
+    p.add_argument("--hip", choices=("replay", "closed"), default=None,
+                   help="same as --option hip=...: the swing hip torque of a simplified Linkage Leg")
+    p.add_argument("--t-end", type=float, default=None, help="duration in s (default: the phase's)")
+    p.add_argument("--dt", type=float, default=None, help="output step in s (default: the phase's, "
+                   "else t_end/1000)")
     p.add_argument("--method", default="dopri5", choices=("dopri5", "rosenbrock23"))
-    p.add_argument("--rtol", type=float, default=1e-6)
-    p.add_argument("--atol", type=float, default=1e-9)
+    p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default: the model's)")
+    p.add_argument("--atol", type=float, default=None, help="absolute tolerance (default: the model's)")
     p.add_argument("--max-steps", type=int, default=1_000_000)
-    from bondleg.leg_cli import add_arguments
-
-    add_arguments(p)
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--outputs", action="store_true", help="also write every output of the model")
+    g.add_argument("--bonds", action="store_true", help="also write every bond's power P_<bond>")
+    p.add_argument("--out", default=None, help="CSV file to write")
+    p.add_argument("--plot", default=None, help="also save a plot (.png, .svg or .pdf)")
+    p.add_argument("--dpi", type=float, default=120.0, help="plot resolution (default 120)")
     p.set_defaults(func=run)
-
-
-def _pairs(items, flag):
-    from codegen import CodegenError
-
-    out = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep or not name.strip():
-            raise CodegenError(f"`{flag} {item}`: expected NAME=VALUE, e.g. {flag} m=1.5")
-        try:
-            out[name.strip()] = float(value)
-        except ValueError as err:
-            raise CodegenError(f"`{flag} {item}`: {value!r} is not a number") from err
-    return out
 
 
 def run(args) -> int:
     import numpy as np
 
-    from bondleg.leg_cli import LEG_MODELS, run_leg
-    from bondleg.models import get_model
-    from codegen import CodegenError, compile_model
+    from bondgraph.errors import ModelError
+    from bondleg.runtime import load_model
 
-    if args.model in LEG_MODELS:
-        return run_leg(args)
-    if args.t_end is None:
-        raise CodegenError(f"`--t-end` is required for {args.model!r}")
-    if not args.t_end > 0:
-        raise CodegenError(f"`--t-end` must be positive; got {args.t_end}")
-    dt = args.dt if args.dt is not None else args.t_end / 1000
-    if not dt > 0:
-        raise CodegenError(f"`--dt` must be positive; got {dt}")
-    sets = _pairs(args.sets, "--set")
-    x0s = _pairs(args.x0, "--x0")
-    model = compile_model(get_model(args.model))
-    p = model.params(**sets)
-    unknown = [k for k in x0s if k not in model.state_index]
-    if unknown:
-        raise CodegenError(
-            f"unknown state {', '.join(f'`{k}`' for k in unknown)} in --x0; states of "
-            f"{args.model!r}: {', '.join(model.state_names)}")
-    x0 = np.zeros(model.n_states)
-    for k, v in x0s.items():
-        x0[model.state_index[k]] = v
-    n = int(np.floor(args.t_end / dt + 1e-9)) + 1
-    t = np.arange(n) * dt
-    if t[-1] < args.t_end * (1 - 1e-12):
-        t = np.append(t, args.t_end)
-    res = model.simulate(x0, t, p=p, outputs=args.outputs, method=args.method, rtol=args.rtol,
-                         atol=args.atol, max_steps=args.max_steps)
-    cols = ["t", *model.state_names]
-    data = [res.t[:, None], res.x]
-    if args.outputs:
-        cols += list(model.output_names)
+    if args.out is None and args.plot is None:
+        raise ModelError("give `--out FILE.csv`, `--plot FILE.png`, or both")
+    out = output_path(args.out, "--out", (".csv", ".txt"))
+    plot = output_path(args.plot, "--plot", PLOT_FORMATS)
+    positive(args.dpi, "--dpi")
+    t_end = positive(args.t_end, "--t-end")
+    dt = positive(args.dt, "--dt")
+    rtol = positive(args.rtol, "--rtol")
+    atol = positive(args.atol, "--atol", zero=True)
+    if args.max_steps < 1:
+        raise ModelError(f"`--max-steps {args.max_steps}`: must be at least 1")
+    sets = pairs(args.sets, "--set")
+    x0 = pairs(args.x0, "--x0")
+    options = pairs(args.options, "--option", numbers=False)
+    if args.hip is not None:
+        if options.get("hip", args.hip) != args.hip:
+            raise ModelError("`--hip` and `--option hip=...` disagree; give one")
+        options["hip"] = args.hip
+    model = load_model(args.model)
+    spec = model.spec
+    phase = spec.phase(args.phase)
+    if dt is not None and t_end is not None and dt > t_end:
+        raise ModelError(f"`--dt {dt:g}` is longer than `--t-end {t_end:g}`")
+    res = model.simulate(phase.name, args.params, zero=args.zero, overrides=sets, x0=x0,
+                         t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=args.method,
+                         max_steps=args.max_steps, options=options or None,
+                         outputs="all" if args.outputs else ("bonds" if args.bonds else "named"))
+    cols = ["t"]
+    data = [res.t[:, None]]
+    if len(res.segments) > 1:
+        cols.append("phase")
+        data.append(res.segment[:, None].astype(float))
+    cols += list(res.state_names)
+    data.append(res.x)
+    if res.y is not None and len(res.output_names):
+        cols += list(res.output_names)
         data.append(res.y)
-    table = np.hstack(data)
-    np.savetxt(args.out, table, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
-    print(f"{args.model}: {res.message} {len(res.t)} rows -> {args.out} "
-          f"({res.n_steps} steps, {res.n_rhs} rhs evaluations)")
-    if args.plot:
-        import matplotlib
+    table = np.hstack(data) if len(res.t) else np.zeros((0, len(cols)))
+    where = f" -> {out}" if out else ""
+    if out is not None:
+        try:
+            np.savetxt(out, table, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+        except OSError as err:
+            print(f"bondleg simulate: error: cannot write `--out {out}`: {err.strerror}",
+                  file=sys.stderr)
+            return 1
+    desc = f"{model.name}, phase {res.phase}, parameters {res.parameter_set}"
+    if res.zero:
+        desc += f", zero {','.join(res.zero)}"
+    ev = "; ".join(f"{k} at {', '.join(f'{t:.6g}' for t in v[:3])} s" for k, v in res.t_events.items())
+    print(f"{desc}: {res.message}{' (' + ev + ')' if ev else ''} {len(res.t)} rows{where} "
+          f"({res.n_rhs} rhs evaluations, {res.method})")
+    if plot is not None:
+        from bondleg import plots
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(7, 4))
-        for i, name in enumerate(model.state_names):
-            ax.plot(res.t, res.x[:, i], label=name)
-        ax.set_xlabel("t [s]")
-        ax.set_title(f"{args.model}: {', '.join(f'{k}={v:g}' for k, v in sets.items()) or 'defaults'}")
-        ax.legend(loc="best", fontsize="small")
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=120)
-        plt.close(fig)
-        print(f"plot -> {args.plot}")
+        modified = bool(sets or x0 or res.zero or options)
+        fig = plots.run_figure(res, spec, modified=modified)
+        try:
+            fig.savefig(plot, dpi=args.dpi)
+        except OSError as err:
+            print(f"bondleg simulate: error: cannot write `--plot {plot}`: {err.strerror}",
+                  file=sys.stderr)
+            return 1
+        print(f"plot -> {plot}")
     if not res.success:
-        print(f"bondleg simulate: {res.message}", file=sys.stderr)
+        print(f"bondleg simulate: error: the integration failed: {res.message}", file=sys.stderr)
         return 1
     return 0

@@ -135,7 +135,7 @@ def test_cli_errors_name_the_argument(argv, match, tmp_path, capsys, monkeypatch
     import re
 
     monkeypatch.chdir(tmp_path)
-    assert main(["draw", "--model", "msd", *argv]) == 1
+    assert main(["draw", "--model", "msd", *argv]) == 2  # bad input
     err = capsys.readouterr().err
     assert re.search(match, err), err
     assert not list(tmp_path.iterdir())

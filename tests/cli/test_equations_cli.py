@@ -64,7 +64,7 @@ def test_equations_text_and_latex(fmt, capsys):
 
 
 def test_unknown_model_is_a_clear_error(capsys):
-    assert main(["equations", "--model", "double-pendulm"]) == 1
+    assert main(["equations", "--model", "double-pendulm"]) == 2  # bad input
     err = capsys.readouterr().err
     assert "no built-in model 'double-pendulm'" in err and "did you mean 'double-pendulum'" in err
 

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import subprocess
-import sys
-import types
 
 import numpy as np
 import pytest
@@ -14,14 +12,13 @@ from bondleg.cli import main
 
 @pytest.fixture
 def registry(monkeypatch, S):
-    mod = types.ModuleType("bondleg.models")
-    models = {"msd": S.msd, "double_pendulum": S.double_pendulum, "two_mass": S.two_mass}
-    mod.get_model = lambda name: models[name]()
-    mod.list_models = lambda: [(k, "") for k in models]
-    monkeypatch.setitem(sys.modules, "bondleg.models", mod)
-    import bondleg
+    """The built-in registry replaced by the hand-written test systems (DerivedSystems)."""
+    import bondleg.models as M
+    from bondgraph.model import ModelSpec
 
-    monkeypatch.setattr(bondleg, "models", mod, raising=False)
+    models = {"msd": S.msd, "double_pendulum": S.double_pendulum, "two_mass": S.two_mass}
+    monkeypatch.setattr(M, "BUILTINS", {k: (lambda k=k, f=f: ModelSpec(k, "test system", f))
+                                        for k, f in models.items()})
     return models
 
 
@@ -44,11 +41,11 @@ def test_simulate_writes_csv_and_plot(registry, compiled, tmp_path, capsys):
 def test_simulate_errors_name_the_problem(registry, tmp_path, capsys):
     rc = main(["simulate", "--model", "msd", "--set", "kk=9", "--t-end", "1",
                "--out", str(tmp_path / "a.csv")])
-    assert rc == 1
+    assert rc == 2
     assert "`kk`" in capsys.readouterr().err
     rc = main(["simulate", "--model", "msd", "--set", "k", "--t-end", "1",
                "--out", str(tmp_path / "a.csv")])
-    assert rc == 1 and "NAME=VALUE" in capsys.readouterr().err
+    assert rc == 2 and "NAME=VALUE" in capsys.readouterr().err
 
 
 def test_simulate_singular_exits_nonzero(registry, tmp_path, capsys):

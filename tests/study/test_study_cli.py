@@ -63,5 +63,5 @@ def test_resume_reuses_finished_parts(study_dir, capsys):
 
 
 def test_bad_case_is_a_clear_error(tmp_path, capsys):
-    assert main(["study", "--cases", "4", "--out", str(tmp_path), "--quiet"]) == 1
+    assert main(["study", "--cases", "4", "--out", str(tmp_path), "--quiet"]) == 2
     assert "`--cases`: 4 is not a case" in capsys.readouterr().err

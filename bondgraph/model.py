@@ -1,0 +1,371 @@
+"""One description for every model: graph, parameter sets, initial states, phases, events, outputs.
+
+A :class:`ModelSpec` is data (plus, for models written in Python, a few hooks).
+Every built-in model, every model file and the Linkage Leg is one, and the
+command line (``simulate``, ``sweep``, ``compile``, ``draw``, ``equations``,
+``study``) takes any of them. Nothing here derives or compiles; the graph is
+built only when asked for (:attr:`ModelSpec.build`), so reading a spec needs
+neither sympy nor numba.
+
+The pieces::
+
+    ModelSpec
+      build()            -> BondGraph           the model's bond graph
+      parameter_sets     name -> ParameterSet   named values of the graph parameters,
+                                                per-phase values and named initial states
+      phases             name -> Phase | PhaseSequence
+      events             name -> EventDef       compiled into the kernels
+      outputs            name -> expression     the quantities that matter (th1, loop gap, ...)
+      removable          name -> parameters     elements that `--zero` can set to 0
+      bounds             parameter -> Bound     physical ranges checked for every value
+
+How a run's parameter values are formed, in this order (later wins)::
+
+    graph defaults < parameter set values < phase.params < set.phase_values[phase]
+      < zeroed elements (0) < explicit overrides (--set)
+
+and then checked once (:meth:`ModelSpec.check_values`): bounds, then the
+model's own relations (:attr:`ModelSpec.relations`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+from .errors import ModelError
+
+__all__ = [
+    "Bound",
+    "EventDef",
+    "ParameterSet",
+    "Phase",
+    "PhaseSequence",
+    "Transition",
+    "ModelSpec",
+]
+
+
+@dataclass(frozen=True)
+class Bound:
+    """A physical range of a parameter: ``low <= v <= high`` (``<`` where strict).
+
+    Attributes
+    ----------
+    low, high : float or None
+        None: unbounded on that side.
+    strict_low, strict_high : bool
+    why : str
+        What the parameter is, for the message (``"a length"``, ``"a mass"``).
+    """
+
+    low: float | None = None
+    high: float | None = None
+    strict_low: bool = False
+    strict_high: bool = False
+    why: str = ""
+
+    def problem(self, name: str, value: float) -> str | None:
+        """The message if ``value`` is outside the range, else None."""
+        if not math.isfinite(value):
+            return f"`{name}` = {value!r}: must be a finite number"
+        lo, hi = self.low, self.high
+        bad_lo = lo is not None and (value <= lo if self.strict_low else value < lo)
+        bad_hi = hi is not None and (value >= hi if self.strict_high else value > hi)
+        if not (bad_lo or bad_hi):
+            return None
+        parts = []
+        if lo is not None:
+            parts.append(f"{'>' if self.strict_low else '>='} {lo:g}")
+        if hi is not None:
+            parts.append(f"{'<' if self.strict_high else '<='} {hi:g}")
+        what = f" ({self.why})" if self.why else ""
+        return f"`{name}` = {value!r}: must be {' and '.join(parts)}{what}"
+
+
+#: Common ranges.
+NONNEGATIVE = Bound(0.0, why="a mass, inertia, stiffness or damping cannot be negative")
+POSITIVE = Bound(0.0, strict_low=True, why="a length must be positive")
+
+
+@dataclass(frozen=True)
+class EventDef:
+    """An event function ``g(x, u, p, t) = 0``, compiled into the model's kernels.
+
+    Attributes
+    ----------
+    expr : str
+        In the state, input, parameter, output and rate names and ``t``
+        (parsed by :func:`bondgraph.expressions.parse_expression`).
+    terminal : bool
+        Default: stop at the first root.
+    direction : int
+        -1 falling, +1 rising, 0 both.
+    doc : str
+    """
+
+    expr: str
+    terminal: bool = False
+    direction: int = 0
+    doc: str = ""
+
+    def __post_init__(self):
+        if self.direction not in (-1, 0, 1):
+            raise ModelError(f"event: `direction` must be -1, 0 or +1, got {self.direction!r}")
+
+
+@dataclass(frozen=True)
+class ParameterSet:
+    """Named values of a model's parameters, and its named initial states.
+
+    Attributes
+    ----------
+    name : str
+    values : mapping of str -> float
+        Graph parameters set by this set (the rest keep their graph defaults).
+    phase_values : mapping of str -> mapping of str -> float
+        Per phase, values that override `values` in that phase (a stance knee
+        spring, a swing hip gain).
+    initial_states : mapping of str -> mapping of str -> float
+        Named initial states: state name -> value (unlisted states start at 0).
+    source : str
+        Where it came from: a file path, or ``"built-in"``.
+    doc : str
+    """
+
+    name: str
+    values: Mapping[str, float] = field(default_factory=dict)
+    phase_values: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    initial_states: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    source: str = "built-in"
+    doc: str = ""
+    #: per phase, a default duration (s) that overrides the phase's own
+    durations: Mapping[str, float] = field(default_factory=dict)
+    #: the model-specific object the set was read into (e.g. LegParameters), for hooks
+    data: Any = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One phase: a parameter choice, the events that run, how it ends, where it starts.
+
+    Attributes
+    ----------
+    name : str
+    doc : str
+    params : mapping of str -> float
+        Parameter values this phase sets (before the parameter set's own
+        ``phase_values`` for it).
+    events : mapping of str -> mapping, or None
+        The events active in this phase, each ``{"terminal": bool, "direction": int}``
+        (missing keys keep the event's defaults); events not listed are off.
+        None: every event of the model with its defaults.
+    t_end : float or None
+        Default duration (s). With a terminal event, the longest it may last.
+        None: the caller must give it.
+    dt : float or None
+        Default output step (s); None: ``t_end / 1000``.
+    x0 : str
+        The name of the parameter set's initial state this phase starts from.
+    options : mapping of str -> tuple of str
+        Choices the phase offers (``--option NAME=VALUE``), each with its
+        allowed values, the first the default; the `prepare` hook reads them
+        from ``context["options"]``.
+    prepare : callable, optional
+        Hook for models written in Python: ``prepare(context) -> (values, u)``
+        given a :class:`dict` context (``values``, ``zero``, ``parameter_set``,
+        ``overrides``, ``model``, ``phase``, ``rtol``, ``atol``); returns the
+        parameter values to use and an input table (``(times, values)`` or None).
+        The Linkage Leg's swing uses it for the hip-torque replay.
+    """
+
+    name: str
+    doc: str = ""
+    params: Mapping[str, float] = field(default_factory=dict)
+    events: Mapping[str, Mapping] | None = None
+    t_end: float | None = None
+    dt: float | None = None
+    x0: str = "default"
+    options: Mapping[str, tuple] = field(default_factory=dict)
+    prepare: Callable | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Transition:
+    """What happens between two phases of a sequence: on `event`, set `reset`, then go on."""
+
+    event: str
+    reset: Mapping[str, float] = field(default_factory=dict)
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class PhaseSequence:
+    """Phases run one after another, each ended by the event of its transition.
+
+    ``phases[k]`` runs until ``transitions[k].event``; its state at the event,
+    with ``transitions[k].reset`` applied, starts ``phases[k + 1]``. Time runs on.
+    """
+
+    name: str
+    phases: tuple
+    transitions: tuple
+    doc: str = ""
+    t_max: float = 10.0
+
+    def __post_init__(self):
+        if len(self.transitions) != len(self.phases) - 1:
+            raise ModelError(
+                f"phase sequence {self.name!r}: {len(self.phases)} phases need "
+                f"{len(self.phases) - 1} transitions, got {len(self.transitions)}")
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """A model: its bond graph and everything a run needs besides the equations.
+
+    Attributes
+    ----------
+    name : str
+        The name ``--model`` takes for a built-in (``"linkage-leg"``).
+    description : str
+    build : callable () -> BondGraph
+        Builds the graph (called only when the equations are needed).
+    source : str
+        ``"built-in"``, or the model file / Python builder it was read from.
+    parameter_sets : mapping of str -> ParameterSet
+        At least one; the first is the default unless `default_parameter_set` says.
+    default_parameter_set : str or None
+    load_parameter_set : callable (path) -> ParameterSet, optional
+        Reads a parameter file of this model's own format (the Linkage Leg's JSON).
+    phases : mapping of str -> Phase or PhaseSequence
+        At least one; the first is the default unless `default_phase` says.
+    default_phase : str or None
+    events : mapping of str -> EventDef
+    outputs : mapping of str -> str
+        Named expressions (of states, parameters, inputs, rates, ``t``) added to
+        the compiled outputs and written beside the states (``th1``, ``th2``,
+        a loop's closure gap).
+    removable : mapping of str -> tuple of str
+        Elements ``--zero`` may remove, each the parameters set to 0.
+    bounds : mapping of str -> Bound
+        Physical ranges of parameters, checked for every value however it was set.
+    relations : callable (values) -> list of str, optional
+        Further checks across parameters (a parallelogram's equal sides); each
+        returned string is a problem.
+    state_check : callable (x: dict, values: dict) -> list of str, optional
+        Checks an initial state (a closed chain's loop gap); each string is a problem.
+    assemble : callable (x: dict, values: dict, given: set) -> dict, optional
+        Completes an initial state from the coordinates given (`given`: the
+        states the user set) so that the constraints hold.
+    plot : tuple of str
+        Outputs or states to plot by default (``simulate --plot``), grouped by unit.
+    units : mapping of str -> str
+        Units of states and outputs, for plot labels and exports.
+    tolerances : (float, float) or None
+        The model's default ``(rtol, atol)`` (None: 1e-6 and 1e-9).
+    key : str
+        Extra text that identifies this model's content (a file's hash), for caches.
+    """
+
+    name: str
+    description: str
+    build: Callable
+    source: str = "built-in"
+    parameter_sets: Mapping[str, ParameterSet] = field(default_factory=dict)
+    default_parameter_set: str | None = None
+    load_parameter_set: Callable | None = field(default=None, compare=False, repr=False)
+    phases: Mapping[str, Any] = field(default_factory=dict)
+    default_phase: str | None = None
+    events: Mapping[str, EventDef] = field(default_factory=dict)
+    outputs: Mapping[str, str] = field(default_factory=dict)
+    removable: Mapping[str, tuple] = field(default_factory=dict)
+    bounds: Mapping[str, Bound] = field(default_factory=dict)
+    relations: Callable | None = field(default=None, compare=False, repr=False)
+    state_check: Callable | None = field(default=None, compare=False, repr=False)
+    assemble: Callable | None = field(default=None, compare=False, repr=False)
+    plot: tuple = ()
+    units: Mapping[str, str] = field(default_factory=dict)
+    tolerances: tuple | None = None
+    key: str = ""
+
+    def __post_init__(self):
+        if not self.parameter_sets:
+            object.__setattr__(self, "parameter_sets",
+                               {"default": ParameterSet("default", initial_states={"default": {}})})
+        if not self.phases:
+            object.__setattr__(self, "phases", {"default": Phase("default")})
+        for ph in self.phases.values():
+            if isinstance(ph, PhaseSequence):
+                for sub in ph.phases:
+                    if sub not in self.phases or isinstance(self.phases[sub], PhaseSequence):
+                        raise ModelError(
+                            f"model {self.name!r}: sequence {ph.name!r} runs {sub!r}, which is "
+                            f"not a phase of the model")
+                for tr in ph.transitions:
+                    if tr.event not in self.events:
+                        raise ModelError(
+                            f"model {self.name!r}: sequence {ph.name!r} waits for event "
+                            f"{tr.event!r}, which the model does not define")
+            elif ph.events:
+                bad = [e for e in ph.events if e not in self.events]
+                if bad:
+                    raise ModelError(
+                        f"model {self.name!r}: phase {ph.name!r} uses unknown event(s) {bad}; "
+                        f"events: {sorted(self.events) or '(none)'}")
+
+    # ------------------------------------------------------------------ lookups
+    def phase(self, name: str | None):
+        """The phase (or sequence) `name`, default when None; a clear error otherwise."""
+        if name is None:
+            name = self.default_phase or next(iter(self.phases))
+        if name not in self.phases:
+            raise ModelError(
+                f"model {self.name!r} has no phase {name!r}; its phases: "
+                f"{', '.join(self.phases)}")
+        return self.phases[name]
+
+    def parameter_set(self, ref=None) -> ParameterSet:
+        """A named parameter set, a number ``n`` for ``case<n>``, or a parameter file path."""
+        if isinstance(ref, ParameterSet):
+            return ref
+        if ref is None:
+            ref = self.default_parameter_set or next(iter(self.parameter_sets))
+        ref = str(ref)
+        if ref in self.parameter_sets:
+            return self.parameter_sets[ref]
+        if ref.isdigit() and f"case{ref}" in self.parameter_sets:
+            return self.parameter_sets[f"case{ref}"]
+        looks_like_file = ref.endswith((".json", ".toml")) or "/" in ref
+        if looks_like_file:
+            if self.load_parameter_set is None:
+                raise ModelError(
+                    f"model {self.name!r} reads no parameter files; its parameter sets: "
+                    f"{', '.join(self.parameter_sets)}; change values with --set NAME=VALUE")
+            return self.load_parameter_set(ref)
+        raise ModelError(
+            f"model {self.name!r} has no parameter set {ref!r}; its sets: "
+            f"{', '.join(self.parameter_sets)}"
+            + ("; or give a parameter file path" if self.load_parameter_set else ""))
+
+    # ------------------------------------------------------------------ checks
+    def check_values(self, values: Mapping[str, float], *, where: str = "") -> None:
+        """Bounds, then relations; raise one ModelError listing every problem."""
+        problems = []
+        for name, b in self.bounds.items():
+            if name in values:
+                p = b.problem(name, float(values[name]))
+                if p:
+                    problems.append(p)
+        for name, v in values.items():
+            if not math.isfinite(float(v)) and name not in self.bounds:
+                problems.append(f"`{name}` = {v!r}: must be a finite number")
+        if not problems and self.relations is not None:
+            problems.extend(self.relations(dict(values)))
+        if problems:
+            head = f"model {self.name!r}{' (' + where + ')' if where else ''}: "
+            if len(problems) == 1:
+                raise ModelError(head + problems[0])
+            raise ModelError(head + f"{len(problems)} problems:\n" +
+                             "\n".join(f"  - {p}" for p in problems))

@@ -1,0 +1,83 @@
+"""What the subcommands share: the model argument, NAME=VALUE pairs, checked output paths."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+from bondgraph.errors import ModelError
+
+MODEL_HELP = ("a built-in model (`bondleg models` lists them), a model file (.toml), or a Python "
+              "builder path/to/module.py:function")
+
+
+def add_model_argument(p) -> None:
+    p.add_argument("--model", required=True, metavar="MODEL", help=MODEL_HELP)
+
+
+def pairs(items, flag: str, *, numbers: bool = True) -> dict:
+    """``["m=1.5", ...]`` -> ``{"m": 1.5}``; every value finite (or a word when not `numbers`)."""
+    out = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ModelError(f"`{flag} {item}`: expected NAME=VALUE, e.g. {flag} m=1.5")
+        if name in out:
+            raise ModelError(f"`{flag}`: {name!r} is given twice")
+        if not numbers:
+            out[name] = value.strip()
+            continue
+        try:
+            v = float(value)
+        except ValueError:
+            raise ModelError(f"`{flag} {item}`: {value!r} is not a number") from None
+        if not math.isfinite(v):
+            raise ModelError(f"`{flag} {item}`: the value must be finite")
+        out[name] = v
+    return out
+
+
+def positive(value, flag: str, *, allow_none: bool = True, zero: bool = False):
+    """A positive finite float (or None), else a ModelError naming the flag."""
+    if value is None and allow_none:
+        return None
+    v = float(value)
+    if not math.isfinite(v) or v < 0 or (v == 0 and not zero):
+        raise ModelError(f"`{flag} {value}`: must be a {'non-negative' if zero else 'positive'} "
+                         "finite number")
+    return v
+
+
+def output_path(path, flag: str, suffixes=None) -> Path | None:
+    """Check, before any work is done, that `path` can be written (and has a known suffix)."""
+    if path is None:
+        return None
+    p = Path(path)
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise ModelError(f"`{flag} {path}`: unknown file type {p.suffix or '(none)'!r}; use "
+                         f"{', '.join(suffixes)}")
+    if p.exists() and p.is_dir():
+        raise ModelError(f"`{flag} {path}`: is a directory; give a file name")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise ModelError(f"`{flag} {path}`: the directory {str(parent)!r} does not exist; create "
+                         "it first")
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise ModelError(f"`{flag} {path}`: cannot write there (permission denied)")
+    return p
+
+
+def output_dir(path, flag: str) -> Path:
+    """A directory to write into: created if missing; a clear error if it is a file or read-only."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ModelError(f"`{flag} {path}`: is a file, not a directory")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ModelError(f"`{flag} {path}`: cannot create the directory ({err.strerror})") from None
+    if not os.access(p, os.W_OK):
+        raise ModelError(f"`{flag} {path}`: cannot write there (permission denied)")
+    return p

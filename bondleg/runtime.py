@@ -1,0 +1,609 @@
+"""Running any model: load it, compile it once, form its parameters and initial state, simulate.
+
+A :class:`Model` wraps a :class:`bondgraph.model.ModelSpec` (built-in, a model
+file, or a Python builder) with its derived equations and compiled kernels,
+both cached on disk::
+
+    model = load_model("linkage-leg")                  # or "fourbar.toml", "my.py:build"
+    run = model.simulate("stance", params=3, zero=["m4"])
+    run.t, run.x, run.column("th1"), run.status, run.message
+
+The path of one parameter, from a file to the kernel (every model, every command)::
+
+    ParameterSet.values            (a parameter file or named set)
+      + Phase.params               (the phase's own choice, e.g. swing: k_knee = 0)
+      + ParameterSet.phase_values  (per-set values for that phase, e.g. stance k_knee)
+      + zeroed elements            (--zero m2: m2 = 0)
+      + overrides                  (--set m2=0.7)
+      -> ModelSpec.check_values    (bounds and relations, one set of checks)
+      -> CompiledModel.params      (the runtime vector p; nothing recompiles)
+
+A cached model loads without sympy: the model's source key (its name or file
+content, and the source of the packages that build it) maps to its kernel's key
+in ``<cache>/index/``, and the kernel module is imported directly.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bondgraph.errors import ModelError
+from bondgraph.model import ModelSpec, Phase, PhaseSequence
+
+__all__ = ["Model", "Run", "load_model", "MAX_OUTPUT_VALUES", "package_digest"]
+
+#: Largest output a run may ask for: grid points x (states + outputs) values (~400 MB).
+MAX_OUTPUT_VALUES = 50_000_000
+
+_DEFAULT_RTOL, _DEFAULT_ATOL = 1e-6, 1e-9
+_PACKAGES = ("bondgraph", "codegen", "leg_models", "bondleg", "reduction")
+_DIGEST: dict = {}
+
+
+def package_digest() -> str:
+    """A hash of the source of the packages that build and compile models (once per process)."""
+    if "d" not in _DIGEST:
+        import importlib.util
+
+        h = hashlib.sha256()
+        for pkg in _PACKAGES:
+            spec = importlib.util.find_spec(pkg)
+            if spec is None or not spec.submodule_search_locations:
+                continue
+            root = Path(next(iter(spec.submodule_search_locations)))
+            for path in sorted(root.rglob("*")):
+                if path.suffix in (".py", ".json", ".toml") and "__pycache__" not in path.parts:
+                    h.update(str(path.relative_to(root.parent)).encode())
+                    h.update(path.read_bytes())
+        _DIGEST["d"] = h.hexdigest()
+    return _DIGEST["d"]
+
+
+@dataclass(frozen=True, repr=False)
+class Run:
+    """One simulation of a model's phase (or phase sequence).
+
+    Attributes
+    ----------
+    model, phase, parameter_set : str
+    t : ndarray, shape (n,)
+    x : ndarray, shape (n, n_states)
+    y : ndarray, shape (n, n_outputs) or None
+        The outputs asked for, named in `output_names`.
+    status : int
+        0 end reached, 1 a terminal event ended it, negative: failure (see `message`).
+    message : str
+    t_events, x_events : dict
+        Event times and states per event name.
+    values : dict
+        The parameter values used (the last phase's, for a sequence).
+    segment : ndarray of int, shape (n,)
+        Index of the phase each row belongs to (0 for a single phase).
+    segments : tuple of str
+        The phases, in order.
+    t_end : float
+        Where the run stopped.
+    """
+
+    model: str
+    phase: str
+    parameter_set: str
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray | None
+    state_names: tuple
+    output_names: tuple
+    status: int
+    message: str
+    t_events: dict
+    x_events: dict
+    values: dict
+    segment: np.ndarray
+    segments: tuple
+    t_end: float
+    n_rhs: int = 0
+    method: str = "dopri5"
+    zero: tuple = ()
+
+    @property
+    def success(self) -> bool:
+        return self.status >= 0
+
+    def column(self, name: str) -> np.ndarray:
+        """A state or an output by name."""
+        if name in self.state_names:
+            return self.x[:, self.state_names.index(name)]
+        if self.y is not None and name in self.output_names:
+            return self.y[:, self.output_names.index(name)]
+        known = list(self.state_names) + list(self.output_names)
+        import difflib
+
+        close = difflib.get_close_matches(name, known, n=3)
+        hint = f" (did you mean {', '.join(close)}?)" if close else ""
+        raise ModelError(f"run of {self.model!r}: no state or output {name!r}{hint}")
+
+    def __repr__(self) -> str:
+        return (f"Run({self.model}, {self.phase}, {self.parameter_set}, n={len(self.t)}, "
+                f"t_end={self.t_end:.6g}, status={self.status}: {self.message})")
+
+
+class Model:
+    """A model ready to run: its spec, equations and compiled kernels (each made once, cached).
+
+    Parameters
+    ----------
+    spec : ModelSpec
+    """
+
+    def __init__(self, spec: ModelSpec):
+        self.spec = spec
+        self.name = spec.name
+        self._system = None
+        self._compiled = None
+        self._pset_cache: dict = {}
+
+    def __repr__(self) -> str:
+        return (f"Model({self.name!r}, source={self.spec.source!r}, phases={list(self.spec.phases)}, "
+                f"parameter sets={list(self.spec.parameter_sets)})")
+
+    # ------------------------------------------------------------------ keys
+    def source_key(self) -> str:
+        """What identifies the model's equations and kernels without building them."""
+        s = self.spec
+        payload = {
+            "name": s.name, "source": s.source, "key": s.key, "packages": package_digest(),
+            "events": {k: [e.expr, bool(e.terminal), int(e.direction)] for k, e in s.events.items()},
+            "outputs": dict(s.outputs),
+        }
+        return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+    def _index_path(self) -> Path:
+        from codegen.cache import cache_dir
+
+        return cache_dir() / "index" / f"model_{self.source_key()[:32]}.json"
+
+    # ------------------------------------------------------------------ equations and kernels
+    def graph(self):
+        """The model's bond graph (built afresh)."""
+        from bondgraph import BondGraph
+
+        g = self.spec.build()
+        if not isinstance(g, BondGraph):
+            raise ModelError(f"model {self.name!r} is given as equations ({type(g).__name__}), "
+                             "not as a bond graph: there is no graph to draw or reduce")
+        return g
+
+    def system(self):
+        """The derived equations, with the model's named outputs added (cached on disk)."""
+        if self._system is None:
+            import codegen
+
+            self._system = codegen.get_or_derive(f"model:{self.source_key()}", self._derive)
+        return self._system
+
+    def _derive(self):
+        from bondgraph import DerivedSystem, derive
+
+        made = self.spec.build()
+        system = made if isinstance(made, DerivedSystem) else derive(self.graph())
+        return with_outputs(system, self.spec.outputs, self.name)
+
+    def event_specs(self):
+        from codegen import EventSpec
+
+        return [EventSpec(k, e.expr, e.terminal, e.direction) for k, e in self.spec.events.items()]
+
+    def compiled(self):
+        """The compiled model (kernels and integrators), from the cache when it is there."""
+        if self._compiled is not None:
+            return self._compiled
+        import codegen
+
+        idx = self._index_path()
+        loader = getattr(codegen, "load_cached", None)
+        if loader is not None and idx.is_file():
+            try:
+                key = json.loads(idx.read_text())["kernel"]
+            except (OSError, ValueError, KeyError, TypeError):
+                key = None
+            cm = loader(key) if isinstance(key, str) else None
+            if cm is not None:
+                self._compiled = cm
+                return cm
+        cm = codegen.compile_model(self.system(), events=self.event_specs())
+        try:
+            from codegen.cache import _atomic_write
+
+            _atomic_write(idx, json.dumps({"kernel": cm.key, "model": self.name}).encode())
+        except OSError:
+            pass  # an unwritable index only costs a derivation next time
+        self._compiled = cm
+        return cm
+
+    # ------------------------------------------------------------------ parameters and states
+    def parameter_set(self, ref=None):
+        """A parameter set by name, number or file (cached per reference)."""
+        from bondgraph.model import ParameterSet
+
+        if isinstance(ref, ParameterSet):
+            return ref
+        key = str(ref)
+        if key not in self._pset_cache:
+            self._pset_cache[key] = self.spec.parameter_set(ref)
+        return self._pset_cache[key]
+
+    def values(self, phase=None, params=None, *, zero=(), overrides=None) -> dict:
+        """The checked parameter values of a run (see the module docstring for the order)."""
+        spec = self.spec
+        ph = spec.phase(phase)
+        if isinstance(ph, PhaseSequence):
+            raise ModelError(f"{ph.name!r} is a phase sequence; ask for the values of one of its "
+                             f"phases: {', '.join(ph.phases)}")
+        pset = self.parameter_set(params)
+        cm = self.compiled()
+        values = {}
+        where = f"parameter set {pset.name!r}" + (f" ({pset.source})" if pset.source != "built-in" else "")
+        for src, vals in ((where, pset.values), (f"phase {ph.name!r}", ph.params),
+                          (f"{where} for phase {ph.name!r}", pset.phase_values.get(ph.name, {}))):
+            unknown = [k for k in vals if k not in cm.param_index]
+            if unknown:
+                raise ModelError(f"model {self.name!r}: {src} sets unknown parameter(s) "
+                                 f"{', '.join(f'`{k}`' for k in unknown)}")
+            values.update({k: float(v) for k, v in vals.items()})
+        zero = _names(zero)
+        for z in zero:
+            if z not in spec.removable:
+                avail = ", ".join(spec.removable) or "(none: this model declares no removable elements)"
+                raise ModelError(f"model {self.name!r}: `zero` names {z!r}, which is not a removable "
+                                 f"element; removable: {avail}")
+            for pn in spec.removable[z]:
+                values[pn] = 0.0
+        unused = set(cm.spec.get("unused_params", ()))
+        for k, v in (overrides or {}).items():
+            if k not in cm.param_index:
+                import difflib
+
+                close = difflib.get_close_matches(k, cm.param_names, n=3)
+                hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                raise ModelError(f"model {self.name!r}: unknown parameter `{k}`{hint}; parameters: "
+                                 f"{', '.join(cm.param_names)}")
+            if k in unused:
+                raise ModelError(
+                    f"model {self.name!r}: parameter `{k}` does not enter the equations (nothing "
+                    f"uses it, e.g. a length the others determine); setting it changes nothing")
+            try:
+                values[k] = float(v)
+            except (TypeError, ValueError) as err:
+                raise ModelError(f"parameter `{k}`: {v!r} is not a number") from err
+        full = dict(zip(cm.param_names, cm.params(**values)))
+        spec.check_values({k: full[k] for k in full}, where=f"phase {ph.name!r}, {where}")
+        return values
+
+    def initial_state(self, phase=None, params=None, *, x0=None, values=None,
+                      tol: float = 1e-9) -> np.ndarray:
+        """The checked initial state of a phase: the set's named state, `x0` overrides applied."""
+        spec = self.spec
+        ph = spec.phase(phase)
+        if isinstance(ph, PhaseSequence):
+            ph = spec.phase(ph.phases[0])
+        pset = self.parameter_set(params)
+        cm = self.compiled()
+        if ph.x0 not in pset.initial_states:
+            raise ModelError(
+                f"model {self.name!r}: parameter set {pset.name!r} has no initial state {ph.x0!r} "
+                f"(phase {ph.name!r} starts from it); its states: "
+                f"{', '.join(pset.initial_states) or '(none)'}")
+        base = pset.initial_states[ph.x0]
+        state = {n: 0.0 for n in cm.state_names}
+        unknown = [k for k in base if k not in state]
+        if unknown:
+            raise ModelError(f"model {self.name!r}: initial state {ph.x0!r} of {pset.name!r} names "
+                             f"unknown state(s) {unknown}; states: {', '.join(cm.state_names)}")
+        state.update({k: float(v) for k, v in base.items()})
+        given = set()
+        for k, v in (x0 or {}).items():
+            if k not in state:
+                raise ModelError(f"model {self.name!r}: unknown state `{k}` in x0; states: "
+                                 f"{', '.join(cm.state_names)}")
+            v = float(v)
+            if not math.isfinite(v):
+                raise ModelError(f"initial state `{k}` = {v!r}: must be finite")
+            state[k] = v
+            given.add(k)
+        if values is None:
+            values = self.values(ph.name, params)
+        full = dict(zip(cm.param_names, cm.params(**values)))
+        if spec.assemble is not None and given:
+            state = dict(spec.assemble(dict(state), full, given))
+        if spec.state_check is not None:
+            problems = spec.state_check(dict(state), full)
+            if problems:
+                raise ModelError(f"model {self.name!r}: the initial state is inconsistent: "
+                                 + "; ".join(problems))
+        return np.array([state[n] for n in cm.state_names], dtype=float)
+
+    # ------------------------------------------------------------------ simulation
+    def simulate(self, phase=None, params=None, *, zero=(), overrides=None, x0=None,
+                 t_end=None, dt=None, rtol=None, atol=None, method="dopri5", max_steps=1_000_000,
+                 outputs="named", options=None, retry_stiff=True) -> Run:
+        """Simulate a phase (or a phase sequence) of the model.
+
+        Parameters
+        ----------
+        phase : str, optional
+            Default: the model's first phase.
+        params : str or int, optional
+            Parameter set name, ``n`` for ``case<n>``, or a parameter file.
+        zero : iterable of str
+            Removable elements to set to 0.
+        overrides : dict, optional
+            Parameter values (``--set``).
+        x0 : dict, optional
+            Initial state values by state name (``--x0``).
+        t_end, dt : float, optional
+            Duration (default: the phase's) and output step (default t_end / 1000,
+            or the phase's).
+        rtol, atol : float, optional
+            Default: the model's (see :attr:`ModelSpec.tolerances`).
+        method : {"dopri5", "rosenbrock23", ...}
+        outputs : {"named", "all", "bonds", False}
+            Which outputs to compute: the model's named outputs, every output,
+            the named ones and every bond's power, or none.
+        options : dict, optional
+            Phase options (e.g. the Linkage Leg's ``{"hip": "closed"}``).
+        retry_stiff : bool
+            Retry a failed explicit run once with the stiff method.
+
+        Returns
+        -------
+        Run
+        """
+        ph = self.spec.phase(phase)
+        tol = self.spec.tolerances or (_DEFAULT_RTOL, _DEFAULT_ATOL)
+        rtol = tol[0] if rtol is None else float(rtol)
+        atol = tol[1] if atol is None else float(atol)
+        common = dict(params=params, zero=zero, overrides=overrides, rtol=rtol, atol=atol,
+                      method=method, max_steps=max_steps, outputs=outputs, options=options,
+                      retry_stiff=retry_stiff)
+        if isinstance(ph, PhaseSequence):
+            return self._simulate_sequence(ph, x0=x0, t_end=t_end, dt=dt, **common)
+        return self._simulate_phase(ph, x0=x0, t_end=t_end, dt=dt, t0=0.0, x_start=None, **common)
+
+    def _output_selection(self, outputs):
+        cm = self.compiled()
+        if outputs in (False, None):
+            return ()
+        named = tuple(k for k in self.spec.outputs if k in cm.output_names)
+        if outputs == "named":
+            return named
+        if outputs == "all":
+            return tuple(cm.output_names)
+        if outputs == "bonds":
+            return named + tuple(k for k in cm.output_names if k.startswith("P_") and k not in named)
+        raise ModelError(f"`outputs` must be 'named', 'all', 'bonds' or False, got {outputs!r}")
+
+    def _events_for(self, ph: Phase, extra_terminal: str | None = None):
+        cm = self.compiled()
+        if ph.events is None:
+            ev = {k: {} for k in cm.event_names}
+        else:
+            ev = {k: dict(v or {}) for k, v in ph.events.items()}
+        if extra_terminal is not None:
+            ev[extra_terminal] = {"terminal": True, **({} if extra_terminal not in ev else
+                                                       {k: v for k, v in ev[extra_terminal].items()
+                                                        if k != "terminal"})}
+        return ev or False
+
+    def _simulate_phase(self, ph, *, params, zero, overrides, x0, t_end, dt, rtol, atol, method,
+                        max_steps, outputs, options, retry_stiff, t0, x_start, until=None):
+        cm = self.compiled()
+        pset = self.parameter_set(params)
+        zero = _names(zero)
+        values = self.values(ph.name, params, zero=zero, overrides=overrides)
+        u = None
+        opts = _options(self.name, ph, options)
+        if ph.prepare is not None:
+            ctx = {"model": self, "phase": ph.name, "values": dict(values), "zero": zero,
+                   "parameter_set": pset, "overrides": dict(overrides or {}), "rtol": rtol,
+                   "atol": atol, "options": opts}
+            values, u = ph.prepare(ctx)
+        p = cm.params(**values)
+        if x_start is None:
+            x_init = self.initial_state(ph.name, params, x0=x0, values=values)
+        else:
+            x_init = np.asarray(x_start, dtype=float)
+        duration = t_end
+        if duration is None:
+            duration = pset.durations.get(ph.name, ph.t_end)
+        if duration is None:
+            raise ModelError(f"model {self.name!r}, phase {ph.name!r}: give the duration "
+                             f"(`t_end`, --t-end); the phase has no default")
+        duration = float(duration)
+        if not (math.isfinite(duration) and duration > 0):
+            raise ModelError(f"`t_end` must be a positive finite number of seconds, got {duration!r}")
+        step = dt if dt is not None else (ph.dt or duration / 1000)
+        step = float(step)
+        if not (math.isfinite(step) and step > 0):
+            raise ModelError(f"`dt` must be a positive finite number of seconds, got {step!r}")
+        te = grid(t0, t0 + duration, step, n_values=cm.n_states + len(self._output_selection(outputs)))
+        events = self._events_for(ph, until)
+        want = self._output_selection(outputs)
+        r = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
+                        atol=atol, method=method, max_steps=max_steps)
+        used = method
+        if not r.success and retry_stiff and method == "dopri5":
+            r2 = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
+                             atol=atol, method="rosenbrock23", max_steps=max_steps)
+            if r2.success:
+                r, used = r2, "rosenbrock23"
+        y = None
+        if want:
+            cols = [cm.output_names.index(k) for k in want]
+            y = r.y[:, cols]
+        return Run(model=self.name, phase=ph.name, parameter_set=pset.name, t=r.t, x=r.x, y=y,
+                   state_names=cm.state_names, output_names=want, status=r.status,
+                   message=r.message, t_events={k: v for k, v in r.t_events.items() if len(v)},
+                   x_events={k: v for k, v in r.x_events.items() if len(v)},
+                   values=dict(zip(cm.param_names, p)), segment=np.zeros(len(r.t), dtype=int),
+                   segments=(ph.name,), t_end=r.t_reached, n_rhs=r.n_rhs, method=used, zero=zero)
+
+    def _simulate_sequence(self, seq: PhaseSequence, *, x0, t_end, dt, **common):
+        cm = self.compiled()
+        runs, t0, x_start = [], 0.0, None
+        limit = seq.t_max if t_end is None else float(t_end)
+        for k, name in enumerate(seq.phases):
+            ph = self.spec.phase(name)
+            tr = seq.transitions[k] if k < len(seq.transitions) else None
+            remaining = limit - t0
+            if remaining <= 0:
+                break
+            r = self._simulate_phase(ph, x0=x0 if k == 0 else None, t_end=remaining, dt=dt, t0=t0,
+                                     x_start=x_start, until=tr.event if tr else None, **common)
+            runs.append(r)
+            if tr is None or not r.success:
+                break
+            if tr.event not in r.t_events:
+                r = _replace(r, status=-10, message=(
+                    f"phase {name!r} ended at t = {r.t_end:.6g} s without the event "
+                    f"{tr.event!r} that starts {seq.phases[k + 1]!r}"))
+                runs[-1] = r
+                break
+            t0 = float(r.t_events[tr.event][0])
+            xe = np.array(r.x_events[tr.event][0], dtype=float)
+            for s, v in tr.reset.items():
+                xe[cm.state_index[s]] = float(v)
+            x_start = xe
+        return _join(seq.name, runs)
+
+
+def grid(t0: float, t1: float, dt: float, *, n_values: int = 1) -> np.ndarray:
+    """Output times on the global grid ``k dt`` from `t0` to `t1`, with `t0` and `t1` included.
+
+    A phase that starts between grid points (after an event) starts at `t0`
+    and continues on ``k dt``, so the rows of consecutive phases share one grid.
+
+    Raises
+    ------
+    ModelError
+        If the grid times `n_values` values per row would exceed :data:`MAX_OUTPUT_VALUES`.
+    """
+    k0 = math.ceil(t0 / dt - 1e-9)
+    k1 = math.floor(t1 / dt + 1e-9)
+    n = max(k1 - k0 + 1, 0) + 2
+    if n * max(n_values, 1) > MAX_OUTPUT_VALUES:
+        gib = n * max(n_values, 1) * 8 / 2**30
+        raise ModelError(
+            f"the output would have {n:,} rows x {n_values} values ({gib:.3g} GiB); the limit is "
+            f"{MAX_OUTPUT_VALUES:,} values: raise `dt` or shorten `t_end`")
+    te = np.arange(k0, k1 + 1) * dt
+    eps = 1e-12 * max(1.0, abs(t1))
+    if not te.size or te[0] > t0 + eps:
+        te = np.concatenate([[t0], te])
+    else:
+        te[0] = t0
+    if te[-1] < t1 - eps:
+        te = np.append(te, t1)
+    if len(te) < 2:
+        te = np.array([t0, t1])
+    return te
+
+
+def _options(model: str, ph, options) -> dict:
+    """The phase's options with defaults, `options` checked against what the phase declares."""
+    declared = dict(getattr(ph, "options", {}) or {})
+    out = {k: v[0] for k, v in declared.items()}
+    for k, v in (options or {}).items():
+        if k not in declared:
+            have = ", ".join(f"{n} ({'|'.join(c)})" for n, c in declared.items()) or "none"
+            raise ModelError(f"model {model!r}, phase {ph.name!r}: no option {k!r}; its options: "
+                             f"{have}")
+        if v not in declared[k]:
+            raise ModelError(f"model {model!r}, phase {ph.name!r}: option {k!r} must be one of "
+                             f"{', '.join(declared[k])}, got {v!r}")
+        out[k] = v
+    return out
+
+
+def _names(zero) -> tuple:
+    if zero is None:
+        return ()
+    if isinstance(zero, str):
+        zero = zero.split(",")
+    return tuple(z.strip() for z in zero if str(z).strip())
+
+
+def _replace(run: Run, **kw) -> Run:
+    from dataclasses import replace
+
+    return replace(run, **kw)
+
+
+def _join(name: str, runs: list) -> Run:
+    first, last = runs[0], runs[-1]
+    keep = []
+    for k, r in enumerate(runs):
+        if k == 0:
+            keep.append(np.arange(len(r.t)))
+        else:  # the first row repeats the previous phase's event state at the same time
+            keep.append(np.arange(1, len(r.t)) if len(r.t) > 1 else np.arange(0))
+    t = np.concatenate([r.t[i] for r, i in zip(runs, keep)])
+    x = np.concatenate([r.x[i] for r, i in zip(runs, keep)])
+    y = None if first.y is None else np.concatenate([r.y[i] for r, i in zip(runs, keep)])
+    seg = np.concatenate([np.full(len(i), k, dtype=int) for k, i in enumerate(keep)])
+    t_events, x_events = {}, {}
+    for r in runs:
+        for k, v in r.t_events.items():
+            t_events[k] = np.concatenate([t_events.get(k, np.zeros(0)), v])
+            x_events[k] = np.concatenate([x_events.get(k, np.zeros((0, x.shape[1]))), r.x_events[k]])
+    msg = "; ".join(f"{r.phase}: {r.message}" for r in runs)
+    return Run(model=first.model, phase=name, parameter_set=first.parameter_set, t=t, x=x, y=y,
+               state_names=first.state_names, output_names=first.output_names,
+               status=last.status, message=msg, t_events=t_events, x_events=x_events,
+               values=last.values, segment=seg, segments=tuple(r.phase for r in runs),
+               t_end=last.t_end, n_rhs=sum(r.n_rhs for r in runs), method=last.method,
+               zero=first.zero)
+
+
+def with_outputs(system, outputs: dict, model_name: str = ""):
+    """The system with named output expressions added before its own outputs.
+
+    The expressions are parsed safely in the system's state, input, parameter and
+    rate names, ``t`` and the names of its existing outputs.
+    """
+    if not outputs:
+        return system
+    from dataclasses import replace
+
+    from bondgraph.expressions import check_identifier, parse_expression
+
+    names = {s.name: s for s in (*system.states, *system.inputs, *system.params, *system.rates)}
+    names[system.t.name] = system.t
+    names.update(system.outputs)
+    extra = {}
+    for k, text in outputs.items():
+        check_identifier(k, f"model {model_name!r} output", reserved=())
+        if k in system.outputs or k in names and k not in system.outputs:
+            raise ModelError(f"model {model_name!r}: output {k!r} clashes with a state, parameter, "
+                             f"input or output of the same name; rename it")
+        extra[k] = parse_expression(text, names, what=f"model {model_name!r} output `{k}`")
+    merged = dict(extra)
+    merged.update(system.outputs)
+    return replace(system, outputs=merged)
+
+
+def load_model(ref) -> Model:
+    """A :class:`Model` from a built-in name, a model file, ``module.py:function`` or a ModelSpec."""
+    if isinstance(ref, Model):
+        return ref
+    if isinstance(ref, ModelSpec):
+        return Model(ref)
+    from .models import resolve_spec
+
+    return Model(resolve_spec(str(ref)))
+
