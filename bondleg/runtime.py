@@ -234,9 +234,15 @@ class Model:
         if isinstance(ref, ParameterSet):
             return ref
         key = str(ref)
-        if key not in self._pset_cache:
-            self._pset_cache[key] = self.spec.parameter_set(ref)
-        return self._pset_cache[key]
+        hit = self._pset_cache.get(key)
+        if hit is not None and hit[1] == _file_signature(hit[0].source):
+            return hit[0]
+        if hit is not None and self.spec.load_parameter_set is not None:
+            pset = self.spec.load_parameter_set(hit[0].source)  # the file changed: read it again
+        else:
+            pset = self.spec.parameter_set(ref)
+        self._pset_cache[key] = (pset, _file_signature(pset.source))
+        return pset
 
     def values(self, phase=None, params=None, *, zero=(), overrides=None) -> dict:
         """The checked parameter values of a run (see the module docstring for the order)."""
@@ -512,6 +518,17 @@ def grid(t0: float, t1: float, dt: float, *, n_values: int = 1) -> np.ndarray:
     if len(te) < 2:
         te = np.array([t0, t1])
     return te
+
+
+def _file_signature(source: str):
+    """``(mtime_ns, size)`` of a parameter set's file, None when it is not a file."""
+    import os
+
+    try:
+        st = os.stat(source)
+    except (OSError, ValueError, TypeError):
+        return None
+    return (st.st_mtime_ns, st.st_size)
 
 
 def _options(model: str, ph, options) -> dict:

@@ -8,10 +8,15 @@ def register(sub) -> None:
         "study",
         help="run the two-step simplification study and write Table 4, rankings, claims, figures",
         description="Step 1 (the element sweep, 127 simulations per phase and case), step 2 (energy "
-        "rankings), reduced graphs, equivalent mechanisms and the paper's claims, into --out.",
+        "rankings), reduced graphs, equivalent mechanisms and the paper's claims, into --out. "
+        "Finished parts are reused when rerun into the same directory with the same inputs.",
     )
-    p.add_argument("--cases", default="1,2,3", help="comma-separated cases (default 1,2,3)")
+    p.add_argument("--cases", default="1,2,3",
+                   help="comma-separated case numbers (1,2,3), case names or Linkage Leg parameter "
+                   "files (default 1,2,3)")
     p.add_argument("--phases", default="swing,stance", help="comma-separated phases (default swing,stance)")
+    p.add_argument("--focus", default=None, help="the case the figures, reduced graphs and "
+                   "sensitivity use (default case3 when studied, else the first)")
     p.add_argument("--out", default="results", help="output directory (default results/)")
     p.add_argument("--workers", type=int, default=None,
                    help="threads for the batched simulations (default: all cores)")
@@ -22,42 +27,45 @@ def register(sub) -> None:
                    help="step 2 on every bond (default) or only the bonds of one-port elements")
     p.add_argument("--no-reduced", action="store_true", help="skip compiling the reduced graphs")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity re-checks")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bars or status lines")
     p.set_defaults(func=run)
 
 
-def _ints(text, flag):
-    from bondgraph.errors import ModelError
-
-    try:
-        return tuple(int(x) for x in text.split(",") if x.strip())
-    except ValueError as err:
-        raise ModelError(f"`{flag} {text}`: expected comma-separated integers, e.g. {flag} 1,3") from err
+def _list(text: str) -> tuple:
+    return tuple(x.strip() for x in text.split(",") if x.strip())
 
 
 def run(args) -> int:
     import os
 
+    from bondgraph.errors import ModelError
+
+    from ._common import output_dir
+
     if args.workers is not None:
         if args.workers < 1:
-            from bondgraph.errors import ModelError
-
             raise ModelError(f"`--workers {args.workers}`: must be at least 1")
         os.environ["NUMBA_NUM_THREADS"] = str(args.workers)
-    from bondleg.study import StudyConfig, _Progress, run_study
+    from bondleg.study import Progress, StudyConfig, run_study
 
-    cfg = StudyConfig(cases=_ints(args.cases, "--cases"),
-                      phases=tuple(x.strip() for x in args.phases.split(",") if x.strip()),
-                      out=args.out, r=args.r, stages=args.stages, signed=args.signed,
-                      analyse=args.analyse,
-                      reduced=not args.no_reduced, sensitivity=not args.no_sensitivity)
-    s = run_study(cfg, progress=_Progress(enabled=not args.quiet))
+    cfg = StudyConfig(cases=_list(args.cases), phases=_list(args.phases), out=args.out, r=args.r,
+                      stages=args.stages, signed=args.signed, analyse=args.analyse,
+                      reduced=not args.no_reduced, sensitivity=not args.no_sensitivity,
+                      focus=args.focus)
+    cfg.check()
+    output_dir(args.out, "--out")
+    s = run_study(cfg, progress=Progress(enabled=not args.quiet))
     t = s["timings"]
     holds = sum(1 for c in s["claims"] if c["holds"] is True)
+    evaluated = sum(1 for c in s["claims"] if c["holds"] is not None)
     print(f"study written to {os.path.abspath(args.out)}/ "
           f"(table4.md, claims.md, equivalents.md, study.json, {len(s['figures'])} figures)")
-    print(f"step 1: {t['step1_simulations']} simulations in {t['step1_s']:.2f} s; step 2: "
-          f"{t['step2_s']:.2f} s; total {t['total_s']:.1f} s; claims holding: {holds}/{len(s['claims'])}")
-    if s.get("resumed_parts"):
-        print(f"resumed {len(s['resumed_parts'])} finished parts from {args.out}/.parts")
+    parts = s["parts"]
+    reuse = (f"; reused {len(parts['reused'])} finished parts, computed {len(parts['computed'])}"
+             if parts["reused"] else "")
+    rejected = (f" ({len(parts['rejected'])} stored parts were unreadable and recomputed)"
+                if parts["rejected"] else "")
+    print(f"this run: {t['total_s']:.1f} s{reuse}{rejected}; step 1: {t['step1_simulations']} "
+          f"simulations in {t['step1_s']:.2f} s (simulation time, as computed); claims holding: "
+          f"{holds} of {evaluated} evaluated")
     return 0

@@ -57,11 +57,76 @@ def test_resume_reuses_finished_parts(study_dir, capsys):
     assert main(["study", "--cases", "3", "--phases", "stance", "--out", str(study_dir), "--quiet",
                  "--no-sensitivity"]) == 0
     out = capsys.readouterr().out
-    assert "resumed" in out
+    assert "reused" in out
     data = json.loads((study_dir / "study.json").read_text())
-    assert "step1_stance_case3" in data["resumed_parts"]
+    assert "step1_stance_case3" in data["parts"]["reused"] and not data["parts"]["computed"]
+
+
+def _summary(out):
+    d = json.loads((out / "study.json").read_text())
+    return d["table4"], d["claims"], d["equivalents"]
+
+
+def _run(out, *extra):
+    assert main(["study", "--cases", *extra, "--phases", "stance", "--out", str(out), "--quiet",
+                 "--no-sensitivity", "--no-reduced"]) == 0
+    return json.loads((out / "study.json").read_text())
+
+
+def test_resumed_equals_fresh_and_corrupt_parts_are_recomputed(tmp_path):
+    fresh = _run(tmp_path / "a", "3")
+    parts = tmp_path / "a" / ".parts"
+    # corrupt parts of every kind the issue names: a JSON list, invalid UTF-8, a null value,
+    # a directory in place of a file
+    (parts / "step1_stance_case3.json").write_text("[1, 2]")
+    (parts / "slip_case3.json").write_bytes(b"\xff\xfe not utf-8")
+    step2 = parts / "step2_stance_case3_level6.json"
+    step2.write_text(json.dumps({"key": json.loads(step2.read_text())["key"], "value": None}))
+    (parts / "step2_stance_case3_level0.json").unlink()
+    (parts / "step2_stance_case3_level0.json").mkdir()
+    resumed = _run(tmp_path / "a", "3")
+    assert set(resumed["parts"]["rejected"]) == {
+        "step1_stance_case3", "slip_case3", "step2_stance_case3_level6", "step2_stance_case3_level0"}
+    assert _summary(tmp_path / "a") == (fresh["table4"], fresh["claims"], fresh["equivalents"])
+
+
+def test_changed_case_file_is_recomputed(tmp_path):
+    import shutil
+
+    from leg_models.parameters import case_path
+
+    case = tmp_path / "heavy.json"
+    shutil.copy(case_path(3), case)
+    first = _run(tmp_path / "s", str(case))
+    assert first["cases"][0]["label"] == "case3" or first["cases"][0]["source"] == str(case)
+    data = json.loads(case.read_text())
+    data["masses"]["m2_kg"] = 3.0
+    case.write_text(json.dumps(data))
+    second = _run(tmp_path / "s", str(case))
+    assert "step1_stance_case3" in second["parts"]["computed"]
+    assert first["table4"] != second["table4"]  # the heavier tibia changes the sweep
 
 
 def test_bad_case_is_a_clear_error(tmp_path, capsys):
     assert main(["study", "--cases", "4", "--out", str(tmp_path), "--quiet"]) == 2
-    assert "`--cases`: 4 is not a case" in capsys.readouterr().err
+    assert "`--cases`: '4': model 'linkage-leg' has no parameter set '4'" in capsys.readouterr().err
+
+
+def test_empty_case_list_is_an_error(tmp_path, capsys):
+    assert main(["study", "--cases", "", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "the case list is empty" in capsys.readouterr().err
+
+
+def test_out_that_is_a_file_is_an_error(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["study", "--cases", "3", "--out", str(f), "--quiet"]) == 2
+    assert "is a file, not a directory" in capsys.readouterr().err
+
+
+def test_claims_without_evidence_are_not_evaluated(study_dir):
+    data = json.loads((study_dir / "study.json").read_text())
+    by_id = {c["id"]: c for c in data["claims"]}
+    # a stance-only study has no swing simulation: the swing claims are not evaluated
+    for cid in (2, 3, 4, 7, 8):
+        assert by_id[cid]["holds"] is None, by_id[cid]

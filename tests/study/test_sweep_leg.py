@@ -7,14 +7,16 @@ import codegen
 from bondgraph import derive
 from bondleg import leg
 from bondleg.study import StudyConfig, step1
+from bondleg.study.setup import resolve_cases
 from leg_models import linkage_leg as LL
 from leg_models.parameters import load_case
 
 
 @pytest.fixture(scope="module")
 def sweep():
-    cfg = StudyConfig(rtol=1e-11, atol=1e-12)
-    return step1(load_case(3), "stance", cfg)
+    cfg = StudyConfig(cases=("3",), rtol=1e-11, atol=1e-12)
+    (case,) = resolve_cases(cfg)
+    return step1.run(case, "stance", cfg)
 
 
 def test_sweep_shape_and_singular_status(sweep):
