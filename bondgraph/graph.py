@@ -423,7 +423,11 @@ class BondGraph:
         if isinstance(raw, (int, float)):
             return parse_expression(raw, ns, what=what)
         if isinstance(raw, sp.Basic):
-            expr = raw
+            # a sympy expression built by the caller: its symbols bind to this graph's by name
+            # (a plain Symbol("m") is the parameter m, whatever its assumptions)
+            rebind = {s_: ns[s_.name] for s_ in raw.free_symbols
+                      if s_.name in ns and isinstance(ns[s_.name], sp.Basic) and ns[s_.name] != s_}
+            expr = raw.xreplace(rebind) if rebind else raw
         elif isinstance(raw, str):
             expr = parse_expression(
                 raw, ns, what=what,

@@ -15,8 +15,15 @@ import sys
 COMMANDS = ("models", "equations", "compile", "simulate", "draw", "study", "demo")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``bondleg <command>: error: ...`` and exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="bondleg",
         description="Symbolic bond-graph model compiler for legged-robot mechanisms.",
     )
@@ -49,12 +56,25 @@ def main(argv: list[str] | None = None) -> int:
 
     from bondgraph.errors import BondGraphError
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    except KeyboardInterrupt:
+        print("bondleg: interrupted", file=sys.stderr)
+        return 130
+    except SystemExit as err:  # --help, or a malformed command line (already reported)
+        return int(err.code or 0) if not isinstance(err.code, str) else 2
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
     cmd = f"bondleg {args.command}"
+    import warnings
+
+    def one_line_warning(message, category, filename, lineno, file=None, line=None):
+        print(f"{cmd}: warning: {_one_line(message)}", file=file or sys.stderr)
+
+    saved = warnings.showwarning
+    warnings.showwarning = one_line_warning
     try:
         return int(args.func(args) or 0)
     except BondGraphError as err:
@@ -80,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{cmd}: internal error: {type(err).__name__}: {_one_line(err)} (a bug; rerun "
               "with BONDLEG_DEBUG=1 for the traceback and report it)", file=sys.stderr)
         return 1
+    finally:
+        warnings.showwarning = saved
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -499,6 +499,12 @@ def grid(t0: float, t1: float, dt: float, *, n_values: int = 1) -> np.ndarray:
     ModelError
         If the grid times `n_values` values per row would exceed :data:`MAX_OUTPUT_VALUES`.
     """
+    rows = (t1 - t0) / dt + 3  # a float first: t1/dt can overflow an integer
+    if not math.isfinite(rows) or rows * max(n_values, 1) > MAX_OUTPUT_VALUES:
+        gib = rows * max(n_values, 1) * 8 / 2**30
+        raise ModelError(
+            f"the output would have {rows:,.0f} rows x {n_values} values ({gib:.3g} GiB); the "
+            f"limit is {MAX_OUTPUT_VALUES:,} values: raise `dt` or shorten `t_end`")
     k0 = math.ceil(t0 / dt - 1e-9)
     k1 = math.floor(t1 / dt + 1e-9)
     n = max(k1 - k0 + 1, 0) + 2

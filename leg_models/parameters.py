@@ -362,16 +362,43 @@ def load_case(n_or_path: int | str | Path, *, strict: bool = False) -> LegParame
     else:
         path = Path(n_or_path)
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except OSError as err:
-        raise ModelError(f"parameter file {path}: cannot be read ({err})") from err
+        raise ModelError(f"parameter file {path}: cannot be read ({err.strerror or err})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ModelError(f"parameter file {path}: {len(raw):,} bytes; a parameter file is at most "
+                         f"{MAX_FILE_BYTES:,} bytes")
     try:
-        data = json.loads(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ModelError(f"parameter file {path}: not UTF-8 text (byte {err.start}); save it as "
+                         "UTF-8") from None
+    try:
+        data = json.loads(text, parse_int=_parse_int, parse_constant=_refuse_constant)
     except json.JSONDecodeError as err:
         raise ModelError(
             f"parameter file {path}: not valid JSON at line {err.lineno} column {err.colno}: {err.msg}"
-        ) from err
+        ) from None
+    except RecursionError:
+        raise ModelError(f"parameter file {path}: nested too deeply to be a parameter file") from None
+    except ValueError as err:
+        raise ModelError(f"parameter file {path}: {err}") from None
     return parse_parameters(data, source=str(path), strict=strict)
+
+
+#: The largest parameter file read (bytes).
+MAX_FILE_BYTES = 1_000_000
+
+
+def _parse_int(text: str):
+    if len(text.lstrip("-")) > 15:
+        raise ValueError(f"the integer {text[:20]}... has {len(text)} digits; write numbers as "
+                         "decimals within the float range")
+    return int(text)
+
+
+def _refuse_constant(name: str):
+    raise ValueError(f"{name} is not a number a parameter can take; give a finite number")
 
 
 def parse_parameters(data: Mapping[str, Any], source: str = "<dict>", *,
@@ -394,7 +421,11 @@ def parse_parameters(data: Mapping[str, Any], source: str = "<dict>", *,
         problems.append(f"`format_version`: this loader reads version {FORMAT_VERSION}, found {fv}")
 
     if unknown:
-        lines = [f"`{u}`: unknown field (a typo? see leg_models/params/README.md)" for u in unknown]
+        shown = unknown[:10]
+        lines = [f"`{u[:80]}`: unknown field (a typo? see leg_models/params/README.md)"
+                 for u in shown]
+        if len(unknown) > len(shown):
+            lines.append(f"and {len(unknown) - len(shown)} more unknown fields")
         if strict:
             problems.extend(lines)
         else:
@@ -495,6 +526,12 @@ def _check_parallelogram(a: dict[int, float], x3: float, problems: list[str]) ->
 def _hip_gains(law: Mapping[str, Any], problems: list[str]) -> tuple[float, float, float, float] | None:
     """``(kp, kd, omega_n, zeta)`` from either pair; None (and a problem) if inconsistent."""
     kp, kd, wn, zeta = (law.get(k) for k in ("kp_per_s2", "kd_per_s", "omega_n_rad_s", "zeta"))
+    for a, b, an, bn in ((kp, kd, "kp_per_s2", "kd_per_s"), (wn, zeta, "omega_n_rad_s", "zeta")):
+        if (a is None) != (b is None):
+            given, missing = (an, bn) if b is None else (bn, an)
+            problems.append(f"`swing.hip_torque_law.{given}` is given without `{missing}`; give "
+                            "both of the pair (or neither)")
+            return None
     have_gains = kp is not None and kd is not None
     have_modal = wn is not None and zeta is not None
     if not have_gains and not have_modal:
