@@ -58,83 +58,9 @@ PARALLELOGRAM_TOLERANCE_M = 1e-9
 
 _DEG = math.pi / 180.0
 
-# ----------------------------------------------------------------------------------------------
-# File schema.  A spec is (kind, constraint, unit text).  kind: "num", "vec2", "text", "prov",
-# or a nested dict (a sub-section).  constraint: None, ">=0", ">0".
-# "text" fields are free documentation; "prov" is the provenance map.
-# ----------------------------------------------------------------------------------------------
-_META = {"source": ("text", None, ""), "provenance": ("prov", None, ""), "note": ("text", None, "")}
-
-_SCHEMA: dict[str, Any] = {
-    "format": ("text", None, ""),
-    "format_version": ("int", None, ""),
-    "name": ("text", None, ""),
-    "description": ("text", None, ""),
-    "units": ("units", None, ""),
-    "geometry": {
-        **_META,
-        **{f"a{i}_m": ("num", ">0", "m") for i in range(1, 9)},
-        "x3_m": ("num", ">=0", "m"),
-    },
-    "masses": {
-        **_META,
-        **{f"m{i}_kg": ("num", ">=0", "kg") for i in range(1, 5)},
-        "mrobot_kg": ("num", ">=0", "kg"),
-    },
-    "inertias": {
-        **_META,
-        "formula": ("text", None, ""),
-        **{f"l{i}_m": ("num", ">0", "m") for i in range(1, 5)},
-        **{f"I{i}_kg_m2": ("num", ">=0", "kg m^2") for i in range(1, 5)},
-    },
-    "environment": {**_META, "g_m_s2": ("num", ">=0", "m/s^2")},
-    "stance": {
-        **_META,
-        "knee_spring_N_m_per_deg": ("num", ">=0", "N m/deg"),
-        "ground_k_N_per_m": ("num", ">=0", "N/m"),
-        "ground_c_N_s_per_m": ("num", ">=0", "N s/m"),
-        "t_max_s": ("num", ">0", "s"),
-        "initial_state": {
-            "note": ("text", None, ""),
-            "body_velocity_m_s": ("vec2", None, "m/s"),
-            "th2_deg": ("num", None, "deg"),
-            "dth1_deg_s": ("num", None, "deg/s"),
-            "dth2_deg_s": ("num", None, "deg/s"),
-            "toe_from_hip_m": ("vec2", None, "m"),
-            "toe_touchdown_m": ("vec2", None, "m"),
-        },
-    },
-    "swing": {
-        **_META,
-        "duration_s": ("num", ">0", "s"),
-        "initial_state": {
-            "note": ("text", None, ""),
-            "body_position_m": ("vec2", None, "m"),
-            "body_velocity_m_s": ("vec2", None, "m/s"),
-            "th1_deg": ("num", None, "deg"),
-            "th2_deg": ("num", None, "deg"),
-            "dth1_deg_s": ("num", None, "deg/s"),
-            "dth2_deg_s": ("num", None, "deg/s"),
-        },
-        "hip_torque_law": {
-            "note": ("text", None, ""),
-            "law": ("text", None, ""),
-            "omega_n_rad_s": ("num", ">0", "rad/s"),
-            "zeta": ("num", ">=0", ""),
-            "kp_per_s2": ("num", ">=0", "1/s^2"),
-            "kd_per_s": ("num", ">=0", "1/s"),
-            "th_td_deg": ("num", None, "deg"),
-        },
-    },
-}
-
-# Fields that may be left out (documentation, or one of two equivalent gain pairs).
-_OPTIONAL = {
-    "description", "units", "name",
-    "source", "provenance", "note", "formula", "law",
-    "omega_n_rad_s", "zeta", "kp_per_s2", "kd_per_s",
-    "l1_m", "l2_m", "l3_m", "l4_m",
-}
+#: The JSON Schema of a parameter file (field names, types, units, ranges); the cross-field
+#: rules (parallelogram, reachable touchdown, gain pairs) are checked here in Python.
+SCHEMA_PATH = PARAMS_DIR / "leg_parameters.schema.json"
 
 
 @dataclass(frozen=True)
@@ -407,18 +333,10 @@ def parse_parameters(data: Mapping[str, Any], source: str = "<dict>", *,
 
     ``source`` is the name used in error messages (normally the file path).
     """
-    problems: list[str] = []
-    unknown: list[str] = []
     if not isinstance(data, Mapping):
         raise ModelError(f"parameter file {source}: top level must be a JSON object, "
                          f"found {type(data).__name__}")
-    _check_section(data, _SCHEMA, "", problems, unknown)
-
-    if "format" in data and data.get("format") != FORMAT_NAME:
-        problems.append(f"`format`: expected {FORMAT_NAME!r}, found {data.get('format')!r}")
-    fv = data.get("format_version")
-    if isinstance(fv, int) and not isinstance(fv, bool) and fv != FORMAT_VERSION:
-        problems.append(f"`format_version`: this loader reads version {FORMAT_VERSION}, found {fv}")
+    problems, unknown = _schema_problems(data)
 
     if unknown:
         shown = unknown[:10]
@@ -588,83 +506,117 @@ def _raise(source: str, problems: list[str]) -> None:
     raise ModelError("\n".join([head] + [f"  - {p}" for p in problems]))
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+def _schema():
+    if "schema" not in _SCHEMA_CACHE:
+        _SCHEMA_CACHE["schema"] = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+    return _SCHEMA_CACHE["schema"]
 
 
-def _check_section(data: Mapping[str, Any], schema: Mapping[str, Any], prefix: str,
-                   problems: list[str], unknown: list[str]) -> None:
-    """Check ``data`` against ``schema``; append one line per problem."""
-    for key in data:
-        if key not in schema:
-            unknown.append(f"{prefix}{key}")
-    for key, spec in schema.items():
-        where = f"`{prefix}{key}`"
-        if key not in data:
-            if key not in _OPTIONAL:
-                what = "a section (JSON object)" if isinstance(spec, dict) else _describe(spec)
-                problems.append(f"{where}: missing; expected {what}")
-            continue
-        value = data[key]
-        if isinstance(spec, dict):
-            if not isinstance(value, Mapping):
-                problems.append(f"{where}: expected a section (JSON object), found {_show(value)}")
+_SCHEMA_CACHE: dict = {}
+
+
+def _schema_problems(data: Mapping[str, Any]) -> tuple[list[str], list[str]]:
+    """The schema's verdict as messages naming the field, what it expects, and what was found.
+
+    Returns ``(problems, unknown_fields)``.
+    """
+    import jsonschema
+
+    problems, unknown, reported = [], [], []
+    validator = jsonschema.Draft202012Validator(_schema())
+    for err in sorted(validator.iter_errors(data), key=lambda e: [str(p) for p in e.absolute_path]):
+        where = ".".join(str(p) for p in err.absolute_path)
+        sub = err.schema
+        if err.validator == "additionalProperties" and err.validator_value is False:
+            extra = sorted(set(err.instance) - set(sub.get("properties", {})))
+            unknown.extend(f"{where + '.' if where else ''}{k}" for k in extra)
+        elif err.validator == "required":
+            for name in sub["required"]:
+                if isinstance(err.instance, Mapping) and name not in err.instance:
+                    spec = sub["properties"][name]
+                    problems.append(f"`{where + '.' if where else ''}{name}`: missing; expected "
+                                    f"{_describe(spec)}")
+        elif err.validator == "const":
+            if where == "format_version":
+                problems.append(f"`format_version`: this loader reads version {FORMAT_VERSION}, "
+                                f"found {_show(err.instance)}")
             else:
-                _check_section(value, spec, f"{prefix}{key}.", problems, unknown)
-            continue
-        kind, constraint, unit = spec
-        if kind == "text":
-            if not isinstance(value, str):
-                problems.append(f"{where}: expected a string, found {_show(value)}")
-        elif kind == "int":
-            if not (isinstance(value, int) and not isinstance(value, bool)):
-                problems.append(f"{where}: expected an integer, found {_show(value)}")
-        elif kind == "units":
-            if not (isinstance(value, Mapping) and all(isinstance(v, str) for v in value.values())):
-                problems.append(f"{where}: expected an object of strings (unit names), found {_show(value)}")
-        elif kind == "prov":
-            ok = isinstance(value, Mapping) and all(
-                k in ("given", "RECONSTRUCTED") and isinstance(v, list) and all(isinstance(s, str) for s in v)
-                for k, v in value.items()
-            )
-            if not ok:
-                problems.append(f"{where}: expected {{\"given\": [field names], \"RECONSTRUCTED\": [field names]}}, "
-                                f"found {_show(value)}")
-        elif kind == "num":
-            if value is None and key in _OPTIONAL:
-                continue
-            if not _is_number(value):
-                problems.append(f"{where}: expected {_describe(spec)}, found {_show(value)}")
-            elif not math.isfinite(value):
-                problems.append(f"{where}: expected a finite number ({unit}), found {value!r}")
+                problems.append(f"`{where}`: expected {err.validator_value!r}, found "
+                                f"{_show(err.instance)}")
+        elif err.validator in ("minimum", "exclusiveMinimum"):
+            u = f" {sub['unit']}" if sub.get("unit") else ""
+            if err.validator == "minimum":
+                problems.append(f"`{where}`: must not be negative (expected >= 0{u}), found "
+                                f"{err.instance!r}")
             else:
-                _check_range(where, value, constraint, unit, problems)
-        elif kind == "vec2":
-            if not (isinstance(value, list) and len(value) == 2 and all(_is_number(v) for v in value)):
-                problems.append(f"{where}: expected {_describe(spec)}, found {_show(value)}")
-            elif not all(math.isfinite(v) for v in value):
-                problems.append(f"{where}: expected finite numbers ({unit}), found {value!r}")
+                problems.append(f"`{where}`: must be positive (expected > 0{u}), found "
+                                f"{err.instance!r}")
+        else:  # type, items, array length, provenance names: the field's expected form
+            field_path = list(err.absolute_path)
+            if any(field_path[:len(q)] == q for q in reported):
+                continue  # inside a field already reported
+            reported.append([p for p in field_path if not isinstance(p, int)])
+            node_schema = _schema_at(field_path)
+            value = _value_at(data, field_path)
+            problems.append(f"`{_field_of(field_path)}`: expected {_describe(node_schema)}, "
+                            f"found {_show(value)}")
+    for path, value in _numbers(data):
+        if not math.isfinite(value):
+            problems.append(f"`{'.'.join(path)}`: expected a finite number, found {value!r}")
+    return list(dict.fromkeys(problems)), unknown
 
 
-def _check_range(where: str, value: float, constraint: str | None, unit: str, problems: list[str]) -> None:
-    u = f" {unit}" if unit else ""
-    if constraint == ">=0" and value < 0:
-        problems.append(f"{where}: must not be negative (expected >= 0{u}), found {value!r}")
-    elif constraint == ">0" and value <= 0:
-        problems.append(f"{where}: must be positive (expected > 0{u}), found {value!r}")
+def _schema_at(path):
+    """The schema of the field at `path` (array indices lead to the array's own schema)."""
+    node = _schema()
+    for p in path:
+        if isinstance(p, int):
+            return node
+        node = node.get("properties", {}).get(p, {})
+        if "$ref" in node:
+            node = _schema()["$defs"][node["$ref"].rsplit("/", 1)[1]]
+    return node
 
 
-def _describe(spec: tuple) -> str:
-    kind, constraint, unit = spec
-    u = f" in {unit}" if unit else ""
-    if kind == "num":
-        rng = {">=0": " >= 0", ">0": " > 0"}.get(constraint or "", "")
+def _value_at(data, path):
+    for p in path:
+        if isinstance(p, int):
+            return data
+        data = data[p]
+    return data
+
+
+def _field_of(path) -> str:
+    return ".".join(str(p) for p in path if not isinstance(p, int))
+
+
+def _numbers(d, prefix=()):
+    if isinstance(d, Mapping):
+        for k, v in d.items():
+            yield from _numbers(v, prefix + (str(k),))
+    elif isinstance(d, list):
+        for v in d:
+            yield from _numbers(v, prefix)
+    elif isinstance(d, float):
+        yield prefix, d
+
+
+def _describe(spec: Mapping[str, Any]) -> str:
+    u = f" in {spec['unit']}" if spec.get("unit") else ""
+    t = spec.get("type")
+    types = t if isinstance(t, list) else [t]
+    if "number" in types:
+        rng = " >= 0" if "minimum" in spec else (" > 0" if "exclusiveMinimum" in spec else "")
         return f"a number{rng}{u}"
-    if kind == "vec2":
+    if "array" in types:
         return f"a list of two numbers [x, y]{u}"
-    if kind == "int":
+    if "integer" in types:
         return "an integer"
-    return "a string" if kind == "text" else "an object"
+    if "string" in types:
+        return "a string"
+    if "propertyNames" in spec:
+        return '{"given": [field names], "RECONSTRUCTED": [field names]}'
+    return "a section (JSON object)" if "properties" in spec else "an object"
 
 
 def _show(value: Any) -> str:

@@ -1,6 +1,6 @@
 """The spring-loaded inverted pendulum (SLIP) in stance, as a bond graph.
 
-The stance-phase equivalent of the Linkage Leg (REFERENCE.md section 6): the
+The stance-phase equivalent of the Linkage Leg (docs/reconstruction.md, section 6): the
 robot body, a point mass ``m`` at ``(x, y)`` in gravity, and a massless linear
 leg spring of stiffness ``k`` and rest length ``L0`` from the mass to a fixed
 toe anchor ``(xt, yt)``. In Cartesian coordinates::
@@ -34,7 +34,7 @@ Parameters: ``m, k, L0, g, xt, yt``.
 Default parameters
 ------------------
 ``m = 10`` kg
-    The robot body ``mrobot`` of REFERENCE.md (section 3).
+    The robot body ``mrobot`` (docs/reconstruction.md, section 3).
 ``L0 = 0.997438`` m
     The hip-to-toe distance at touchdown. With the Linkage Leg geometry the
     toe is ``toe - hip = (a1 + a5) u(th1) + a4 u(th1 + th2)``, so with
@@ -215,7 +215,7 @@ def slip_initial_state(state_names, body_velocity=(3.0, -3.13), body_position=No
     state_names : sequence of str
         The derived system's state names (``sys.state_names``).
     body_velocity : (float, float)
-        ``(vx, vy)`` at touchdown (m/s); default: REFERENCE.md's (3.0, -3.13).
+        ``(vx, vy)`` at touchdown (m/s); default: the reconstruction's (3.0, -3.13).
     body_position : (float, float), optional
         ``(x, y)``; default: touchdown, the anchor at distance ``L0`` along the
         offset :data:`TOE_DIRECTION` (0.2 m ahead of, 0.977 m below the hip), so the

@@ -179,7 +179,7 @@ def test_zeroing_equals_rebuilding_without(zero, phase):
 def test_sanity_range_case3_stance():
     run = leg.simulate_phase(3, "stance")
     deg = np.degrees
-    assert 0.14 < run.t_end < 0.18  # REFERENCE.md: about 0.156 s
+    assert 0.14 < run.t_end < 0.18  # docs/reconstruction.md: about 0.156 s
     assert abs(deg(run.th1[0]) + 45) < 1.0 and abs(deg(run.th1[-1]) + 72) < 1.5
     assert abs(deg(run.th2[0]) + 102) < 1e-9 and abs(deg(run.th2.min()) + 113) < 1.0
 

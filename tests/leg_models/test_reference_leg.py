@@ -1,6 +1,6 @@
 """Checks of the parameter files and of the sympy.physics.mechanics reference of the Linkage Leg.
 
-Tolerances are stated next to each assertion.  The REFERENCE.md "sanity range" is only a loose band
+Tolerances are stated next to each assertion.  The docs/reconstruction.md "sanity range" is only a loose band
 (the numbers it quotes come from a throwaway hand-derived check, not from the paper).
 """
 
@@ -61,7 +61,7 @@ def test_shipped_files_hold_the_reference_numbers(n):
     for i, (m, ln) in enumerate(zip(MASSES[n], LENGTHS, strict=True), start=1):
         assert getattr(p, f"l{i}") == ln
         assert getattr(p, f"I{i}") == pytest.approx(m * ln * ln / 12, rel=1e-9)
-    # 38.4 N m/deg -> N m/rad (REFERENCE.md rounds this to 2200.2)
+    # 38.4 N m/deg -> N m/rad (docs/reconstruction.md rounds this to 2200.2)
     assert p.k_knee == pytest.approx(38.4 * 180 / math.pi, rel=1e-12)
     assert p.k_knee == pytest.approx(2200.2, abs=0.05)
     assert (p.k_ground, p.c_ground) == (10000.0, 100.0)
@@ -77,7 +77,7 @@ def test_shipped_files_hold_the_reference_numbers(n):
 
 def test_touchdown_angle_is_solved_from_the_toe_offset():
     p = load_case(3)
-    # about -45 deg (REFERENCE.md); the least-squares solution is -45.12 deg
+    # about -45 deg (docs/reconstruction.md); the least-squares solution is -45.12 deg
     assert math.degrees(p.stance_th1) == pytest.approx(-45.12, abs=0.01)
     toe = p.toe_from_hip(p.stance_th1, p.stance_th2)
     # toe points exactly along the requested offset (0.2, -0.977) ...
@@ -291,7 +291,7 @@ def test_stance_damper_dissipates():
 
 @pytest.mark.parametrize("n", CASES)
 def test_stance_within_reference_sanity_range(n):
-    """REFERENCE.md (case 3): stance ~0.156 s, x -0.20 -> 0.26 m, y 0.977 -> ~0.814 -> ~0.95 m,
+    """docs/reconstruction.md (case 3): stance ~0.156 s, x -0.20 -> 0.26 m, y 0.977 -> ~0.814 -> ~0.95 m,
     hip -45 -> -72 deg, knee -102 -> -113 deg (extreme).  Loose bands only."""
     s = summary(simulate("stance", n))
     assert 0.12 < s["duration"] < 0.20

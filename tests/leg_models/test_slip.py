@@ -121,7 +121,7 @@ def test_spring_pushes_away_when_compressed(system):
 
 
 def test_stance_energy_and_liftoff_against_scipy(model):
-    """One stance from the REFERENCE.md touchdown state to lift-off.
+    """One stance from the docs/reconstruction.md touchdown state to lift-off.
 
     Energy (kinetic + gravity + spring) is conserved to 1e-8 relative at rtol 1e-11; the
     lift-off time agrees with scipy's DOP853 (rtol 1e-12, atol 1e-14) to 1e-9 s; the body
@@ -153,7 +153,7 @@ def test_stance_energy_and_liftoff_against_scipy(model):
     xe = res.x_events["liftoff"][0]
     np.testing.assert_allclose([xe[idx["x"]], xe[idx["y"]], xe[idx["body_vx"]], xe[idx["body_vy"]]],
                                ref.y_events[0][0], rtol=0, atol=1e-8)
-    # sanity range of REFERENCE.md (the leg model's stance: about 0.156 s, 0.977 -> 0.814 m)
+    # sanity range of docs/reconstruction.md (the leg model's stance: about 0.156 s, 0.977 -> 0.814 m)
     assert 0.08 < t_lo < 0.3
     assert 0.6 < res.x[:, idx["y"]].min() < 0.95
 
