@@ -157,11 +157,18 @@ class LegRun:
                 f"t_end={self.t_end:.6g}, status={self.status}: {self.message})")
 
 
+@functools.lru_cache(maxsize=8)
+def _columns(names: tuple) -> tuple:
+    idx = {n: i for i, n in enumerate(names)}
+    return idx["thigh_theta"], idx["tibia_theta"], [idx["hip_x"], idx["hip_y"]]
+
+
 def _leg_run(run, zero=()) -> LegRun:
     names = run.state_names
-    th1, th2 = LL.hip_knee(run.x, names)
-    idx = {n: i for i, n in enumerate(names)}
-    hip = run.x[:, [idx["hip_x"], idx["hip_y"]]]
+    i1, i12, ih = _columns(tuple(names))
+    th1 = run.x[:, i1]
+    th2 = run.x[:, i12] - th1
+    hip = run.x[:, ih]
     if len(hip):
         hip = hip - hip[0]
     return LegRun(

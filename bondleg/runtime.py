@@ -147,6 +147,7 @@ class Model:
         self._system = None
         self._compiled = None
         self._pset_cache: dict = {}
+        self._prepared: dict = {}
 
     def __repr__(self) -> str:
         return (f"Model({self.name!r}, source={self.spec.source!r}, phases={list(self.spec.phases)}, "
@@ -411,7 +412,16 @@ class Model:
         cm = self.compiled()
         pset = self.parameter_set(params)
         zero = _names(zero)
-        values = self.values(ph.name, params, zero=zero, overrides=overrides)
+        key = None
+        if x_start is None:  # a repeated call reuses its checked inputs (the wrapper stays thin)
+            key = (ph.name, id(pset), zero, _frozen(overrides), _frozen(x0), t_end, dt, rtol,
+                   atol, _frozen(options), outputs, t0, until)
+            hit = self._prepared.get(key)
+            if hit is not None and hit[0] is pset:
+                _, p, u, x_init, te, events, want = hit
+                return self._run(cm, ph, pset, zero, p, u, x_init, te, events, want, rtol, atol,
+                                 method, max_steps, retry_stiff)
+        values = self.values(ph.name, pset, zero=zero, overrides=overrides)
         u = None
         opts = _options(self.name, ph, options)
         if ph.prepare is not None:
@@ -421,7 +431,7 @@ class Model:
             values, u = ph.prepare(ctx)
         p = cm.params(**values)
         if x_start is None:
-            x_init = self.initial_state(ph.name, params, x0=x0, values=values)
+            x_init = self.initial_state(ph.name, pset, x0=x0, values=values)
         else:
             x_init = np.asarray(x_start, dtype=float)
         duration = t_end
@@ -437,9 +447,18 @@ class Model:
         step = float(step)
         if not (math.isfinite(step) and step > 0):
             raise ModelError(f"`dt` must be a positive finite number of seconds, got {step!r}")
-        te = grid(t0, t0 + duration, step, n_values=cm.n_states + len(self._output_selection(outputs)))
-        events = self._events_for(ph, until)
         want = self._output_selection(outputs)
+        te = grid(t0, t0 + duration, step, n_values=cm.n_states + len(want))
+        events = self._events_for(ph, until)
+        if key is not None:
+            if len(self._prepared) > 256:
+                self._prepared.clear()
+            self._prepared[key] = (pset, p, u, x_init, te, events, want)
+        return self._run(cm, ph, pset, zero, p, u, x_init, te, events, want, rtol, atol, method,
+                         max_steps, retry_stiff)
+
+    def _run(self, cm, ph, pset, zero, p, u, x_init, te, events, want, rtol, atol, method,
+             max_steps, retry_stiff):
         r = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
                         atol=atol, method=method, max_steps=max_steps)
         used = method
@@ -524,6 +543,14 @@ def grid(t0: float, t1: float, dt: float, *, n_values: int = 1) -> np.ndarray:
     if len(te) < 2:
         te = np.array([t0, t1])
     return te
+
+
+def _frozen(d):
+    """A hashable form of a dict of options or values (None stays None)."""
+    if d is None:
+        return None
+    return tuple(sorted((str(k), v if isinstance(v, (int, float, str)) else repr(v))
+                        for k, v in dict(d).items()))
 
 
 def _file_signature(source: str):

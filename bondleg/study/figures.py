@@ -70,7 +70,9 @@ def levels_figure(traj: dict, phase: str, case: str, num: int, window_note: str 
         a.grid(True, alpha=0.3)
     title = f"{phase}, {case}: best subset per simplification level (cf. Fig. {num})"
     if window_note:
-        title += "\n" + window_note
+        import textwrap
+
+        title += "\n" + textwrap.fill(window_note, 110)
     fig.suptitle(title, fontsize="medium")
     fig.tight_layout()
     return fig
