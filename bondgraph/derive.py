@@ -409,6 +409,7 @@ def derive_equations(
         dependent=tuple(els[i].name for i in causality.derivative),
         loops=tuple(loops),
         param_default_exprs=default_exprs,
+        param_units={p.symbol.name: p.unit for p in fg.params if p.unit},
     )
 
 

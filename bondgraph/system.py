@@ -75,6 +75,8 @@ class DerivedSystem:
     param_default_exprs : dict of str -> sympy.Expr
         Defaults that are expressions of other parameters (e.g.
         ``J1 = m1*l1**2/12``); recomputed from overrides unless given.
+    param_units : dict of str -> str
+        The unit of each parameter that declares one (``g.param("m", 1.0, unit="kg")``).
     t : sympy.Symbol
         Time.
     M : sympy.Matrix, shape (n_states, n_states)
@@ -105,6 +107,7 @@ class DerivedSystem:
     dependent: tuple = ()
     loops: tuple = ()
     param_default_exprs: dict = field(default_factory=dict)
+    param_units: dict = field(default_factory=dict)
 
     # -- names ---------------------------------------------------------------
     @property
@@ -149,12 +152,33 @@ class DerivedSystem:
                 rows.append(i)
         return tuple(rows)
 
+    def value_references(self) -> dict:
+        """The value-reference layout of the exported FMU (and of the JSON contract).
+
+        Real value references are contiguous blocks in this order: the states,
+        their derivatives ``der(<state>)``, the parameters, the inputs, the outputs;
+        the variable ``i`` of a block has value reference ``offset + i`` in the
+        order of :attr:`state_names`, :attr:`param_names`, :attr:`input_names` and
+        :attr:`outputs`. An FMU appends ``time`` and its solver settings at ``end``.
+
+        Returns
+        -------
+        dict
+            ``{"state": 0, "derivative": n, "param": 2n, "input": 2n + n_params,
+            "output": ..., "end": ...}``.
+        """
+        n, np_, nu, ny = self.n_states, self.n_params, self.n_inputs, len(self.outputs)
+        return {"state": 0, "derivative": n, "param": 2 * n, "input": 2 * n + np_,
+                "output": 2 * n + np_ + nu, "end": 2 * n + np_ + nu + ny}
+
     def to_json_dict(self, *, fast: bool | None = None) -> dict:
         """The JSON contract of ``bondleg equations --format json``.
 
         ``{"states", "inputs", "params": {name: default}, "M", "F", "outputs"}``
-        plus ``"rates"`` (the ``xdot`` names outputs may use), ``"t"`` and
-        ``"bonds"``. Every expression is a string that
+        plus ``"rates"`` (the ``xdot`` names outputs may use), ``"t"``,
+        ``"bonds"``, ``"units"`` (parameter units, where declared) and
+        ``"value_references"`` (the FMU's value-reference offsets, see
+        :meth:`value_references`). Every expression is a string that
         :func:`bondgraph.expressions.parse_expression` reads (never ``sympify``,
         which runs Python); :meth:`from_json_dict` reads the whole form back.
 
@@ -191,6 +215,8 @@ class DerivedSystem:
             "outputs": {k: pr(v) for k, v in self.outputs.items()},
             "bonds": [dict(b) for b in self.bonds],
             "dependent": list(self.dependent),
+            "units": {k: str(v) for k, v in (getattr(self, "param_units", None) or {}).items() if v},
+            "value_references": self.value_references(),
         }
 
     @classmethod
@@ -258,13 +284,23 @@ class DerivedSystem:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise ModelError(f"equations JSON: params.{k} must be a number, got {v!r}")
             defaults[k] = float(v)
+        units = d.get("units", {})
+        if not isinstance(units, dict):
+            raise ModelError(f"equations JSON: field 'units' must be an object, got "
+                             f"{type(units).__name__}")
+        for k, v in units.items():
+            if k not in params:
+                raise ModelError(f"equations JSON: units.{k} names no parameter")
+            if not isinstance(v, str) or len(v) > 100 or not v.isprintable():
+                raise ModelError(f"equations JSON: units.{k} must be a short printable string, "
+                                 f"got {v!r}")
         return cls(
             name=str(d.get("name", "system")), states=tuple(sym[s_] for s_ in states),
             state_info=tuple(StateInfo(s_, "unknown", "") for s_ in states),
             rates=tuple(sym[r] for r in rates), inputs=tuple(sym[u] for u in inputs),
             params=tuple(sym[p] for p in params), param_defaults=defaults, t=sym[tname], M=M,
             F=F, outputs=outs, bonds=tuple(dict(b) for b in d.get("bonds", ())),
-            dependent=tuple(d.get("dependent", ())))
+            dependent=tuple(d.get("dependent", ())), param_units=dict(units))
 
     def content_hash(self) -> str:
         """A hash of everything that determines generated code (not the defaults).

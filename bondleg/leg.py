@@ -36,6 +36,7 @@ __all__ = [
     "simulate_phase",
     "simulate_step",
     "swing_torque",
+    "leg_events",
     "STANCE_T_MAX",
 ]
 
@@ -53,18 +54,22 @@ def leg_system():
     return derive(LL.build())
 
 
+def leg_events() -> list:
+    """The Linkage Leg's events: lift-off and touchdown, terminal, falling through 0."""
+    import codegen
+
+    return [
+        codegen.EventSpec("liftoff", LIFTOFF, terminal=True, direction=-1),
+        codegen.EventSpec("touchdown", TOUCHDOWN, terminal=True, direction=-1),
+    ]
+
+
 @functools.lru_cache(maxsize=1)
 def compiled_leg():
     """The compiled Linkage Leg with its lift-off and touchdown events (disk-cached kernels)."""
     import codegen
 
-    return codegen.compile_model(
-        leg_system(),
-        events=[
-            codegen.EventSpec("liftoff", LIFTOFF, terminal=True, direction=-1),
-            codegen.EventSpec("touchdown", TOUCHDOWN, terminal=True, direction=-1),
-        ],
-    )
+    return codegen.compile_model(leg_system(), events=leg_events())
 
 
 def _lp(case) -> LegParameters:

@@ -9,7 +9,8 @@ Public API
 ----------
 compile_model(system, events=None) -> CompiledModel
 CompiledModel.simulate / simulate_batch / rhs / outputs / params / default_params
-export_c(system, outdir, name=None) -> dict of paths
+export_c(system, outdir, name=None, events=None, with_integrator=False) -> dict of paths
+export_fmu(system, outdir, events=None, name=None) -> FmuExport (FMI 2.0, ME and CS)
 get_or_derive(key, derive_fn) -> DerivedSystem
 
 Only :mod:`codegen._jit` imports numba, and only when a model is loaded:
@@ -19,8 +20,9 @@ importing this package does not import numba.
 from .c_export import export_c
 from .cache import get_or_derive
 from .errors import CodegenCacheWarning, CodegenError
+from .fmu import FmuExport, export_fmu
 from .generate import EventSpec
 from .model import MESSAGES, BatchResult, CompiledModel, SimulationResult, compile_model
 
 __all__ = ["compile_model", "CompiledModel", "SimulationResult", "BatchResult", "EventSpec",
-           "export_c", "get_or_derive", "CodegenError", "CodegenCacheWarning", "MESSAGES"]
+           "export_c", "export_fmu", "FmuExport", "get_or_derive", "CodegenError", "CodegenCacheWarning", "MESSAGES"]

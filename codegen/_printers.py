@@ -7,6 +7,8 @@ rounding, and print ``Heaviside`` and ``sign`` as conditional expressions.
 
 from __future__ import annotations
 
+import re
+
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
@@ -90,9 +92,50 @@ def py_expr(e) -> str:
     return _PY.doprint(sp.sympify(e, strict=True))
 
 
+#: Names a printed C expression may hold: generated symbols, math.h functions and constants.
+_C_GENERATED = re.compile(r"(xs|us|ps|rd|cs|XD|M|C|F|B|D|iD|LD|L|U|iU|Z|S)_\d+(_\d+)?|tt|piv_tol")
+_C_LIBM = frozenset(
+    "sin cos tan asin acos atan atan2 sinh cosh tanh asinh acosh atanh exp exp2 expm1 log log2 "
+    "log10 log1p sqrt cbrt fabs pow fmax fmin floor ceil fmod hypot erf erfc tgamma lgamma "
+    "copysign M_PI M_E M_LN2 M_LN10 M_SQRT2 M_SQRT1_2 M_1_PI M_2_PI M_PI_2 M_PI_4 M_2_SQRTPI "
+    "NAN INFINITY".split())
+_C_NUMBER = re.compile(r"(?<![A-Za-z_0-9])\d+\.?\d*(?:[eE][+-]?\d+)?|(?<![A-Za-z_0-9])\.\d+(?:[eE][+-]?\d+)?")
+_C_CHARS = re.compile(r"[^A-Za-z0-9_ .+\-*/(),<>=!?:&|]")
+
+
+def check_c_text(text: str) -> str:
+    """``text`` if it is a C expression over generated names only, else raise CodegenError.
+
+    A guard for generated source: no comment, literal, preprocessor or unknown name can
+    come through a printed expression.
+    """
+    from .errors import CodegenError
+
+    bad = _C_CHARS.search(text)
+    if bad or "//" in text or "/*" in text or "*/" in text:
+        what = repr(bad.group(0)) if bad else "a comment"
+        raise CodegenError(f"refusing to write C code from an expression that prints as "
+                           f"{text[:80]!r}: it holds {what}")
+    for name in re.findall(r"[A-Za-z_][A-Za-z_0-9]*", _C_NUMBER.sub(" ", text)):
+        if name not in _C_LIBM and not _C_GENERATED.fullmatch(name):
+            raise CodegenError(f"refusing to write C code with the name `{name}` (from an "
+                               f"expression printed as {text[:80]!r}); only states, inputs, "
+                               "parameters, t and math functions may appear")
+    return text
+
+
 def c_expr(e) -> str:
-    """C99 source of a scalar sympy expression."""
-    return _C.doprint(sp.sympify(e, strict=True)).replace("\n", " ")
+    """C99 source of a scalar sympy expression (checked by :func:`check_c_text`)."""
+    from sympy.printing.codeprinter import PrintMethodNotImplementedError
+
+    from .errors import CodegenError
+
+    try:
+        text = _C.doprint(sp.sympify(e, strict=True)).replace("\n", " ")
+    except PrintMethodNotImplementedError as err:
+        raise CodegenError(f"an expression cannot be written in C: {str(err).splitlines()[0]}") \
+            from None
+    return check_c_text(text)
 
 
 def used_inputs(statements):

@@ -1,10 +1,11 @@
 """Export a derived system as standalone C99 source and header.
 
-The exported functions evaluate, for ``M(x, p) xdot = F(x, u, p, t)`` and
-``y = g(x, xdot, u, p, t)``::
+The exported functions evaluate, for ``M(x, p) xdot = F(x, u, p, t)``,
+``y = g(x, xdot, u, p, t)`` and event functions ``g_k(x, xdot, u, p, t)``::
 
     int  <name>_rhs(double t, const double *x, const double *u, const double *p, double *xdot);
     int  <name>_outputs(double t, const double *x, const double *u, const double *p, double *y);
+    int  <name>_events(double t, const double *x, const double *u, const double *p, double *g);
     void <name>_rhs_c(double t, const double *x, const double *p, double *xdot);   /* u = 0 */
 
 with the same cse'd scalar code and unrolled factorisation as the numba
@@ -12,74 +13,226 @@ kernels (so they agree to rounding). ``<name>_rhs`` returns 0, or ``1 + i``
 when the pivot of state ``i`` is singular. The header lists the state,
 input, parameter and output order in its comment, as enums and as name arrays.
 The source needs only ``<math.h>``: ``cc -O2 -shared -fPIC -o lib.so name.c -lm``.
+
+With ``with_integrator=True`` the export adds bondleg's C Dormand-Prince 5(4)
+with events (``bl_dopri5.c``, a port of the numba integrator) and a command-line
+simulator (``bl_sim.c``, ``<name>_main.c``) that writes the CSV of
+``bondleg simulate``; the model source then also defines the descriptor
+``const bl_model <name>_model`` (``bl_model.h``).
+
+User text (the system's and the variables' names, units) reaches the C text
+only as sanitised identifiers (:func:`c_identifier`), escaped string literals
+(:func:`c_string`) or escaped comment text (:func:`c_comment`); every printed
+expression is checked to hold only generated names (:func:`codegen._printers.c_expr`).
 """
 
 from __future__ import annotations
 
 import re
+from importlib import resources
 from pathlib import Path
 
-from ._printers import c_kernel_body
+import sympy as sp
+
+from ._printers import c_expr, c_kernel_body
 from .errors import CodegenError
 from .generate import GENERATOR_VERSION, normalize_events, plan_all
 
-__all__ = ["export_c", "c_identifier"]
+__all__ = ["export_c", "c_identifier", "c_string", "c_comment", "model_c_sources",
+           "csrc_files", "SIM_SOURCES"]
+
+#: The C files of the solver and the simulator's command line (codegen/csrc).
+SIM_SOURCES = ("bl_model.h", "bl_dopri5.h", "bl_dopri5.c", "bl_sim.h", "bl_sim.c")
+
+_C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto "
+    "if inline int long register restrict return short signed sizeof static struct switch "
+    "typedef union unsigned void volatile while _Bool _Complex _Imaginary".split())
 
 
 def c_identifier(name: str) -> str:
-    """``name`` made a C identifier (non-alphanumerics to ``_``, no leading digit)."""
-    s = re.sub(r"[^0-9A-Za-z_]", "_", name)
-    if not s or s[0].isdigit():
+    """``name`` made a C identifier (non-alphanumerics to ``_``, no leading digit, no keyword)."""
+    s = re.sub(r"[^0-9A-Za-z_]", "_", str(name))
+    if not s or s[0].isdigit() or s in _C_KEYWORDS or s.startswith("__"):
         s = "m_" + s
     return s
 
 
-def _names_array(ctype, cname, items):
-    body = ", ".join(f'"{s}"' for s in items) if items else ""
+_LITERAL_SAFE = frozenset(chr(c) for c in range(0x20, 0x7F)) - {'"', "\\", "?"}
+
+
+def c_string(text: str) -> str:
+    """``text`` as a C string literal: printable ASCII kept, every other byte as ``\\ooo``.
+
+    Quotes, backslashes and ``?`` (trigraphs) are escaped, so no text can end the
+    literal or splice a line.
+    """
+    out = []
+    for ch in str(text):
+        if ch in _LITERAL_SAFE:
+            out.append(ch)
+        else:
+            out.extend(f"\\{b:03o}" for b in ch.encode("utf-8"))
+    return '"' + "".join(out) + '"'
+
+
+_COMMENT_SAFE = frozenset(
+    "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 _.,:;+-=()[]<>^!@$%&|~{}#'\"")
+
+
+def c_comment(text: str) -> str:
+    """``text`` for the inside of a ``/* */`` comment: anything else than letters, digits,
+    blanks and plain punctuation (``*``, ``/``, ``\\``, ``?``, control characters,
+    non-ASCII) becomes ``\\xNN``, so the text can neither close the comment nor break a line."""
+    return "".join(ch if ch in _COMMENT_SAFE else "".join(f"\\x{b:02x}" for b in ch.encode())
+                   for ch in str(text))
+
+
+def check_c_names(kind: str, names) -> list:
+    """C identifiers of ``names``; raises if two names give the same identifier."""
+    ids, seen = [], {}
+    for n in names:
+        c = c_identifier(n)
+        if c in seen:
+            raise CodegenError(
+                f"the {kind} names `{seen[c]}` and `{n}` both become the C identifier `{c}`; "
+                f"rename one of them")
+        seen[c] = n
+        ids.append(c)
+    return ids
+
+
+def csrc_files(names) -> dict:
+    """``{name: text}`` of the static C files in ``codegen/csrc``."""
+    base = resources.files("codegen") / "csrc"
+    return {n: (base / n).read_text(encoding="utf-8") for n in names}
+
+
+def _names_array(cname, items):
+    body = ", ".join(c_string(s) for s in items) if items else ""
     entries = (body + ", " if body else "") + "0"
     return f"const char *const {cname}[] = {{{entries}}};"
 
 
-def export_c(system, outdir, name: str | None = None) -> dict:
-    """Write ``<name>.h`` and ``<name>.c`` for ``system`` into ``outdir``.
+def _doubles(values):
+    return ", ".join(repr(float(v)) if v is not None else "NAN" for v in values) or "0.0"
 
-    Parameters
-    ----------
-    system : bondgraph.system.DerivedSystem
-    outdir : str or path-like
-        Created if missing.
-    name : str, optional
-        Prefix of the C symbols and the file names (default: the system's name).
 
-    Returns
-    -------
-    dict
-        ``{"header": Path, "source": Path, "prefix": str}``.
+def _ints(values):
+    return ", ".join(str(int(v)) for v in values) or "0"
+
+
+def derived_default_order(system) -> list:
+    """Derived-default parameter names in evaluation order (dependencies first).
 
     Raises
     ------
     CodegenError
-        If the system cannot be compiled.
+        On a name that is not a parameter, or a cycle.
+    """
+    exprs = dict(system.param_default_exprs or {})
+    index = system.param_index
+    for nm in exprs:
+        if nm not in index:
+            raise CodegenError(
+                f"`param_default_exprs` names `{nm}`, which is not a parameter of "
+                f"{system.name!r}; parameters: {', '.join(system.param_names)}")
+    order, done, busy = [], set(), set()
+
+    def visit(nm):
+        if nm in done:
+            return
+        if nm in busy:
+            raise CodegenError(
+                f"derived parameter defaults form a cycle through `{nm}`; give one of them a "
+                "numeric default")
+        busy.add(nm)
+        for s in sorted(sp.sympify(exprs[nm], strict=True).free_symbols, key=str):
+            if s.name in exprs:
+                visit(s.name)
+        busy.discard(nm)
+        done.add(nm)
+        order.append(nm)
+
+    for nm in exprs:
+        visit(nm)
+    return order
+
+
+def _derived_defaults_c(system, R, prefix):
+    """C function recomputing the derived defaults not given, in dependency order."""
+    index = system.param_index
+    exprs = system.param_default_exprs or {}
+    lines = [f"static void {prefix}_derived_defaults(double *p, const int *given)", "{",
+             "    (void)p; (void)given;"]
+    for nm in derived_default_order(system):
+        e = sp.sympify(exprs[nm], strict=True)
+        bad = sorted(s.name for s in e.free_symbols if s.name not in index)
+        if bad:
+            raise CodegenError(
+                f"derived default of `{nm}` uses {', '.join(bad)}, which are not parameters")
+        e = e.xreplace({s: R.ps[index[s.name]] for s in e.free_symbols})
+        i = index[nm]
+        deps = sorted(int(s.name[3:]) for s in e.free_symbols)
+        unpack = " ".join(f"const double ps_{d} = p[{d}];" for d in deps)
+        lines.append(f"    if (!given[{i}]) {{ {unpack} p[{i}] = {c_expr(e)}; }}"
+                     f"  /* {c_comment(nm)} */")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def _base_params(system):
+    """Names of parameters that some derived default is computed from."""
+    out = set()
+    for e in (system.param_default_exprs or {}).values():
+        out.update(s.name for s in sp.sympify(e, strict=True).free_symbols)
+    return out
+
+
+def model_c_sources(system, events=None, name: str | None = None, *,
+                    descriptor: bool = False) -> dict:
+    """The header and source text of ``system``'s kernels (no file is written).
+
+    Parameters
+    ----------
+    system : bondgraph.system.DerivedSystem
+    events : dict or list of EventSpec, optional
+        As :func:`codegen.compile_model`.
+    name : str, optional
+        Prefix of the C symbols (default: the system's name), made an identifier.
+    descriptor : bool
+        Also define ``const bl_model <prefix>_model`` (needs ``bl_model.h``).
+
+    Returns
+    -------
+    dict
+        ``prefix``, ``header``, ``source`` (text), ``events`` (normalised),
+        ``plan`` (from :func:`codegen.generate.plan_all`).
     """
     prefix = c_identifier(name or system.name)
     up = prefix.upper()
-    out = Path(outdir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise CodegenError(f"cannot create the output directory `{outdir}`: {err}") from err
-    plan = plan_all(system, normalize_events(system, None))
-    n, nu, np_ = system.n_states, system.n_inputs, system.n_params
-    ny = len(system.outputs)
+    evs = normalize_events(system, events)
     outs = list(system.outputs)
+    for kind, items in (("state", system.state_names), ("input", system.input_names),
+                        ("parameter", system.param_names), ("output", outs),
+                        ("event", [e.name for e in evs])):
+        check_c_names(kind, items)
+    plan = plan_all(system, evs)
+    R = plan["renamed"]
+    n, nu, np_ = system.n_states, system.n_inputs, system.n_params
+    ny, ne = len(outs), len(evs)
+    sname = c_comment(system.name)
 
     def listing(items):
-        return "\n".join(f" *   {i:3d}  {s}" for i, s in enumerate(items)) or " *   (none)"
+        return "\n".join(f" *   {i:3d}  {c_comment(s)}" for i, s in enumerate(items)) or " *   (none)"
 
     defaults = [system.param_defaults.get(p) for p in system.param_names]
-    head = f"""/* Generated by bondleg codegen {GENERATOR_VERSION} for '{system.name}'. Do not edit.
+    units = getattr(system, "param_units", None) or {}
+    ev_list = [f"{e.name} (terminal={int(e.terminal)}, direction={e.direction:+d})" for e in evs]
+    fact = ('LDL^T' if plan['symmetric'] else 'LU') if plan['dyn'] else 'none'
+    head = f"""/* Generated by bondleg codegen {GENERATOR_VERSION} for {sname}. Do not edit.
  *
- *   M(x, p) xdot = F(x, u, p, t)       xdot by an unrolled {'LDL^T' if plan['symmetric'] else 'LU'} solve
+ *   M(x, p) xdot = F(x, u, p, t)       xdot by an unrolled {fact} solve
  *   y = g(x, xdot, u, p, t)
  *
  * Functions return 0, or 1 + i when the mass-matrix pivot of state i is
@@ -93,21 +246,27 @@ def export_c(system, outdir, name: str | None = None) -> dict:
 {listing(system.param_names)}
  * outputs y:
 {listing(outs)}
+ * events g:
+{listing(ev_list)}
  */
 #ifndef {up}_H
 #define {up}_H
-
+{'''
+#include "bl_model.h"
+''' if descriptor else ''}
 #ifdef __cplusplus
 extern "C" {{
 #endif
 
-enum {{ {up}_N_STATES = {n}, {up}_N_INPUTS = {nu}, {up}_N_PARAMS = {np_}, {up}_N_OUTPUTS = {ny} }};
+enum {{ {up}_N_STATES = {n}, {up}_N_INPUTS = {nu}, {up}_N_PARAMS = {np_}, {up}_N_OUTPUTS = {ny}, {up}_N_EVENTS = {ne} }};
 """
     enums = []
-    for tag, items in (("X", system.state_names), ("U", system.input_names),
-                       ("P", system.param_names), ("Y", outs)):
+    for tag, kind, items in (("X", "state", system.state_names), ("U", "input", system.input_names),
+                             ("P", "parameter", system.param_names), ("Y", "output", outs),
+                             ("E", "event", [e.name for e in evs])):
         if items:
-            body = ", ".join(f"{up}_{tag}_{c_identifier(s)} = {i}" for i, s in enumerate(items))
+            ids = check_c_names(kind, items)
+            body = ", ".join(f"{up}_{tag}_{c} = {i}" for i, c in enumerate(ids))
             enums.append(f"enum {{ {body} }};")
     decl = f"""
 /* names in order, each array ends with a null pointer */
@@ -115,13 +274,22 @@ extern const char *const {prefix}_state_names[];
 extern const char *const {prefix}_input_names[];
 extern const char *const {prefix}_param_names[];
 extern const char *const {prefix}_output_names[];
+extern const char *const {prefix}_event_names[];
+extern const char *const {prefix}_param_units[];   /* "" where unknown */
 /* default parameter values (NaN where the system gives none) */
 extern const double {prefix}_param_defaults[];
+/* compile-time event settings: terminal (0/1), direction (-1 falling, +1 rising, 0 both) */
+extern const int {prefix}_event_terminal[];
+extern const int {prefix}_event_direction[];
 
 int {prefix}_rhs(double t, const double *x, const double *u, const double *p, double *xdot);
 int {prefix}_outputs(double t, const double *x, const double *u, const double *p, double *y);
+int {prefix}_events(double t, const double *x, const double *u, const double *p, double *g);
 void {prefix}_rhs_c(double t, const double *x, const double *p, double *xdot);
-
+{f'''
+/* the model for bondleg's C solver, FMU and simulator (bl_model.h) */
+extern const bl_model {prefix}_model;
+''' if descriptor else ''}
 #ifdef __cplusplus
 }}
 #endif
@@ -129,17 +297,43 @@ void {prefix}_rhs_c(double t, const double *x, const double *p, double *xdot);
 #endif /* {up}_H */
 """
     header = head + "\n".join(enums) + "\n" + decl
-    dvals = ", ".join(repr(float(d)) if d is not None else "NAN" for d in defaults) or "0.0"
-    src = f"""/* Generated by bondleg codegen {GENERATOR_VERSION} for '{system.name}'. Do not edit.
+    uses_t = any(R.tt in R.F[i, 0].free_symbols for i in range(n)) or any(
+        R.tt in e.free_symbols for e in R.M)
+    base = _base_params(system)
+    derived = set(system.param_default_exprs or {})
+    tail = ""
+    if descriptor:
+        tail = f"""
+{_derived_defaults_c(system, R, prefix)}
+static const int {prefix}_param_is_base[] = {{{_ints(p in base for p in system.param_names)}}};
+static const int {prefix}_param_is_derived[] = {{{_ints(p in derived for p in system.param_names)}}};
+
+const bl_model {prefix}_model = {{
+    {c_string(system.name)},
+    {n}, {nu}, {np_}, {ny}, {ne},
+    {int((not uses_t) and nu == 0)},
+    {prefix}_rhs, {prefix}_outputs, {prefix}_events,
+    {prefix}_derived_defaults,
+    {prefix}_state_names, {prefix}_input_names, {prefix}_param_names, {prefix}_output_names,
+    {prefix}_event_names, {prefix}_param_units,
+    {prefix}_param_defaults, {prefix}_param_is_base, {prefix}_param_is_derived,
+    {prefix}_event_terminal, {prefix}_event_direction,
+}};
+"""
+    src = f"""/* Generated by bondleg codegen {GENERATOR_VERSION} for {sname}. Do not edit.
  * See {prefix}.h for the state, input, parameter and output order. */
 #include <math.h>
 #include "{prefix}.h"
 
-{_names_array("char", f"{prefix}_state_names", system.state_names)}
-{_names_array("char", f"{prefix}_input_names", system.input_names)}
-{_names_array("char", f"{prefix}_param_names", system.param_names)}
-{_names_array("char", f"{prefix}_output_names", outs)}
-const double {prefix}_param_defaults[] = {{{dvals}}};
+{_names_array(f"{prefix}_state_names", system.state_names)}
+{_names_array(f"{prefix}_input_names", system.input_names)}
+{_names_array(f"{prefix}_param_names", system.param_names)}
+{_names_array(f"{prefix}_output_names", outs)}
+{_names_array(f"{prefix}_event_names", [e.name for e in evs])}
+{_names_array(f"{prefix}_param_units", [units.get(p, "") for p in system.param_names])}
+const double {prefix}_param_defaults[] = {{{_doubles(defaults)}}};
+const int {prefix}_event_terminal[] = {{{_ints(e.terminal for e in evs)}}};
+const int {prefix}_event_direction[] = {{{_ints(e.direction for e in evs)}}};
 
 /* xdot = M^-1 F */
 int {prefix}_rhs(double t, const double *x, const double *u, const double *p, double *out)
@@ -153,6 +347,12 @@ int {prefix}_outputs(double t, const double *x, const double *u, const double *p
     (void)t; (void)x; (void)u; (void)p; (void)out;
 {c_kernel_body(plan['outputs'], n, nu, np_)}}}
 
+/* g_k(x, xdot, u, p, t), in the order of {prefix}_event_names */
+int {prefix}_events(double t, const double *x, const double *u, const double *p, double *out)
+{{
+    (void)t; (void)x; (void)u; (void)p; (void)out;
+{c_kernel_body(plan['events'], n, nu, np_)}}}
+
 /* the C ABI of bondleg: inputs held at zero, NaN in xdot when M is singular */
 void {prefix}_rhs_c(double t, const double *x, const double *p, double *xdot)
 {{
@@ -161,9 +361,106 @@ void {prefix}_rhs_c(double t, const double *x, const double *p, double *xdot)
         for (int i = 0; i < {n}; ++i) xdot[i] = NAN;
     }}
 }}
-"""
-    hp = out / f"{prefix}.h"
-    cp = out / f"{prefix}.c"
-    hp.write_text(header)
-    cp.write_text(src)
-    return {"header": hp, "source": cp, "prefix": prefix}
+{tail}"""
+    return {"prefix": prefix, "header": header, "source": src, "events": evs, "plan": plan}
+
+
+def _prepare_outdir(outdir) -> Path:
+    """Create ``outdir`` (if needed) and check it is a writable directory, writing nothing."""
+    out = Path(outdir)
+    if out.exists() and not out.is_dir():
+        raise CodegenError(f"the output directory `{outdir}` is a file; give a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CodegenError(f"cannot create the output directory `{outdir}`: {err}") from err
+    import os
+
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise CodegenError(f"the output directory `{outdir}` is not writable")
+    return out
+
+
+def check_outdir(outdir) -> None:
+    """Raise unless ``outdir`` is, or can be created as, a writable directory (creates nothing)."""
+    import os
+
+    p = Path(outdir)
+    while not p.exists():
+        if p.parent == p:
+            break
+        p = p.parent
+    if p.exists() and not p.is_dir():
+        raise CodegenError(f"`{outdir}`: `{p}` is a file, not a directory; give a directory")
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise CodegenError(f"the output directory `{outdir}` is not writable (`{p}` refuses "
+                           "writes); choose another --out")
+
+
+def export_c(system, outdir, name: str | None = None, *, events=None,
+             with_integrator: bool = False, build: bool = False, cc: str | None = None) -> dict:
+    """Write ``<name>.h`` and ``<name>.c`` for ``system`` into ``outdir``.
+
+    Parameters
+    ----------
+    system : bondgraph.system.DerivedSystem
+    outdir : str or path-like
+        Created if missing.
+    name : str, optional
+        Prefix of the C symbols and the file names (default: the system's name).
+    events : dict or list of EventSpec, optional
+        Event functions, as :func:`codegen.compile_model` takes them.
+    with_integrator : bool
+        Also write the C solver and the simulator (``bl_*.c``, ``<name>_main.c``) and a
+        ``Makefile``; see :mod:`codegen.csrc` ``bl_sim.c`` for the simulator's options.
+    build : bool
+        With ``with_integrator``, compile the simulator ``<name>_sim`` with the system C
+        compiler (``cc`` or ``$CC``).
+
+    Returns
+    -------
+    dict
+        ``{"header": Path, "source": Path, "prefix": str}``, plus ``"files"`` (every
+        file written) and, when built, ``"executable"``.
+
+    Raises
+    ------
+    CodegenError
+        If the system cannot be compiled, the directory is not writable, or (``build``)
+        no C compiler is found; all before any file is written.
+    """
+    from . import _cbuild
+
+    compiler = _cbuild.find_compiler(cc) if build else None
+    check_outdir(outdir)
+    gen = model_c_sources(system, events, name, descriptor=with_integrator)
+    prefix = gen["prefix"]
+    texts = {f"{prefix}.h": gen["header"], f"{prefix}.c": gen["source"]}
+    if with_integrator:
+        texts.update(csrc_files(SIM_SOURCES))
+        texts[f"{prefix}_main.c"] = (
+            f"/* Generated by bondleg codegen {GENERATOR_VERSION}: the simulator of "
+            f"{c_comment(system.name)}. Options: see bl_sim.c. */\n"
+            f'#include "{prefix}.h"\n#include "bl_sim.h"\n\n'
+            f"int main(int argc, char **argv) {{ return bl_sim_main(&{prefix}_model, argc, argv); }}\n")
+        srcs = f"{prefix}.c bl_dopri5.c bl_sim.c {prefix}_main.c"
+        texts["Makefile"] = (
+            f"# Generated by bondleg codegen {GENERATOR_VERSION}. `make` builds the simulator.\n"
+            f"CC ?= cc\nCFLAGS ?= -O2 -std=c99\n\n{prefix}_sim: {srcs} {prefix}.h bl_model.h "
+            f"bl_dopri5.h bl_sim.h\n\t$(CC) $(CFLAGS) -o $@ {srcs} -lm\n")
+    out = _prepare_outdir(outdir)
+    written = []
+    for fname, text in texts.items():
+        p = out / fname
+        try:
+            p.write_text(text)
+        except OSError as err:
+            raise CodegenError(f"cannot write `{p}`: {err}") from err
+        written.append(p)
+    result = {"header": out / f"{prefix}.h", "source": out / f"{prefix}.c", "prefix": prefix,
+              "files": written}
+    if with_integrator and build:
+        exe = out / f"{prefix}_sim"
+        _cbuild.compile_executable(compiler, [out / s for s in srcs.split()], exe, include=[out])
+        result["executable"] = exe
+    return result

@@ -1,7 +1,11 @@
-"""``bondleg compile --model NAME --emit c|python --out DIR``: write a model's compiled code.
+"""``bondleg compile --model NAME --emit c|python|fmu --out DIR``: write a model's compiled code.
 
 ``--emit c`` writes standalone C99 ``<model>.c`` and ``<model>.h`` (see
-:func:`codegen.export_c`); ``--emit python`` writes the generated numba module.
+:func:`codegen.export_c`); with ``--with-integrator`` also bondleg's C Dormand-Prince
+5(4) with events and a command-line simulator ``<model>_sim``, built with the system C
+compiler, that writes the CSV of ``bondleg simulate``. ``--emit fmu`` writes an FMI 2.0
+FMU for Model Exchange and Co-Simulation (:func:`codegen.export_fmu`). ``--emit python``
+writes the generated numba module.
 """
 
 from __future__ import annotations
@@ -10,34 +14,78 @@ from __future__ import annotations
 def register(sub) -> None:
     p = sub.add_parser(
         "compile",
-        help="generate code for a model's M(x, p) xdot = F(x, u, p, t)",
-        description="Generate standalone C99 (or the numba module) for a model's right-hand side "
-        "and outputs: cse'd scalar code with an unrolled solve of M xdot = F.",
+        help="generate code for a model's M(x, p) xdot = F(x, u, p, t): C, an FMU, or Python",
+        description="Generate standalone C99 (optionally with an integrator and a simulator), "
+        "an FMI 2.0 FMU (Model Exchange and Co-Simulation), or the numba module for a model's "
+        "right-hand side, outputs and events: cse'd scalar code with an unrolled solve of "
+        "M xdot = F.",
     )
     p.add_argument("--model", required=True, help="a built-in model (see `bondleg models`)")
-    p.add_argument("--emit", choices=("c", "python"), default="c", help="what to write (default c)")
+    p.add_argument("--emit", choices=("c", "python", "fmu"), default="c",
+                   help="what to write (default c)")
     p.add_argument("--out", required=True, help="output directory (created if missing)")
-    p.add_argument("--name", default=None, help="C symbol and file prefix (default: the model name)")
+    p.add_argument("--name", default=None,
+                   help="C symbol and file prefix, the FMU's model identifier (default: the "
+                   "model name)")
+    p.add_argument("--with-integrator", action="store_true",
+                   help="with --emit c: add the C Dormand-Prince 5(4) with events and build the "
+                   "simulator <model>_sim (options: <model>_sim --help)")
+    p.add_argument("--cc", default=None,
+                   help="C compiler for --emit fmu and --with-integrator (default $CC, cc, gcc)")
     p.set_defaults(func=run)
+
+
+def model_events(model: str):
+    """The events compiled with a built-in model (today only the Linkage Leg has some)."""
+    if model == "linkage-leg":
+        from bondleg.leg import leg_events
+
+        return leg_events()
+    return None
 
 
 def run(args) -> int:
     from pathlib import Path
 
     from bondleg.models import get_model
+    from codegen import CodegenError
 
+    if args.with_integrator and args.emit != "c":
+        raise CodegenError("`--with-integrator` goes with `--emit c` (an FMU has its own solver)")
+    if args.cc is not None and not (args.emit == "fmu" or args.with_integrator):
+        raise CodegenError("`--cc` is used only by `--emit fmu` and `--with-integrator`")
     system = get_model(args.model)
+    events = model_events(args.model)
     out = Path(args.out)
+    if args.emit == "fmu":
+        from codegen import export_fmu
+
+        r = export_fmu(system, out, events=events, name=args.name, cc=args.cc)
+        print(f"wrote {r.path} ({r.size_bytes / 1000:.1f} kB in {r.build_seconds:.1f} s): FMI 2.0 "
+              f"Model Exchange and Co-Simulation, {system.n_states} states, "
+              f"{system.n_params} parameters, {len(system.outputs)} outputs, "
+              f"{len(events or ())} event indicators")
+        return 0
     if args.emit == "c":
         from codegen import export_c
 
-        files = export_c(system, out, name=args.name)
+        files = export_c(system, out, name=args.name, events=events,
+                         with_integrator=args.with_integrator, build=args.with_integrator,
+                         cc=args.cc)
         print(f"wrote {files['source']} and {files['header']}")
-        print(f"build: cc -O2 -shared -fPIC -o lib{files['prefix']}.so {files['source'].name} -lm")
+        if args.with_integrator:
+            exe = files["executable"]
+            print(f"built {exe} (sources, and a Makefile, in {out})")
+            print(f"run:   {exe} --t-end 2 --out traj.csv [--set NAME=VALUE] [--x0 NAME=VALUE] "
+                  "(see --help)")
+        else:
+            print(f"build: cc -O2 -shared -fPIC -o lib{files['prefix']}.so "
+                  f"{files['source'].name} -lm")
         return 0
-    from codegen.c_export import c_identifier
+    from codegen.c_export import c_identifier, check_outdir
     from codegen.generate import generate_module, model_key, normalize_events
 
+    check_outdir(out)
     evs = normalize_events(system, None)
     body = generate_module(system, evs, model_key(system, evs))
     out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,863 @@
+/* bondleg: FMI 2.0 Model Exchange and Co-Simulation for a generated model (see bl_fmi2.h).
+ *
+ * Model Exchange: the importer integrates xdot = M^-1 F (fmi2GetDerivatives); the event
+ * indicators are the model's event functions (1.0 for an inactive event). At an event the
+ * FMU compares each indicator with its value after the previous event: a crossing in the
+ * event's direction of a terminal event sets terminateSimulation.
+ *
+ * Co-Simulation: fmi2DoStep integrates with bondleg's Dormand-Prince 5(4) (bl_dopri5.c),
+ * keeping its step size across communication points. Inputs are held over a step. The
+ * relative tolerance is solver.rtol if set, else fmi2SetupExperiment's tolerance, else
+ * 1e-6; a terminal event ends the step at the event: fmi2DoStep returns fmi2Discard,
+ * fmi2GetBooleanStatus(fmi2Terminated) is true and fmi2LastSuccessfulTime the event time.
+ *
+ * A singular mass matrix (e.g. a zeroed mass with nothing else on that row) gives fmi2Error
+ * with a message naming the state. This file is part of bondleg (MIT licence).
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+#include "bl_dopri5.h"
+#include "bl_fmi2.h"
+
+enum { M_INSTANTIATED, M_INIT, M_EVENT, M_CONT, M_STEP, M_TERMINATED, M_ERROR };
+
+typedef struct {
+    const bl_fmu_info *info;
+    const bl_model *m;
+    fmi2CallbackFunctions cb;
+    char *name;
+    fmi2Type type;
+    int log_on;
+    int mode;
+    double t, t_stop, tolerance;
+    int stop_defined, tol_defined;
+    double *x, *xdot, *p, *u, *y, *z, *z_pre;
+    int *given;
+    int xdot_ok, y_ok;
+    double rtol, atol, h_max;
+    int rtol_given;
+    int *ev_active, *ev_terminal, *ev_dir;
+    int terminated, started;
+    double last_ok;
+    bl_dopri5 solver;
+    void *work;
+} Inst;
+
+static int n_real_vrs(const bl_model *m)
+{
+    return 2 * m->n_states + m->n_params + m->n_inputs + m->n_outputs + 4;
+}
+
+static void logmsg(Inst *c, fmi2Status st, const char *category, const char *fmt, ...)
+{
+    char buf[1024];
+    va_list ap;
+    if (!c->cb.logger) return;
+    if (st == fmi2OK && !c->log_on) return;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    /* the text goes in as an argument, never as a format */
+    c->cb.logger(c->cb.componentEnvironment, c->name, st, category, "%s", buf);
+}
+
+static fmi2Status fail(Inst *c, const char *fn, const char *fmt, ...)
+{
+    char buf[900];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    logmsg(c, fmi2Error, "logStatusError", "%s: %s", fn, buf);
+    return fmi2Error;
+}
+
+static const char *state_name(const bl_model *m, int i)
+{
+    return (i >= 0 && i < m->n_states) ? m->state_names[i] : "?";
+}
+
+static fmi2Status singular(Inst *c, const char *fn, int st)
+{
+    return fail(c, fn, "singular mass matrix: the pivot of the row of state `%s` is below 1e-12 "
+                "times the largest diagonal entry at t = %.9g; a parameter that zeroes that row's "
+                "inertia (mass, inductance, ...) makes M singular", state_name(c->m, st - 1), c->t);
+}
+
+static void invalidate(Inst *c)
+{
+    c->xdot_ok = 0;
+    c->y_ok = 0;
+}
+
+static void defaults(Inst *c)
+{
+    const bl_model *m = c->m;
+    for (int i = 0; i < m->n_states; ++i) c->x[i] = c->info->state_start[i];
+    for (int i = 0; i < m->n_params; ++i) {
+        c->p[i] = m->param_defaults[i];
+        c->given[i] = 0;
+    }
+    for (int i = 0; i < m->n_inputs; ++i) c->u[i] = c->info->input_start[i];
+    for (int k = 0; k < m->n_events; ++k) {
+        c->ev_active[k] = 1;
+        c->ev_terminal[k] = m->event_terminal[k];
+        c->ev_dir[k] = m->event_direction[k];
+    }
+    c->t = 0.0;
+    c->t_stop = 0.0;
+    c->tolerance = 0.0;
+    c->stop_defined = c->tol_defined = 0;
+    c->rtol = 1e-6;
+    c->atol = 1e-9;
+    c->h_max = 0.0;
+    c->rtol_given = 0;
+    c->terminated = c->started = 0;
+    c->last_ok = 0.0;
+    c->mode = M_INSTANTIATED;
+    invalidate(c);
+}
+
+static fmi2Status need_xdot(Inst *c, const char *fn)
+{
+    if (c->xdot_ok) return fmi2OK;
+    int st = c->m->rhs(c->t, c->x, c->u, c->p, c->xdot);
+    if (st != 0) return singular(c, fn, st);
+    c->xdot_ok = 1;
+    return fmi2OK;
+}
+
+static fmi2Status need_y(Inst *c, const char *fn)
+{
+    if (c->y_ok) return fmi2OK;
+    int st = c->m->outputs(c->t, c->x, c->u, c->p, c->y);
+    if (st != 0) return singular(c, fn, st);
+    c->y_ok = 1;
+    return fmi2OK;
+}
+
+static fmi2Status eval_z(Inst *c, const char *fn, double *z)
+{
+    const bl_model *m = c->m;
+    if (m->n_events == 0) return fmi2OK;
+    int st = m->events(c->t, c->x, c->u, c->p, z);
+    if (st != 0) return singular(c, fn, st);
+    for (int k = 0; k < m->n_events; ++k)
+        if (!c->ev_active[k]) z[k] = 1.0;
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------------- common */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    Inst *c = (Inst *)comp;
+    (void)nCategories;
+    (void)categories;
+    if (!c) return fmi2Error;
+    c->log_on = loggingOn ? 1 : 0;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn)
+{
+    const bl_fmu_info *info = &bl_fmu;
+    const bl_model *m = info->model;
+    (void)fmuResourceLocation;
+    (void)visible;
+    if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
+    const char *nm = instanceName ? instanceName : "";
+    if (!fmuGUID || strcmp(fmuGUID, info->guid) != 0) {
+        if (functions->logger)
+            functions->logger(functions->componentEnvironment, nm, fmi2Error, "logStatusError",
+                              "fmi2Instantiate: the GUID %s does not match this FMU's %s; "
+                              "the modelDescription.xml belongs to another build",
+                              fmuGUID ? fmuGUID : "(null)", info->guid);
+        return NULL;
+    }
+    if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation) return NULL;
+    Inst *c = (Inst *)functions->allocateMemory(1, sizeof(Inst));
+    if (!c) return NULL;
+    c->info = info;
+    c->m = m;
+    c->cb = *functions;
+    c->type = fmuType;
+    c->log_on = loggingOn ? 1 : 0;
+    size_t len = strlen(nm) + 1;
+    c->name = (char *)functions->allocateMemory(len, 1);
+    int n = m->n_states, ne = m->n_events > 0 ? m->n_events : 1;
+    size_t nd = (size_t)(2 * n + m->n_params + (m->n_inputs > 0 ? m->n_inputs : 1)
+                         + (m->n_outputs > 0 ? m->n_outputs : 1) + 2 * ne);
+    double *d = (double *)functions->allocateMemory(nd, sizeof(double));
+    int *iw = (int *)functions->allocateMemory((size_t)(m->n_params + 3 * ne + 1), sizeof(int));
+    c->work = functions->allocateMemory(1, bl_dp_work_size(m));
+    if (!c->name || !d || !iw || !c->work) {
+        if (c->name) functions->freeMemory(c->name);
+        if (d) functions->freeMemory(d);
+        if (iw) functions->freeMemory(iw);
+        if (c->work) functions->freeMemory(c->work);
+        functions->freeMemory(c);
+        return NULL;
+    }
+    memcpy(c->name, nm, len);
+    c->x = d; d += n;
+    c->xdot = d; d += n;
+    c->p = d; d += m->n_params;
+    c->u = d; d += (m->n_inputs > 0 ? m->n_inputs : 1);
+    c->y = d; d += (m->n_outputs > 0 ? m->n_outputs : 1);
+    c->z = d; d += ne;
+    c->z_pre = d;
+    c->given = iw; iw += m->n_params;
+    c->ev_active = iw; iw += ne;
+    c->ev_terminal = iw; iw += ne;
+    c->ev_dir = iw;
+    defaults(c);
+    return (fmi2Component)c;
+}
+
+void fmi2FreeInstance(fmi2Component comp)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return;
+    fmi2CallbackFreeMemory fr = c->cb.freeMemory;
+    fr(c->x);
+    fr(c->given);
+    fr(c->work);
+    fr(c->name);
+    fr(c);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
+                               fmi2Real tolerance, fmi2Real startTime,
+                               fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if (c->mode != M_INSTANTIATED)
+        return fail(c, "fmi2SetupExperiment", "only allowed after fmi2Instantiate");
+    if (!isfinite(startTime)) return fail(c, "fmi2SetupExperiment", "startTime is not finite");
+    if (toleranceDefined && !(tolerance > 0.0 && isfinite(tolerance)))
+        return fail(c, "fmi2SetupExperiment", "tolerance must be positive; got %g", tolerance);
+    if (stopTimeDefined && !(stopTime >= startTime))
+        return fail(c, "fmi2SetupExperiment", "stopTime %g is before startTime %g", stopTime,
+                    startTime);
+    c->t = startTime;
+    c->tol_defined = toleranceDefined ? 1 : 0;
+    c->tolerance = tolerance;
+    c->stop_defined = stopTimeDefined ? 1 : 0;
+    c->t_stop = stopTime;
+    c->last_ok = startTime;
+    invalidate(c);
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if (c->mode != M_INSTANTIATED)
+        return fail(c, "fmi2EnterInitializationMode", "only allowed after fmi2Instantiate");
+    c->mode = M_INIT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if (c->mode != M_INIT)
+        return fail(c, "fmi2ExitInitializationMode", "not in initialization mode");
+    const bl_model *m = c->m;
+    for (int i = 0; i < m->n_params; ++i)
+        if (!isfinite(c->p[i]))
+            return fail(c, "fmi2ExitInitializationMode", "parameter `%s` is not finite (%g)",
+                        m->param_names[i], c->p[i]);
+    invalidate(c);
+    if (c->type == fmi2ModelExchange) {
+        if (eval_z(c, "fmi2ExitInitializationMode", c->z_pre) != fmi2OK) return fmi2Error;
+        c->mode = M_EVENT;
+    } else {
+        c->mode = M_STEP;
+        c->started = 0;
+    }
+    c->last_ok = c->t;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component comp)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    c->mode = M_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component comp)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    defaults(c);
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------ get and set */
+
+fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[])
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    const bl_model *m = c->m;
+    int n = m->n_states;
+    int v_par = 2 * n, v_in = v_par + m->n_params, v_out = v_in + m->n_inputs;
+    int v_time = v_out + m->n_outputs;
+    for (size_t j = 0; j < nvr; ++j) {
+        int r = (int)vr[j];
+        if (r < 0 || r >= n_real_vrs(m))
+            return fail(c, "fmi2GetReal", "no Real variable has value reference %u", vr[j]);
+        if (r < n) {
+            value[j] = c->x[r];
+        } else if (r < v_par) {
+            if (need_xdot(c, "fmi2GetReal") != fmi2OK) return fmi2Error;
+            value[j] = c->xdot[r - n];
+        } else if (r < v_in) {
+            value[j] = c->p[r - v_par];
+        } else if (r < v_out) {
+            value[j] = c->u[r - v_in];
+        } else if (r < v_time) {
+            if (need_y(c, "fmi2GetReal") != fmi2OK) return fmi2Error;
+            value[j] = c->y[r - v_out];
+        } else if (r == v_time) {
+            value[j] = c->t;
+        } else if (r == v_time + 1) {
+            value[j] = c->rtol_given ? c->rtol : (c->tol_defined ? c->tolerance : c->rtol);
+        } else if (r == v_time + 2) {
+            value[j] = c->atol;
+        } else {
+            value[j] = c->h_max;
+        }
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[])
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    const bl_model *m = c->m;
+    int n = m->n_states;
+    int v_par = 2 * n, v_in = v_par + m->n_params, v_out = v_in + m->n_inputs;
+    int v_time = v_out + m->n_outputs;
+    int before = c->mode == M_INSTANTIATED || c->mode == M_INIT;
+    int running = c->mode == M_EVENT || c->mode == M_CONT || c->mode == M_STEP;
+    int derived = 0;
+    for (size_t j = 0; j < nvr; ++j) {
+        int r = (int)vr[j];
+        double v = value[j];
+        if (r < 0 || r >= n_real_vrs(m))
+            return fail(c, "fmi2SetReal", "no Real variable has value reference %u", vr[j]);
+        if (r < n) {
+            if (!before)
+                return fail(c, "fmi2SetReal", "state `%s` can be set only before the end of "
+                            "initialization (use fmi2SetContinuousStates)", m->state_names[r]);
+            c->x[r] = v;
+        } else if (r < v_par) {
+            return fail(c, "fmi2SetReal", "der(%s) is computed, not settable",
+                        m->state_names[r - n]);
+        } else if (r < v_in) {
+            int i = r - v_par;
+            if (!isfinite(v))
+                return fail(c, "fmi2SetReal", "parameter `%s` must be finite; got %g",
+                            m->param_names[i], v);
+            if (before) {
+                c->p[i] = v;
+                c->given[i] = 1;
+                derived = 1;
+            } else if (c->info->param_tunable[i] && (c->mode == M_EVENT || c->mode == M_STEP)) {
+                c->p[i] = v;
+            } else {
+                return fail(c, "fmi2SetReal", "parameter `%s` is %s; set it before "
+                            "fmi2ExitInitializationMode", m->param_names[i],
+                            c->info->param_tunable[i] ? "tunable only in event mode or between "
+                            "co-simulation steps" : "fixed (other defaults derive from it)");
+            }
+        } else if (r < v_out) {
+            if (!(before || running))
+                return fail(c, "fmi2SetReal", "input `%s` cannot be set now",
+                            m->input_names[r - v_in]);
+            c->u[r - v_in] = v;
+        } else if (r <= v_time) {
+            return fail(c, "fmi2SetReal", "%s is computed, not settable",
+                        r == v_time ? "time" : m->output_names[r - v_out]);
+        } else {
+            if (!before)
+                return fail(c, "fmi2SetReal", "solver settings are fixed after initialization");
+            if (r == v_time + 1) {
+                if (!(v > 0.0 && isfinite(v)))
+                    return fail(c, "fmi2SetReal", "solver.rtol must be positive; got %g", v);
+                c->rtol = v;
+                c->rtol_given = 1;
+            } else if (r == v_time + 2) {
+                if (!(v >= 0.0 && isfinite(v)))
+                    return fail(c, "fmi2SetReal", "solver.atol must be >= 0; got %g", v);
+                c->atol = v;
+            } else {
+                if (!(v >= 0.0))
+                    return fail(c, "fmi2SetReal", "solver.max_step must be >= 0 (0: no limit); "
+                                "got %g", v);
+                c->h_max = v;
+            }
+        }
+    }
+    if (derived && m->derived_defaults) m->derived_defaults(c->p, c->given);
+    invalidate(c);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[])
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    for (size_t j = 0; j < nvr; ++j) {
+        if ((int)vr[j] >= c->m->n_events)
+            return fail(c, "fmi2GetInteger", "no Integer variable has value reference %u", vr[j]);
+        value[j] = c->ev_dir[vr[j]];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[])
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if (c->mode != M_INSTANTIATED && c->mode != M_INIT)
+        return fail(c, "fmi2SetInteger", "event settings are fixed after initialization");
+    for (size_t j = 0; j < nvr; ++j) {
+        if ((int)vr[j] >= c->m->n_events)
+            return fail(c, "fmi2SetInteger", "no Integer variable has value reference %u", vr[j]);
+        if (value[j] < -1 || value[j] > 1)
+            return fail(c, "fmi2SetInteger", "event `%s`: direction must be -1, 0 or +1; got %d",
+                        c->m->event_names[vr[j]], (int)value[j]);
+        c->ev_dir[vr[j]] = value[j];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[])
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    for (size_t j = 0; j < nvr; ++j) {
+        int k = (int)(vr[j] / 2);
+        if (k >= c->m->n_events)
+            return fail(c, "fmi2GetBoolean", "no Boolean variable has value reference %u", vr[j]);
+        value[j] = (vr[j] % 2 == 0 ? c->ev_active[k] : c->ev_terminal[k]) ? fmi2True : fmi2False;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[])
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if (c->mode != M_INSTANTIATED && c->mode != M_INIT)
+        return fail(c, "fmi2SetBoolean", "event settings are fixed after initialization");
+    for (size_t j = 0; j < nvr; ++j) {
+        int k = (int)(vr[j] / 2);
+        if (k >= c->m->n_events)
+            return fail(c, "fmi2SetBoolean", "no Boolean variable has value reference %u", vr[j]);
+        if (vr[j] % 2 == 0)
+            c->ev_active[k] = value[j] ? 1 : 0;
+        else
+            c->ev_terminal[k] = value[j] ? 1 : 0;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[])
+{
+    Inst *c = (Inst *)comp;
+    (void)vr;
+    (void)value;
+    if (!c) return fmi2Error;
+    return nvr == 0 ? fmi2OK : fail(c, "fmi2GetString", "this FMU has no String variables");
+}
+
+fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[])
+{
+    Inst *c = (Inst *)comp;
+    (void)vr;
+    (void)value;
+    if (!c) return fmi2Error;
+    return nvr == 0 ? fmi2OK : fail(c, "fmi2SetString", "this FMU has no String variables");
+}
+
+/* ------------------------------------------------------------- not supported */
+
+static fmi2Status unsupported(fmi2Component comp, const char *fn, const char *flag)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    return fail(c, fn, "not supported (%s is false in modelDescription.xml)", flag);
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
+{
+    (void)s;
+    return unsupported(c, "fmi2GetFMUstate", "canGetAndSetFMUstate");
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
+{
+    (void)s;
+    return unsupported(c, "fmi2SetFMUstate", "canGetAndSetFMUstate");
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s)
+{
+    (void)s;
+    return unsupported(c, "fmi2FreeFMUstate", "canGetAndSetFMUstate");
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size)
+{
+    (void)s;
+    (void)size;
+    return unsupported(c, "fmi2SerializedFMUstateSize", "canSerializeFMUstate");
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size)
+{
+    (void)s;
+    (void)b;
+    (void)size;
+    return unsupported(c, "fmi2SerializeFMUstate", "canSerializeFMUstate");
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size,
+                                   fmi2FMUstate *s)
+{
+    (void)s;
+    (void)b;
+    (void)size;
+    return unsupported(c, "fmi2DeSerializeFMUstate", "canSerializeFMUstate");
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vu[],
+                                        size_t nu, const fmi2ValueReference vk[], size_t nk,
+                                        const fmi2Real dvk[], fmi2Real dvu[])
+{
+    (void)vu;
+    (void)nu;
+    (void)vk;
+    (void)nk;
+    (void)dvk;
+    (void)dvu;
+    return unsupported(c, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative");
+}
+
+/* ------------------------------------------------------------- model exchange */
+
+fmi2Status fmi2EnterEventMode(fmi2Component comp)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if (c->type != fmi2ModelExchange || (c->mode != M_CONT && c->mode != M_EVENT))
+        return fail(c, "fmi2EnterEventMode", "not in continuous-time mode");
+    c->mode = M_EVENT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *ev)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    const bl_model *m = c->m;
+    if (c->mode != M_EVENT) return fail(c, "fmi2NewDiscreteStates", "not in event mode");
+    ev->newDiscreteStatesNeeded = fmi2False;
+    ev->terminateSimulation = fmi2False;
+    ev->nominalsOfContinuousStatesChanged = fmi2False;
+    ev->valuesOfContinuousStatesChanged = fmi2False;
+    ev->nextEventTimeDefined = fmi2False;
+    ev->nextEventTime = 0.0;
+    if (m->n_events == 0) return fmi2OK;
+    if (eval_z(c, "fmi2NewDiscreteStates", c->z) != fmi2OK) return fmi2Error;
+    for (int k = 0; k < m->n_events; ++k) {
+        if (!c->ev_active[k]) continue;
+        double go = c->z_pre[k], gn = c->z[k];
+        int up = go <= 0.0 && gn >= 0.0;
+        int down = go >= 0.0 && gn <= 0.0;
+        if (go == 0.0 && gn == 0.0) continue;
+        if ((up && c->ev_dir[k] > 0) || (down && c->ev_dir[k] < 0)
+            || ((up || down) && c->ev_dir[k] == 0)) {
+            logmsg(c, fmi2OK, "logEvents", "event `%s` at t = %.17g%s", m->event_names[k], c->t,
+                   c->ev_terminal[k] ? " (terminal)" : "");
+            if (c->ev_terminal[k]) {
+                ev->terminateSimulation = fmi2True;
+                c->terminated = 1;
+            }
+        }
+    }
+    for (int k = 0; k < m->n_events; ++k) c->z_pre[k] = c->z[k];
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if (c->mode != M_EVENT) return fail(c, "fmi2EnterContinuousTimeMode", "not in event mode");
+    c->mode = M_CONT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp,
+                                       fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode,
+                                       fmi2Boolean *terminateSimulation)
+{
+    Inst *c = (Inst *)comp;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!c) return fmi2Error;
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    c->t = time;
+    invalidate(c);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if ((int)nx != c->m->n_states)
+        return fail(c, "fmi2SetContinuousStates", "nx = %d; the model has %d states", (int)nx,
+                    c->m->n_states);
+    for (size_t i = 0; i < nx; ++i) c->x[i] = x[i];
+    invalidate(c);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real dx[], size_t nx)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if ((int)nx != c->m->n_states)
+        return fail(c, "fmi2GetDerivatives", "nx = %d; the model has %d states", (int)nx,
+                    c->m->n_states);
+    if (need_xdot(c, "fmi2GetDerivatives") != fmi2OK) return fmi2Error;
+    for (size_t i = 0; i < nx; ++i) dx[i] = c->xdot[i];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real z[], size_t ni)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if ((int)ni != c->m->n_events)
+        return fail(c, "fmi2GetEventIndicators", "ni = %d; the model has %d event indicators",
+                    (int)ni, c->m->n_events);
+    return eval_z(c, "fmi2GetEventIndicators", z);
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if ((int)nx != c->m->n_states)
+        return fail(c, "fmi2GetContinuousStates", "nx = %d; the model has %d states", (int)nx,
+                    c->m->n_states);
+    for (size_t i = 0; i < nx; ++i) x[i] = c->x[i];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nominal[], size_t nx)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    for (size_t i = 0; i < nx; ++i) x_nominal[i] = 1.0;
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------- co-simulation */
+
+static void held_inputs(void *ctx, double t, double *u)
+{
+    const Inst *c = (const Inst *)ctx;
+    (void)t;
+    for (int j = 0; j < c->m->n_inputs; ++j) u[j] = c->u[j];
+}
+
+static fmi2Status solver_failed(Inst *c, const char *fn)
+{
+    bl_dopri5 *s = &c->solver;
+    c->t = s->t;
+    c->last_ok = s->t;
+    for (int i = 0; i < c->m->n_states; ++i) c->x[i] = s->y[i];
+    invalidate(c);
+    c->mode = M_ERROR;
+    if (s->status == BL_SINGULAR || s->status == BL_NONFINITE)
+        return fail(c, fn, "%s (state `%s`) at t = %.9g", bl_status_message(s->status),
+                    state_name(c->m, s->detail), s->t);
+    return fail(c, fn, "%s at t = %.9g", bl_status_message(s->status), s->t);
+}
+
+fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real tc, fmi2Real H,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    Inst *c = (Inst *)comp;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!c) return fmi2Error;
+    const bl_model *m = c->m;
+    bl_dopri5 *s = &c->solver;
+    if (c->type != fmi2CoSimulation || c->mode != M_STEP)
+        return fail(c, "fmi2DoStep", "not in step mode (call fmi2ExitInitializationMode first)");
+    if (c->terminated)
+        return fail(c, "fmi2DoStep", "the simulation was terminated by an event at t = %.17g",
+                    c->last_ok);
+    if (!(H >= 0.0) || !isfinite(H))
+        return fail(c, "fmi2DoStep", "communicationStepSize must be >= 0; got %g", H);
+    if (fabs(tc - c->t) > 1e-9 * (1.0 + fabs(c->t)))
+        return fail(c, "fmi2DoStep", "currentCommunicationPoint %.17g is not the FMU's time "
+                    "%.17g", tc, c->t);
+    if (H == 0.0) return fmi2OK;
+    double target = tc + H;
+    if (!c->started) {
+        bl_dp_setup(s, m, c->work);
+        s->p = c->p;
+        s->input = held_inputs;
+        s->input_ctx = c;
+        s->rtol = c->rtol_given ? c->rtol : (c->tol_defined ? c->tolerance : c->rtol);
+        if (s->rtol < 100 * 2.220446049250313e-16) s->rtol = 100 * 2.220446049250313e-16;
+        for (int i = 0; i < m->n_states; ++i) s->atol[i] = c->atol;
+        s->h_max = c->h_max > 0.0 ? c->h_max : INFINITY;
+        for (int k = 0; k < m->n_events; ++k) {
+            s->ev_act[k] = c->ev_active[k];
+            s->ev_term[k] = c->ev_terminal[k];
+            s->ev_dir[k] = c->ev_dir[k];
+        }
+        if (bl_dp_begin(s, c->t, c->x) != BL_SUCCESS) return solver_failed(c, "fmi2DoStep");
+        double span = (c->stop_defined && c->t_stop > c->t) ? c->t_stop - c->t : H;
+        if (bl_dp_start(s, span) != BL_SUCCESS) return solver_failed(c, "fmi2DoStep");
+        c->started = 1;
+    } else if (bl_dp_restart(s) != BL_SUCCESS) {
+        return solver_failed(c, "fmi2DoStep");
+    }
+    while (s->t < target) {
+        long n_before = s->n_events;
+        if (bl_dp_step(s, target) != BL_SUCCESS) return solver_failed(c, "fmi2DoStep");
+        if (s->n_events > n_before && !s->terminal)
+            logmsg(c, fmi2OK, "logEvents", "event `%s` between t = %.17g and %.17g",
+                   m->event_names[s->last_event], s->t, s->t_new);
+        if (s->terminal) {
+            bl_dp_stop_at_event(s);
+            c->t = s->t;
+            c->last_ok = s->t;
+            for (int i = 0; i < m->n_states; ++i) c->x[i] = s->y[i];
+            invalidate(c);
+            c->terminated = 1;
+            logmsg(c, fmi2OK, "logEvents", "terminal event `%s` at t = %.17g",
+                   m->event_names[s->last_event], s->t);
+            return fmi2Discard;
+        }
+        bl_dp_commit(s);
+    }
+    c->t = s->t;
+    c->last_ok = s->t;
+    for (int i = 0; i < m->n_states; ++i) c->x[i] = s->y[i];
+    invalidate(c);
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    return unsupported(c, "fmi2CancelStep", "canRunAsynchronuously");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr;
+    (void)nvr;
+    (void)order;
+    (void)value;
+    return unsupported(c, "fmi2SetRealInputDerivatives", "canInterpolateInputs");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr;
+    (void)nvr;
+    (void)order;
+    (void)value;
+    return unsupported(c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder > 0");
+}
+
+fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if (s != fmi2DoStepStatus) return fmi2Discard;
+    *value = fmi2OK;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    *value = c->last_ok;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)s;
+    (void)value;
+    return comp ? fmi2Discard : fmi2Error;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    if (s != fmi2Terminated) return fmi2Discard;
+    *value = c->terminated ? fmi2True : fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)s;
+    (void)value;
+    return comp ? fmi2Discard : fmi2Error;
+}
