@@ -382,8 +382,12 @@ def _prepare_outdir(outdir) -> Path:
 
 
 def check_outdir(outdir) -> None:
-    """Raise unless ``outdir`` is, or can be created as, a writable directory (creates nothing)."""
-    import os
+    """Raise unless ``outdir`` is, or can be created as, a writable directory.
+
+    Nothing is left behind: the check opens (and at once removes) a temporary file in
+    ``outdir``, or in its nearest existing parent when ``outdir`` does not exist yet.
+    """
+    import tempfile
 
     p = Path(outdir)
     while not p.exists():
@@ -392,9 +396,12 @@ def check_outdir(outdir) -> None:
         p = p.parent
     if p.exists() and not p.is_dir():
         raise CodegenError(f"`{outdir}`: `{p}` is a file, not a directory; give a directory")
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise CodegenError(f"the output directory `{outdir}` is not writable (`{p}` refuses "
-                           "writes); choose another --out")
+    try:
+        with tempfile.TemporaryFile(dir=p):
+            pass
+    except OSError as err:
+        raise CodegenError(f"the output directory `{outdir}` is not writable (`{p}`: "
+                           f"{err.strerror or err}); choose another --out") from None
 
 
 def export_c(system, outdir, name: str | None = None, *, events=None,

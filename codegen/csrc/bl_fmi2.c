@@ -723,8 +723,9 @@ static fmi2Status solver_failed(Inst *c, const char *fn)
     for (int i = 0; i < c->m->n_states; ++i) c->x[i] = s->y[i];
     invalidate(c);
     c->mode = M_ERROR;
-    if (s->status == BL_SINGULAR || s->status == BL_NONFINITE)
-        return fail(c, fn, "%s (state `%s`) at t = %.9g", bl_status_message(s->status),
+    if (s->status == BL_SINGULAR) return singular(c, fn, s->detail + 1);
+    if (s->status == BL_NONFINITE)
+        return fail(c, fn, "%s (state `%s`) near t = %.9g", bl_status_message(s->status),
                     state_name(c->m, s->detail), s->t);
     return fail(c, fn, "%s at t = %.9g", bl_status_message(s->status), s->t);
 }

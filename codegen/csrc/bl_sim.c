@@ -109,7 +109,11 @@ static int pair(Opts *o, const char *flag, const char *arg, const char *const *n
         o->failed = 1;
         return 2;
     }
-    if (number(o, flag, eq + 1, v)) return 2;
+    char *end;
+    errno = 0;
+    *v = strtod(eq + 1, &end);
+    if (end == eq + 1 || *end != '\0' || errno == ERANGE || !isfinite(*v))
+        return bad(o, "`%s %s`: `%s` is not a finite number", flag, arg, eq + 1);
     *idx = i;
     return 0;
 }
