@@ -26,6 +26,7 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m benchmarks.run
 	$(PY) -m benchmarks.bench_sweep
+	$(PY) -m benchmarks.bench_fmu
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bondleg bondgraph codegen leg_models reduction tests benchmarks

@@ -18,7 +18,7 @@ from .errors import CodegenError
 __all__ = ["find_compiler", "compile_shared", "compile_executable", "CFLAGS"]
 
 #: Flags for every build: optimised C99 without fast-math (results match the numba kernels).
-CFLAGS = ("-O2", "-std=c99")
+CFLAGS = ("-O2", "-std=c99", "-Werror=implicit-function-declaration")
 
 
 def find_compiler(cc: str | None = None) -> list:

@@ -440,10 +440,17 @@ const bl_fmu_info bl_fmu = {{ &{ident}_model, {c_string(guid)}, param_tunable, s
         _cbuild.compile_shared(compiler, [src / f for f in c_files], lib, include=[src, headers])
         fmu_tmp = tmp / f"{ident}.fmu"
         with zipfile.ZipFile(fmu_tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("modelDescription.xml", xml)
+            # fixed dates and modes: the same model gives the same bytes
+            def add(arcname, data, mode=0o644):
+                info = zipfile.ZipInfo(arcname, date_time=(1980, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = (0o100000 | mode) << 16
+                zf.writestr(info, data)
+
+            add("modelDescription.xml", xml)
             for fname in sorted(sources):
-                zf.write(src / fname, f"sources/{fname}")
-            zf.write(lib, f"binaries/{plat}/{ident}{ext}")
+                add(f"sources/{fname}", sources[fname].encode())
+            add(f"binaries/{plat}/{ident}{ext}", lib.read_bytes(), 0o755)
         out = Path(outdir)
         try:
             out.mkdir(parents=True, exist_ok=True)

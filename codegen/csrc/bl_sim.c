@@ -155,6 +155,14 @@ static int event_spec(Opts *o, const char *arg)
 
 static int read_file(Opts *o, const char *path, int depth);
 
+static char *dupstr(const char *s)
+{
+    size_t n = strlen(s) + 1;
+    char *d = (char *)malloc(n);
+    if (d) memcpy(d, s, n);
+    return d;
+}
+
 /* one option: key without dashes, value (NULL for flags) */
 static int option(Opts *o, const char *key, const char *val, int *used_val, int depth)
 {
@@ -250,7 +258,7 @@ static int read_file(Opts *o, const char *path, int depth)
             *v++ = '\0';
             while (*v == ' ' || *v == '\t') v++;
         }
-        char *kc = strdup(k), *vc = *v ? strdup(v) : NULL;
+        char *kc = dupstr(k), *vc = *v ? dupstr(v) : NULL;
         int used;
         if (!kc) { rc = 2; break; }
         if (option(o, kc, vc, &used, depth)) {
