@@ -34,6 +34,7 @@ from pathlib import Path
 
 import sympy as sp
 
+from . import _cbuild
 from ._printers import c_expr, c_kernel_body
 from .errors import CodegenError
 from .generate import GENERATOR_VERSION, normalize_events, plan_all
@@ -374,10 +375,6 @@ def _prepare_outdir(outdir) -> Path:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise CodegenError(f"cannot create the output directory `{outdir}`: {err}") from err
-    import os
-
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise CodegenError(f"the output directory `{outdir}` is not writable")
     return out
 
 
@@ -436,9 +433,7 @@ def export_c(system, outdir, name: str | None = None, *, events=None,
         If the system cannot be compiled, the directory is not writable, or (``build``)
         no C compiler is found; all before any file is written.
     """
-    from . import _cbuild
-
-    compiler = _cbuild.find_compiler(cc) if build else None
+    compiler = _cbuild.find_compiler(cc) if (build and with_integrator) else None
     check_outdir(outdir)
     gen = model_c_sources(system, events, name, descriptor=with_integrator)
     prefix = gen["prefix"]

@@ -50,6 +50,7 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import _cbuild
 from .c_export import c_comment, c_string, check_outdir, csrc_files, model_c_sources
 from .errors import CodegenError
 from .generate import GENERATOR_VERSION
@@ -367,9 +368,6 @@ def export_fmu(system, outdir, events=None, name: str | None = None, *, inputs=N
         ``outdir`` untouched.
     """
     t_start = _time.perf_counter()
-    compiler = None
-    from . import _cbuild
-
     compiler = _cbuild.find_compiler(cc)
     headers = fmi2_headers()
     plat, ext = fmu_platform()

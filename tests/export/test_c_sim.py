@@ -11,8 +11,8 @@ import subprocess
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
-import codegen
 from bondleg.cli import main
 from codegen import CodegenError, export_c
 from tests.export.test_fmu import forced_oscillator
@@ -105,27 +105,41 @@ def osc(tmp_path_factory):
     system = forced_oscillator()
     out = tmp_path_factory.mktemp("osc_sim")
     files = export_c(system, out, with_integrator=True, build=True)
-    return system, codegen.compile_model(system), files["executable"]
+    return system, files["executable"]
 
 
 def test_constant_and_tabled_inputs(osc, tmp_path):
-    system, model, exe = osc
+    system, exe = osc
     proc = run(exe, "--t-end", 5, "--dt", 0.05, "--u", "F=3", "--rtol", 1e-12, "--atol", 1e-12,
                "--out", tmp_path / "c.csv")
     assert proc.returncode == 0, proc.stderr
     _, c = read_csv(tmp_path / "c.csv")
-    t, q = c[:, 0], c[:, 1 + system.state_names.index("q_spring")]
+    iq = 1 + system.state_names.index("q_spring")
+    t, q = c[:, 0], c[:, iq]
     # measured 2.6e-12 against x = F/k (1 - cos(sqrt(k/m) t)) at rtol = atol = 1e-12
     np.testing.assert_allclose(q, 3.0 / 8.0 * (1 - np.cos(2.0 * t)), rtol=0, atol=1e-11)
     tab = np.array([[0.0, 0.0], [1.0, 2.0], [2.5, -1.0], [4.0, -1.0]])
-    (tmp_path / "u.txt").write_text("# t F\n" + "\n".join(f"{float(a)!r}, {float(b)!r}" for a, b in tab))
-    proc = run(exe, "--t-end", 5, "--dt", 0.01, "--u-table", tmp_path / "u.txt", "--outputs",
-               "--out", tmp_path / "tab.csv")
+    (tmp_path / "u.txt").write_text(
+        "# t F\n" + "\n".join(f"{float(a)!r}, {float(b)!r}" for a, b in tab))
+    proc = run(exe, "--t-end", 5, "--dt", 0.01, "--u-table", tmp_path / "u.txt", "--rtol",
+               1e-12, "--atol", 1e-12, "--out", tmp_path / "tab.csv")
     assert proc.returncode == 0, proc.stderr
     _, c = read_csv(tmp_path / "tab.csv")
-    ref = model.simulate([0.0, 0.0], c[:, 0], u=(tab[:, 0], tab[:, 1:]), outputs=True)
-    assert np.abs(c[:, 1:3] - ref.x).max() <= 1e-9  # measured 0.0
-    assert np.abs(c[:, 3:] - ref.y).max() <= 1e-9
+    # reference: 2 v' = F(t) - 8 q, q' = v, F piecewise linear (held after the table),
+    # integrated segment by segment so that no step crosses a kink
+    iv = 1 + system.state_names.index("v_mass")
+    edges = [0.0, 1.0, 2.5, 4.0, 5.0]
+    y = np.zeros(2)
+    ref = np.zeros((len(c), 2))
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        sel = (c[:, 0] >= a) & (c[:, 0] <= b)
+        seg = solve_ivp(lambda tt, z: [(np.interp(tt, tab[:, 0], tab[:, 1]) - 8.0 * z[1]) / 2.0,
+                                       z[0]], (a, b), y, t_eval=c[sel, 0], rtol=1e-13,
+                        atol=1e-14, method="DOP853", dense_output=True)
+        ref[sel] = seg.y.T
+        y = seg.sol(b)
+    # measured 3.8e-11
+    assert np.abs(c[:, [iv, iq]] - ref).max() < 1e-9
     (tmp_path / "bad.txt").write_text("0 1\n1 2 3\n")
     proc = run(exe, "--t-end", 1, "--u-table", tmp_path / "bad.txt", "--out", tmp_path / "b.csv")
     assert proc.returncode == 2 and "line 2 has 3 columns; expected 2" in proc.stderr

@@ -14,6 +14,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 fmpy = pytest.importorskip("fmpy")  # a dev dependency (pyproject [dev])
 from fmpy import extract, read_model_description  # noqa: E402
@@ -342,15 +343,16 @@ def test_hostile_variable_names(tmp_path):
         base, states=tuple(ren[s] for s in base.states), M=base.M.xreplace(ren),
         F=base.F.xreplace(ren), outputs={k: v.xreplace(ren) for k, v in base.outputs.items()},
         rates=tuple(sp.Symbol(f"{ren[s].name}_dot") for s in base.states))
-    model = codegen.compile_model(system)
     r = export_fmu(system, tmp_path / "ok", name="named")
     assert validate_fmu(str(r.path)) == []
     names = [v.name for v in read_model_description(str(r.path)).modelVariables]
     assert 'x */ #error a' in names and 'der(v"q)' in names
     t, X = run_fmu(r.path, "CoSimulation", system.state_names, {'x */ #error a': 1.0}, 1e-10,
                    stop=1.0, dt=0.1)
-    ref = model.simulate([1.0, 0.0], t, rtol=1e-10, atol=1e-9)
-    assert np.abs(X - ref.x).max() < 1e-8  # measured 3.4e-10
+    # m v' = F - b v - k q, q' = v with the defaults F = 1, m = 1, k = 4, b = 0.4
+    ref = solve_ivp(lambda _, y: [1.0 - 0.4 * y[0] - 4.0 * y[1], y[0]], (0.0, 1.0), [1.0, 0.0],
+                    t_eval=t, rtol=1e-13, atol=1e-14, method="DOP853")
+    assert np.abs(X - ref.y.T).max() < 1e-8  # measured 2.9e-10
     nl = {s: sp.Symbol(n, real=True) for s, n in zip(base.states, ["x\nbad", "v"], strict=True)}
     system2 = dataclasses.replace(
         base, states=tuple(nl[s] for s in base.states), M=base.M.xreplace(nl),
