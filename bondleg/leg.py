@@ -44,6 +44,7 @@ __all__ = [
     "simulate_phase",
     "simulate_step",
     "swing_torque",
+    "leg_events",
 ]
 
 
@@ -58,6 +59,11 @@ def leg_model():
 def leg_system():
     """The derived Linkage Leg (disk-cached)."""
     return leg_model().system()
+
+
+def leg_events() -> list:
+    """The Linkage Leg's events (lift-off and touchdown) as ``codegen.EventSpec``."""
+    return leg_model().event_specs()
 
 
 def compiled_leg():

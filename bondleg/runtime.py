@@ -110,6 +110,7 @@ class Run:
     n_rhs: int = 0
     method: str = "dopri5"
     zero: tuple = ()
+    n_steps: int = 0
 
     @property
     def success(self) -> bool:
@@ -476,7 +477,8 @@ class Model:
                    message=r.message, t_events={k: v for k, v in r.t_events.items() if len(v)},
                    x_events={k: v for k, v in r.x_events.items() if len(v)},
                    values=dict(zip(cm.param_names, p)), segment=np.zeros(len(r.t), dtype=int),
-                   segments=(ph.name,), t_end=r.t_reached, n_rhs=r.n_rhs, method=used, zero=zero)
+                   segments=(ph.name,), t_end=r.t_reached, n_rhs=r.n_rhs, method=used, zero=zero,
+                   n_steps=r.n_steps)
 
     def _simulate_sequence(self, seq: PhaseSequence, *, x0, t_end, dt, **common):
         cm = self.compiled()
@@ -617,7 +619,7 @@ def _join(name: str, runs: list) -> Run:
                status=last.status, message=msg, t_events=t_events, x_events=x_events,
                values=last.values, segment=seg, segments=tuple(r.phase for r in runs),
                t_end=last.t_end, n_rhs=sum(r.n_rhs for r in runs), method=last.method,
-               zero=first.zero)
+               zero=first.zero, n_steps=sum(r.n_steps for r in runs))
 
 
 def with_outputs(system, outputs: dict, model_name: str = ""):

@@ -114,7 +114,7 @@ def run(args) -> int:
         desc += f", zero {','.join(res.zero)}"
     ev = "; ".join(f"{k} at {', '.join(f'{t:.6g}' for t in v[:3])} s" for k, v in res.t_events.items())
     print(f"{desc}: {res.message}{' (' + ev + ')' if ev else ''} {len(res.t)} rows{where} "
-          f"({res.n_rhs} rhs evaluations, {res.method})")
+          f"({res.n_steps} steps, {res.n_rhs} rhs evaluations, {res.method})")
     if plot is not None:
         from bondleg import plots
 
