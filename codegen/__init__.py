@@ -22,7 +22,14 @@ from .cache import get_or_derive
 from .errors import CodegenCacheWarning, CodegenError
 from .fmu import FmuExport, export_fmu
 from .generate import EventSpec
-from .model import MESSAGES, BatchResult, CompiledModel, SimulationResult, compile_model, load_cached
+from .model import (
+           MESSAGES,
+           BatchResult,
+           CompiledModel,
+           SimulationResult,
+           compile_model,
+           load_cached,
+)
 
 __all__ = ["compile_model", "CompiledModel", "SimulationResult", "BatchResult", "EventSpec",
            "export_c", "export_fmu", "FmuExport", "get_or_derive", "CodegenError",
