@@ -81,7 +81,8 @@ def planar_body(
         Geometry parameters (e.g. ``{"l": 0.45}``) the point coordinates use.
     rotation, translation : {"state", "dependent", None}
         Causality preference of the rotational inertia and of the two
-        translational inertias.
+        translational inertias; `translation` may also be a pair
+        ``(x preference, y preference)``.
     gravity : bool
         Add the weight ``-m g`` on the vertical velocity junction.
     mass, inertia : bool
@@ -110,9 +111,10 @@ def planar_body(
     for k, v in (geometry or {}).items():
         g.param(k, v, doc="geometry", unit="m")
     # F: translation in the world frame
+    tx, ty = _pair(translation)
     g.add(One("vx"), One("vy"))
     if mass:
-        g.add(I("mx", "m", state="vx", prefer=translation), I("my", "m", state="vy", prefer=translation))
+        g.add(I("mx", "m", state="vx", prefer=tx), I("my", "m", state="vy", prefer=ty))
         g.bond("vx", "mx")
         g.bond("vy", "my")
         if gravity:
@@ -158,16 +160,27 @@ def planar_body(
     return g
 
 
+def _pair(pref):
+    """A causality preference for both translational inertias, or an ``(x, y)`` pair."""
+    if isinstance(pref, (tuple, list)):
+        if len(pref) != 2:
+            raise ModelError(f"translation preference {pref!r}: give one preference or an (x, y) pair")
+        return pref[0], pref[1]
+    return pref, pref
+
+
 def point_mass(*, translation: str | None = "state", gravity: bool = True, name: str = "point_mass") -> BondGraph:
     """A translating point mass (block F alone), e.g. the robot body with its pitch held fixed.
 
     Ports ``x`` and ``y``: the world velocity of the mass. Parameters ``m``, ``g``.
+    `translation` is a causality preference, or an ``(x, y)`` pair of them.
     """
     g = BondGraph(name, doc="translating point mass (block F)")
     g.param("m", 1.0, doc="mass", unit="kg")
     g.param("g", 9.81, doc="gravity", unit="m/s^2")
-    g.add(One("vx"), One("vy"), I("mx", "m", state="vx", prefer=translation),
-          I("my", "m", state="vy", prefer=translation))
+    tx, ty = _pair(translation)
+    g.add(One("vx"), One("vy"), I("mx", "m", state="vx", prefer=tx),
+          I("my", "m", state="vy", prefer=ty))
     g.bond("vx", "mx")
     g.bond("vy", "my")
     if gravity:
