@@ -232,13 +232,21 @@ class Kinematics:
         loops = []
         for i in closures:
             j = self.joints[i]
-            rows = ((f"loop_{j['name']}_x", f"loop_{j['name']}_y") if j["type"] == "revolute"
-                    else (f"loop_{j['name']}_n", f"loop_{j['name']}_angle"))
+            if j["type"] == "revolute":
+                rows = (f"loop_{j['name']}_x", f"loop_{j['name']}_y")
+            elif self._prismatic_turns(j):
+                rows = (f"loop_{j['name']}_n", f"loop_{j['name']}_angle")
+            else:  # neither side rotates: the angle is held by construction
+                rows = (f"loop_{j['name']}_n",)
             cycle = self._cycle(i)
             loops.append(Loop(j["name"], i, j["type"], rows, tuple(b for _, b in cycle), cycle))
         self.loops = tuple(loops)
 
     # ------------------------------------------------------------------ structure
+    def _prismatic_turns(self, j) -> bool:
+        """Whether a side of prismatic joint `j` rotates (then its relative angle is a row)."""
+        return any(side[0] != "ground" and self.bodies[side[0]]["rotates"] for side in (j["a"], j["b"]))
+
     @staticmethod
     def _component(start, adj):
         comp, stack = {start}, [start]
@@ -350,8 +358,9 @@ class Kinematics:
                 x, y = self.position(d)
                 c, s = sp.cos(th_b), sp.sin(th_b)
                 nx, ny = c * n_loc[0] - s * n_loc[1], s * n_loc[0] + c * n_loc[1]
-                out += [(lp.rows[0], nx * x + ny * y),
-                        (lp.rows[1], self.angle(j["a"][0]) - th_b - j["angle"])]
+                out.append((lp.rows[0], nx * x + ny * y))
+                if len(lp.rows) == 2:
+                    out.append((lp.rows[1], self.angle(j["a"][0]) - th_b - j["angle"]))
         return out
 
     def slide(self, j):
@@ -458,7 +467,11 @@ class NumericKinematics:
         self.n = len(kin.coordinates)
         self._chains: dict = {}
         rows = []
+        self.offsets = []
+        off = 0
         for lp in kin.loops:
+            self.offsets.append(off)
+            off += len(lp.rows)
             j = kin.joints[lp.joint]
             if j["type"] == "revolute":
                 d = kin.point_chain(*j["a"]).minus(kin.point_chain(*j["b"]))
@@ -471,9 +484,10 @@ class NumericKinematics:
                 ia = kin.coord_index.get(f"{ab}_theta", -1)
                 fb = self.fixed_angle.get(bb, 0.0)
                 fa = self.fixed_angle.get(ab, 0.0)
-                rows.append(("pri", _NChain(kin, self, d), nl, ib, fb, ia, fa, self.value(j["angle"])))
+                rows.append(("pri", _NChain(kin, self, d), nl, ib, fb, ia, fa,
+                             self.value(j["angle"]), len(lp.rows) == 2))
         self._rows = rows
-        self.n_rows = 2 * len(rows)
+        self.n_rows = off
         lens = [abs(self.value(v)) for b in kin.bodies.values() for a in b["arms"].values() for v in a]
         lens += [abs(self.value(v)) for p in kin.ground.values() for v in p]
         self.length_scale = max([1e-3, *lens])
@@ -506,32 +520,34 @@ class NumericKinematics:
         r = np.zeros(self.n_rows)
         J = np.zeros((self.n_rows, self.n)) if jac else None
         for k, row in enumerate(self._rows):
+            o = self.offsets[k]
             if row[0] == "rev":
                 if jac:
                     p, Jp = row[1].eval(q, True)
-                    J[2 * k:2 * k + 2] = Jp
+                    J[o:o + 2] = Jp
                 else:
                     p = row[1].eval(q)
-                r[2 * k:2 * k + 2] = p
+                r[o:o + 2] = p
             else:
-                _, ch, nl, ib, fb, ia, fa, off = row
+                _, ch, nl, ib, fb, ia, fa, off, turns = row
                 tb = q[ib] if ib >= 0 else fb
                 ta = q[ia] if ia >= 0 else fa
                 c, s = math.cos(tb), math.sin(tb)
                 nv = np.array([c * nl[0] - s * nl[1], s * nl[0] + c * nl[1]])
                 if jac:
                     d, Jd = ch.eval(q, True)
-                    J[2 * k] = nv @ Jd
+                    J[o] = nv @ Jd
                     if ib >= 0:
-                        J[2 * k, ib] += np.array([-nv[1], nv[0]]) @ d
-                    if ia >= 0:
-                        J[2 * k + 1, ia] += 1.0
-                    if ib >= 0:
-                        J[2 * k + 1, ib] -= 1.0
+                        J[o, ib] += np.array([-nv[1], nv[0]]) @ d
+                    if turns and ia >= 0:
+                        J[o + 1, ia] += 1.0
+                    if turns and ib >= 0:
+                        J[o + 1, ib] -= 1.0
                 else:
                     d = ch.eval(q)
-                r[2 * k] = nv @ d
-                r[2 * k + 1] = ta - tb - off
+                r[o] = nv @ d
+                if turns:
+                    r[o + 1] = ta - tb - off
         return (r, J) if jac else r
 
     def jac(self, q):
@@ -674,7 +690,7 @@ class NumericKinematics:
         for s in steps:
             qn = q.copy()
             qn[coord] = x0 + s
-            qn, _res, ok = self._continue(q, qn, free)
+            qn, _res, ok = self.continue_from(q, qn, free)
             if not ok:
                 limit = None
                 if locate:
@@ -684,7 +700,7 @@ class NumericKinematics:
                         mid = 0.5 * (lo + hi)
                         qm = qlo.copy()
                         qm[coord] = x0 + mid
-                        qm, _r, okm = self._continue(qlo, qm, free)
+                        qm, _r, okm = self.continue_from(qlo, qm, free)
                         if okm:
                             lo, qlo = mid, qm
                         else:
@@ -699,7 +715,7 @@ class NumericKinematics:
             qs.append(q.copy())
         return SweepResult(np.array(vals), np.array(qs), True, None)
 
-    def _continue(self, q_prev, q_new, free, max_iter=30):
+    def continue_from(self, q_prev, q_new, free, max_iter=30):
         """Newton on the `free` coordinates from the previous solution (a continuation step)."""
         tol = 1e-12 * self.length_scale
         q = q_new.copy()
@@ -811,15 +827,16 @@ def choose_coordinates(nk: NumericKinematics, q_ref, preference, *, grubler: int
         acc = np.zeros((0, n))
         rank = 0
         for k, lp in enumerate(nk.kin.loops):
-            acc = np.vstack([acc, J[2 * k:2 * k + 2]])
+            o, nr = nk.offsets[k], len(lp.rows)
+            acc = np.vstack([acc, J[o:o + nr]])
             rk = _rank(np.linalg.svd(acc, compute_uv=False), scale)
-            if rk < rank + 2:
+            if rk < rank + nr:
                 bodies = ", ".join(b for b in lp.bodies)
                 loc = where(lp.joint) if where else f"joint `{lp.name}`"
                 raise ModelError(
                     f"{loc}: over-constrained: the loop "
                     f"closed by joint `{lp.name}` (bodies {bodies}) repeats "
-                    f"{rank + 2 - rk} constraint(s) of the joints before it (Grübler count "
+                    f"{rank + nr - rk} constraint(s) of the joints before it (Grübler count "
                     f"{grubler}, but the mechanism has {n - r} degree(s) of freedom at the "
                     f"assembled configuration); remove a joint of that loop, or turn a revolute "
                     f"joint of it into a prismatic one")

@@ -787,8 +787,15 @@ class Mechanism:
         return self.kinematics.coordinates
 
     def grubler(self) -> int:
-        """``3 n_rotating + 2 n_translating - 2 n_joints`` (every joint removes two freedoms)."""
-        return sum(3 if b.rotates else 2 for b in self.bodies) - 2 * len(self.joints)
+        """The Grübler count: ``3 n_rotating + 2 n_translating`` minus the joints' constraints.
+
+        A revolute joint removes two freedoms; a prismatic one two, or one when
+        neither side rotates (the relative angle is then held by construction).
+        """
+        kin = self.kinematics
+        lost = sum(2 if j["type"] == "revolute" or kin._prismatic_turns(j) else 1
+                   for j in kin.joints)
+        return sum(3 if b.rotates else 2 for b in self.bodies) - lost
 
     def _quantities(self, g: BondGraph | None = None) -> _Names:
         """The names of expressions; with a graph, velocities are its flow probes."""
@@ -826,10 +833,23 @@ class Mechanism:
             for p in b.points:
                 put(f"{n}_{p}_x", lambda n=n, p=p: kin.point(n, p)[0], f"point {n}.{p}'s x")
                 put(f"{n}_{p}_y", lambda n=n, p=p: kin.point(n, p)[1], f"point {n}.{p}'s y")
-                px = f"{n}.{p}_x" if b.rotates else f"{n}.x"
-                py = f"{n}.{p}_y" if b.rotates else f"{n}.y"
-                put(f"{n}_{p}_vx", flow(px), f"point {n}.{p}'s vx")
-                put(f"{n}_{p}_vy", flow(py), f"point {n}.{p}'s vy")
+                if not b.rotates or p in self._attached[n]:
+                    px = f"{n}.{p}_x" if b.rotates else f"{n}.x"
+                    py = f"{n}.{p}_y" if b.rotates else f"{n}.y"
+                    put(f"{n}_{p}_vx", flow(px), f"point {n}.{p}'s vx")
+                    put(f"{n}_{p}_vy", flow(py), f"point {n}.{p}'s vy")
+                else:  # a point without a port: v = v_c + omega perp(R arm)
+                    def pv(n=n, p=p, ax=0):
+                        arm = kin.bodies[n]["arms"][p]
+                        th = kin.angle(n)
+                        c_, s_ = sp.cos(th), sp.sin(th)
+                        rx = c_ * arm[0] - s_ * arm[1]
+                        ry = s_ * arm[0] + c_ * arm[1]
+                        w = flow(f"{n}.w")()
+                        return (flow(f"{n}.vx")() - w * ry) if ax == 0 else (flow(f"{n}.vy")() + w * rx)
+
+                    put(f"{n}_{p}_vx", lambda pv=pv: pv(ax=0), f"point {n}.{p}'s vx")
+                    put(f"{n}_{p}_vy", lambda pv=pv: pv(ax=1), f"point {n}.{p}'s vy")
         for p in self.ground:
             put(f"ground_{p}_x", lambda p=p: kin.point("ground", p)[0], f"ground point {p!r}'s x")
             put(f"ground_{p}_y", lambda p=p: kin.point("ground", p)[1], f"ground point {p!r}'s y")
@@ -854,6 +874,20 @@ class Mechanism:
             elif j.type == "prismatic":
                 put(f"{jn}_slide", lambda i=i: kin.slide(kin.joints[i]), f"joint {jn!r}'s slide")
         return _Names(static, lazy)
+
+    @cached_property
+    def _attached(self) -> dict:
+        """``{body: set of points}`` that joints, forces, contacts, point springs and dampers use."""
+        out = {b.name: set() for b in self.bodies}
+        refs = [r for j in self.joints for r in (j.a, j.b)]
+        refs += [f.point for f in self.forces] + [c.point for c in self.contacts]
+        refs += [r for part in (*self.springs, *self.dampers) if part.between is not None
+                 for r in part.between]
+        for r in refs:
+            body, p = r.split(".")
+            if body != "ground":
+                out[body].add(p)
+        return out
 
     def _check_expressions(self):
         ns = self._quantities()
@@ -1337,7 +1371,12 @@ class Mechanism:
             if b.rotates:
                 geo_bind = {}
                 pts = {}
+                if not self._attached[b.name]:
+                    raise self._err(b.path, f"body {b.name!r} is attached to nothing: no joint, "
+                                    f"force, contact, point spring or damper uses its points")
                 for p, (ax, ay) in bk["arms"].items():
+                    if p not in self._attached[b.name]:
+                        continue
                     sx, bx = self._geo(ax)
                     sy, by = self._geo(ay)
                     geo_bind.update(bx)
@@ -1631,6 +1670,23 @@ class Mechanism:
         defaults[name] = float(rate)
         return dataclasses.replace(system, F=sp.ImmutableMatrix(F), params=system.params + (k,),
                                    param_defaults=defaults)
+
+    def replace(self, **changes) -> "Mechanism":
+        """A new mechanism with some constructor arguments changed (the others kept)."""
+        kw = dict(description=self.description, parameters=self.parameters, inputs=self.inputs,
+                  gravity=self.gravity, ground=self.ground, bodies=self.bodies,
+                  joints=self.joints, springs=self.springs, dampers=self.dampers,
+                  torques=self.torques, forces=self.forces, contacts=self.contacts,
+                  outputs=self.user_outputs, events=self.event_list,
+                  initial_states=self.initial_list, parameter_sets=self.parameter_sets,
+                  drivers=self.drivers, source=self.source, locations=self.locations)
+        name = changes.pop("name", self.name)
+        unknown = [k for k in changes if k not in kw]
+        if unknown:
+            raise ModelError(f"Mechanism.replace: unknown argument {unknown[0]!r}"
+                             f"{_suggest(unknown[0], kw)}")
+        kw.update(changes)
+        return Mechanism(name, **kw)
 
     def __repr__(self) -> str:
         return (f"Mechanism({self.name!r}, bodies={[b.name for b in self.bodies]}, "
