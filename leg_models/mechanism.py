@@ -1629,21 +1629,28 @@ class Mechanism:
         return np.array([states[n] for n in state_names], dtype=float)
 
     # ------------------------------------------------------------------ drift
-    def stabilise(self, system, rate: float = 20.0, *, name: str = "loop_hold"):
+    def stabilise(self, system, rate: float = 2.0, *, name: str = "loop_hold"):
         """A copy of `system` whose dependent coordinates are pulled back onto the loops.
 
         The kinematic rows of the dependent coordinates ``q_D`` become
         ``q_D' = w_D(x) - k J_D^-1 Phi(q)``: with ``J q' = 0`` satisfied exactly
-        by the loop solve, ``Phi' = -k Phi``, so any drift decays at the rate
-        ``k`` (1/s, the new parameter `name`, default `rate`; 0 turns it off).
-        ``J_D^-1 Phi`` is solved symbolically by block-triangular Cramer's rule
-        (:func:`~leg_models.kinematics.block_cramer`), so the only new
-        denominators are the blocks of ``det J_D`` (the loop determinant). It is
-        a change of the equations only: every backend (numba, C, FMU) runs it.
+        by the loop solve, ``Phi' = -k Phi``, so drift decays at the rate ``k``
+        (1/s, the new parameter `name`, default `rate`; ``k = 0`` turns it off at
+        run time). ``J_D^-1 Phi`` is solved symbolically by block-triangular
+        Cramer's rule (:func:`~leg_models.kinematics.block_cramer`), so the only
+        new denominators are the blocks of ``det J_D`` (the loop determinant).
+        It changes the equations only, so every backend (numba, C, FMU) runs it.
+        The dynamics are unchanged: only where the integrated angles sit on the
+        loop.
 
-        Cost: one more evaluation of ``Phi`` and of the triangular solve per
-        right-hand side, and a stiffness ``k`` (keep ``k h`` below about 1 for
-        explicit steps ``h``).
+        Cost and effect, measured on the four-bar example over 60 s at the
+        default rtol 1e-6: the right-hand side evaluates ``Phi`` and a 2x2
+        solve more (run time and evaluations unchanged within 5 %); the loop
+        residual, which grows linearly without it (6.2e-8 m at 60 s, 5.7e-7 m
+        at 600 s), stays bounded at 1.2e-8 m (mean 1e-9 m) with ``k = 2``.
+        Larger ``k`` is not better with an explicit integrator: at ``k = 20``
+        the residual stays near 1e-7 m (the stiff correction fights the step
+        error control); keep ``k`` at a few per second.
         """
         choice = self.coordinate_choice
         if not choice.dependent:

@@ -78,6 +78,7 @@ class Report:
     bad: list            # zeros at regular configurations
     samples: int
     min_conditioning: float  # smallest conditioning of J_D over all samples
+    jumps: list = None       # sign changes across a branch switch (no zero there)
 
 
 def check(mechanism, system, *, params=None, n=720, revolutions=1, q_ref=None):
@@ -101,7 +102,7 @@ def check(mechanism, system, *, params=None, n=720, revolutions=1, q_ref=None):
     if q_ref is None:
         a = mechanism.assemble(params=params)
         q_ref = np.array([a.coordinates[c.name] for c in kin.coordinates])
-    zeros, bad = [], []
+    zeros, bad, jumps = [], [], []
     samples = 0
     min_cond = 1.0
     for c in ind:
@@ -145,7 +146,12 @@ def check(mechanism, system, *, params=None, n=720, revolutions=1, q_ref=None):
                 q = config(s, k)
                 z = Zero(str(dens[fi]), kin.coordinates[c].name, float(s),
                          float(abs(f(*q)) / scale), conditioning(nk, q, dep))
+                if z.magnitude > 1e-6:
+                    # a sign change without a zero: the sweep jumped between assembly branches
+                    # (at a change point, where J_D is singular); not a zero of the denominator
+                    jumps.append(z)
+                    continue
                 zeros.append(z)
                 if z.conditioning >= SINGULAR:
                     bad.append(z)
-    return Report([str(d) for d in dens], zeros, bad, samples, min_cond)
+    return Report([str(d) for d in dens], zeros, bad, samples, min_cond, jumps)

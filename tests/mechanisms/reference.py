@@ -13,6 +13,8 @@ sympy from the closed forms; the ODE is integrated by scipy's solve_ivp (DOP853,
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
@@ -84,6 +86,8 @@ def jansen_points(phi, L, lib=sp):
     """
     Y = (-L["a"], -L["l"])
     X = (L["m"] * lib.cos(phi), L["m"] * lib.sin(phi))
+    if lib is np:
+        Y = (np.full_like(X[0], Y[0]), np.full_like(X[0], Y[1]))
     W = circle_meet(X, L["j"], Y, L["b"], False, lib)
     V = circle_meet(X, L["k"], Y, L["c"], True, lib)
     U = third_vertex(Y, W, L["d"], L["e"], True, lib)
@@ -92,12 +96,16 @@ def jansen_points(phi, L, lib=sp):
     return dict(Z=(0, 0), Y=Y, X=X, W=W, V=V, U=U, T=T, S=S)
 
 
-def jansen_bodies(L, rho):
-    """Bodies of the Jansen leg with the masses of leg_models/examples/jansen.toml."""
-    P = jansen_points(PHI, L)
+def jansen_bodies(L, rho, phi=PHI, lib=sp):
+    """Bodies ``[(m, J, x, y, theta)]`` of the Jansen leg with the masses of jansen.toml.
+
+    Bars are slender (``m = rho L``); the triangles are uniform plates of mass rho times
+    their perimeter, ``J = m (s1^2 + s2^2 + s3^2) / 36`` about the centroid.
+    """
+    P = jansen_points(phi, L, lib)
 
     def ang(a, b):
-        return sp.atan2(P[b][1] - P[a][1], P[b][0] - P[a][0])
+        return lib.atan2(P[b][1] - P[a][1], P[b][0] - P[a][0])
 
     def bar(a, b, length):
         m = rho * length
@@ -134,6 +142,116 @@ class OneDofLagrangian:
         phi, phid = z
         M, dM, dV, Q = self._f(phi, phid)
         return [phid, (Q - dV - 0.5 * dM * phid**2) / M]
+
+    def solve(self, z0, t_eval, rtol=1e-12, atol=1e-12):
+        sol = solve_ivp(self.rhs, (t_eval[0], t_eval[-1]), z0, t_eval=t_eval, method="DOP853",
+                        rtol=rtol, atol=atol)
+        assert sol.success, sol.message
+        return sol.y.T
+
+
+class Jet:
+    """A number with its first and second derivatives along phi (Taylor arithmetic, order 2)."""
+
+    __slots__ = ("v", "d1", "d2")
+
+    def __init__(self, v, d1=0.0, d2=0.0):
+        self.v, self.d1, self.d2 = v, d1, d2
+
+    @staticmethod
+    def of(x):
+        return x if isinstance(x, Jet) else Jet(float(x))
+
+    def __add__(self, o):
+        o = Jet.of(o)
+        return Jet(self.v + o.v, self.d1 + o.d1, self.d2 + o.d2)
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return Jet(-self.v, -self.d1, -self.d2)
+
+    def __sub__(self, o):
+        return self + (-Jet.of(o))
+
+    def __rsub__(self, o):
+        return Jet.of(o) - self
+
+    def __mul__(self, o):
+        o = Jet.of(o)
+        return Jet(self.v * o.v, self.d1 * o.v + self.v * o.d1,
+                   self.d2 * o.v + 2 * self.d1 * o.d1 + self.v * o.d2)
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, o):
+        o = Jet.of(o)
+        c = self.v / o.v
+        c1 = (self.d1 - c * o.d1) / o.v
+        c2 = (self.d2 - 2 * c1 * o.d1 - c * o.d2) / o.v
+        return Jet(c, c1, c2)
+
+    def __rtruediv__(self, o):
+        return Jet.of(o) / self
+
+    def __pow__(self, n):
+        assert n == 2
+        return self * self
+
+
+class JetLib:
+    """sqrt, sin, cos, atan2 on :class:`Jet` (the `lib` argument of the kinematics)."""
+
+    @staticmethod
+    def sqrt(a):
+        a = Jet.of(a)
+        s = math.sqrt(a.v)
+        s1 = a.d1 / (2 * s)
+        return Jet(s, s1, (a.d2 - 2 * s1 * s1) / (2 * s))
+
+    @staticmethod
+    def sin(a):
+        return Jet(math.sin(a.v), math.cos(a.v) * a.d1,
+                   -math.sin(a.v) * a.d1**2 + math.cos(a.v) * a.d2)
+
+    @staticmethod
+    def cos(a):
+        return Jet(math.cos(a.v), -math.sin(a.v) * a.d1,
+                   -math.cos(a.v) * a.d1**2 - math.sin(a.v) * a.d2)
+
+    @staticmethod
+    def atan2(y, x):
+        y, x = Jet.of(y), Jet.of(x)
+        d = x.v**2 + y.v**2
+        n = x.v * y.d1 - y.v * x.d1
+        n1 = x.v * y.d2 - y.v * x.d2
+        d1 = 2 * (x.v * x.d1 + y.v * y.d1)
+        return Jet(math.atan2(y.v, x.v), n / d, (n1 * d - n * d1) / d**2)
+
+
+class JetLagrangian:
+    """The same equation as :class:`OneDofLagrangian`, with derivatives by Taylor arithmetic.
+
+    `bodies(phi, lib)` returns ``[(m, J, x, y, theta)]`` with ``x, y, theta`` built with
+    `lib` (sqrt, sin, cos, atan2) from ``phi``; it is called with ``phi`` a :class:`Jet`.
+    """
+
+    def __init__(self, bodies, g, Q):
+        self.bodies, self.g, self.Q = bodies, g, Q
+
+    def terms(self, phi):
+        M = dM = dV = 0.0
+        for m, J, x, y, th in self.bodies(Jet(phi, 1.0, 0.0), JetLib):
+            x, y, th = Jet.of(x), Jet.of(y), Jet.of(th)
+            M += m * (x.d1**2 + y.d1**2) + J * th.d1**2
+            dM += 2 * m * (x.d1 * x.d2 + y.d1 * y.d2) + 2 * J * th.d1 * th.d2
+            dV += m * self.g * y.d1
+        return M, dM, dV
+
+    def rhs(self, t, z):
+        phi, phid = z
+        M, dM, dV = self.terms(phi)
+        return [phid, (self.Q(phi, phid) - dV - 0.5 * dM * phid**2) / M]
 
     def solve(self, z0, t_eval, rtol=1e-12, atol=1e-12):
         sol = solve_ivp(self.rhs, (t_eval[0], t_eval[-1]), z0, t_eval=t_eval, method="DOP853",
