@@ -794,7 +794,8 @@ def _rank(sv, scale):
 
 
 def choose_coordinates(nk: NumericKinematics, q_ref, preference, *, grubler: int, forced=(),
-                       sweep_n: int = 72, where=None) -> CoordinateChoice:
+                       sweep_n: int = 72, where=None, label: str = "the mechanism"
+                       ) -> CoordinateChoice:
     """Choose the independent coordinates at the configuration `q_ref`.
 
     Rule (documented in docs/model-files.md):
@@ -844,8 +845,9 @@ def choose_coordinates(nk: NumericKinematics, q_ref, preference, *, grubler: int
     dof = n - r
     if dof <= 0:
         raise ModelError(
-            f"the mechanism cannot move: Grübler count {grubler}, {dof} degrees of freedom at the "
-            f"assembled configuration; remove a joint")
+            f"{label}: the mechanism cannot move: Grübler count {grubler}, {dof} degrees of "
+            f"freedom at the assembled configuration (a structure, not a mechanism); remove a "
+            f"joint")
     pref = list(dict.fromkeys([*forced, *preference, *range(n)]))
     forced = [int(f) for f in forced]
     import itertools
@@ -873,7 +875,7 @@ def choose_coordinates(nk: NumericKinematics, q_ref, preference, *, grubler: int
             break
     if best is None:
         raise ModelError(
-            f"no choice of {dof} independent coordinate(s) leaves the loops solvable at the "
+            f"{label}: no choice of {dof} independent coordinate(s) leaves the loops solvable at the "
             f"assembled configuration (Grübler count {grubler}); check the joints of the loops "
             f"{', '.join(lp.name for lp in nk.kin.loops)}")
     score, combo, dep = best

@@ -46,6 +46,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -1098,13 +1099,17 @@ class Mechanism:
             elif k in cstates:
                 cvals[k] = x
             else:
-                known = [*coord_names, *rate_of, *cstates]
-                raise ModelError(f"{where}: {k!r} is not a coordinate, rate or spring state of "
+                known = [*(c.name for c in kin.coordinates), *rate_of, *cstates]
+                at = (self._where(f"{st.path}.{k}") if st.path and k in st.values and
+                      k not in (values or {}) else where)
+                raise ModelError(f"{at}: {k!r} is not a coordinate, rate or spring state of "
                                  f"{self.name!r}{_suggest(k, known)}; they are: {', '.join(known)}")
         gs = {}
         for k, v in graw.items():
             if k not in coord_names:
-                raise ModelError(f"{where}: guess {k!r} is not a coordinate{_suggest(k, coord_names)}")
+                at = self._where(f"{st.path}.guess.{k}") if k in st.guess else where
+                raise ModelError(f"{at}: guess {k!r} is not a coordinate{_suggest(k, coord_names)}; "
+                                 f"the coordinates: {', '.join(c.name for c in kin.coordinates)}")
             gs[k] = self._value(v, pv, f"{st.path}.guess.{k}")
         for r in kin.roots:  # floating bases start at the origin unless given
             for ax in "xy":
@@ -1290,8 +1295,13 @@ class Mechanism:
         pref += list(range(nk.n))
         choice = choose_coordinates(nk, q, list(dict.fromkeys(pref)), grubler=self.grubler(),
                                     forced=forced,
-                                    where=lambda i: self._where(self.joints[i].path))
+                                    where=lambda i: self._where(self.joints[i].path),
+                                    label=f"mechanism {self.name!r}")
         self._check_inertia(choice, nk, q)
+        if choice.notes and choice.notes[-1].startswith("no choice stays regular"):
+            warnings.warn(f"mechanism {self.name!r}: {'; '.join(choice.notes)}; the equations "
+                          f"are singular where the dependent coordinates lock (see "
+                          f"`coordinate_choice.notes`)", stacklevel=2)
         return choice
 
     def _check_inertia(self, choice, nk, q):
@@ -1613,12 +1623,12 @@ class Mechanism:
         return out
 
     def events(self) -> dict:
-        """``{name: {"expression": output name, "terminal": bool, "direction": int}}``.
+        """``{name: {"expr": output name, "terminal": bool, "direction": int}}``.
 
         Each event's expression is the output of the same name, so
         ``codegen.compile_model(system, events=mechanism.events())`` works.
         """
-        return {e.name: {"expression": e.name, "terminal": e.terminal, "direction": e.direction}
+        return {e.name: {"expr": e.name, "terminal": e.terminal, "direction": e.direction}
                 for e in self.event_list}
 
     def state_vector(self, states: dict, state_names) -> np.ndarray:

@@ -116,7 +116,7 @@ def check(mechanism, system, *, params=None, n=720, revolutions=1, q_ref=None):
             min_cond = min(min_cond, conditioning(nk, q, dep))
         free = [i for i in range(nk.n) if i not in held and i != c]
 
-        def config(s, k0):
+        def config(s, k0, sw=sw, c=c, free=free):
             """Assemble at coordinate value s by continuation from sample k0."""
             q0 = sw.q[k0].copy()
             q1 = q0.copy()
@@ -131,13 +131,13 @@ def check(mechanism, system, *, params=None, n=720, revolutions=1, q_ref=None):
             cands = []
             for k in range(len(vals) - 1):
                 if vals[k] == 0 or vals[k] * vals[k + 1] < 0:
-                    s = brentq(lambda s, k=k: f(*config(s, k)), sw.values[k], sw.values[k + 1],
+                    s = brentq(lambda s, k=k, f=f: f(*config(s, k)), sw.values[k], sw.values[k + 1],
                                xtol=1e-14)
                     cands.append((s, k))
             for k in range(1, len(vals) - 1):
                 a = abs(vals[k])
                 if a <= abs(vals[k - 1]) and a <= abs(vals[k + 1]) and a < 1e-3 * scale:
-                    r = minimize_scalar(lambda s, k=k: abs(f(*config(s, k))),
+                    r = minimize_scalar(lambda s, k=k, f=f: abs(f(*config(s, k))),
                                         bounds=(sw.values[k - 1], sw.values[k + 1]),
                                         method="bounded", options={"xatol": 1e-13})
                     if r.fun < 1e-8 * scale:

@@ -73,3 +73,19 @@ def test_denominators_of_the_leg(both):
     assert [d.replace(" ", "") for d in rep.denominators] != []
     # the only zeros are the parallelogram folding flat (th2 = 0 or pi): J_D singular there
     assert rep.zeros and not rep.bad, rep.bad
+
+
+def test_swing_ends_at_the_touchdown_event(both):
+    from codegen import compile_model
+
+    mech, s_file, _ = both
+    cm = compile_model(s_file, events=mech.events())
+    x0 = mech.state_vector(mech.initial_state("swing"), cm.state_names)
+    res = cm.simulate(x0, np.linspace(0.0, 2.0, 201), p=cm.params(**mech.parameter_sets["swing"]),
+                      rtol=1e-10, atol=1e-12)
+    assert res.status == 1 and len(res.t_events["touchdown"]) == 1
+    xe = dict(zip(cm.state_names, res.x_events["touchdown"][0]))
+    kin = mech.kinematics
+    q = np.array([xe[c.name] for c in kin.coordinates])
+    toe = mech.numeric(mech.parameter_sets["swing"]).point("foot", "O3", q)
+    assert abs(toe[1]) < 1e-9 and 0.1 < res.t_events["touchdown"][0] < 2.0
