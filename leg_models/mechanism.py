@@ -440,11 +440,6 @@ class Mechanism:
             out[k] = p
         return out
 
-    @cached_property
-    def _psym(self) -> dict:
-        """Parameter name -> symbol, including ``g`` and the bodies' mass/inertia parameters."""
-        return {n: sp.Symbol(n, real=True) for n in self.param_defaults}
-
     def _parse(self, raw, names, path, what="expression"):
         if isinstance(raw, bool) or not (_is_num(raw) or isinstance(raw, (str, sp.Basic))):
             raise self._err(path, f"expected a number or an expression string, got {raw!r}")
@@ -695,6 +690,10 @@ class Mechanism:
                 if r in seen:
                     raise ModelError(f"mechanism {self.name!r}: the name {r!r} ({seen[r]}) is "
                                      f"also the residual output of loop `{lp.name}`; rename it")
+        for st in self.initial_list:
+            self._ident(st.name, st.path, "initial state")
+        for k in self.parameter_sets:
+            self._ident(k, f"parameter_sets.{k}", "parameter set")
         if len({s.name for s in self.initial_list}) != len(self.initial_list):
             raise self._err("initial", "two initial states have the same name")
 
@@ -1501,7 +1500,7 @@ class Mechanism:
                 g.add(k)
                 g.bond(port(c.point, ax), k.name)
                 if c.damper_law is not None:
-                    r = R(f"{nm}_c{ax}", law=self._law(c.damper_law, "f", c.path))
+                    r = R(f"{nm}_c{ax}", law=self._law(c.damper_law, "f", c.path, "damper_law"))
                 else:
                     damp = self._parse(c.damping if c.damping is not None else 0, pn,
                                        f"{c.path}.damping")
@@ -1518,9 +1517,10 @@ class Mechanism:
             g.output(e.name, self._parse(e.expression, ns, f"{e.path}.expression"), doc="event")
         return g
 
-    def _law(self, raw, var, path):
+    def _law(self, raw, var, path, field="law"):
+        """A constitutive law: an expression of `var` (``q`` or ``f``) and the parameters."""
         names = dict(self._param_names(), **{var: LAW_SYMBOLS[var]})
-        return self._parse(raw, names, f"{path}.{'law' if var == 'q' else 'law'}")
+        return self._parse(raw, names, f"{path}.{field}")
 
     def _pos(self, ref, ns):
         body, p = ref.split(".")
@@ -1544,7 +1544,11 @@ class Mechanism:
         return ((ax - bx) * (avx - bvx) + (ay - by) * (avy - bvy)) / L
 
     def _line_force(self, g, nm, pair, f, ns, port):
-        """Tension `f` (positive pulls the points apart... resists extension) along the line."""
+        """The force of a spring or damper between two points: `f` > 0 pulls them together.
+
+        On point ``a``: ``-f u``; on point ``b``: ``+f u``, with ``u`` the unit
+        vector from ``b`` to ``a`` (a ground point takes no element).
+        """
         (ax, ay), (bx, by) = self._pos(pair[0], ns), self._pos(pair[1], ns)
         L = sp.sqrt((ax - bx) ** 2 + (ay - by) ** 2)
         ux, uy = (ax - bx) / L, (ay - by) / L

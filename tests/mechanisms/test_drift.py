@@ -1,4 +1,7 @@
-"""Drift of the loop residuals over 60 s, with and without the hold (Mechanism.stabilise)."""
+"""Drift of the loop residuals over 60 s, with and without the hold (Mechanism.stabilise).
+
+The compiled runs are slow tests (a kernel compile each, about 20 s cold).
+"""
 
 import numpy as np
 import pytest
@@ -23,6 +26,7 @@ def _residual(mech, cm, k, t, rtol=1e-6, atol=1e-9):
     return np.hypot(res.y[:, iy[0]], res.y[:, iy[1]]), res
 
 
+@pytest.mark.slow
 def test_the_hold_bounds_the_drift_over_60_s(held):
     mech, cm = held
     t = np.linspace(0.0, 60.0, 6001)
@@ -37,6 +41,7 @@ def test_the_hold_bounds_the_drift_over_60_s(held):
     assert hold.mean() < 0.1 * plain.mean()
 
 
+@pytest.mark.slow
 def test_the_hold_leaves_the_motion_alone(held):
     mech, cm = held
     t = np.linspace(0.0, 5.0, 501)
@@ -45,7 +50,7 @@ def test_the_hold_leaves_the_motion_alone(held):
     assert np.max(np.abs(r0.x - r1.x)) < 5e-9  # measured 8.5e-11: the same solution
 
 
-def test_the_hold_adds_no_denominator_but_the_loop_determinant(held):
-    mech, _ = held
+def test_the_hold_adds_no_denominator_but_the_loop_determinant(examples):
+    mech = examples("fourbar")
     rep = denominators.check(mech, mech.derive(hold=2.0), n=720)
     assert not rep.bad, rep.bad

@@ -72,6 +72,29 @@ def run_and_compare(mech, cm, p, t_end, crank0=0.0, x0=None, sim_params=True):
     return err, revolutions, res
 
 
+def test_the_file_is_the_parametric_model_at_the_issue_geometry(examples, parametric):
+    """Same states, same M and F at random states (so the fast tests below cover the file)."""
+    mech, _ = parametric
+    s_file, s_par = examples("fourbar").derive(), mech.derive()
+    assert s_file.state_names == s_par.state_names
+    syms_f = list(s_file.states) + list(s_file.params)
+    syms_p = list(s_par.states) + list(s_par.params)
+    f = sp.lambdify(syms_f, [s_file.M, s_file.F], "numpy")
+    g = sp.lambdify(syms_p, [s_par.M, s_par.F], "numpy")
+    pf = [s_file.param_defaults[p.name] for p in s_file.params]
+    pp = [{**s_par.param_defaults, **GEOMETRIES["issue"]}[p.name] for p in s_par.params]
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(50):
+        x = rng.uniform(-4, 4, s_file.n_states)
+        (M1, F1), (M2, F2) = f(*x, *pf), g(*x, *pp)
+        for a, b in ((M1, M2), (F1, F2)):
+            a, b = np.array(a, float), np.array(b, float)
+            worst = max(worst, np.max(np.abs(a - b)) / np.max(np.abs(b)))
+    assert worst < 1e-13, worst  # measured 5.4e-15 relative: round-off only
+
+
+@pytest.mark.slow
 def test_fourbar_file_matches_the_lagrangian(examples):
     mech = examples("fourbar")
     cm = compile_model(mech.derive())

@@ -75,6 +75,7 @@ def test_denominators_of_the_leg(both):
     assert rep.zeros and not rep.bad, rep.bad
 
 
+@pytest.mark.slow
 def test_swing_ends_at_the_touchdown_event(both):
     from codegen import compile_model
 

@@ -162,6 +162,7 @@ def test_python_api_errors_name_the_part():
 
 
 # ---------------------------------------------------------------------- force elements
+@pytest.mark.slow
 def test_springs_dampers_forces_and_inputs_on_a_pinned_bar():
     """A bar pinned at O with every force element, against Newton-Euler about O."""
     L, mass = 1.0, 2.0
@@ -208,6 +209,7 @@ def test_springs_dampers_forces_and_inputs_on_a_pinned_bar():
     assert err < 3e-10, err  # measured 3.0e-12 rad
 
 
+@pytest.mark.slow
 def test_contact_holds_a_translating_body_to_its_anchor():
     """A translating block on a contact (spring + damper to an anchor), with a cubic spring law."""
     m = Mechanism(

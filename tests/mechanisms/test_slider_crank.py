@@ -31,6 +31,7 @@ def slider(examples):
     return examples("slider-crank")
 
 
+@pytest.mark.slow
 def test_slider_crank_matches_the_lagrangian(slider):
     p = dict(c_slide=0.5)  # viscous friction of the guide on: the point damper is exercised
     pv = slider.param_values(p)
@@ -54,6 +55,7 @@ def test_slider_crank_matches_the_lagrangian(slider):
     assert np.max(np.abs(res.y[:, cm.output_names.index("loop_guide_n")])) < 1e-12
 
 
+@pytest.mark.slow
 def test_a_rotating_piston_held_by_the_prismatic_joint_moves_the_same(slider):
     bodies = [dataclasses.replace(b, rotates=True, inertia=0.02) if b.name == "piston" else b
               for b in slider.bodies]
@@ -90,6 +92,7 @@ def oscillating_cylinder():
                                      guess={"cylinder_theta": 3.0, "block_theta": 6.1})])
 
 
+@pytest.mark.slow
 def test_prismatic_joint_on_a_body_matches_the_lagrangian():
     mech = oscillating_cylinder()
     assert mech.coordinate_choice.independent == ("crank_theta",)
