@@ -242,3 +242,24 @@ def test_no_warning_for_a_good_choice():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         fourbar().coordinate_choice  # noqa: B018
+
+
+def test_a_joint_torque_with_the_ground_on_side_b_acts_on_a_with_the_opposite_sign():
+    import sympy as sp
+
+    base = fourbar()
+    flipped = fourbar(
+        joints=[Joint("crank.A", "ground.A")] + list(base.joints[1:]),
+        torques=[Torque("-(2.0 - 0.5*crank_omega)", joint="A", name="motor")])
+    s0, s1 = base.derive(), flipped.derive()
+    assert s0.state_names == s1.state_names
+    syms = list(s0.states) + list(s0.params)
+    f0 = sp.lambdify(syms, [s0.M, s0.F], "numpy")
+    f1 = sp.lambdify(list(s1.states) + list(s1.params), [s1.M, s1.F], "numpy")
+    p = [s0.param_defaults[q.name] for q in s0.params]
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        x = rng.uniform(-3, 3, s0.n_states)
+        (M0, F0), (M1, F1) = f0(*x, *p), f1(*x, *p)
+        assert np.allclose(np.array(M0, float), np.array(M1, float), rtol=1e-13, atol=0)
+        assert np.allclose(np.array(F0, float), np.array(F1, float), rtol=1e-13, atol=1e-13)
