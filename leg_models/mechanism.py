@@ -1659,7 +1659,8 @@ class Mechanism:
 
         Cost and effect, measured on the four-bar example over 60 s at the
         default rtol 1e-6: the right-hand side evaluates ``Phi`` and a 2x2
-        solve more (run time and evaluations unchanged within 5 %); the loop
+        solve more, with no measurable cost (22,880 against 22,988
+        evaluations, 3.5 ms against 4.0 ms for the run); the loop
         residual, which grows linearly without it (6.2e-8 m at 60 s, 5.7e-7 m
         at 600 s), stays bounded at 1.2e-8 m (mean 1e-9 m) with ``k = 2``.
         Larger ``k`` is not better with an explicit integrator: at ``k = 20``

@@ -84,3 +84,11 @@ def test_jansen_dynamics_matches_the_lagrangian(jansen):
     foot = res.y[:, [cm.output_names.index("foot_x"), cm.output_names.index("foot_y")]]
     ref_foot = np.array(jansen_points(crank, L, np)["S"]).T
     assert np.max(np.abs(foot - ref_foot)) < 2e-10  # measured 2.6e-12 m
+
+
+def test_the_hold_on_jansen_keeps_only_the_dyad_determinants(jansen):
+    # three 2x2 blocks (one per dyad) in the block-triangular solve of J_D^-1 Phi
+    rep = denominators.check(jansen, jansen.derive(hold=2.0), n=360)
+    assert not rep.bad, rep.bad
+    bases = {d.lstrip("-").replace(" ", "") for d in rep.denominators}
+    assert len(rep.denominators) <= 6 and all("sin" in d for d in bases)
