@@ -370,19 +370,9 @@ def derive_equations(
         M = M.applyfunc(sp.simplify)
         Fm = Fm.applyfunc(sp.simplify)
 
-    # ---- outputs: the graph's named outputs, then every bond's effort, flow, power -------------
+    # ---- outputs: every bond's effort, flow, power ---------------------------------------------
     outputs = {}
     ocache = Memo()
-    vcache = Memo()
-    bond_out = {f"{k}_{bsafe[b]}" for b in range(nb) for k in "efP"}
-    for oname, oexpr in fg.outputs:
-        if oname in bond_out:
-            raise ModelError(
-                f"output {oname!r}: the name is also a bond output (effort, flow or power of a "
-                f"bond); rename the output")
-        y = sp.sympify(oexpr, strict=True).xreplace(probe_map)
-        y = memo_xreplace(memo_xreplace(y, value, vcache), rate_known, ocache)
-        outputs[oname] = y
     for b in range(nb):
         e_ = memo_xreplace(value[E[b]], rate_known, ocache)
         f_ = memo_xreplace(value[Fv[b]], rate_known, ocache)

@@ -139,7 +139,6 @@ class BondGraph:
         self._sub_ports: dict[str, Port] = {}
         self._port_uses: dict[str, int] = {}
         self._problems: list[str] = []
-        self._outputs: dict[str, tuple] = {}
 
     # ------------------------------------------------------------------ declarations
     def _check_free_symbol_name(self, name: str, what: str):
@@ -208,28 +207,6 @@ class BondGraph:
         sym = sp.Symbol(sanitize(name), real=True)
         self._displacements[name] = Displacement(name, sym, of, doc)
         return sym
-
-    def output(self, name: str, expr: Any, doc: str = "") -> None:
-        """Declare a named output ``y = expr`` (an expression of states, flows, efforts, t).
-
-        Parameters
-        ----------
-        name : str
-            Identifier of the output (it becomes a column of the derived
-            system's outputs, before the bonds' ``e_``, ``f_``, ``P_``).
-        expr : str, number or sympy.Expr
-            In the graph's parameters, inputs, displacements, ``t`` and the
-            symbols of :meth:`flow_of` / :meth:`effort_of`; text is parsed with
-            :func:`bondgraph.expressions.parse_expression` when the graph is frozen.
-        doc : str
-            A description.
-
-        Outputs belong to this graph only: :meth:`add_submodel` does not copy them.
-        """
-        check_identifier(name, f"graph {self.name!r}: output", reserved=("t", "pi"))
-        if name in self._outputs:
-            raise ModelError(f"graph {self.name!r}: output {name!r} declared twice; declare it once")
-        self._outputs[name] = (expr, doc)
 
     def flow_of(self, element: str) -> sp.Symbol:
         """A symbol standing for the flow of a one-port element or 1-junction, for use in expressions."""
@@ -543,11 +520,6 @@ class BondGraph:
                     f"{'flow' if pr.var == 'f' else 'effort'}; name a one-port element or a "
                     f"{'1' if pr.var == 'f' else '0'}-junction"
                 )
-        for oname, (raw, _doc) in self._outputs.items():
-            try:
-                self._parse(raw, ns, f"output {oname!r}")
-            except ModelError as err:
-                probs.append(str(err))
         # symbol-name collisions (after sanitising dots)
         seen: dict[str, str] = {}
         for label, nm in (
@@ -608,8 +580,6 @@ class BondGraph:
                 (d.symbol, index[d.element], d.name) for d in self._displacements.values()
             ),
             probes=tuple((pr.symbol, pr.var, index[pr.element]) for pr in self._probes.values()),
-            outputs=tuple((oname, self._parse(raw, ns, f"output {oname!r}"))
-                          for oname, (raw, _doc) in self._outputs.items()),
         )
 
     # ------------------------------------------------------------------ conveniences
@@ -691,8 +661,6 @@ class FrozenGraph:
         Per element, its bonds with ``+1`` for a bond pointing in, ``-1`` out.
     params, inputs, displacements, probes
         Declarations, in declaration order.
-    outputs : tuple of (str, sympy.Expr)
-        Named outputs (:meth:`BondGraph.output`), in declaration order.
     """
 
     name: str
@@ -704,7 +672,6 @@ class FrozenGraph:
     inputs: tuple
     displacements: tuple
     probes: tuple = ()
-    outputs: tuple = ()
     _index: dict = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):

@@ -797,8 +797,15 @@ class Mechanism:
                    for j in kin.joints)
         return sum(3 if b.rotates else 2 for b in self.bodies) - lost
 
-    def _quantities(self, g: BondGraph | None = None) -> _Names:
-        """The names of expressions; with a graph, velocities are its flow probes."""
+    def _quantities(self, g: BondGraph | None = None, *, rates: bool = False) -> _Names:
+        """The names of expressions.
+
+        Velocities are the graph's flow probes when `g` is given (for the
+        elements of the graph), the time derivatives of the positions in the
+        rate symbols ``<coordinate>_dot`` of the derived system when `rates`
+        (for outputs and events: they are then expressions of the system's own
+        states, rates and parameters), else placeholder symbols (for checking).
+        """
         kin = self.kinematics
         static = {"t": T}
         for n in self.param_defaults:
@@ -807,6 +814,8 @@ class Mechanism:
             static[u] = sp.Symbol(u, real=True)
         lazy = {}
         origin = {}
+        qdot = {kin.symbols[c.name]: sp.Symbol(f"{c.name}_dot", real=True)
+                for c in kin.coordinates}
 
         def put(name, fn, what):
             if name in static or name in lazy:
@@ -815,7 +824,13 @@ class Mechanism:
             origin[name] = what
             lazy[name] = fn
 
-        def flow(port):
+        def ddt(expr):
+            return sum((sp.diff(expr, q) * qd for q, qd in qdot.items()), sp.S(0))
+
+        def vel(port, position):
+            """A velocity: a flow probe of `port`, or d/dt of `position()`."""
+            if rates:
+                return lambda: ddt(position())
             if g is None:
                 return lambda: sp.Symbol(f"f__{port.replace('.', '_')}", real=True)
             return lambda: g.flow_of(port)
@@ -825,19 +840,22 @@ class Mechanism:
             n = b.name
             if b.rotates:
                 put(f"{n}_theta", lambda n=n: kin.angle(n), f"body {n!r}'s angle")
-                put(f"{n}_omega", flow(f"{n}.w"), f"body {n!r}'s angular velocity")
+                put(f"{n}_omega", vel(f"{n}.w", lambda n=n: kin.angle(n)),
+                    f"body {n!r}'s angular velocity")
             put(f"{n}_x", lambda n=n: kin.com(n)[0], f"body {n!r}'s x")
             put(f"{n}_y", lambda n=n: kin.com(n)[1], f"body {n!r}'s y")
-            put(f"{n}_vx", flow(f"{n}.vx"), f"body {n!r}'s vx")
-            put(f"{n}_vy", flow(f"{n}.vy"), f"body {n!r}'s vy")
+            put(f"{n}_vx", vel(f"{n}.vx", lambda n=n: kin.com(n)[0]), f"body {n!r}'s vx")
+            put(f"{n}_vy", vel(f"{n}.vy", lambda n=n: kin.com(n)[1]), f"body {n!r}'s vy")
             for p in b.points:
                 put(f"{n}_{p}_x", lambda n=n, p=p: kin.point(n, p)[0], f"point {n}.{p}'s x")
                 put(f"{n}_{p}_y", lambda n=n, p=p: kin.point(n, p)[1], f"point {n}.{p}'s y")
-                if not b.rotates or p in self._attached[n]:
+                if rates or not b.rotates or p in self._attached[n]:
                     px = f"{n}.{p}_x" if b.rotates else f"{n}.x"
                     py = f"{n}.{p}_y" if b.rotates else f"{n}.y"
-                    put(f"{n}_{p}_vx", flow(px), f"point {n}.{p}'s vx")
-                    put(f"{n}_{p}_vy", flow(py), f"point {n}.{p}'s vy")
+                    put(f"{n}_{p}_vx", vel(px, lambda n=n, p=p: kin.point(n, p)[0]),
+                        f"point {n}.{p}'s vx")
+                    put(f"{n}_{p}_vy", vel(py, lambda n=n, p=p: kin.point(n, p)[1]),
+                        f"point {n}.{p}'s vy")
                 else:  # a point without a port: v = v_c + omega perp(R arm)
                     def pv(n=n, p=p, ax=0):
                         arm = kin.bodies[n]["arms"][p]
@@ -845,8 +863,9 @@ class Mechanism:
                         c_, s_ = sp.cos(th), sp.sin(th)
                         rx = c_ * arm[0] - s_ * arm[1]
                         ry = s_ * arm[0] + c_ * arm[1]
-                        w = flow(f"{n}.w")()
-                        return (flow(f"{n}.vx")() - w * ry) if ax == 0 else (flow(f"{n}.vy")() + w * rx)
+                        w = vel(f"{n}.w", None)()
+                        return ((vel(f"{n}.vx", None)() - w * ry) if ax == 0
+                                else (vel(f"{n}.vy", None)() + w * rx))
 
                     put(f"{n}_{p}_vx", lambda pv=pv: pv(ax=0), f"point {n}.{p}'s vx")
                     put(f"{n}_{p}_vy", lambda pv=pv: pv(ax=1), f"point {n}.{p}'s vy")
@@ -863,11 +882,9 @@ class Mechanism:
                 def rate(a=a, b=b):
                     w = sp.S(0)
                     if rot.get(b):
-                        w += (g.flow_of(f"{b}.w") if g is not None
-                              else sp.Symbol(f"f__{b}_w", real=True))
+                        w += vel(f"{b}.w", lambda: kin.angle(b))()
                     if rot.get(a):
-                        w -= (g.flow_of(f"{a}.w") if g is not None
-                              else sp.Symbol(f"f__{a}_w", real=True))
+                        w -= vel(f"{a}.w", lambda: kin.angle(a))()
                     return w
 
                 put(f"{jn}_rate", rate, f"joint {jn!r}'s rate")
@@ -1351,8 +1368,9 @@ class Mechanism:
         States: the independent coordinates' rates (the inertias of
         :attr:`coordinate_choice`), the joint springs' and contacts'
         deflections, then every coordinate (body angles, floating-base
-        positions). Outputs: every loop's residuals, the user's outputs and the
-        events' expressions.
+        positions). The outputs that matter (loop residuals, the file's
+        outputs) are not part of the graph: :meth:`outputs` gives them as
+        expressions of the derived system's names, and :meth:`derive` adds them.
         """
         try:
             return self._build_graph()
@@ -1508,13 +1526,6 @@ class Mechanism:
                 if r is not None:
                     g.add(r)
                     g.bond(port(c.point, ax), r.name)
-        # outputs: loop residuals, user outputs, events
-        for row, expr in kin.constraints():
-            g.output(row, expr, doc="loop residual")
-        for k, v in self.user_outputs.items():
-            g.output(k, self._parse(v, ns, f"outputs.{k}"))
-        for e in self.event_list:
-            g.output(e.name, self._parse(e.expression, ns, f"{e.path}.expression"), doc="event")
         return g
 
     def _law(self, raw, var, path, field="law"):
@@ -1607,33 +1618,143 @@ class Mechanism:
     def _system(self):
         from bondgraph import derive
 
-        return derive(self.build_graph())
+        s = derive(self.build_graph())
+        named = self.output_expressions()
+        clash = [k for k in named if k in s.outputs]
+        if clash:
+            raise ModelError(f"mechanism {self.name!r}: output {clash[0]!r} has the name of a "
+                             f"bond output; rename it")
+        return dataclasses.replace(s, outputs={**named, **s.outputs})
 
     def derive(self, *, hold: float | None = None):
-        """The derived system ``M xdot = F`` (cached); with `hold`, stabilised (see :meth:`stabilise`)."""
+        """The derived system ``M xdot = F`` with :meth:`outputs` added first (cached).
+
+        With `hold` (1/s), stabilised against drift (see :meth:`stabilise`).
+        """
         s = self._system
         return s if hold is None else self.stabilise(s, hold)
 
+    @cached_property
+    def _output_exprs(self) -> dict:
+        ns = self._quantities(rates=True)
+        out = {row: expr for row, expr in self.kinematics.constraints()}
+        for k, v in self.user_outputs.items():
+            out[k] = self._parse(v, ns, f"outputs.{k}")
+        return out
+
+    def output_expressions(self) -> dict:
+        """``{name: sympy expression}`` of :meth:`outputs`."""
+        return dict(self._output_exprs)
+
     def outputs(self) -> dict:
-        """``{name: description}`` of the outputs that matter: loop residuals, the user's, events."""
+        """``{name: expression text}``: the loop residuals (``loop_<joint>_x``, ...), then the
+        file's outputs.
+
+        The expressions use only the derived system's states, their rates
+        ``<state>_dot``, parameters, inputs and ``t`` (velocities are written as
+        time derivatives of the positions), so they can be added to any derived
+        system of this mechanism, parsed by
+        :func:`bondgraph.expressions.parse_expression`.
+        """
+        return {k: contract_str(v) for k, v in self._output_exprs.items()}
+
+    def units(self) -> dict:
+        """Units of the states and of :meth:`outputs` that have a fixed one."""
         out = {}
+        for c in self.kinematics.coordinates:
+            out[c.name] = "rad" if c.kind == "theta" else "m"
+            out[c.rate] = "rad/s" if c.kind == "theta" else "m/s"
         for lp in self.kinematics.loops:
             for r in lp.rows:
-                out[r] = f"residual of loop `{lp.name}` ({'rad' if r.endswith('_angle') else 'm'})"
-        for k in self.user_outputs:
-            out[k] = "output"
-        for e in self.event_list:
-            out[e.name] = "event function"
+                out[r] = "rad" if r.endswith("_angle") else "m"
+        for k, (kind, _part) in self._c_states().items():
+            out[k] = "rad" if kind == "spring" else "m"
         return out
 
     def events(self) -> dict:
-        """``{name: {"expr": output name, "terminal": bool, "direction": int}}``.
+        """``{name: {"expr": text, "terminal": bool, "direction": int}}``.
 
-        Each event's expression is the output of the same name, so
-        ``codegen.compile_model(system, events=mechanism.events())`` works.
+        The expression is in the derived system's names (as :meth:`outputs`),
+        the form ``codegen.compile_model(system, events=...)`` and
+        ``bondgraph.model.EventDef(**spec)`` take.
         """
-        return {e.name: {"expr": e.name, "terminal": e.terminal, "direction": e.direction}
+        ns = self._quantities(rates=True)
+        return {e.name: {"expr": contract_str(self._parse(e.expression, ns,
+                                                          f"{e.path}.expression")),
+                         "terminal": e.terminal, "direction": e.direction}
                 for e in self.event_list}
+
+    def state_problems(self, x: dict, values: dict | None = None, tol: float = 1e-9) -> list:
+        """The loops open by more than `tol` at the state `x`, one message each (none: ``[]``).
+
+        `values` are parameter values (unknown names are ignored, so a model's
+        full value dict can be passed). The shape of ``ModelSpec.state_check``.
+        """
+        params = self._known(values)
+        res = self.loop_residuals(x, params)
+        out = []
+        for lp in self.kinematics.loops:
+            for r in lp.rows:
+                v = res[r]
+                if not (abs(v) <= tol):
+                    unit = "rad" if r.endswith("_angle") else "m"
+                    out.append(f"loop `{lp.name}` (bodies {', '.join(lp.bodies)}) is open: "
+                               f"`{r}` = {v:.3g} {unit} (tolerance {tol:g}); assemble the state "
+                               f"(give the independent coordinates "
+                               f"{', '.join(self.coordinate_choice.independent)} and let the "
+                               f"loops place the others)")
+        return out
+
+    def complete_state(self, x: dict, values: dict | None = None, given=()) -> dict:
+        """`x` with its coordinates solved so that every loop closes (``ModelSpec.assemble``).
+
+        The coordinates in `given` are held; so are the other independent
+        coordinates, as long as the loops leave room (a given dependent
+        coordinate frees an independent one, the last first). The others are
+        solved by Newton from their values in `x`, on the same branch (the
+        assembly modes found at `x` are kept where `x` is closed). Rates of the
+        held coordinates are taken from `x` (given ones as they are), the
+        others follow from ``J qdot = 0``; the other states are left as they are.
+        """
+        params = self._known(values)
+        kin = self.kinematics
+        nk = self.numeric(params)
+        coords = [c.name for c in kin.coordinates]
+        missing = [c for c in coords if c not in x]
+        if missing:
+            raise ModelError(f"mechanism {self.name!r}: the state lacks the coordinates {missing}")
+        given = set(given)
+        held = [c for c in coords if c in given]
+        dof = self.coordinate_choice.dof
+        for c in self.coordinate_choice.independent:
+            if c not in held and len(held) < dof:
+                held.append(c)
+        q0 = np.array([float(x[c]) for c in coords])
+        modes = {}
+        if max((abs(v) for v in nk.phi(q0)), default=0.0) < 1e-6 * nk.length_scale:
+            for lp in kin.loops:
+                for i, _ in lp.cycle:
+                    if i is not None and i >= 0 and self.joints[i].type == "revolute":
+                        try:
+                            sgn = nk.elbow(i, q0)
+                        except ModelError:
+                            continue
+                        modes.setdefault(self.joint_names[i],
+                                         "elbow-up" if sgn > 0 else "elbow-down")
+        values_in = {c: float(x[c]) for c in held}
+        for c in kin.coordinates:
+            if c.name in held and c.rate in x:
+                values_in[c.rate] = float(x[c.rate])
+        guess = {c: float(x[c]) for c in coords if c not in held}
+        a = self.assemble(values_in, params=params, assembly=modes, guess=guess)
+        out = dict(x)
+        out.update({k: v for k, v in a.coordinates.items()})
+        out.update({k: v for k, v in a.rates.items() if k in x})
+        return out
+
+    def _known(self, values):
+        """The entries of `values` that are parameters of this mechanism."""
+        return {k: float(v) for k, v in (values or {}).items() if k in self.param_defaults}
 
     def state_vector(self, states: dict, state_names) -> np.ndarray:
         """`states` (a dict) as a vector in the order `state_names` (e.g. ``model.state_names``)."""

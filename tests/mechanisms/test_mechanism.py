@@ -263,3 +263,55 @@ def test_a_joint_torque_with_the_ground_on_side_b_acts_on_a_with_the_opposite_si
         (M0, F0), (M1, F1) = f0(*x, *p), f1(*x, *p)
         assert np.allclose(np.array(M0, float), np.array(M1, float), rtol=1e-13, atol=0)
         assert np.allclose(np.array(F0, float), np.array(F1, float), rtol=1e-13, atol=1e-13)
+
+
+def test_outputs_and_events_are_text_in_the_systems_own_names(examples):
+    """What a model description adds to any derived system: parsed back safely, same values."""
+    import sympy as sp
+
+    from bondgraph.expressions import parse_expression
+
+    m = examples("linkage-leg-file")
+    s = m.derive()
+    names = {x.name: x for x in (*s.states, *s.rates, *s.params, *s.inputs)}
+    names["t"] = s.t
+    texts = m.outputs()
+    assert list(texts)[:2] == ["loop_O5_x", "loop_O5_y"] and "toe_x" in texts
+    for k, text in texts.items():
+        assert sp.simplify(parse_expression(text, names) - s.outputs[k]) == 0
+    ev = m.events()["touchdown"]
+    assert ev["terminal"] is True and ev["direction"] == -1
+    assert parse_expression(ev["expr"], names) == s.outputs["toe_y"]
+    assert m.units()["loop_O5_x"] == "m" and m.units()["thigh_omega"] == "rad/s"
+
+
+def test_velocity_outputs_are_time_derivatives_of_positions():
+    """`<point>_vx` in an output: the chain rule in the rates, equal to J_point qdot."""
+    m = fourbar(outputs={"vc": "coupler_C_vx", "w": "rocker_omega"})
+    s = m.derive()
+    a = m.assemble({"crank_theta": 0.7, "crank_omega": 1.5}, assembly={"C": "elbow-up"})
+    sub = {x: a.states.get(x.name, 0.0) for x in s.states}
+    rates = {"crank_theta": 1.5, "coupler_theta": a.rates["coupler_omega"],
+             "rocker_theta": a.rates["rocker_omega"]}
+    sub.update({r: rates.get(r.name[:-4], 0.0) for r in s.rates})
+    sub.update({p: s.param_defaults[p.name] for p in s.params})
+    vc = float(s.outputs["vc"].xreplace(sub))
+    nk = m.numeric()
+    q = np.array([a.coordinates[c.name] for c in m.coordinates])
+    qd = np.array([a.rates[c.rate] for c in m.coordinates])
+    _, Jc = nk.chain("coupler", "C").eval(q, True)
+    assert abs(vc - (Jc @ qd)[0]) < 1e-14
+    assert abs(float(s.outputs["w"].xreplace(sub)) - a.rates["rocker_omega"]) < 1e-14
+
+
+def test_complete_state_and_state_problems_for_a_model_description():
+    m = fourbar()
+    x = dict(m.initial_state())
+    assert m.state_problems(x, {"g": 9.81}) == []
+    x["crank_theta"] = 1.0  # the user moves the crank: the loop opens
+    probs = m.state_problems(x)
+    assert len(probs) >= 1 and "loop `D`" in probs[0]
+    done = m.complete_state(x, {}, given={"crank_theta"})
+    assert done["crank_theta"] == 1.0 and m.state_problems(done) == []
+    ref = m.assemble({"crank_theta": 1.0}, assembly={"C": "elbow-up"})  # same branch as before
+    assert abs(done["rocker_theta"] - ref.coordinates["rocker_theta"]) < 1e-13
