@@ -37,8 +37,10 @@ torque, force, output and event expressions::
 
 The position level (loops, assembly, the choice of states) is in
 :mod:`leg_models.kinematics`. :meth:`Mechanism.build_graph` makes the bond
-graph from :mod:`leg_models.rigid_body` modules; every loop's two residuals are
-outputs of it (``loop_<joint>_x``, ...).
+graph from :mod:`leg_models.rigid_body` modules; :meth:`Mechanism.outputs`
+gives every loop's residuals (``loop_<joint>_x``, ...) and the file's outputs as
+expressions of the derived system's states, rates and parameters, and
+:meth:`Mechanism.derive` adds them to the derived system.
 """
 
 from __future__ import annotations
