@@ -265,6 +265,9 @@ class ModelSpec:
         Units of states and outputs, for plot labels and exports.
     tolerances : (float, float) or None
         The model's default ``(rtol, atol)`` (None: 1e-6 and 1e-9).
+    transform : callable (DerivedSystem) -> DerivedSystem, optional
+        Applied to the derived equations before they are compiled (a closed
+        chain's drift hold adds its correction this way).
     key : str
         Extra text that identifies this model's content (a file's hash), for caches.
     """
@@ -288,6 +291,7 @@ class ModelSpec:
     plot: tuple = ()
     units: Mapping[str, str] = field(default_factory=dict)
     tolerances: tuple | None = None
+    transform: Callable | None = field(default=None, compare=False, repr=False)
     key: str = ""
 
     def __post_init__(self):

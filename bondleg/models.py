@@ -3,9 +3,15 @@
 ``resolve_spec(ref)`` turns what ``--model`` takes into a
 :class:`bondgraph.model.ModelSpec`:
 
-- a built-in name (``bondleg models`` lists them): ``msd``, ``linkage-leg``, ...;
-- ``path/to/module.py:function``: a Python builder returning a ModelSpec or a
-  BondGraph (this imports and runs that file: use it for code you trust).
+- a built-in name (``bondleg models`` lists them): ``msd``, ``linkage-leg``, ...,
+  and the shipped example mechanisms ``fourbar``, ``slider-crank``, ``jansen``;
+- ``path/to/model.toml``: a planar mechanism written as a model file
+  (``docs/model-files.md``; read without running any code);
+- ``path/to/equations.json``: the JSON form of ``bondleg equations --format json``
+  (read with the safe expression parser);
+- ``path/to/module.py:function``: a Python builder returning a ModelSpec, a
+  Mechanism, a BondGraph or a DerivedSystem (this imports and runs that file: use
+  it for code you trust).
 
 ``list_models()`` gives ``(name, description)``; ``get_graph(name)`` and
 ``get_model(name)`` the graph and derived system of any of them.
@@ -139,8 +145,117 @@ _DESCRIPTIONS = {
 
 
 def list_models() -> list:
-    """``[(name, description), ...]`` of the built-in models."""
-    return [(n, _DESCRIPTIONS[n]) for n in BUILTINS]
+    """``[(name, description), ...]`` of the built-in models and the example model files."""
+    rows = [(n, _DESCRIPTIONS[n]) for n in BUILTINS]
+    from leg_models.examples import list_examples
+
+    import tomllib
+
+    for name, path in list_examples().items():
+        try:
+            desc = str(tomllib.loads(path.read_text(encoding="utf-8")).get("description", ""))
+        except (OSError, ValueError):
+            desc = ""
+        rows.append((name, f"{desc} ({_shown_path(path)})" if desc else _shown_path(path)))
+    return rows
+
+
+def _shown_path(path) -> str:
+    """A path relative to the working directory when it is inside it, else as it is."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def spec_from_mechanism(mech, *, key: str = "") -> ModelSpec:
+    """The ModelSpec of a planar mechanism (a model file or a builder's Mechanism).
+
+    Its parameter sets are the file's (plus ``default``), each with the file's named
+    initial states assembled for the run's parameter values; one phase ``default``
+    (give ``--t-end``) with every event of the file; the loop residuals and the
+    file's outputs as named outputs; every body's mass and inertia removable. A closed
+    chain's drift is held (``loop_hold``, default 2/s, ``--set loop_hold=0`` turns it off;
+    see docs/model-files.md).
+    """
+    known = set(mech.param_defaults)
+    memo: dict = {}
+
+    def initial(name):
+        def make(values):
+            params = {k: float(v) for k, v in values.items() if k in known}
+            key_ = (name, tuple(sorted(params.items())))
+            if key_ not in memo:
+                if len(memo) > 64:
+                    memo.clear()
+                memo[key_] = {k: float(v) for k, v in mech.initial_state(name, params).items()}
+            return memo[key_]
+        return make
+
+    names = mech.initial_state_names
+    states = {n: initial(n) for n in names}
+    sets = {"default": ParameterSet("default", initial_states=states, source=mech.source or "")}
+    for k, v in mech.parameter_sets.items():
+        sets[k] = ParameterSet(k, values={a: float(b) for a, b in v.items()},
+                               initial_states=states, source=mech.source or "")
+    removable, bounds = {}, {}
+    for body in mech.bodies:
+        for suffix in ("m", "J"):
+            pn = f"{body.name}_{suffix}"
+            if pn in known:
+                removable[pn] = (pn,)
+                bounds[pn] = NONNEGATIVE
+    for pn in known:
+        if pn.endswith(("_m", "_J")):
+            bounds.setdefault(pn, NONNEGATIVE)
+    events = {k: EventDef(v["expr"], bool(v["terminal"]), int(v["direction"]))
+              for k, v in mech.events().items()}
+    units = mech.units()
+    residuals = [k for k in mech.outputs() if k.startswith("loop_")]
+    return ModelSpec(
+        name=mech.name, description=mech.description or f"planar mechanism {mech.name}",
+        build=mech.build_graph, source=mech.source or "builder", key=key,
+        parameter_sets=sets, phases={"default": Phase(
+            "default", doc="the mechanism from its initial state (give the duration)",
+            x0=names[0])},
+        events=events, outputs=mech.outputs(), removable=removable, bounds=bounds,
+        state_check=lambda x, v: mech.state_problems(x, v),
+        assemble=lambda x, v, given: mech.complete_state(x, v, given),
+        plot=tuple(c.name for c in mech.kinematics.coordinates) + tuple(residuals),
+        units=dict(units), tolerances=(1e-8, 1e-10),
+        transform=(lambda system: mech.stabilise(system)) if mech.loops else None)
+
+
+def _from_toml(ref: str) -> ModelSpec:
+    from leg_models.model_file import read_model_file
+
+    path = Path(ref)
+    mech = read_model_file(path)
+    try:
+        key = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as err:
+        raise ModelError(f"model file {ref!r}: cannot be read ({err.strerror})") from None
+    return spec_from_mechanism(mech, key=key)
+
+
+def _from_json(ref: str) -> ModelSpec:
+    import json
+
+    from bondgraph import DerivedSystem
+
+    path = Path(ref)
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise ModelError(f"equations file {ref!r}: cannot be read ({err.strerror})") from None
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise ModelError(f"equations file {ref!r}: not a JSON document ({type(err).__name__})") \
+            from None
+    system = DerivedSystem.from_json_dict(data)
+    return ModelSpec(system.name, f"equations read from {ref}", lambda: system, source=ref,
+                     key=hashlib.sha256(raw).hexdigest())
 
 
 def spec_from_graph(graph_or_fn, name: str, source: str, key: str = "") -> ModelSpec:
@@ -193,8 +308,17 @@ def _from_python(ref: str) -> ModelSpec:
         return replace(made, source=ref, key=made.key + key)
     if isinstance(made, BondGraph):
         return spec_from_graph(fn, made.name, ref, key=key)
+    from bondgraph import DerivedSystem
+    from leg_models.mechanism import Mechanism
+
+    if isinstance(made, Mechanism):
+        if made.source is None:
+            made.source = ref
+        return spec_from_mechanism(made, key=key)
+    if isinstance(made, DerivedSystem):
+        return ModelSpec(made.name, f"equations from {ref}", lambda: made, source=ref, key=key)
     raise ModelError(f"`--model {ref}`: {func}() returned {type(made).__name__}; return a "
-                     "bondgraph.BondGraph or a bondgraph.model.ModelSpec")
+                     "ModelSpec, a Mechanism, a BondGraph or a DerivedSystem")
 
 
 def resolve_spec(ref: str) -> ModelSpec:
@@ -203,15 +327,26 @@ def resolve_spec(ref: str) -> ModelSpec:
         raise ModelError(f"`--model`: expected a model name or file, got {ref!r}")
     if ref in BUILTINS:
         return BUILTINS[ref]()
+    from leg_models.examples import list_examples
+
+    examples = list_examples()
+    if ref in examples:
+        return _from_toml(str(examples[ref]))
     if ".py:" in ref:
         return _from_python(ref)
+    if ref.endswith(".toml"):
+        return _from_toml(ref)
+    if ref.endswith(".json"):
+        return _from_json(ref)
     import difflib
 
-    close = difflib.get_close_matches(ref, list(BUILTINS), n=2)
+    known = list(BUILTINS) + list(examples)
+    close = difflib.get_close_matches(ref, known, n=2)
     hint = f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""
     raise ModelError(
-        f"no built-in model {ref!r}{hint}; `bondleg models` lists them ({', '.join(BUILTINS)}), "
-        "or give a Python builder as path/to/module.py:function")
+        f"no built-in model {ref!r}{hint}; `bondleg models` lists them ({', '.join(known)}); "
+        "or give a model file (.toml), an equations file (.json) or a Python builder "
+        "path/to/module.py:function")
 
 
 def get_graph(name: str):

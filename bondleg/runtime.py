@@ -194,6 +194,8 @@ class Model:
 
         made = self.spec.build()
         system = made if isinstance(made, DerivedSystem) else derive(self.graph())
+        if self.spec.transform is not None:
+            system = self.spec.transform(system)
         return with_outputs(system, self.spec.outputs, self.name)
 
     def event_specs(self):
@@ -294,24 +296,33 @@ class Model:
         return values
 
     def initial_state(self, phase=None, params=None, *, x0=None, values=None,
-                      tol: float = 1e-9) -> np.ndarray:
-        """The checked initial state of a phase: the set's named state, `x0` overrides applied."""
+                      initial: str | None = None, tol: float = 1e-9) -> np.ndarray:
+        """The checked initial state of a phase: the set's named state, `x0` overrides applied.
+
+        `initial` names another of the parameter set's initial states than the phase's own.
+        """
         spec = self.spec
         ph = spec.phase(phase)
         if isinstance(ph, PhaseSequence):
             ph = spec.phase(ph.phases[0])
         pset = self.parameter_set(params)
         cm = self.compiled()
-        if ph.x0 not in pset.initial_states:
+        name = initial or ph.x0
+        if name not in pset.initial_states:
             raise ModelError(
-                f"model {self.name!r}: parameter set {pset.name!r} has no initial state {ph.x0!r} "
-                f"(phase {ph.name!r} starts from it); its states: "
+                f"model {self.name!r}: parameter set {pset.name!r} has no initial state {name!r}"
+                + ("" if initial else f" (phase {ph.name!r} starts from it)") + "; its states: "
                 f"{', '.join(pset.initial_states) or '(none)'}")
-        base = pset.initial_states[ph.x0]
+        if values is None:
+            values = self.values(ph.name, params)
+        full = dict(zip(cm.param_names, cm.params(**values)))
+        base = pset.initial_states[name]
+        if callable(base):  # assembled for these parameter values (a closed chain)
+            base = base(full)
         state = {n: 0.0 for n in cm.state_names}
         unknown = [k for k in base if k not in state]
         if unknown:
-            raise ModelError(f"model {self.name!r}: initial state {ph.x0!r} of {pset.name!r} names "
+            raise ModelError(f"model {self.name!r}: initial state {name!r} of {pset.name!r} names "
                              f"unknown state(s) {unknown}; states: {', '.join(cm.state_names)}")
         state.update({k: float(v) for k, v in base.items()})
         given = set()
@@ -324,9 +335,6 @@ class Model:
                 raise ModelError(f"initial state `{k}` = {v!r}: must be finite")
             state[k] = v
             given.add(k)
-        if values is None:
-            values = self.values(ph.name, params)
-        full = dict(zip(cm.param_names, cm.params(**values)))
         if spec.assemble is not None and given:
             state = dict(spec.assemble(dict(state), full, given))
         if spec.state_check is not None:
@@ -339,7 +347,7 @@ class Model:
     # ------------------------------------------------------------------ simulation
     def simulate(self, phase=None, params=None, *, zero=(), overrides=None, x0=None,
                  t_end=None, dt=None, rtol=None, atol=None, method="dopri5", max_steps=1_000_000,
-                 outputs="named", options=None, retry_stiff=True) -> Run:
+                 outputs="named", options=None, retry_stiff=True, initial=None) -> Run:
         """Simulate a phase (or a phase sequence) of the model.
 
         Parameters
@@ -354,6 +362,9 @@ class Model:
             Parameter values (``--set``).
         x0 : dict, optional
             Initial state values by state name (``--x0``).
+        initial : str, optional
+            Start from this named initial state of the parameter set (``--initial``)
+            instead of the phase's own.
         t_end, dt : float, optional
             Duration (default: the phase's) and output step (default t_end / 1000,
             or the phase's).
@@ -378,7 +389,7 @@ class Model:
         atol = tol[1] if atol is None else float(atol)
         common = dict(params=params, zero=zero, overrides=overrides, rtol=rtol, atol=atol,
                       method=method, max_steps=max_steps, outputs=outputs, options=options,
-                      retry_stiff=retry_stiff)
+                      retry_stiff=retry_stiff, initial=initial)
         if isinstance(ph, PhaseSequence):
             return self._simulate_sequence(ph, x0=x0, t_end=t_end, dt=dt, **common)
         return self._simulate_phase(ph, x0=x0, t_end=t_end, dt=dt, t0=0.0, x_start=None, **common)
@@ -409,14 +420,15 @@ class Model:
         return ev or False
 
     def _simulate_phase(self, ph, *, params, zero, overrides, x0, t_end, dt, rtol, atol, method,
-                        max_steps, outputs, options, retry_stiff, t0, x_start, until=None):
+                        max_steps, outputs, options, retry_stiff, t0, x_start, until=None,
+                        initial=None):
         cm = self.compiled()
         pset = self.parameter_set(params)
         zero = _names(zero)
         key = None
         if x_start is None:  # a repeated call reuses its checked inputs (the wrapper stays thin)
             key = (ph.name, id(pset), zero, _frozen(overrides), _frozen(x0), t_end, dt, rtol,
-                   atol, _frozen(options), outputs, t0, until)
+                   atol, _frozen(options), outputs, t0, until, initial)
             hit = self._prepared.get(key)
             if hit is not None and hit[0] is pset:
                 _, p, u, x_init, te, events, want = hit
@@ -432,7 +444,7 @@ class Model:
             values, u = ph.prepare(ctx)
         p = cm.params(**values)
         if x_start is None:
-            x_init = self.initial_state(ph.name, pset, x0=x0, values=values)
+            x_init = self.initial_state(ph.name, pset, x0=x0, values=values, initial=initial)
         else:
             x_init = np.asarray(x_start, dtype=float)
         duration = t_end

@@ -34,7 +34,10 @@ def register(sub) -> None:
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
                    help="override a parameter (repeatable); checked like a parameter file")
     p.add_argument("--x0", dest="x0", action="append", default=[], metavar="STATE=VALUE",
-                   help="initial value of a state (repeatable), over the phase's initial state")
+                   help="initial value of a state (repeatable), over the phase's initial state; "
+                   "a closed chain is assembled around the values given")
+    p.add_argument("--initial", default=None, metavar="NAME",
+                   help="start from this named initial state of the parameter set")
     p.add_argument("--zero", default="", metavar="A,B",
                    help="comma-separated removable elements to set to 0 (e.g. m1,I3)")
     p.add_argument("--option", dest="options", action="append", default=[], metavar="NAME=VALUE",
@@ -88,7 +91,7 @@ def run(args) -> int:
         raise ModelError(f"`--dt {dt:g}` is longer than `--t-end {t_end:g}`")
     res = model.simulate(phase.name, args.params, zero=args.zero, overrides=sets, x0=x0,
                          t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=args.method,
-                         max_steps=args.max_steps, options=options or None,
+                         max_steps=args.max_steps, options=options or None, initial=args.initial,
                          outputs="all" if args.outputs else ("bonds" if args.bonds else "named"))
     cols = ["t"]
     data = [res.t[:, None]]
@@ -118,7 +121,7 @@ def run(args) -> int:
     if plot is not None:
         from bondleg import plots
 
-        modified = bool(sets or x0 or res.zero or options)
+        modified = bool(sets or x0 or res.zero or options or args.initial)
         fig = plots.run_figure(res, spec, modified=modified)
         try:
             fig.savefig(plot, dpi=args.dpi)
