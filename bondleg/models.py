@@ -147,9 +147,9 @@ _DESCRIPTIONS = {
 def list_models() -> list:
     """``[(name, description), ...]`` of the built-in models and the example model files."""
     rows = [(n, _DESCRIPTIONS[n]) for n in BUILTINS]
-    from leg_models.examples import list_examples
-
     import tomllib
+
+    from leg_models.examples import list_examples
 
     for name, path in list_examples().items():
         try:
