@@ -533,7 +533,7 @@ def _touchdown(a: dict[int, float], ist: Mapping[str, Any], problems: list[str])
         return None
     if residual > TOUCHDOWN_TOLERANCE_M:
         problems.append(
-            f"`stance.initial_state.toe_from_hip_m`: the toe cannot reach {list(target)} with "
+            f"`stance.initial_state.toe_from_hip_m`: the toe cannot reach {[float(v) for v in target]} with "
             f"`stance.initial_state.th2_deg` = {ist['th2_deg']:g}: hip-to-toe distance is {reach:.5f} m, "
             f"asked {want:.5f} m (tolerance {TOUCHDOWN_TOLERANCE_M:g} m); change the offset or the knee angle"
         )

@@ -1,7 +1,12 @@
-"""Independent reference equations of the Linkage Leg, derived with ``sympy.physics.mechanics``.
+"""Independent reference of the Linkage Leg: ``sympy.physics.mechanics`` (Kane) and ``solve_ivp``.
 
-This module does not use the bond-graph compiler at all: it is the yardstick the compiled leg
-model is checked against.
+This module is the yardstick the bond-graph leg is checked against, so it shares **nothing** with
+the project: it imports only the standard library, numpy, sympy and scipy (a test checks this with
+``ast`` and by running it with ``bondgraph``, ``codegen``, ``leg_models``, ``reduction`` and
+``bondleg`` blocked).  It reads the parameter JSON files itself, converts their units itself from
+the field-name suffixes, solves the touchdown hip angle itself (least squares, as
+``leg_models/params/README.md`` describes), and builds its own initial states, gains, hip inertia,
+toe anchor and hip-torque replay table.
 
 Model
 -----
@@ -10,7 +15,7 @@ knee angles; speeds ``qd = dq/dt``.  The four-bar is a parallelogram, so the foo
 thigh (absolute angle th1) and the tendon with the tibia (absolute angle th1 + th2); no loop
 constraint is needed.  Kane's method (projection on the partial velocities) gives::
 
-    M(q, p) qdd = F(q, qd, p)
+    M(q, p) qdd = F(q, qd, p, u)
 
 Bodies (``u(a) = (cos a, sin a)``)::
 
@@ -22,8 +27,22 @@ Bodies (``u(a) = (cos a, sin a)``)::
 
 Loads: gravity ``-m g`` along -y on every body.  Stance adds the knee torque
 ``tau_k = -k_knee (th2 - th2_rest)`` (on the tibia, ``-tau_k`` on the thigh) and the toe force
-``F = -k_ground (toe - toe_td) - c_ground d(toe)/dt`` in x and y.  Swing adds the hip torque
-``tau_h = J_hip (kp (th_td - th1) - kd dth1/dt)`` on the thigh (reaction on the pitch-fixed body).
+``F = -k_ground (toe - toe_td) - c_ground d(toe)/dt`` in x and y.  Swing adds the hip torque::
+
+    tau_h = J_hip (kp (th_td - th1) - kd dth1/dt) + u_scale u_hip(t)
+
+on the thigh (reaction on the pitch-fixed body); ``u_hip(t)`` is a piecewise-linear table, held
+constant outside it (the open-loop replay of a recorded torque).
+
+Parameter files
+---------------
+Every numeric field name ends in its unit (``_deg`` degrees, ``_deg_s`` degrees per second,
+``_N_m_per_deg`` newton metres per degree, SI otherwise); :data:`UNIT_SUFFIXES` holds the factors
+to SI with angles in radians.  The touchdown hip angle ``th1`` minimises
+``|toe(th1, th2_td) - O0 - toe_from_hip|^2`` (``scipy.optimize.least_squares``); the hip starts at
+``toe_touchdown - (toe - O0)``, the ground is the line ``y = toe_touchdown[1]``.  A swing started
+"as after lift-off" (the start of a full step) has the hip at ``x = 0`` and at the height that
+puts the toe on the ground line.
 
 All masses, inertias, lengths, gains and spring constants are symbols; the lambdified functions
 take the parameter vector ``p`` (order :data:`PARAM_NAMES`) so any of them can be set to zero.
@@ -32,6 +51,8 @@ take the parameter vector ``p`` (order :data:`PARAM_NAMES`) so any of them can b
 from __future__ import annotations
 
 import functools
+import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -40,22 +61,32 @@ import numpy as np
 import sympy as sp
 import sympy.physics.mechanics as me
 from scipy.integrate import solve_ivp
-
-from leg_models.parameters import LegParameters, load_case
+from scipy.optimize import least_squares
 
 __all__ = [
     "PARAM_NAMES",
     "ZEROABLE",
     "PHASES",
+    "UNIT_SUFFIXES",
+    "CASE_DIR",
+    "Case",
+    "read_case",
     "ReferenceResult",
+    "StepResult",
     "derive_equations",
     "mass_matrix_and_forcing",
     "param_vector",
     "hip_inertia",
     "ground_force",
+    "toe_position",
+    "hip_torque",
     "energy",
     "loop_points",
+    "is_singular",
+    "hip_torque_table",
     "simulate",
+    "simulate_step",
+    "sweep_cost",
     "summary",
 ]
 
@@ -68,12 +99,177 @@ PARAM_NAMES: tuple[str, ...] = (
     "I1", "I2", "I3", "I4",
     "g",
     "k_knee", "th2_rest", "k_ground", "c_ground", "toe_x", "toe_y",
-    "J_hip", "kp", "kd", "th_td",
+    "J_hip", "kp", "kd", "th_td", "u_scale",
 )
 #: The elements the step-1 study may remove (plus I1, I2 for completeness).
 ZEROABLE = ("m1", "m2", "m3", "m4", "mrobot", "I1", "I2", "I3", "I4")
 
+#: The parameter files live beside the package; they are read as data, never imported.
+CASE_DIR = Path(__file__).resolve().parents[2] / "leg_models" / "params"
+
+#: Field-name suffix -> factor to SI units with angles in radians (longest suffix wins).
+UNIT_SUFFIXES: dict[str, float] = {
+    "_m": 1.0, "_kg": 1.0, "_kg_m2": 1.0, "_s": 1.0, "_m_s": 1.0, "_m_s2": 1.0,
+    "_N_per_m": 1.0, "_N_s_per_m": 1.0, "_per_s": 1.0, "_per_s2": 1.0, "_rad_s": 1.0,
+    "_deg": math.pi / 180.0, "_deg_s": math.pi / 180.0, "_N_m_per_deg": 180.0 / math.pi,
+}
+
 _SINGULAR_RTOL = 1e-12
+
+
+# ----------------------------------------------------------------------------------------------
+# Parameter files
+# ----------------------------------------------------------------------------------------------
+def _si(section: Mapping[str, Any], key: str) -> float | tuple[float, float]:
+    """``section[key]`` in SI units (angles in rad), the factor taken from the key's suffix."""
+    suffix = max((s for s in UNIT_SUFFIXES if key.endswith(s)), key=len, default=None)
+    factor = 1.0 if suffix is None else UNIT_SUFFIXES[suffix]
+    v = section[key]
+    if isinstance(v, list):
+        return (float(v[0]) * factor, float(v[1]) * factor)
+    return float(v) * factor
+
+
+def _toe_rel(a1: float, a4: float, a5: float, th1: float, th2: float) -> np.ndarray:
+    """``toe - O0 = (a1 + a5) u(th1) + a4 u(th1 + th2)``."""
+    return np.array([(a1 + a5) * math.cos(th1) + a4 * math.cos(th1 + th2),
+                     (a1 + a5) * math.sin(th1) + a4 * math.sin(th1 + th2)])
+
+
+def _solve_touchdown(a1: float, a4: float, a5: float, th2: float,
+                     target: tuple[float, float]) -> tuple[float, float]:
+    """Least-squares touchdown hip angle: ``min |toe(th1, th2) - O0 - target|^2``; and the residual.
+
+    ``scipy.optimize.least_squares`` stops where the cost no longer changes in floating point
+    (``th1`` then carries an error ~ sqrt(eps) |r|, about 1e-12 rad, the residual being 1.8e-4 m);
+    two Gauss-Newton steps on the normal equation ``J^T r = 0`` finish the solve to rounding.
+    """
+    tgt = np.asarray(target, dtype=float)
+
+    def resid(v):
+        return _toe_rel(a1, a4, a5, float(v[0]), th2) - tgt
+
+    def jac(v):
+        th1 = float(v[0])
+        return np.array([[-(a1 + a5) * math.sin(th1) - a4 * math.sin(th1 + th2)],
+                         [(a1 + a5) * math.cos(th1) + a4 * math.cos(th1 + th2)]])
+
+    sol = least_squares(resid, x0=[math.atan2(tgt[1], tgt[0])], jac=jac, method="lm",
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    x = np.array(sol.x, dtype=float)
+    for _ in range(2):
+        J = jac(x)
+        x = x - np.linalg.solve(J.T @ J, J.T @ resid(x))
+    th1 = math.atan2(math.sin(float(x[0])), math.cos(float(x[0])))
+    return th1, float(np.linalg.norm(resid([th1])))
+
+
+@dataclass(frozen=True)
+class Case:
+    """One parameter file, read and converted by this module (SI units, angles in rad).
+
+    ``values`` holds the physical constants by their :data:`PARAM_NAMES` names (geometry,
+    masses, inertias, ``g``, ``k_knee`` in N m/rad, ``k_ground``, ``c_ground``).
+    """
+
+    name: str
+    values: Mapping[str, float] = field(repr=False)
+    stance_t_max: float
+    stance_th1: float            # solved by least squares
+    stance_th2: float
+    stance_rates: tuple[float, float]
+    stance_velocity: tuple[float, float]
+    toe_target: tuple[float, float]
+    toe_anchor: tuple[float, float]
+    touchdown_residual: float
+    swing_duration: float
+    swing_th1: float
+    swing_th2: float
+    swing_rates: tuple[float, float]
+    swing_velocity: tuple[float, float]
+    swing_position: tuple[float, float]
+    kp: float
+    kd: float
+    th_td: float
+
+    def __getitem__(self, name: str) -> float:
+        return self.values[name]
+
+    @property
+    def ground_y(self) -> float:
+        """Height of the ground line (the touchdown toe height)."""
+        return self.toe_anchor[1]
+
+    def toe_rel(self, th1: float, th2: float) -> np.ndarray:
+        """``toe - O0`` at the angles ``(th1, th2)``."""
+        v = self.values
+        return _toe_rel(v["a1"], v["a4"], v["a5"], th1, th2)
+
+    def stance_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Touchdown ``(q0, qd0)``: toe at the anchor, knee at rest."""
+        hip = np.asarray(self.toe_anchor) - self.toe_rel(self.stance_th1, self.stance_th2)
+        q0 = np.array([hip[0], hip[1], self.stance_th1, self.stance_th2])
+        qd0 = np.array([*self.stance_velocity, *self.stance_rates])
+        return q0, qd0
+
+    def swing_state(self, start: str = "liftoff") -> tuple[np.ndarray, np.ndarray]:
+        """Swing ``(q0, qd0)``.
+
+        ``start="liftoff"``: the hip at ``x = 0`` and at the height that puts the toe on the
+        ground line (as just after lift-off, the start of a full step); ``"file"``: the hip at
+        the file's ``body_position_m``.
+        """
+        if start == "liftoff":
+            hip = (0.0, self.ground_y - float(self.toe_rel(self.swing_th1, self.swing_th2)[1]))
+        elif start == "file":
+            hip = self.swing_position
+        else:
+            raise ValueError(f"`start`: expected 'liftoff' or 'file', found {start!r}")
+        q0 = np.array([hip[0], hip[1], self.swing_th1, self.swing_th2])
+        qd0 = np.array([*self.swing_velocity, *self.swing_rates])
+        return q0, qd0
+
+
+def read_case(case: int | str | Path | Mapping[str, Any] | Case) -> Case:
+    """Read a parameter file: ``1``, ``2``, ``3`` (the shipped ``case<n>.json``), a path or a dict."""
+    if isinstance(case, Case):
+        return case
+    if isinstance(case, Mapping):
+        data, name = case, str(case.get("name", "<dict>"))
+    else:
+        path = CASE_DIR / f"case{case}.json" if isinstance(case, int) else Path(case)
+        data = json.loads(path.read_text(encoding="utf-8"))
+        name = str(data.get("name", path.stem))
+    geo, mas, ine = data["geometry"], data["masses"], data["inertias"]
+    st, sw = data["stance"], data["swing"]
+    ist, isw, law = st["initial_state"], sw["initial_state"], sw["hip_torque_law"]
+    values = {f"a{i}": _si(geo, f"a{i}_m") for i in range(1, 9)}
+    values["x3"] = _si(geo, "x3_m")
+    values.update({k: _si(mas, f"{k}_kg") for k in ("m1", "m2", "m3", "m4", "mrobot")})
+    values.update({f"I{i}": _si(ine, f"I{i}_kg_m2") for i in range(1, 5)})
+    values["g"] = _si(data["environment"], "g_m_s2")
+    values["k_knee"] = _si(st, "knee_spring_N_m_per_deg")
+    values["k_ground"] = _si(st, "ground_k_N_per_m")
+    values["c_ground"] = _si(st, "ground_c_N_s_per_m")
+    if "kp_per_s2" in law and "kd_per_s" in law:
+        kp, kd = _si(law, "kp_per_s2"), _si(law, "kd_per_s")
+    else:
+        wn, zeta = _si(law, "omega_n_rad_s"), float(law["zeta"])
+        kp, kd = wn * wn, 2.0 * zeta * wn
+    th2_td = _si(ist, "th2_deg")
+    target = _si(ist, "toe_from_hip_m")
+    th1_td, residual = _solve_touchdown(values["a1"], values["a4"], values["a5"], th2_td, target)
+    return Case(
+        name=name, values=values, stance_t_max=_si(st, "t_max_s"),
+        stance_th1=th1_td, stance_th2=th2_td,
+        stance_rates=(_si(ist, "dth1_deg_s"), _si(ist, "dth2_deg_s")),
+        stance_velocity=_si(ist, "body_velocity_m_s"), toe_target=target,
+        toe_anchor=_si(ist, "toe_touchdown_m"), touchdown_residual=residual,
+        swing_duration=_si(sw, "duration_s"), swing_th1=_si(isw, "th1_deg"),
+        swing_th2=_si(isw, "th2_deg"), swing_rates=(_si(isw, "dth1_deg_s"), _si(isw, "dth2_deg_s")),
+        swing_velocity=_si(isw, "body_velocity_m_s"), swing_position=_si(isw, "body_position_m"),
+        kp=float(kp), kd=float(kd), th_td=_si(law, "th_td_deg"),
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -81,12 +277,13 @@ _SINGULAR_RTOL = 1e-12
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class _Derived:
-    """Symbolic equations of one phase, in plain symbols ``q``, ``qd`` and ``p``."""
+    """Symbolic equations of one phase, in plain symbols ``q``, ``qd``, ``p`` and ``u``."""
 
     phase: str
     q: tuple[sp.Symbol, ...]
     qd: tuple[sp.Symbol, ...]
     p: tuple[sp.Symbol, ...]
+    u: sp.Symbol
     M: sp.Matrix
     F: sp.Matrix
     kinetic: sp.Expr
@@ -115,6 +312,7 @@ def derive_equations(phase: str) -> _Derived:
     P = dict(zip(PARAM_NAMES, sp.symbols(PARAM_NAMES, real=True), strict=True))
     a1, a3, a4, a5, a6, a8, x3 = (P[k] for k in ("a1", "a3", "a4", "a5", "a6", "a8", "x3"))
     g = P["g"]
+    u_hip = sp.Symbol("u_hip", real=True)
 
     xq, yq, th1, th2 = me.dynamicsymbols("x y th1 th2")
     ux, uy, w1, w2 = me.dynamicsymbols("ux uy w1 w2")
@@ -158,7 +356,7 @@ def derive_equations(phase: str) -> _Derived:
     tau_knee = -P["k_knee"] * (th2 - P["th2_rest"])
     Fx = -P["k_ground"] * (toe_pos.dot(N.x) - P["toe_x"]) - P["c_ground"] * toe_vel.dot(N.x)
     Fy = -P["k_ground"] * (toe_pos.dot(N.y) - P["toe_y"]) - P["c_ground"] * toe_vel.dot(N.y)
-    tau_hip = P["J_hip"] * (P["kp"] * (P["th_td"] - th1) - P["kd"] * w1)
+    tau_hip = P["J_hip"] * (P["kp"] * (P["th_td"] - th1) - P["kd"] * w1) + P["u_scale"] * u_hip
     if phase == "stance":
         # knee spring between thigh (A) and tibia (B); toe held to its touchdown point
         loads += [(B, tau_knee * N.z), (A, -tau_knee * N.z), (O3, Fx * N.x + Fy * N.y)]
@@ -195,7 +393,7 @@ def derive_equations(phase: str) -> _Derived:
         return sp.Matrix([plain(v.dot(N.x)), plain(v.dot(N.y))])
 
     out = _Derived(
-        phase=phase, q=qs, qd=qds, p=tuple(P[k] for k in PARAM_NAMES),
+        phase=phase, q=qs, qd=qds, p=tuple(P[k] for k in PARAM_NAMES), u=u_hip,
         M=sp.Matrix(plain(M_dyn)), F=sp.Matrix(plain(F_dyn)),
         kinetic=plain(kinetic), gravity=plain(gravity),
         knee_spring=plain(knee_spring), ground_spring=plain(ground_spring),
@@ -203,7 +401,8 @@ def derive_equations(phase: str) -> _Derived:
         toe=vec2(toe_pos), O5_tendon=vec2(O5_tendon), O5_foot=vec2(O5_foot),
         J_hip=sp.simplify(plain(J)),
     )
-    leftover = (out.M.free_symbols | out.F.free_symbols) - set(qs) - set(qds) - set(out.p)
+    allowed = set(qs) | set(qds) | set(out.p) | {u_hip}
+    leftover = (out.M.free_symbols | out.F.free_symbols) - allowed
     if leftover or out.F.atoms(sp.Derivative) or out.F.atoms(sp.core.function.AppliedUndef):
         raise RuntimeError(f"reference derivation left unexpected terms: {leftover}")
     return out
@@ -234,18 +433,14 @@ def _compile(phase: str) -> _Compiled:
 
     return _Compiled(
         M=lam([q, p], d.M),
-        F=lam([q, qd, p], d.F),
+        F=lam([q, qd, p, d.u], d.F),
         energy=lam([q, qd, p], [d.kinetic, d.gravity, d.knee_spring, d.ground_spring]),
         ground_force=lam([q, qd, p], d.ground_force),
-        hip_torque=lam([q, qd, p], d.hip_torque),
+        hip_torque=lam([q, qd, p, d.u], d.hip_torque),
         J_hip=lam([q, p], d.J_hip),
         loop=lam([q, p], [d.O5_tendon, d.O5_foot]),
         toe=lam([q, p], d.toe),
     )
-
-
-def _as_params(case: int | str | Path | LegParameters) -> LegParameters:
-    return case if isinstance(case, LegParameters) else load_case(case)
 
 
 def hip_inertia(q: Sequence[float], p: Sequence[float]) -> float:
@@ -253,9 +448,9 @@ def hip_inertia(q: Sequence[float], p: Sequence[float]) -> float:
     return float(_compile("swing").J_hip(list(q), list(p)))
 
 
-def param_vector(case: int | str | Path | LegParameters, phase: str = "stance",
+def param_vector(case: int | str | Path | Case = 3, phase: str = "stance",
                  zero: Sequence[str] = (), overrides: Mapping[str, float] | None = None,
-                 j_hip: float | None = None) -> np.ndarray:
+                 j_hip: float | None = None, hip: str = "closed") -> np.ndarray:
     """Parameter vector ``p`` (order :data:`PARAM_NAMES`) for a case and phase.
 
     Parameters
@@ -268,56 +463,59 @@ def param_vector(case: int | str | Path | LegParameters, phase: str = "stance",
     j_hip : float, optional
         Swing hip-law inertia.  By default the leg's own moment of inertia about O0 at the swing
         initial state, with the zeroed elements removed (the closed-loop variant).
+    hip : {'closed', 'replay'}
+        Swing only.  ``'replay'``: no feedback (``kp = kd = 0``) and
+        ``u_scale = J(zeroed) / J(full)``, both hip inertias at the swing initial state, so the
+        input table (the full leg's recorded torque) is scaled by the ratio of hip inertias.
     """
-    prm = _as_params(case)
+    c = read_case(case)
     if phase not in PHASES:
         raise ValueError(f"`phase`: expected one of {PHASES}, found {phase!r}")
-    values = {name: getattr(prm, name) for name in PARAM_NAMES
-              if name in LegParameters.__dataclass_fields__}
-    values.update(
-        th2_rest=prm.stance_th2, toe_x=prm.stance_toe_touchdown[0], toe_y=prm.stance_toe_touchdown[1],
-        kp=prm.hip_kp, kd=prm.hip_kd, th_td=prm.hip_th_td, J_hip=0.0,
-    )
+    if hip not in ("closed", "replay"):
+        raise ValueError(f"`hip`: expected 'closed' or 'replay', found {hip!r}")
+    values = {k: 0.0 for k in PARAM_NAMES} | dict(c.values)
+    values.update(th2_rest=c.stance_th2, toe_x=c.toe_anchor[0], toe_y=c.toe_anchor[1],
+                  kp=c.kp, kd=c.kd, th_td=c.th_td, u_scale=1.0)
     for name, v in dict(overrides or {}).items():
         if name not in values:
             raise ValueError(f"`overrides`: unknown parameter {name!r}; expected one of {PARAM_NAMES}")
         values[name] = float(v)
+    full = np.array([values[k] for k in PARAM_NAMES], dtype=float)
     for name in zero:
         if name not in values:
             raise ValueError(f"`zero`: unknown parameter {name!r}; expected one of {PARAM_NAMES}")
         values[name] = 0.0
     p = np.array([values[k] for k in PARAM_NAMES], dtype=float)
-    if j_hip is not None:
-        p[PARAM_NAMES.index("J_hip")] = j_hip
+    q_sw, _ = c.swing_state("file")
+    ij = PARAM_NAMES.index("J_hip")
+    if phase == "stance":
+        for k in ("J_hip", "kp", "kd"):
+            p[PARAM_NAMES.index(k)] = 0.0
+    elif hip == "replay":
+        p[PARAM_NAMES.index("kp")] = p[PARAM_NAMES.index("kd")] = 0.0
+        p[ij] = 0.0
+        p[PARAM_NAMES.index("u_scale")] = hip_inertia(q_sw, p) / hip_inertia(q_sw, full)
+    elif j_hip is not None:
+        p[ij] = float(j_hip)
     elif overrides is None or "J_hip" not in overrides:
-        p[PARAM_NAMES.index("J_hip")] = hip_inertia(prm.swing_q0, p)
+        p[ij] = hip_inertia(q_sw, p)
     return p
 
 
-def mass_matrix_and_forcing(phase: str, params: int | str | Path | LegParameters | None = None,
+def mass_matrix_and_forcing(phase: str, case: int | str | Path | Case | None = None,
                             ) -> tuple[Callable, Callable]:
-    """Fast lambdified ``M(q, p)`` and ``F(q, qd, p)`` of one phase: ``M qdd = F``.
+    """Fast lambdified ``M(q, p)`` and ``F(q, qd, p, u=0)`` of one phase: ``M qdd = F``.
 
-    Parameters
-    ----------
-    phase : {'stance', 'swing'}
-    params : case number, path or LegParameters, optional
-        If given, ``p`` becomes optional in the returned functions and defaults to
-        ``param_vector(params, phase)``.
-
-    Returns
-    -------
-    M_fn : callable ``(q, p) -> ndarray, shape (4, 4)``
-    F_fn : callable ``(q, qd, p) -> ndarray, shape (4,)``
+    If ``case`` is given, ``p`` defaults to ``param_vector(case, phase)``.
     """
     c = _compile(phase)
-    p_default = None if params is None else param_vector(params, phase)
+    p_default = None if case is None else param_vector(case, phase)
 
     def M_fn(q, p=p_default):
         return np.asarray(c.M(q, p), dtype=float)
 
-    def F_fn(q, qd, p=p_default):
-        return np.asarray(c.F(q, qd, p), dtype=float).reshape(-1)
+    def F_fn(q, qd, p=p_default, u=0.0):
+        return np.asarray(c.F(q, qd, p, u), dtype=float).reshape(-1)
 
     M_fn.__doc__ = f"Mass matrix of the {phase} phase; q = (x, y, th1, th2), p in PARAM_NAMES order."
     F_fn.__doc__ = f"Forcing of the {phase} phase; M qdd = F."
@@ -329,17 +527,26 @@ def ground_force(q, qd, p) -> np.ndarray:
     return np.asarray(_compile("stance").ground_force(q, qd, p), dtype=float).reshape(-1)
 
 
+def toe_position(q, p) -> np.ndarray:
+    """World position of the toe O3, shape (2,) or (n, 2)."""
+    q2 = np.atleast_2d(q)
+    fn = _compile("stance").toe
+    out = np.array([np.asarray(fn(a, p), dtype=float).reshape(-1) for a in q2])
+    return out[0] if np.ndim(q) == 1 else out
+
+
+def hip_torque(q, qd, p, u=0.0) -> np.ndarray:
+    """Swing hip torque ``J_hip (kp (th_td - th1) - kd dth1) + u_scale u`` along a trajectory."""
+    q2, qd2 = np.atleast_2d(q), np.atleast_2d(qd)
+    uu = np.broadcast_to(np.asarray(u, dtype=float), (len(q2),))
+    fn = _compile("swing").hip_torque
+    return np.array([float(fn(a, b, p, w)) for a, b, w in zip(q2, qd2, uu, strict=True)])
+
+
 def energy(q, qd, p, phase: str = "stance") -> dict[str, np.ndarray]:
     """Energy terms along a trajectory (J).
 
-    Parameters
-    ----------
-    q, qd : ndarray, shape (4,) or (n, 4)
-    p : ndarray, shape (n_params,)
-
-    Returns
-    -------
-    dict with ``kinetic``, ``gravity`` (``sum m g y``), ``knee_spring``, ``ground_spring`` and
+    Returns ``kinetic``, ``gravity`` (``sum m g y``), ``knee_spring``, ``ground_spring`` and
     ``total``.  In swing the springs are inactive and reported as 0.
     """
     q2, qd2 = np.atleast_2d(q), np.atleast_2d(qd)
@@ -361,6 +568,18 @@ def loop_points(q, p) -> tuple[np.ndarray, np.ndarray]:
     pts = np.array([[np.asarray(v, dtype=float).reshape(-1) for v in fn(a, p)] for a in q2])
     a, b = pts[:, 0, :], pts[:, 1, :]
     return (a[0], b[0]) if np.ndim(q) == 1 else (a, b)
+
+
+def is_singular(M: np.ndarray) -> tuple[bool, str]:
+    """Is M not symmetric positive definite (smallest eigenvalue <= 1e-12 x largest diagonal)?"""
+    if not np.all(np.isfinite(M)):
+        return True, "mass matrix has non-finite entries"
+    scale = max(float(np.max(np.abs(np.diag(M)))), 1e-300)
+    ev = np.linalg.eigvalsh(0.5 * (M + M.T))
+    if ev[0] <= _SINGULAR_RTOL * scale:
+        return True, (f"mass matrix is singular: smallest eigenvalue {ev[0]:.3g} <= "
+                      f"{_SINGULAR_RTOL:g} x largest diagonal entry {scale:.3g}")
+    return False, ""
 
 
 # ----------------------------------------------------------------------------------------------
@@ -387,6 +606,7 @@ class ReferenceResult:
     j_hip: float = float("nan")
     nfev: int = 0
     sol: Any = field(default=None, repr=False, compare=False)
+    table: tuple | None = field(default=None, repr=False, compare=False)
 
     def __repr__(self) -> str:
         span = f"t=[{self.t[0]:.4g}, {self.t[-1]:.4g}] ({len(self.t)} pts)" if len(self.t) else "t=[]"
@@ -399,100 +619,145 @@ class ReferenceResult:
         z = self.sol(np.atleast_1d(t))
         return z[:4].T, z[4:].T
 
-
-def _pd_check(M: np.ndarray) -> tuple[bool, str]:
-    """Is M symmetric positive definite (pivots above ``_SINGULAR_RTOL`` max diag)?"""
-    if not np.all(np.isfinite(M)):
-        return False, "mass matrix has non-finite entries"
-    scale = max(float(np.max(np.abs(np.diag(M)))), 1e-300)
-    ev = np.linalg.eigvalsh(0.5 * (M + M.T))
-    if ev[0] <= _SINGULAR_RTOL * scale:
-        return False, (f"mass matrix is singular: smallest eigenvalue {ev[0]:.3g} <= "
-                       f"{_SINGULAR_RTOL:g} x largest diagonal entry {scale:.3g}")
-    return True, ""
+    def u(self, t) -> np.ndarray:
+        """The replayed input ``u_hip(t)`` (0 without a table)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.table is None:
+            return np.zeros_like(t)
+        return np.interp(t, self.table[0], self.table[1])
 
 
-def simulate(phase: str, case: int | str | Path | LegParameters = 3, t_end: float | None = None,
-             rtol: float = 1e-10, atol: float = 1e-12, zero: Sequence[str] = (), *,
+def _grid(t0: float, t1: float, dt: float) -> np.ndarray:
+    n = int(round((t1 - t0) / dt))
+    return t0 + dt * np.arange(n + 1)
+
+
+def _torque_table(c: Case, dt: float, rtol: float, atol: float) -> tuple[np.ndarray, np.ndarray]:
+    te = _grid(0.0, c.swing_duration, dt)
+    r = simulate("swing", c, hip="closed", rtol=rtol, atol=atol, t_eval=te)
+    if r.status != "ok":
+        raise RuntimeError(f"the full leg's swing failed: {r.message}")
+    return r.t.copy(), hip_torque(r.q, r.qd, r.p)
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_table(case, dt: float, rtol: float, atol: float) -> tuple[np.ndarray, np.ndarray]:
+    return _torque_table(read_case(case), dt, rtol, atol)
+
+
+def hip_torque_table(case: int | str | Path | Case = 3, dt: float = 1e-3, rtol: float = 1e-12,
+                     atol: float = 1e-13) -> tuple[np.ndarray, np.ndarray]:
+    """The full leg's closed-loop swing torque ``(t_k, tau_k)``, ``t_k = k dt``, for the replay.
+
+    Sampled from this module's own closed-loop swing at ``rtol``/``atol`` (cached for the
+    shipped cases); replayed by linear interpolation, held constant outside.
+    """
+    if isinstance(case, Case):
+        return _torque_table(case, float(dt), float(rtol), float(atol))
+    return _cached_table(case, float(dt), float(rtol), float(atol))
+
+
+def simulate(phase: str, case: int | str | Path | Case = 3, *, t_end: float | None = None,
+             rtol: float = 1e-12, atol: float = 1e-13, zero: Sequence[str] = (),
              overrides: Mapping[str, float] | None = None, j_hip: float | None = None,
-             method: str = "DOP853", t_eval: Sequence[float] | None = None,
-             max_step: float = np.inf) -> ReferenceResult:
-    """Simulate one phase from the case's initial state with ``scipy.integrate.solve_ivp``.
+             hip: str = "closed", table: tuple | None = None, start: str = "liftoff",
+             q0: Sequence[float] | None = None, qd0: Sequence[float] | None = None,
+             t0: float = 0.0, p: np.ndarray | None = None, liftoff: bool = True,
+             touchdown: bool = False, method: str = "DOP853",
+             t_eval: Sequence[float] | None = None, max_step: float = np.inf) -> ReferenceResult:
+    """Simulate one phase with ``scipy.integrate.solve_ivp``.
 
     Parameters
     ----------
     phase : {'stance', 'swing'}
-    case : 1, 2, 3, a path or a LegParameters
+    case : 1, 2, 3, a path or a :class:`Case`
     t_end : float, optional
-        Stance: the cap (default the file's ``t_max_s``); the run stops at lift-off, when the
-        vertical toe force Fy, after it has become positive, crosses zero downwards.
-        Swing: the duration (default the file's ``duration_s``).
-    zero : sequence of str
-        Parameters set to 0, e.g. ``('m1', 'I3', 'mrobot')`` (see :func:`param_vector`).
-    overrides, j_hip : see :func:`param_vector`.
+        Stance: the cap (default the file's ``t_max_s``); swing: the end (default the file's
+        ``duration_s``).
+    zero, overrides, j_hip, hip : see :func:`param_vector`.
+    table : (times, values), optional
+        The replayed hip torque (swing, ``hip='replay'``); default :func:`hip_torque_table`.
+    start : {'liftoff', 'file'}
+        Swing initial hip position (see :meth:`Case.swing_state`); the joint motion does not
+        depend on it.
+    q0, qd0, t0, p : optional
+        Start elsewhere, or with an explicit parameter vector.
+    liftoff : bool
+        Stance: stop at lift-off, when the vertical toe force Fy, after it has become positive,
+        crosses zero downwards.  False: integrate to ``t_end``.
+    touchdown : bool
+        Swing: stop when the toe falls through the ground line.
     method : str
         solve_ivp method; ``'Radau'`` for stiff combinations.
-
-    Returns
-    -------
-    ReferenceResult
-        ``t``, ``q``, ``qd`` at the solver steps (or ``t_eval``), ``t_liftoff`` for stance.
     """
-    prm = _as_params(case)
-    p = param_vector(prm, phase, zero=zero, overrides=overrides, j_hip=j_hip)
-    c = _compile(phase)
+    c = read_case(case)
+    if p is None:
+        p = param_vector(c, phase, zero=zero, overrides=overrides, j_hip=j_hip, hip=hip)
+    p = np.asarray(p, dtype=float)
+    fn = _compile(phase)
     jh = float(p[PARAM_NAMES.index("J_hip")])
-    if phase == "stance":
-        q0, qd0 = prm.stance_q0, prm.stance_qd0
-        t_end = prm.stance_t_max if t_end is None else float(t_end)
-    else:
-        q0, qd0 = prm.swing_q0, prm.swing_qd0
-        t_end = prm.swing_duration if t_end is None else float(t_end)
+    if q0 is None or qd0 is None:
+        sq, sqd = c.stance_state() if phase == "stance" else c.swing_state(start)
+        q0 = sq if q0 is None else q0
+        qd0 = sqd if qd0 is None else qd0
+    if t_end is None:
+        t_end = t0 + (c.stance_t_max if phase == "stance" else c.swing_duration)
+    if phase == "swing" and hip == "replay" and table is None:
+        table = hip_torque_table(c)
+    if table is not None:
+        tt, tv = (np.asarray(a, dtype=float).reshape(-1) for a in table)
+        table = (tt, tv)
     z0 = np.array(list(q0) + list(qd0), dtype=float)
     empty = np.empty((0, 4))
     no_t = np.empty(0)
 
     def result(status, message, t=no_t, q=empty, qd=empty, t_lo=None, nfev=0, sol=None):
-        return ReferenceResult(phase=phase, case=prm.name, status=status, message=message, t=t, q=q,
+        return ReferenceResult(phase=phase, case=c.name, status=status, message=message, t=t, q=q,
                                qd=qd, p=p, zero=tuple(zero), t_liftoff=t_lo, j_hip=jh, nfev=nfev,
-                               sol=sol)
+                               sol=sol, table=table)
 
-    ok, why = _pd_check(np.asarray(c.M(q0, p), dtype=float))
-    if not ok:
+    singular, why = is_singular(np.asarray(fn.M(z0[:4], p), dtype=float))
+    if singular:
         return result("singular", f"zero={tuple(zero)}: {why}; the phase cannot be simulated")
+
+    def u_of(t):
+        return 0.0 if table is None else float(np.interp(t, table[0], table[1]))
 
     def rhs(t, z):
         q, qd = z[:4], z[4:]
-        qdd = np.linalg.solve(np.asarray(c.M(q, p), dtype=float),
-                              np.asarray(c.F(q, qd, p), dtype=float).reshape(-1))
+        qdd = np.linalg.solve(np.asarray(fn.M(q, p), dtype=float),
+                              np.asarray(fn.F(q, qd, p, u_of(t)), dtype=float).reshape(-1))
         return np.concatenate([qd, qdd])
 
     def fy(t, z):
-        return float(np.asarray(c.ground_force(z[:4], z[4:], p), dtype=float).reshape(-1)[1])
+        return float(ground_force(z[:4], z[4:], p)[1])
+
+    def toe_y(t, z):
+        return float(np.asarray(fn.toe(z[:4], p), dtype=float).reshape(-1)[1]) - c.ground_y
 
     opts = dict(method=method, rtol=rtol, atol=atol, dense_output=True, max_step=max_step)
     segments = []
     nfev = 0
-    t0 = 0.0
+    ts = float(t0)
     t_lo = None
     try:
-        if phase == "stance":
+        if phase == "stance" and liftoff:
             # Arm the lift-off event only once Fy > 0 (it is 0 at touchdown when c_ground = 0).
-            if not fy(0.0, z0) > 0.0:
+            if not fy(ts, z0) > 0.0:
                 def rising(t, z):
                     return fy(t, z) - 1e-9
                 rising.terminal, rising.direction = True, 1
-                seg = solve_ivp(rhs, (t0, t_end), z0, events=rising, **opts)
+                seg = solve_ivp(rhs, (ts, t_end), z0, events=rising, **opts)
                 segments.append(seg)
                 nfev += seg.nfev
                 if seg.status < 0:
                     raise RuntimeError(seg.message)
-                t0, z0 = seg.t[-1], seg.y[:, -1]
-            if t0 < t_end:
-                def liftoff(t, z):
+                ts, z0 = seg.t[-1], seg.y[:, -1]
+            if ts < t_end:
+                def lift(t, z):
                     return fy(t, z)
-                liftoff.terminal, liftoff.direction = True, -1
-                seg = solve_ivp(rhs, (t0, t_end), z0, events=liftoff, **opts)
+                lift.terminal, lift.direction = True, -1
+                seg = solve_ivp(rhs, (ts, t_end), z0, events=lift, **opts)
                 segments.append(seg)
                 nfev += seg.nfev
                 if seg.status < 0:
@@ -500,11 +765,24 @@ def simulate(phase: str, case: int | str | Path | LegParameters = 3, t_end: floa
                 if seg.status == 1 and len(seg.t_events[0]):
                     t_lo = float(seg.t_events[0][0])
         else:
-            seg = solve_ivp(rhs, (t0, t_end), z0, **opts)
-            segments.append(seg)
-            nfev += seg.nfev
-            if seg.status < 0:
-                raise RuntimeError(seg.message)
+            ev = None
+            if phase == "swing" and touchdown:
+                def down(t, z):
+                    return toe_y(t, z)
+                down.terminal, down.direction = True, -1
+                ev = down
+            # a replayed table is smooth between its knots only: integrate knot to knot
+            knots = [] if table is None else [k for k in table[0] if ts < k < t_end]
+            for a, b in zip([ts, *knots], [*knots, t_end]):
+                seg = solve_ivp(rhs, (a, b), z0, events=ev, **opts)
+                segments.append(seg)
+                nfev += seg.nfev
+                if seg.status < 0:
+                    raise RuntimeError(seg.message)
+                if ev is not None and seg.status == 1:
+                    t_lo = float(seg.t_events[0][0])  # the touchdown time, for a swing
+                    break
+                z0 = seg.y[:, -1]
     except (RuntimeError, np.linalg.LinAlgError) as err:
         return result("failed", f"zero={tuple(zero)}: integration failed: {err}", nfev=nfev)
 
@@ -516,8 +794,10 @@ def simulate(phase: str, case: int | str | Path | LegParameters = 3, t_end: floa
         te = te[te <= t[-1] + 1e-15]
         t, z = te, sol(te)
     status, msg = "ok", "ok"
-    if phase == "stance" and t_lo is None:
+    if phase == "stance" and liftoff and t_lo is None:
         status, msg = "no_liftoff", f"no lift-off before t_end = {t_end:g} s"
+    if phase == "swing" and touchdown and t_lo is None:
+        status, msg = "no_touchdown", f"no touchdown before t_end = {t_end:g} s"
     return result(status, msg, t=t, q=z[:4].T.copy(), qd=z[4:].T.copy(), t_lo=t_lo, nfev=nfev, sol=sol)
 
 
@@ -538,6 +818,49 @@ class _Piecewise:
         return out
 
 
+@dataclass(frozen=True)
+class StepResult:
+    """A full step: swing from lift-off, touchdown, stance, lift-off (the paper's Fig. 4)."""
+
+    swing: ReferenceResult
+    stance: ReferenceResult
+    t_touchdown: float
+    q_touchdown: np.ndarray
+    qd_touchdown: np.ndarray
+    toe_anchor: np.ndarray
+    t_liftoff: float | None
+
+
+def simulate_step(case: int | str | Path | Case = 3, *, rtol: float = 1e-12, atol: float = 1e-13,
+                  swing_t_max: float = 1.5) -> StepResult:
+    """Swing (closed-loop hip law, hip starting with the toe on the ground) until the toe falls
+    through the ground line, then stance: the toe anchored where it touched down, the knee
+    spring at rest at the touchdown knee angle, until lift-off."""
+    c = read_case(case)
+    sw = simulate("swing", c, hip="closed", start="liftoff", touchdown=True, t_end=swing_t_max,
+                  rtol=rtol, atol=atol)
+    if sw.status != "ok":
+        raise RuntimeError(f"reference step: {sw.message}")
+    t_td = float(sw.t_liftoff)
+    q_td, qd_td = sw.at(t_td)
+    q_td, qd_td = q_td[0], qd_td[0]
+    anchor = toe_position(q_td, sw.p)
+    p = param_vector(c, "stance", overrides={"th2_rest": q_td[3], "toe_x": anchor[0],
+                                             "toe_y": anchor[1]})
+    st = simulate("stance", c, p=p, q0=q_td, qd0=qd_td, t0=t_td, t_end=t_td + 1.0,
+                  rtol=rtol, atol=atol)
+    return StepResult(swing=sw, stance=st, t_touchdown=t_td, q_touchdown=q_td, qd_touchdown=qd_td,
+                      toe_anchor=anchor, t_liftoff=st.t_liftoff)
+
+
+def sweep_cost(run: ReferenceResult, base: ReferenceResult, t: np.ndarray) -> float:
+    """The study's step-1 cost ``sum_k (deg(th1 - th1_0))^2 + (deg(th2 - th2_0))^2`` on ``t``."""
+    a, _ = base.at(t)
+    b, _ = run.at(t)
+    d = np.degrees(b[:, 2:] - a[:, 2:])
+    return float(np.sum(d * d))
+
+
 def summary(res: ReferenceResult) -> dict[str, float]:
     """Headline numbers of a run (angles in deg, lengths in m)."""
     th1, th2 = np.degrees(res.q[:, 2]), np.degrees(res.q[:, 3])
@@ -550,4 +873,3 @@ def summary(res: ReferenceResult) -> dict[str, float]:
         "y_min": y.min(), "y_max": y.max(), "j_hip": res.j_hip,
     }
     return {k: float(v) for k, v in out.items()}
-
