@@ -1,0 +1,296 @@
+"""Step 1 (the element sweep) of the Linkage Leg, case 3, against the independent reference.
+
+The sweep runs through ``reduction.run_sweep`` with the study's set-up (tests/leg_models/
+project.py): stance on the full leg's stance window without events; swing with every subset,
+the reference too, replaying the full leg's recorded hip torque (``kp = kd = 0``, ``u_scale =
+J_hip(subset) / J_hip(full)``, the torque as an input table).  The cost is
+``J = sum_k (deg(th1 - th1_0))^2 + (deg(th2 - th2_0))^2`` on the 1 ms grid.
+
+The reference computes the same costs from its own runs (tests/reference/leg_mechanics.py: its
+own replay table, integrated knot to knot).  Tolerances are at most about 100x the measured
+differences, given in the comments.
+
+At rtol 1e-11 the swing sweep loses 25 subsets, all without the robot body, to step-size
+collapse: see :func:`test_swing_failures_at_tight_tolerance_are_the_flat_four_bar`.
+"""
+
+import re
+
+import numpy as np
+import pytest
+
+from leg_models import linkage_leg as LL
+from leg_models.parameters import load_case
+from tests.reference import leg_mechanics as ref
+
+from . import project as P
+
+SINGULAR = {("m1", "m2", "m3", "m4", "mrobot"), ("m1", "m2", "m3", "m4", "mrobot", "I3"),
+            ("m1", "m2", "m3", "m4", "mrobot", "I4")}
+_PIVOT = ("Singular mass matrix: the pivot of the row of state `robot_vx` (index 2) is below "
+          "1e-12 times the largest diagonal entry at t = 0; a parameter that zeroes that row's "
+          "inertia (mass, inductance, ...) makes M singular")
+SINGULAR_MESSAGE = f"dopri5: {_PIVOT}; rosenbrock23: {_PIVOT}"
+
+#: the reference's costs (deg^2), DOP853 at rtol 1e-12 (stable to 1e-12 relative at 1e-13)
+REF_COSTS = {
+    "stance": {("m1",): 37.12661994393378, ("I3",): 0.24720089225651257,
+               ("m2", "m4", "I3", "I4"): 19.684957893807663,
+               ("m1", "m2", "m3", "m4", "I3", "I4"): 145.35390286411095,
+               ("mrobot",): 10147.496578735208},
+    "swing": {("m2",): 3177.9867339189927, ("m2", "m3"): 92049.22780775008,
+              ("m2", "m4", "I3", "I4"): 2269.064277988008, ("I3", "I4"): 390.38513254157954,
+              ("m1", "m2", "m3", "m4", "I3", "I4"): 964858.6489784876},
+}
+
+#: rtol 1e-11 (atol 1e-12): the swing subsets that fail, with their status after the retry
+TIGHT_FAILURES = {
+    ("m1", "mrobot"): -1, ("mrobot", "I3"): -2, ("mrobot", "I4"): -2, ("m1", "m2", "mrobot"): -2,
+    ("m1", "m3", "mrobot"): -2, ("m1", "m4", "mrobot"): -2, ("m1", "mrobot", "I3"): -2,
+    ("m3", "mrobot", "I3"): -2, ("m4", "mrobot", "I3"): -2, ("m4", "mrobot", "I4"): -2,
+    ("mrobot", "I3", "I4"): -2, ("m1", "m3", "mrobot", "I3"): -2, ("m1", "m3", "mrobot", "I4"): -2,
+    ("m1", "m4", "mrobot", "I3"): -2, ("m2", "m4", "mrobot", "I3"): -2,
+    ("m3", "m4", "mrobot", "I3"): -2, ("m3", "mrobot", "I3", "I4"): -2,
+    ("m4", "mrobot", "I3", "I4"): -2, ("m1", "m2", "m4", "mrobot", "I3"): -2,
+    ("m1", "m2", "mrobot", "I3", "I4"): -1, ("m1", "m3", "m4", "mrobot", "I4"): -2,
+    ("m1", "m4", "mrobot", "I3", "I4"): -2, ("m2", "m3", "mrobot", "I3", "I4"): -2,
+    ("m2", "m4", "mrobot", "I3", "I4"): -2, ("m1", "m2", "m4", "mrobot", "I3", "I4"): -2,
+    **{s: -1 for s in SINGULAR},
+}
+
+
+@pytest.fixture(scope="module")
+def lp():
+    return load_case(3)
+
+
+@pytest.fixture(scope="module")
+def sweeps(lp):
+    cache = {}
+
+    def get(phase, rtol, atol):
+        key = (phase, rtol, atol)
+        if key not in cache:
+            cache[key] = P.sweep(lp, phase, rtol=rtol, atol=atol)
+        return cache[key]
+
+    return get
+
+
+@pytest.fixture(scope="module")
+def ref_base():
+    return {"stance": ref.simulate("stance", 3), "swing": ref.simulate("swing", 3, hip="replay")}
+
+
+def _ref_run(phase, zero, t_end):
+    if phase == "stance":
+        return ref.simulate("stance", 3, zero=zero, liftoff=False, t_end=t_end)
+    return ref.simulate("swing", 3, zero=zero, hip="replay")
+
+
+@pytest.mark.parametrize("phase", ["stance", "swing"])
+def test_singular_subsets_are_exactly_those_without_mass(sweeps, lp, phase):
+    """For all 127 subsets: the reference's M at the initial state is singular exactly where the
+    sweep reports a singular mass matrix; those runs are retried, excluded, never ranked."""
+    sw = sweeps(phase, 1e-8, 1e-10)
+    assert len(sw.subsets) == 127 and max(sw.level) == 6 and sw.n_simulations == 130
+    c = ref.read_case(3)
+    q0 = c.stance_state()[0] if phase == "stance" else c.swing_state()[0]
+    M_fn, _ = ref.mass_matrix_and_forcing(phase)
+    excluded = {i for i, _ in sw.excluded}
+    for i, z in enumerate(sw.subsets):
+        singular, _ = ref.is_singular(M_fn(q0, ref.param_vector(3, phase, zero=z)))
+        assert singular == (z in SINGULAR), z
+        if z in SINGULAR:
+            assert sw.status[i] == -1 and sw.messages[i] == SINGULAR_MESSAGE
+            assert sw.retried[i] and sw.methods[i] == "rosenbrock23" and np.isinf(sw.costs[i])
+            assert i in excluded and i not in sw.ranking[sw.level[i]]
+            assert sw.t_end[i] == 0.0
+        else:
+            assert sw.status[i] == 0 and not sw.retried[i] and np.isfinite(sw.costs[i]), z
+    assert not np.any(np.isnan(sw.costs))
+    assert all(sw.best[lev] is not None for lev in sw.levels)
+
+
+@pytest.mark.parametrize("phase", ["stance", "swing"])
+def test_grid_and_reference_subset(sweeps, lp, ref_base, phase):
+    sw = sweeps(phase, 1e-8, 1e-10)
+    if phase == "stance":
+        # the full leg's stance window: t = k ms, then its lift-off (measured 4.1e-14 s off)
+        assert len(sw.t) == 157 and sw.t[-2] == pytest.approx(0.155, abs=1e-15)
+        assert sw.t[-1] == pytest.approx(ref_base["stance"].t_liftoff, abs=5e-12)
+    else:
+        assert len(sw.t) == 631 and sw.t[-1] == pytest.approx(0.63, abs=1e-15)
+    assert sw.subsets[0] == () and sw.costs[0] == 0.0 and sw.status[0] == 0
+    # the reference subset (nothing removed) against the reference: measured 3.6e-10 rad
+    # (stance) and 5.6e-7 rad (swing replay at rtol 1e-8)
+    q, _ = ref_base[phase].at(sw.t)
+    err = np.abs(sw.trajectories[0] - np.c_[q[:, 2], q[:, 3] - lp.knee_rest]).max()
+    assert err < (3.6e-8 if phase == "stance" else 5.6e-5), err
+
+
+@pytest.mark.parametrize("rtol, atol, tol", [(1e-8, 1e-10, 1e-6), (1e-10, 1e-12, 6e-9)])
+def test_stance_costs_equal_reference(sweeps, ref_base, rtol, atol, tol):
+    """Pinned costs: each J from the reference's own runs (J measured to agree to 8.6e-9
+    relative at rtol 1e-8, 5.6e-11 at rtol 1e-10)."""
+    sw = sweeps("stance", rtol, atol)
+    for zero, J in REF_COSTS["stance"].items():
+        r = _ref_run("stance", zero, sw.t[-1])
+        assert ref.sweep_cost(r, ref_base["stance"], sw.t) == pytest.approx(J, rel=1e-10)
+        assert sw.costs[sw.index(zero)] == pytest.approx(J, rel=tol), zero
+
+
+@pytest.mark.parametrize("rtol, atol, tol", [(1e-8, 1e-10, 4e-3), (1e-10, 1e-12, 3e-4)])
+def test_swing_costs_equal_reference(sweeps, ref_base, rtol, atol, tol):
+    """Pinned costs of the hip-torque replay (J measured to agree to 4.2e-5 relative at rtol
+    1e-8, 3.3e-6 at rtol 1e-10: the input table's knots limit the compiled integrator)."""
+    sw = sweeps("swing", rtol, atol)
+    for zero, J in REF_COSTS["swing"].items():
+        if rtol == 1e-8:  # the reference's cost once (the pinned value), not per tolerance
+            r = _ref_run("swing", zero, None)
+            assert ref.sweep_cost(r, ref_base["swing"], sw.t) == pytest.approx(J, rel=1e-10)
+        assert sw.costs[sw.index(zero)] == pytest.approx(J, rel=tol), zero
+
+
+def test_swing_best_subsets_and_u_scale(sweeps, lp):
+    """The best subsets of the swing sweep (the study's Table 4 rows of case 3), and the replay
+    scale each subset ran with: J_hip(subset) / J_hip(full) from the reference's J_hip."""
+    sw = sweeps("swing", 1e-8, 1e-10)
+    best = {lev: sw.best_subset(lev) for lev in sw.levels}
+    # step 1 keeps {m2, m3} (and the body) at level 4 and {m3} at level 5 (README)
+    assert best == {0: (), 1: ("I4",), 2: ("m4", "I3"), 3: ("m4", "I3", "I4"),
+                    4: ("m1", "m4", "I3", "I4"), 5: ("m1", "m2", "m4", "I3", "I4"),
+                    6: ("m1", "m2", "m3", "m4", "I3", "I4")}
+    stance = sweeps("stance", 1e-8, 1e-10)
+    assert stance.best_subset(6) == ("m1", "m2", "m3", "m4", "I3", "I4")
+    assert stance.best_subset(4) == ("m3", "m4", "I3", "I4")
+    for zero in [("m2",), ("m2", "m4", "I3", "I4"), ("mrobot", "I3")]:
+        pr = ref.param_vector(3, "swing", zero=zero, hip="replay")
+        pv = P.params(lp, "swing", zero, hip="replay")
+        assert pv["u_scale"] == pytest.approx(pr[ref.PARAM_NAMES.index("u_scale")], rel=1e-15)
+
+
+def test_study_step1_is_this_sweep(sweeps, lp):
+    """The study's step 1 runs exactly the sweep tested here (bitwise equal costs)."""
+    for phase in ("stance", "swing"):
+        mine = sweeps(phase, 1e-8, 1e-10)
+        study = P.study_step1(lp, phase, 1e-8, 1e-10)
+        assert study.subsets == mine.subsets
+        np.testing.assert_array_equal(study.costs, mine.costs)
+        np.testing.assert_array_equal(study.status, mine.status)
+        np.testing.assert_array_equal(study.t, mine.t)
+
+
+def test_swing_failures_at_tight_tolerance_are_the_flat_four_bar(sweeps, lp):
+    """At rtol 1e-11 the swing sweep loses 25 subsets (plus the 3 singular ones), all without the
+    robot body, whose free knee spins through th2 = 0 or +-pi.  There the four-bar is flat: the
+    loop determinant a6 a8 sin(foot_theta - tendon_theta) = -a6 a8 sin(th2) of the parallelogram
+    vanishes, M and F carry it as a denominator (up to its 4th power), and the 0/0 defeats the
+    error control: the step collapses (-2), or Rosenbrock's pivot check fails on `tibia_omega`
+    (-1).  At rtol 1e-8 the same subsets pass (they step over the point)."""
+    sw = sweeps("swing", 1e-11, 1e-12)
+    failed = {z: int(sw.status[i]) for i, z in enumerate(sw.subsets) if sw.status[i] < 0}
+    assert failed == TIGHT_FAILURES
+    assert all("mrobot" in z for z in failed)
+    cm = P.compiled_leg()
+    x0 = P.initial_state(lp, "swing", cm.state_names)
+    u = P.replay_table(lp)
+    collapse = re.compile(r"^dopri5: Step size collapsed: the required step is below 10 ulp of t\. "
+                          r"Reached t = [0-9.]+\.; rosenbrock23: (Step size collapsed: the "
+                          r"required step is below 10 ulp of t\. Reached t = [0-9.]+\.|Singular "
+                          r"mass matrix: the pivot of the row of state `tibia_omega` \(index 1\))")
+    worst = 0.0
+    for z in failed:
+        i = sw.index(z)
+        if z in SINGULAR:
+            assert sw.messages[i] == SINGULAR_MESSAGE
+            continue
+        assert collapse.match(sw.messages[i]), sw.messages[i]
+        # run the same subset up to 0.1 us before the failure: the knee is straight or folded
+        p = cm.params(**P.params(lp, "swing", z, hip="replay"))
+        r = cm.simulate(x0, [0.0, sw.t_end[i] - 1e-7], p, u=u, events=False, rtol=1e-11,
+                        atol=1e-12, method=sw.methods[i])
+        assert r.success, (z, r.message)
+        _, th2 = LL.hip_knee(r.x, cm.state_names)
+        worst = max(worst, abs(np.sin(th2[-1])))
+    assert worst < 5e-4  # measured |sin th2| <= 5.6e-6 there
+    # the same subsets at the study's rtol 1e-8 all succeed
+    loose = sweeps("swing", 1e-8, 1e-10)
+    assert all(loose.status[loose.index(z)] == 0 for z in failed if z not in SINGULAR)
+
+
+def test_flat_four_bar_crossings_in_the_reference():
+    """The reference (minimal coordinates, the parallelogram built in: no loop, no singularity)
+    integrates the failing subsets and shows their knees crossing sin(th2) = 0 within 1 us of
+    where the compiled runs stop (three subsets; all 25 in the slow test below)."""
+    sw_t_end = {("mrobot", "I3"): 0.377790379, ("m1", "mrobot"): 0.160416034,
+                ("m2", "m4", "mrobot", "I3", "I4"): 0.429620039}  # from the rtol 1e-11 sweep
+    for z, t_stop in sw_t_end.items():
+        r = ref.simulate("swing", 3, zero=z, hip="replay")
+        assert r.status == "ok", r.message
+        t = np.linspace(t_stop - 1e-4, t_stop + 1e-4, 2001)
+        s = np.sin(r.at(t)[0][:, 3])
+        crossing = t[np.nonzero(np.sign(s[1:]) != np.sign(s[:-1]))[0]]
+        assert len(crossing) == 1 and abs(crossing[0] - t_stop) < 1e-5, (z, crossing)  # 1e-6 s
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "the four-bar's loop determinant sin(foot_theta - tendon_theta) = -sin(th2) vanishes where "
+    "the knee is straight or folded (th2 = 0, +-pi); legs without the robot body reach it in "
+    "swing, and at rtol 1e-11 25 of them fail with step-size collapse (-2) or a singular pivot "
+    "of `tibia_omega` (-1), although the parallelogram's motion is regular there (the reference "
+    "integrates them)"))
+def test_swing_sweep_at_tight_tolerance_completes(sweeps):
+    sw = sweeps("swing", 1e-11, 1e-12)
+    failed = {z for i, z in enumerate(sw.subsets) if sw.status[i] < 0}
+    assert failed == SINGULAR
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "passing the flat four-bar (th2 = -pi at t = 0.123 s) at rtol 1e-11, DOPRI5 reports success "
+    "but the linkage has switched to its anti-parallelogram branch: the foot turns away from the "
+    "thigh by 1.81 rad and th2 ends 6.46 rad from the reference; nothing in the run reports it"))
+def test_a_successful_run_keeps_the_parallelogram(lp):
+    z = ("m1", "m2", "m4", "mrobot", "I4")
+    cm = P.compiled_leg()
+    x0 = P.initial_state(lp, "swing", cm.state_names)
+    r = cm.simulate(x0, P.grid(lp.swing_duration), cm.params(**P.params(lp, "swing", z, hip="replay")),
+                    u=P.replay_table(lp), events=False, rtol=1e-11, atol=1e-12)
+    assert r.success  # this holds: the run reports success
+    i = cm.state_index
+    assert np.max(np.abs(r.x[:, i["foot_theta"]] - r.x[:, i["thigh_theta"]])) < 1e-6
+
+
+@pytest.mark.slow
+def test_every_swing_subset_equals_reference(sweeps, lp):
+    """All 124 non-singular swing subsets at the study's rtol 1e-8 against the reference's
+    replay (about 1 s each in the reference): with the robot body the knee never reaches the
+    flat four-bar; without it, it may, and the runs step over it."""
+    sw = sweeps("swing", 1e-8, 1e-10)
+    worst = {True: 0.0, False: 0.0}
+    for i, z in enumerate(sw.subsets):
+        if z in SINGULAR:
+            continue
+        r = ref.simulate("swing", 3, zero=z, hip="replay")
+        assert r.status == "ok", r.message
+        q, _ = r.at(sw.t)
+        e = np.abs(sw.trajectories[i] - np.c_[q[:, 2], q[:, 3] - lp.knee_rest]).max()
+        worst["mrobot" in z] = max(worst["mrobot" in z], e)
+    # measured: 5.0e-6 rad with the robot body, 3.9e-5 rad without (after a crossing)
+    assert worst[False] < 5e-4 and worst[True] < 4e-3, worst
+
+
+@pytest.mark.slow
+def test_every_tight_failure_is_at_a_reference_crossing(sweeps):
+    """Each of the 25 collapsed runs stops within 1 us of a sin(th2) = 0 crossing of the
+    reference trajectory (measured at most 9.9e-7 s)."""
+    sw = sweeps("swing", 1e-11, 1e-12)
+    for z in TIGHT_FAILURES:
+        if z in SINGULAR:
+            continue
+        i = sw.index(z)
+        r = ref.simulate("swing", 3, zero=z, hip="replay")
+        t = np.linspace(0.0, 0.63, 630001)
+        s = np.sin(r.at(t)[0][:, 3])
+        crossings = t[np.nonzero(np.sign(s[1:]) != np.sign(s[:-1]))[0]]
+        assert len(crossings) and np.min(np.abs(crossings - sw.t_end[i])) < 1e-4, z
