@@ -2,8 +2,11 @@
 
 With the foot mass at O2 (x3 = 0.5) and {m2, m4, I3, I4} removed, the leg *is* a
 double pendulum on the free robot body (thigh m1, I1; tibia I2 with m3 at its
-end), so the two bond graphs, built from different modules, must agree to the
-integration tolerance (1e-9 rad at rtol 1e-11).
+end), so the two bond graphs must agree to the integration tolerance, and both must
+agree with the independent reference (tests/reference/leg_mechanics.py, which shares
+no code with either: the two graphs share planar_body, hip_motor, revolute and
+point_mass).  Measured at rtol 1e-11: 5.5e-12 rad between the graphs, 5.9e-12 rad
+from the reference.
 """
 
 import dataclasses
@@ -12,16 +15,18 @@ import numpy as np
 
 import codegen
 from bondgraph import derive
-from bondleg import leg
 from leg_models import linkage_leg as LL
 from leg_models.equivalents import dp_params_from_leg, floating_double_pendulum
 from leg_models.parameters import load_case
+from tests.reference import leg_mechanics as ref
+
+from . import project as P
 
 
 def test_level4_leg_with_m3_at_O2_is_the_double_pendulum():
     lp = dataclasses.replace(load_case(3), x3=0.5)
     zero = ("m2", "m4", "I3", "I4")
-    run = leg.simulate_phase(lp, "swing", zero=zero, hip="closed", rtol=1e-11, atol=1e-12)
+    run = P.simulate_phase(lp, "swing", zero=zero, hip="closed", rtol=1e-11, atol=1e-12)
     cm = codegen.compile_model(derive(floating_double_pendulum()))
     pv = dp_params_from_leg(lp, 4)
     pv.update(J_hip=LL.hip_inertia(lp, lp.swing_th1, lp.swing_th2, zero), kp=lp.hip_kp,
@@ -34,5 +39,8 @@ def test_level4_leg_with_m3_at_O2_is_the_double_pendulum():
     i = cm.state_index
     d1 = r.x[:, i["link1_theta"]]
     d2 = r.x[:, i["link2_theta"]] - d1
-    assert np.max(np.abs(d1 - run.th1)) < 1e-9
-    assert np.max(np.abs(d2 - run.th2)) < 1e-9
+    assert np.max(np.abs(d1 - run.th1)) < 5e-10  # measured 5.5e-12
+    assert np.max(np.abs(d2 - run.th2)) < 5e-10  # measured 5.0e-12
+    q, _ = ref.simulate("swing", 3, zero=zero, overrides={"x3": 0.5}).at(run.t)
+    for a, b in ((d1, q[:, 2]), (d2, q[:, 3]), (run.th1, q[:, 2]), (run.th2, q[:, 3])):
+        assert np.max(np.abs(a - b)) < 6e-10  # measured 5.9e-12 (DP), 3.6e-12 (leg)

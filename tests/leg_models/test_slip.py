@@ -30,7 +30,6 @@ def system():
 
 @pytest.fixture(scope="module")
 def model(system, tmp_path_factory):
-    pytest.importorskip("numba")
     from codegen import EventSpec, compile_model
 
     old = os.environ.get("BONDLEG_CACHE_DIR")
@@ -75,11 +74,12 @@ def test_structure_and_defaults(system):
     h = 1e-6
     th = math.radians(-102)
     dl = (slip.leg_length(th + h) - slip.leg_length(th - h)) / (2 * h)
-    assert d["k"] == pytest.approx(38.4 * 180 / math.pi / dl**2, rel=1e-8)
+    assert d["k"] == pytest.approx(38.4 * 180 / math.pi / dl**2, rel=8e-9)  # measured 8.2e-11
 
 
 def test_equations_equal_cartesian(system, rng):
-    """M xdot = F of the bond graph equals the hand-written SLIP at 50 random states (1e-10)."""
+    """M xdot = F of the bond graph equals the hand-written SLIP at 50 random states
+    (measured: M exact, M^-1 F 4.0e-16 relative)."""
     sym = {s.name: s for s in (*system.states, *system.params)}
     x, y, vx, vy, q = (sym[n] for n in ("x", "y", "body_vx", "body_vy", "q_spring"))
     m, k, L0, g, xt, yt = (sym[n] for n in ("m", "k", "L0", "g", "xt", "yt"))
@@ -107,7 +107,7 @@ def test_equations_equal_cartesian(system, rng):
         F = np.asarray(f_F(*a), dtype=float).ravel()
         np.testing.assert_allclose(M, np.diag([pv["m"], pv["m"], 1, 1, 1]), rtol=1e-14, atol=0,
                                    err_msg=f"state {i}")
-        np.testing.assert_allclose(np.linalg.solve(M, F), f_hand(*a), rtol=1e-10, atol=1e-10,
+        np.testing.assert_allclose(np.linalg.solve(M, F), f_hand(*a), rtol=4e-14, atol=4e-14,
                                    err_msg=f"state {i}")
 
 
@@ -123,9 +123,9 @@ def test_spring_pushes_away_when_compressed(system):
 def test_stance_energy_and_liftoff_against_scipy(model):
     """One stance from the REFERENCE.md touchdown state to lift-off.
 
-    Energy (kinetic + gravity + spring) is conserved to 1e-8 relative at rtol 1e-11; the
-    lift-off time agrees with scipy's DOP853 (rtol 1e-12, atol 1e-14) to 1e-9 s; the body
-    position at lift-off to 1e-8 m.
+    Measured: energy (kinetic + gravity + spring) conserved to 4.5e-12 relative at rtol 1e-11;
+    the lift-off time agrees with scipy's DOP853 (rtol 1e-12, atol 1e-14) to 3.5e-14 s, the body
+    state at lift-off to 1.5e-11.  Tolerances are 100x these.
     """
     names = model.state_names
     x0 = slip.slip_initial_state(names)
@@ -138,10 +138,10 @@ def test_stance_energy_and_liftoff_against_scipy(model):
     assert res.status == 1, res.message  # stopped by the terminal lift-off event
     (t_lo,) = res.t_events["liftoff"]
     H = slip.energy(np.vstack([res.x, res.x_events["liftoff"]]), names, pd)
-    assert np.max(np.abs(H - H[0])) / abs(H[0]) < 1e-8
+    assert np.max(np.abs(H - H[0])) / abs(H[0]) < 4.5e-10
     # the invariant q = L - L0 holds along the run
     L = np.hypot(res.x[:, idx["x"]] - pd["xt"], res.x[:, idx["y"]] - pd["yt"])
-    np.testing.assert_allclose(res.x[:, idx["q_spring"]], L - pd["L0"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res.x[:, idx["q_spring"]], L - pd["L0"], rtol=0, atol=5e-13)  # 5.4e-15
 
     s0 = [x0[idx["x"]], x0[idx["y"]], x0[idx["body_vx"]], x0[idx["body_vy"]]]
     args = tuple(pd[n] for n in ("m", "k", "L0", "g", "xt", "yt"))
@@ -149,10 +149,10 @@ def test_stance_energy_and_liftoff_against_scipy(model):
                     events=cartesian_liftoff, args=args)
     assert ref.status == 1 and len(ref.t_events[0]) == 1
     t_ref = ref.t_events[0][0]
-    assert abs(t_lo - t_ref) < 1e-9, (t_lo, t_ref)
+    assert abs(t_lo - t_ref) < 3.5e-12, (t_lo, t_ref)
     xe = res.x_events["liftoff"][0]
     np.testing.assert_allclose([xe[idx["x"]], xe[idx["y"]], xe[idx["body_vx"]], xe[idx["body_vy"]]],
-                               ref.y_events[0][0], rtol=0, atol=1e-8)
+                               ref.y_events[0][0], rtol=0, atol=1.5e-9)
     # sanity range of REFERENCE.md (the leg model's stance: about 0.156 s, 0.977 -> 0.814 m)
     assert 0.08 < t_lo < 0.3
     assert 0.6 < res.x[:, idx["y"]].min() < 0.95
@@ -162,20 +162,19 @@ def test_flight_touchdown_and_touchdown_state():
     angle = math.atan2(-0.977, 0.2)
     L0 = slip.DEFAULTS["L0"]
     t, (x, y, vx, vy) = slip.flight_to_touchdown(0.0, 1.5, 3.0, 0.0, angle=angle, L0=L0, g=9.81)
-    assert y + L0 * math.sin(angle) == pytest.approx(0.0, abs=1e-12)
+    assert y + L0 * math.sin(angle) == pytest.approx(0.0, abs=1e-14)  # measured 0
     assert vy < 0 and x == pytest.approx(3.0 * t) and vx == 3.0
     # falling from a 1.5 m apex: touchdown at the hip height 1.5 - vy^2/(2 g)
-    assert y == pytest.approx(1.5 - vy**2 / (2 * 9.81), rel=1e-12)
+    assert y == pytest.approx(1.5 - vy**2 / (2 * 9.81), rel=1e-14)  # measured 0
     x0, anchor = slip.touchdown_state(slip.STATE_NAMES, (x, y, vx, vy), angle=angle)
-    assert anchor["yt"] == pytest.approx(0.0, abs=1e-12)
-    assert x0[2] == pytest.approx(0.0, abs=1e-12)  # the spring starts at rest length
+    assert anchor["yt"] == pytest.approx(0.0, abs=1e-14)  # measured 0
+    assert x0[2] == pytest.approx(0.0, abs=1e-14)  # the spring starts at rest length (1.1e-16)
     with pytest.raises(slip.ModelError, match="below the ground"):
         slip.flight_to_touchdown(0.0, 0.5, 3.0, 0.0, angle=angle)
 
 
 def test_touchdown_event_expression_in_flight(tmp_path, monkeypatch):
     """A flight phase on the same graph with k = 0 stops where the closed form says."""
-    pytest.importorskip("numba")
     from codegen import EventSpec, compile_model
 
     monkeypatch.setenv("BONDLEG_CACHE_DIR", str(tmp_path))
@@ -185,7 +184,7 @@ def test_touchdown_event_expression_in_flight(tmp_path, monkeypatch):
     x0 = slip.slip_initial_state(mdl.state_names, (3.0, 0.0), (0.0, 1.5))
     res = mdl.simulate(x0, np.linspace(0, 1, 11), mdl.params(k=0.0), rtol=1e-10, atol=1e-12)
     t_cf, _ = slip.flight_to_touchdown(0.0, 1.5, 3.0, 0.0, angle=angle)
-    assert res.t_events["touchdown"][0] == pytest.approx(t_cf, abs=1e-9)
+    assert res.t_events["touchdown"][0] == pytest.approx(t_cf, abs=2e-14)  # measured 1.7e-16 s
 
 
 @pytest.mark.parametrize("bad", [{"mass": 1.0}, {"k": 1.0, "L": 2.0}])
