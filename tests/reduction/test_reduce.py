@@ -84,7 +84,7 @@ def test_negligible_coupling_dropped_and_simulates(pair_system, pair_model):
     assert names == ("force", "mass1", "spring1", "link1", "coupling", "link2", "mass2", "spring2")
     e = full.y[:, list(full.output_names).index("e_coupling")]
     f = full.y[:, list(full.output_names).index("f_coupling")]
-    np.testing.assert_allclose(P[:, names.index("coupling")], e * f, rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(P[:, names.index("coupling")], e * f, rtol=1e-15, atol=1e-300)  # 0
     rk = rank_by_energy(t, P, names)
     # stages (r = 1.5): {force, spring1} (I >= 0.99), {mass1} (I = 0.50), then I < 1e-4
     assert set(rk.kept(1)) == {"force", "spring1"}
@@ -103,11 +103,12 @@ def test_negligible_coupling_dropped_and_simulates(pair_system, pair_model):
     assert res.success and len(res.t) == T.size
     # mass 1: the undamped oscillator m1 v' = F - k1 q, q(0) = 0: q = F/k1 (1 - cos(w t))
     w = np.sqrt(4.0 / 1.0)
-    np.testing.assert_allclose(res.x[:, 1], 0.25 * (1 - np.cos(w * T)), atol=1e-8)
+    np.testing.assert_allclose(res.x[:, 1], 0.25 * (1 - np.cos(w * T)), atol=4e-9)  # 4.3e-11
     # and the full model within the coupling's effect (kc/k1 ~ 2.5e-5 of the motion)
     fi = pair_model.state_index
-    assert np.max(np.abs(res.x[:, 1] - full.x[:, fi["q_spring1"]])) < 1e-4
-    assert np.max(np.abs(full.x[:, fi["q_spring2"]])) < 1e-4
+    # (a physical size, not a numerical error: 2.1e-5 and 7.1e-6 seen)
+    assert 5e-6 < np.max(np.abs(res.x[:, 1] - full.x[:, fi["q_spring1"]])) < 1e-4
+    assert 1e-6 < np.max(np.abs(full.x[:, fi["q_spring2"]])) < 1e-4
     np.testing.assert_array_equal(res.x[:, 2:], 0.0)  # decoupled: mass 2 never moves
 
 

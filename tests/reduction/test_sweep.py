@@ -1,18 +1,40 @@
 """Step 1, the element sweep, on tf_chain(): (m1 + m2 + n^2 m3) v' = F - k q - b v, n = 0.
 
-Tolerances are stated per assertion; "exact" means bitwise equal.
+The reference is the closed form of the damped oscillator from rest (m = m1 + m2 of the kept
+masses; m3 sits behind a TF of modulus 0)::
+
+    q(t) = F/k (1 - e^(-a t) (cos(wd t) + a/wd sin(wd t))),   a = b / 2m,  wd = sqrt(k/m - a^2)
+
+Tolerances are stated per assertion (at most ~100x the measured error); "exact" means bitwise
+equal.
 """
 
 import math
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 from reduction import ReductionError, run_sweep
 
 T = np.linspace(0.0, 5.0, 101)
 X0 = [0.0, 0.0]
 ELEMENTS = {"m1": ("m1",), "m2": ("m2",), "m3": ("m3",)}
+
+
+def q_closed_form(t, removed, F=1.0, k=4.0, b=0.4):
+    """Spring deflection of tf_chain() (defaults m1 = 1, m2 = 0.3) with `removed` zeroed."""
+    m = (0.0 if "m1" in removed else 1.0) + (0.0 if "m2" in removed else 0.3)
+    a = b / (2 * m)
+    wd = math.sqrt(k / m - a * a)
+    return F / k * (1 - np.exp(-a * t) * (np.cos(wd * t) + a / wd * np.sin(wd * t)))
+
+
+def first_reach(removed, level=0.2):
+    """First time the closed-form q reaches `level` (grid, then Brent)."""
+    tg = np.linspace(0.0, 5.0, 50001)
+    j = int(np.argmax(q_closed_form(tg, removed) > level))
+    return brentq(lambda t: float(q_closed_form(t, removed)) - level, tg[j - 1], tg[j], xtol=1e-15)
 
 
 @pytest.fixture(scope="module")
@@ -68,6 +90,34 @@ def test_rows_and_repr(sweep):
     assert "m2, m3" in text and "(all failed)" in text and "level" in text
 
 
+def test_costs_trajectories_and_events_equal_closed_form(chain_model):
+    """Every non-singular subset at rtol 1e-10: its trajectory, its cost and (events on) its
+    reach time against the closed form."""
+    res = run_sweep(chain_model, None, X0, T, ELEMENTS, test_states=["q_spring"], events=False,
+                    rtol=1e-10, atol=1e-12)
+    q0 = q_closed_form(T, ())
+    ok = [i for i in range(res.n_subsets) if res.status[i] >= 0]
+    assert [res.subsets[i] for i in ok] == [(), ("m1",), ("m2",), ("m3",), ("m1", "m3"), ("m2", "m3")]
+    for i in ok:
+        z = res.subsets[i]
+        q = q_closed_form(T, z)
+        # measured 2.5e-11 (the deflection is up to 0.43)
+        np.testing.assert_allclose(res.trajectories[i, :, 0], q, rtol=0, atol=2.5e-9, err_msg=z)
+        J = float(np.sum((q - q0) ** 2))
+        if J == 0.0:  # m3 alone: exactly the reference run
+            assert res.costs[i] == 0.0 and np.array_equal(res.trajectories[i], res.trajectories[0])
+        else:
+            assert res.costs[i] == pytest.approx(J, rel=3e-8), z  # measured 2.8e-10
+    ev = run_sweep(chain_model, None, X0, T, ELEMENTS, test_states=["q_spring"], rtol=1e-10,
+                   atol=1e-12)
+    for i in ok:
+        z = ev.subsets[i]
+        assert ev.status[i] == 1
+        assert ev.t_end[i] == pytest.approx(first_reach(z), abs=8e-10), z  # measured 7.7e-12 s
+        assert ev.n_common[i] == min(np.searchsorted(T, first_reach(z), "right"),
+                                     np.searchsorted(T, first_reach(()), "right"))
+
+
 def test_one_subset_equals_direct_simulate(chain_model):
     res = run_sweep(chain_model, None, X0, T, {"m2": "m2"}, test_states=["v_mass1", "q_spring"],
                     levels=[1], events=False)
@@ -75,7 +125,7 @@ def test_one_subset_equals_direct_simulate(chain_model):
     assert np.array_equal(res.trajectories[1], direct.x)  # exact
     ref = chain_model.simulate(X0, T, events=False)
     assert np.array_equal(res.trajectories[0], ref.x)  # exact
-    assert res.costs[1] == pytest.approx(float(np.sum((direct.x - ref.x) ** 2)), rel=1e-14)
+    assert res.costs[1] == pytest.approx(float(np.sum((direct.x - ref.x) ** 2)), rel=1e-15)  # 0
 
 
 def test_degrees_scale_cost(chain_model, sweep):
@@ -83,7 +133,7 @@ def test_degrees_scale_cost(chain_model, sweep):
                     unit="deg")
     assert deg.cost_unit == "deg^2"
     ok = sweep.success
-    np.testing.assert_allclose(deg.costs[ok], (180 / math.pi) ** 2 * sweep.costs[ok], rtol=1e-12)
+    np.testing.assert_allclose(deg.costs[ok], (180 / math.pi) ** 2 * sweep.costs[ok], rtol=3e-14)  # 3.2e-16
 
 
 def test_outputs_in_chunks_match_states(chain_model, sweep):
@@ -92,7 +142,7 @@ def test_outputs_in_chunks_match_states(chain_model, sweep):
                     batch_size=3)
     ok = sweep.success
     assert np.array_equal(res.status, sweep.status)
-    np.testing.assert_allclose(res.costs[ok], 16.0 * sweep.costs[ok], rtol=1e-9)
+    np.testing.assert_allclose(res.costs[ok], 16.0 * sweep.costs[ok], rtol=1e-15)  # measured 0
 
 
 def test_terminal_event_common_grid(chain_model):
@@ -100,17 +150,17 @@ def test_terminal_event_common_grid(chain_model):
     res = run_sweep(chain_model, None, X0, T, ELEMENTS, test_states=["q_spring"])
     ref = chain_model.simulate(X0, T)
     assert res.status[0] == 1
-    assert res.t_end[0] == pytest.approx(ref.t_events["reach"][0], abs=1e-12)
+    assert res.t_end[0] == ref.t_events["reach"][0]  # exact: the same integrator
     i = res.index(("m2", "m3"))
     run = chain_model.simulate(X0, T, p=chain_model.params(m2=0.0, m3=0.0))
-    assert res.dt_end[i] == pytest.approx(run.t_reached - ref.t_reached, abs=1e-12)
+    assert res.dt_end[i] == run.t_reached - ref.t_reached  # exact
     assert res.dt_end[i] < -0.05
     k = min(len(ref.t), len(run.t))
     assert res.n_common[i] == k
     J = float(np.sum((run.x[:k, 1] - ref.x[:k, 1]) ** 2))
-    assert res.costs[i] == pytest.approx(J, rel=1e-12)
+    assert res.costs[i] == pytest.approx(J, rel=1e-15)  # measured 0
     mean = run_sweep(chain_model, None, X0, T, ELEMENTS, test_states=["q_spring"], cost="mean")
-    assert mean.costs[i] == pytest.approx(J / k, rel=1e-12)
+    assert mean.costs[i] == pytest.approx(J / k, rel=1e-15)
 
 
 def test_sweep_never_compiles(chain_model, monkeypatch):
