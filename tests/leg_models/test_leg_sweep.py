@@ -290,7 +290,8 @@ def test_every_tight_failure_is_at_a_reference_crossing(sweeps):
             continue
         i = sw.index(z)
         r = ref.simulate("swing", 3, zero=z, hip="replay")
-        t = np.linspace(0.0, 0.63, 630001)
+        assert r.status == "ok", r.message
+        t = np.linspace(sw.t_end[i] - 2e-4, sw.t_end[i] + 2e-4, 4001)  # 0.1 us apart
         s = np.sin(r.at(t)[0][:, 3])
         crossings = t[np.nonzero(np.sign(s[1:]) != np.sign(s[:-1]))[0]]
         assert len(crossings) and np.min(np.abs(crossings - sw.t_end[i])) < 1e-4, z

@@ -145,7 +145,7 @@ def test_shipped_files_hold_the_reference_numbers(n):
     for i, (m, ln) in enumerate(zip(MASSES[n], LENGTHS, strict=True), start=1):
         assert getattr(p, f"l{i}") == ln
         # the files store I to 12 digits: measured 1.3e-10 relative from m l^2 / 12
-        assert getattr(p, f"I{i}") == pytest.approx(m * ln * ln / 12, rel=1e-8)
+        assert getattr(p, f"I{i}") == pytest.approx(m * ln * ln / 12, rel=1e-9)
     # 38.4 N m/deg -> N m/rad (REFERENCE.md rounds this to 2200.2); measured 0 relative
     assert p.k_knee == pytest.approx(38.4 * 180 / math.pi, rel=1e-15)
     assert p.k_knee == pytest.approx(2200.157933302361, rel=1e-15)
