@@ -153,7 +153,7 @@ def test_input_table_with_a_terminal_event_past_its_end(cm, lp):
     for k, z in enumerate(SWING):
         _same_as_single(cm, b, k, x0, te, P_rows[k], u=u, events=ev, rtol=1e-12, atol=1e-13)
         r = ref.simulate("swing", 3, zero=z, hip="replay", touchdown=True, t_end=1.5)
-        assert r.status == "ok" and r.t_liftoff > u[0][-1]  # touchdown after the table's end
+        assert r.status == "ok" and r.t_touchdown > u[0][-1]  # touchdown after the table's end
         assert b.status[k] == 1
         # measured 6.6e-10 s (the table's knots limit the compiled run to ~1e-8 rad before)
-        assert abs(b.t_events[k]["touchdown"][0] - r.t_liftoff) < 7e-8, z
+        assert abs(b.t_events[k]["touchdown"][0] - r.t_touchdown) < 7e-8, z

@@ -590,7 +590,9 @@ class ReferenceResult:
     """One reference simulation.
 
     ``status`` is ``'ok'``, ``'singular'`` (M not positive definite at the initial state: nothing
-    integrated), ``'no_liftoff'`` (stance reached ``t_end`` before lift-off) or ``'failed'``.
+    integrated), ``'no_liftoff'`` (stance reached ``t_end`` before lift-off), ``'no_touchdown'``
+    (a swing asked to stop at touchdown did not reach it) or ``'failed'``.  ``t_liftoff`` (stance)
+    and ``t_touchdown`` (swing) are the event times.
     """
 
     phase: str
@@ -603,6 +605,7 @@ class ReferenceResult:
     p: np.ndarray = field(repr=False)
     zero: tuple[str, ...] = ()
     t_liftoff: float | None = None
+    t_touchdown: float | None = None
     j_hip: float = float("nan")
     nfev: int = 0
     sol: Any = field(default=None, repr=False, compare=False)
@@ -611,6 +614,7 @@ class ReferenceResult:
     def __repr__(self) -> str:
         span = f"t=[{self.t[0]:.4g}, {self.t[-1]:.4g}] ({len(self.t)} pts)" if len(self.t) else "t=[]"
         lo = f", t_liftoff={self.t_liftoff:.5g}" if self.t_liftoff is not None else ""
+        lo += f", t_touchdown={self.t_touchdown:.5g}" if self.t_touchdown is not None else ""
         return (f"ReferenceResult({self.phase} {self.case}, zero={self.zero}, status={self.status!r}, "
                 f"{span}{lo}, J_hip={self.j_hip:.5g}, nfev={self.nfev})")
 
@@ -711,10 +715,10 @@ def simulate(phase: str, case: int | str | Path | Case = 3, *, t_end: float | No
     empty = np.empty((0, 4))
     no_t = np.empty(0)
 
-    def result(status, message, t=no_t, q=empty, qd=empty, t_lo=None, nfev=0, sol=None):
+    def result(status, message, t=no_t, q=empty, qd=empty, t_lo=None, t_td=None, nfev=0, sol=None):
         return ReferenceResult(phase=phase, case=c.name, status=status, message=message, t=t, q=q,
-                               qd=qd, p=p, zero=tuple(zero), t_liftoff=t_lo, j_hip=jh, nfev=nfev,
-                               sol=sol, table=table)
+                               qd=qd, p=p, zero=tuple(zero), t_liftoff=t_lo, t_touchdown=t_td,
+                               j_hip=jh, nfev=nfev, sol=sol, table=table)
 
     singular, why = is_singular(np.asarray(fn.M(z0[:4], p), dtype=float))
     if singular:
@@ -739,7 +743,7 @@ def simulate(phase: str, case: int | str | Path | Case = 3, *, t_end: float | No
     segments = []
     nfev = 0
     ts = float(t0)
-    t_lo = None
+    t_lo = t_td = None
     try:
         if phase == "stance" and liftoff:
             # Arm the lift-off event only once Fy > 0 (it is 0 at touchdown when c_ground = 0).
@@ -780,7 +784,7 @@ def simulate(phase: str, case: int | str | Path | Case = 3, *, t_end: float | No
                 if seg.status < 0:
                     raise RuntimeError(seg.message)
                 if ev is not None and seg.status == 1:
-                    t_lo = float(seg.t_events[0][0])  # the touchdown time, for a swing
+                    t_td = float(seg.t_events[0][0])
                     break
                 z0 = seg.y[:, -1]
     except (RuntimeError, np.linalg.LinAlgError) as err:
@@ -796,9 +800,10 @@ def simulate(phase: str, case: int | str | Path | Case = 3, *, t_end: float | No
     status, msg = "ok", "ok"
     if phase == "stance" and liftoff and t_lo is None:
         status, msg = "no_liftoff", f"no lift-off before t_end = {t_end:g} s"
-    if phase == "swing" and touchdown and t_lo is None:
+    if phase == "swing" and touchdown and t_td is None:
         status, msg = "no_touchdown", f"no touchdown before t_end = {t_end:g} s"
-    return result(status, msg, t=t, q=z[:4].T.copy(), qd=z[4:].T.copy(), t_lo=t_lo, nfev=nfev, sol=sol)
+    return result(status, msg, t=t, q=z[:4].T.copy(), qd=z[4:].T.copy(), t_lo=t_lo, t_td=t_td,
+                  nfev=nfev, sol=sol)
 
 
 class _Piecewise:
@@ -841,7 +846,7 @@ def simulate_step(case: int | str | Path | Case = 3, *, rtol: float = 1e-12, ato
                   rtol=rtol, atol=atol)
     if sw.status != "ok":
         raise RuntimeError(f"reference step: {sw.message}")
-    t_td = float(sw.t_liftoff)
+    t_td = float(sw.t_touchdown)
     q_td, qd_td = sw.at(t_td)
     q_td, qd_td = q_td[0], qd_td[0]
     anchor = toe_position(q_td, sw.p)
