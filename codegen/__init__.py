@@ -8,19 +8,42 @@ Equation form::
 Public API
 ----------
 compile_model(system, events=None) -> CompiledModel
+load_cached(key) -> CompiledModel or None      (no sympy: a model by its cache key)
 CompiledModel.simulate / simulate_batch / rhs / outputs / params / default_params
 export_c(system, outdir, name=None) -> dict of paths
 get_or_derive(key, derive_fn) -> DerivedSystem
+warmup() -> compile the model-independent integrators ahead of time
 
-Only :mod:`codegen._jit` imports numba, and only when a model is loaded:
-importing this package does not import numba.
+Names are imported on first use (PEP 562): ``import codegen`` imports neither
+sympy nor numba, and loading a cached model (:func:`load_cached`) imports numba
+but not sympy. Only :mod:`codegen._jit` imports numba.
 """
 
-from .c_export import export_c
-from .cache import get_or_derive
-from .errors import CodegenCacheWarning, CodegenError
-from .generate import EventSpec
-from .model import MESSAGES, BatchResult, CompiledModel, SimulationResult, compile_model
+from __future__ import annotations
 
-__all__ = ["compile_model", "CompiledModel", "SimulationResult", "BatchResult", "EventSpec",
-           "export_c", "get_or_derive", "CodegenError", "CodegenCacheWarning", "MESSAGES"]
+import importlib
+
+__all__ = ["compile_model", "load_cached", "CompiledModel", "SimulationResult", "BatchResult",
+           "EventSpec", "export_c", "get_or_derive", "warmup", "CodegenError",
+           "CodegenCacheWarning", "MESSAGES", "METHODS"]
+
+_WHERE = {
+    "compile_model": "model", "load_cached": "model", "CompiledModel": "model",
+    "SimulationResult": "model", "BatchResult": "model", "MESSAGES": "model",
+    "METHODS": "model", "EventSpec": "_spec", "export_c": "c_export",
+    "get_or_derive": "cache", "warmup": "integrators", "CodegenError": "errors",
+    "CodegenCacheWarning": "errors",
+}
+
+
+def __getattr__(name):
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module 'codegen' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{where}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

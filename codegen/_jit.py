@@ -1,20 +1,34 @@
 """The only module of bondleg that imports numba.
 
-Generated kernel modules import their decorators from here, so that the rest
-of :mod:`codegen` (generation, caching, C export) imports and runs without
-numba. Every kernel is compiled with ``error_model="numpy"`` (a division by
-zero gives inf/nan instead of raising inside jitted code) and ``cache=True``
-(the generated modules are real files, so numba's disk cache applies).
+Generated kernel modules and the integrator module import their decorators
+from here, so that the rest of :mod:`codegen` (generation, caching, C export)
+imports and runs without numba. Every kernel is compiled with
+``error_model="numpy"`` (a division by zero gives inf/nan instead of raising
+inside jitted code) and ``cache=True`` (the modules are real files in the
+kernel cache, so numba's disk cache applies).
+
+Kernels reach the model-independent integrators as C function addresses::
+
+    int kernel(double t, const double *x, const double *u, const double *p, double *out)
+
+(:data:`C_KERNEL_SIG`), made by :func:`kernel_cfunc` and called from compiled
+code through :func:`call_kernel`. The address is a runtime argument, never a
+constant of the compiled code, so the integrators stay cacheable.
 """
 
 from __future__ import annotations
 
+import contextlib
+
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import carray, prange, types
+from numba.extending import intrinsic
 
 __all__ = ["kernel", "leaf_kernel", "inline_kernel", "parallel_kernel", "prange", "carray",
-           "c_rhs_callback", "c_rhs_u_callback", "NUMBA_VERSION", "np"]
+           "call_kernel", "kernel_cfunc", "cache_path_of", "no_loop_vectorize", "c_rhs_callback", "c_rhs_u_callback",
+           "C_KERNEL_SIG", "NUMBA_VERSION", "np"]
 
 NUMBA_VERSION = numba.__version__
 
@@ -58,17 +72,85 @@ def parallel_kernel(fn):
 
 _F8P = types.CPointer(types.float64)
 
+#: ``int kernel(double t, const double *x, const double *u, const double *p, double *out)``
+C_KERNEL_SIG = types.int32(types.float64, _F8P, _F8P, _F8P, _F8P)
 #: ``void rhs(double t, const double *x, const double *p, double *xdot)``
 C_RHS_SIG = types.void(types.float64, _F8P, _F8P, _F8P)
 #: ``int rhs_u(double t, const double *x, const double *u, const double *p, double *xdot)``
-C_RHS_U_SIG = types.int32(types.float64, _F8P, _F8P, _F8P, _F8P)
+C_RHS_U_SIG = C_KERNEL_SIG
+
+
+def _f8_array(a) -> bool:
+    return isinstance(a, types.Array) and a.dtype == types.float64 and a.layout == "C"
+
+
+@intrinsic
+def call_kernel(typingctx, addr, t, x, u, p, out):
+    """``kernel(t, x, u, p, out)`` through the C function address ``addr`` (int64).
+
+    ``x, u, p, out`` are C-contiguous float64 arrays, passed by their data
+    pointers; returns the kernel's int status as int64. A null or wrong address
+    is undefined behaviour: callers pass only addresses of :func:`kernel_cfunc`
+    functions of matching sizes.
+    """
+    if not (isinstance(addr, types.Integer) and isinstance(t, (types.Float, types.Integer))
+            and all(_f8_array(a) for a in (x, u, p, out))):
+        return None
+    sig = types.int64(types.int64, types.float64, x, u, p, out)
+
+    def codegen(context, builder, signature, args):
+        address, tv = args[0], args[1]
+        dbl = ir.DoubleType()
+        dp = dbl.as_pointer()
+        fnty = ir.FunctionType(ir.IntType(32), [dbl, dp, dp, dp, dp])
+        fptr = builder.inttoptr(address, fnty.as_pointer())
+        ptrs = []
+        for ty, value in zip(signature.args[2:], args[2:]):
+            ary = context.make_array(ty)(context, builder, value)
+            ptrs.append(builder.bitcast(ary.data, dp))
+        res = builder.call(fptr, [tv, *ptrs])
+        return builder.sext(res, ir.IntType(64))
+
+    return sig, codegen
+
+
+def kernel_cfunc(fn):
+    """Compile ``fn`` (a module-level Python function) as a cached C kernel of :data:`C_KERNEL_SIG`."""
+    return numba.cfunc(C_KERNEL_SIG, nopython=True, cache=True, error_model="numpy")(fn)
+
+
+@contextlib.contextmanager
+def no_loop_vectorize():
+    """Compile without LLVM's loop vectorizer (for the integrators, whose loops run over n).
+
+    The integrators loop over the state vector, whose length is a runtime value
+    (a few to a few tens). Vectorised, each such loop gets runtime alias checks
+    between its arrays and a scalar remainder; on the double pendulum (n = 4)
+    that made a whole simulation 1.5-1.8x slower than with the loops left scalar.
+    """
+    old = numba.config.LOOP_VECTORIZE
+    numba.config.LOOP_VECTORIZE = 0
+    try:
+        yield
+    finally:
+        numba.config.LOOP_VECTORIZE = old
+
+
+def cache_path_of(py_func):
+    """The directory where numba caches ``py_func`` (None if it cannot be located)."""
+    try:
+        from numba.core.caching import FunctionCache
+
+        return FunctionCache(py_func)._cache_path
+    except Exception:  # noqa: BLE001 - an uncacheable function or another numba layout
+        return None
 
 
 def c_rhs_callback(fn):
     """Compile ``fn`` as a C callback with the signature :data:`C_RHS_SIG`."""
-    return numba.cfunc(C_RHS_SIG, nopython=True, error_model="numpy")(fn)
+    return numba.cfunc(C_RHS_SIG, nopython=True, cache=True, error_model="numpy")(fn)
 
 
 def c_rhs_u_callback(fn):
     """Compile ``fn`` as a C callback with the signature :data:`C_RHS_U_SIG`."""
-    return numba.cfunc(C_RHS_U_SIG, nopython=True, error_model="numpy")(fn)
+    return kernel_cfunc(fn)

@@ -1,24 +1,41 @@
-"""On-disk caches: generated kernel modules and derived systems.
+"""On-disk caches: generated kernel modules, the integrator module and derived systems.
 
 Layout under the cache directory (``$BONDLEG_CACHE_DIR``, else ``~/.cache/bondleg``)::
 
-    kernels/bl_<key[:32]>.py      generated module (numba caches next to it in __pycache__)
-    systems/ds_<sha(key)>.pkl     pickled DerivedSystem, keyed by the caller's graph hash
+    kernels/bl_<key[:32]>.py            a model's generated kernels (numba caches beside
+                                        them in __pycache__)
+    integrators/bl_integrators_<h>.py   the model-independent integrators (h: hash of
+                                        their source and the library versions)
+    systems/ds_<sha(key)>.pkl           pickled DerivedSystem, keyed by the caller's hash
 
 A kernel module's key (:func:`codegen.generate.model_key`) covers the system's
-``content_hash()``, the events, the generator version and the numba, sympy,
-numpy and Python versions, so a changed model never loads a stale kernel. Each
-module starts with its key and the sha256 of its body; a file whose checksum
-does not match, or that fails to import, is rebuilt with a
-:class:`~codegen.errors.CodegenCacheWarning`.
+``content_hash()``, the parameter defaults, the events with their settings,
+the generator version and the numba, sympy, numpy and Python versions, so a
+changed model never loads a stale kernel. Each module starts with its key and
+the sha256 of its body; a file whose checksum does not match, or that fails to
+import, is rebuilt with a :class:`~codegen.errors.CodegenCacheWarning`. numba's
+own cache files (``*.nbi``, ``*.nbc``) that fail to load are deleted and
+compiled again, with the same warning (:func:`guard_numba`).
+
+Trust. Whoever can write the cache can make this process run code (modules are
+imported, numba's files and ``systems/*.pkl`` are pickles). So the directory
+must belong to the user and must not be writable by group or others: it is
+created with mode 0700, and an existing one owned by someone else or writable
+by others is refused with a :class:`~codegen.errors.CodegenError` that names it
+and the fix. A cache directory that cannot be used (missing and not creatable,
+not writable, or a file where it or one of its subdirectories should be) is
+replaced, for this process, by a private temporary one, with a warning.
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import importlib.util
 import os
 import pickle
+import shutil
+import stat
 import sys
 import tempfile
 import warnings
@@ -26,25 +43,133 @@ from pathlib import Path
 
 from .errors import CodegenCacheWarning, CodegenError
 
-__all__ = ["cache_dir", "get_or_derive", "load_module", "write_module", "module_path",
-           "STATS"]
+__all__ = ["cache_dir", "get_or_derive", "load_module", "load_existing", "load_source",
+           "write_module", "module_path", "guard_numba", "numba_cache_files", "STATS",
+           "SUBDIRS"]
 
 #: Counters for this process: ``generated`` (modules written), ``loaded`` (modules
-#: imported from disk), ``derived`` (derive_fn calls), ``derived_hits``.
-STATS = {"generated": 0, "loaded": 0, "derived": 0, "derived_hits": 0}
+#: imported from disk), ``derived`` (derive_fn calls), ``derived_hits``,
+#: ``numba_rebuilt`` (numba cache files found unreadable and deleted).
+STATS = {"generated": 0, "loaded": 0, "derived": 0, "derived_hits": 0, "numba_rebuilt": 0}
+
+#: Subdirectories of the cache directory.
+SUBDIRS = ("kernels", "integrators", "systems")
 
 _MODULES: dict = {}  # key -> (imported module, body text), for this process
+_RESOLVED: dict = {}  # configured root (str) -> the directory in use
+_FALLBACK: list = []  # the private temporary cache of this process, if one was needed
 
 
-def cache_dir() -> Path:
-    """The cache root: ``$BONDLEG_CACHE_DIR`` if set, else ``~/.cache/bondleg``."""
+# -- the directory -------------------------------------------------------------------------
+def _configured_root() -> Path:
     env = os.environ.get("BONDLEG_CACHE_DIR")
-    root = Path(env) if env else Path.home() / ".cache" / "bondleg"
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "bondleg"
+
+
+def _check_secure(path: Path, st) -> None:
+    """Refuse a directory another user owns or that group/others may write."""
+    if os.name == "nt":  # pragma: no cover - no POSIX owner/mode bits
+        return
+    uid = os.getuid()
+    if st.st_uid != uid:
+        raise CodegenError(
+            f"the kernel cache directory `{path}` belongs to user id {st.st_uid}, not to you "
+            f"(uid {uid}); whoever can write it can run code in your processes. Set "
+            "BONDLEG_CACHE_DIR to a directory of your own (for example ~/.cache/bondleg), "
+            f"or remove `{path}`")
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        who = " and ".join(w for w, bit in (("group", stat.S_IWGRP), ("others", stat.S_IWOTH))
+                           if st.st_mode & bit)
+        raise CodegenError(
+            f"the kernel cache directory `{path}` is writable by {who} (mode "
+            f"{stat.S_IMODE(st.st_mode):04o}); whoever can write it can run code in your "
+            f"processes. Fix: `chmod 700 {path}`, or set BONDLEG_CACHE_DIR to a private "
+            "directory")
+
+
+def _usable(path: Path) -> str | None:
+    """None if ``path`` is a usable cache directory (created with mode 0700 if missing).
+
+    Returns the reason when it cannot be used; raises CodegenError when it is
+    insecure (see the module docstring).
+    """
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        try:
+            os.makedirs(path, mode=0o700, exist_ok=True)
+            st = os.stat(path)
+        except OSError as err:
+            return f"it cannot be created: {err.strerror or err}"
+    except NotADirectoryError:
+        return "a file stands where one of its parent directories should be"
+    except OSError as err:
+        return f"it cannot be read: {err.strerror or err}"
+    if not stat.S_ISDIR(st.st_mode):
+        return f"`{path}` is a file, not a directory"
+    _check_secure(path, st)
+    if not os.access(path, os.W_OK | os.X_OK):
+        return "it is not writable"
+    return None
+
+
+def _fallback(root: Path, reason: str) -> Path:
+    if not _FALLBACK:
+        tmp = Path(tempfile.mkdtemp(prefix="bondleg-cache-"))  # mode 0700
+        for sub in SUBDIRS:
+            (tmp / sub).mkdir(mode=0o700)
+        _FALLBACK.append(tmp)
+        atexit.register(shutil.rmtree, tmp, True)
+    tmp = _FALLBACK[0]
+    warnings.warn(
+        f"the kernel cache directory `{root}` cannot be used ({reason}); using a private "
+        f"temporary cache `{tmp}` for this process, so compiled kernels are not kept. Fix: "
+        "set BONDLEG_CACHE_DIR to a writable directory of your own, or repair that path",
+        CodegenCacheWarning, stacklevel=4)
+    return tmp
+
+
+def _resolve(root: Path) -> Path:
+    reason = _usable(root)
+    if reason is None:
+        for sub in SUBDIRS:
+            reason = _usable(root / sub)
+            if reason is not None:
+                break
+    if reason is not None:
+        return _fallback(root, reason)
     return root
 
 
+def cache_dir() -> Path:
+    """The cache directory in use: ``$BONDLEG_CACHE_DIR``, else ``~/.cache/bondleg``.
+
+    Checked once per process and configured path (see the module docstring):
+    a missing directory is created with mode 0700; an unusable one is replaced
+    by a private temporary directory, with a :class:`CodegenCacheWarning`.
+
+    Raises
+    ------
+    CodegenError
+        If the directory belongs to another user or is writable by group or others.
+    """
+    root = _configured_root()
+    key = str(root)
+    got = _RESOLVED.get(key)
+    if got is None:
+        got = _resolve(root)
+        _RESOLVED[key] = got
+    return got
+
+
+def _mkdir_private(path: Path) -> None:
+    """Create ``path`` (and missing parents) if needed; new leaf directories get mode 0700."""
+    if not path.is_dir():
+        os.makedirs(path, mode=0o700, exist_ok=True)
+
+
 def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+    _mkdir_private(path.parent)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -56,6 +181,74 @@ def _atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
+# -- numba's cache files -------------------------------------------------------------------
+def numba_cache_files(module_file: Path, py_func=None) -> list:
+    """numba's cache files (``*.nbi`` index, ``*.nbc`` data) of the module ``module_file``.
+
+    They are in ``__pycache__`` beside the module, or where numba's cache
+    locator puts those of ``py_func`` (a function of that module; e.g. under
+    ``NUMBA_CACHE_DIR``).
+    """
+    module_file = Path(module_file)
+    dirs = {module_file.parent / "__pycache__"}
+    if py_func is not None:
+        from ._jit import cache_path_of
+
+        where = cache_path_of(py_func)
+        if where:
+            dirs.add(Path(where))
+    out = []
+    for d in dirs:
+        if d.is_dir():
+            out.extend(f for f in d.glob(f"{module_file.stem}.*")
+                       if f.suffix in (".nbi", ".nbc"))
+    return sorted(out)
+
+
+def _from_numba_cache(err: BaseException) -> bool:
+    """Whether ``err`` was raised while numba read its cache (index or data files)."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        seen.add(id(err))
+        tb = err.__traceback__
+        while tb is not None:
+            name = tb.tb_frame.f_globals.get("__name__", "")
+            if name in ("numba.core.caching", "numba.core.serialize"):
+                return True
+            tb = tb.tb_next
+        err = err.__context__
+    return False
+
+
+def guard_numba(build, module_file: Path, what: str, py_func=None):
+    """``build()``, rebuilding numba's cache of ``module_file`` once if it cannot be read.
+
+    A truncated or garbled ``*.nbi``/``*.nbc`` file makes numba raise (e.g.
+    ``UnpicklingError``) on every load. Such an error, raised from numba's
+    cache reader, deletes that module's numba cache files with a
+    :class:`CodegenCacheWarning` and calls ``build()`` again, which compiles
+    afresh. Other errors propagate.
+    """
+    try:
+        return build()
+    except Exception as err:  # noqa: BLE001 - filtered by where it was raised
+        if not _from_numba_cache(err):
+            raise
+        files = numba_cache_files(module_file, py_func)
+        warnings.warn(
+            f"numba's cache of {what} ({', '.join(f.name for f in files) or 'no files'} in "
+            f"`{Path(module_file).parent}`) cannot be read ({type(err).__name__}: {err}); "
+            "deleting it and compiling again", CodegenCacheWarning, stacklevel=3)
+        for f in files:
+            try:
+                f.unlink()
+            except FileNotFoundError:
+                pass
+        STATS["numba_rebuilt"] += 1
+        return build()
+
+
+# -- kernel modules --------------------------------------------------------------------------
 def module_path(key: str) -> Path:
     """Path of the generated module with cache key ``key``."""
     return cache_dir() / "kernels" / f"bl_{key[:32]}.py"
@@ -87,8 +280,8 @@ def write_module(key: str, body: str) -> Path:
     return path
 
 
-def _import(key: str, path: Path):
-    name = f"bondleg_kernels_{key[:32]}"
+def import_file(name: str, path: Path):
+    """Import the file ``path`` as module ``name`` (registered in ``sys.modules``)."""
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
@@ -98,6 +291,46 @@ def _import(key: str, path: Path):
         sys.modules.pop(name, None)
         raise
     return mod
+
+
+def _import(key: str, path: Path):
+    return import_file(f"bondleg_kernels_{key[:32]}", path)
+
+
+def _read_cached(key: str, path: Path):
+    """(module, body) of a valid cache entry, or None (with a warning if it is corrupt)."""
+    try:
+        body = _unwrap(path.read_text(), key)
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError):
+        body = None
+    if body is None:
+        warnings.warn(f"kernel cache entry {path} is corrupt (bad header or checksum); "
+                      "rebuilding it", CodegenCacheWarning, stacklevel=4)
+        return None
+    try:
+        mod = _import(key, path)
+    except Exception as err:  # noqa: BLE001 - any import failure means rebuild
+        warnings.warn(f"kernel cache entry {path} failed to import ({err!r}); "
+                      "rebuilding it", CodegenCacheWarning, stacklevel=4)
+        return None
+    STATS["loaded"] += 1
+    return mod, body
+
+
+def load_existing(key: str):
+    """``(module, body)`` for ``key`` from this process or the disk cache, else None.
+
+    Never generates code (and imports no sympy): a missing or corrupt entry
+    gives None (a corrupt one with a warning).
+    """
+    if key in _MODULES:
+        return _MODULES[key]
+    got = _read_cached(key, module_path(key))
+    if got is not None:
+        _MODULES[key] = got
+    return got
 
 
 def load_module(key: str, generate):
@@ -115,28 +348,9 @@ def load_module(key: str, generate):
         The imported module, whether it came from the cache (no generation),
         and the module body text.
     """
-    if key in _MODULES:
-        mod, body = _MODULES[key]
-        return mod, True, body
-    path = module_path(key)
-    if path.exists():
-        try:
-            body = _unwrap(path.read_text(), key)
-        except (OSError, UnicodeDecodeError):
-            body = None
-        if body is None:
-            warnings.warn(f"kernel cache entry {path} is corrupt (bad header or checksum); "
-                          "rebuilding it", CodegenCacheWarning, stacklevel=3)
-        else:
-            try:
-                mod = _import(key, path)
-            except Exception as err:  # noqa: BLE001 - any import failure means rebuild
-                warnings.warn(f"kernel cache entry {path} failed to import ({err!r}); "
-                              "rebuilding it", CodegenCacheWarning, stacklevel=3)
-            else:
-                STATS["loaded"] += 1
-                _MODULES[key] = (mod, body)
-                return mod, True, body
+    got = load_existing(key)
+    if got is not None:
+        return got[0], True, got[1]
     body = generate()
     path = write_module(key, body)
     try:
@@ -167,10 +381,11 @@ def load_source(key: str, body: str):
     return mod
 
 
+# -- derived systems -------------------------------------------------------------------------
 def _system_path(key: str) -> Path:
-    from .generate import _versions
+    from ._versions import versions
 
-    h = hashlib.sha256(repr((key, sorted(_versions().items()))).encode()).hexdigest()
+    h = hashlib.sha256(repr((key, sorted(versions().items()))).encode()).hexdigest()
     return cache_dir() / "systems" / f"ds_{h[:32]}.pkl"
 
 

@@ -6,21 +6,23 @@ and event functions ``e_k(x, xdot, u, p, t)``, the generated module holds::
     rhs(t, x, u, p, xdot) -> int        xdot = M^-1 F by an unrolled factorisation
     outputs(t, x, u, p, y) -> int       y = g(...), computing xdot first when g needs it
     events(t, x, u, p, g) -> int        g_k = e_k(...)
-    integrate(...), integrate_batch(...) the compiled integrators (codegen._integrator_src)
+    rhs_c, outputs_c, events_c          the same with C pointers (compiled on demand by
+                                        codegen._jit.kernel_cfunc; their addresses are
+                                        what the integrators call)
+    rhs_void_c                          void rhs(t, x, p, xdot) with u = 0 (C callback)
     SPEC                                names, defaults, event settings (JSON-able dict)
 
 Kernels return 0, or ``1 + i`` when the pivot of the row of state ``i`` is
 singular. The parameter vector ``p`` is an argument: no value is compiled in.
+The integrators are not part of the module: they are compiled once for every
+model (:mod:`codegen.integrators`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import platform
 import pprint
-from dataclasses import dataclass
-from importlib import metadata
 
 import sympy as sp
 
@@ -28,46 +30,17 @@ from bondgraph.errors import ModelError
 from bondgraph.expressions import as_expr, check_identifier, parse_expression
 
 from . import _symbolic as sym
-from ._integrator_src import SOURCE as INTEGRATOR_SOURCE
 from ._printers import py_expr, py_kernel
+from ._spec import EventSpec
+from ._versions import GENERATOR_VERSION, versions
 from .errors import CodegenError
 
 __all__ = ["GENERATOR_VERSION", "EventSpec", "normalize_events", "model_key", "generate_module",
            "plan_all"]
 
-#: Bump when generated code changes; part of every cache key.
-GENERATOR_VERSION = "1.4"
-
-
-@dataclass(frozen=True)
-class EventSpec:
-    """An event function ``g(x, u, p, t) = 0`` given at compile time.
-
-    Parameters
-    ----------
-    name : str
-    expr : sympy.Expr or str
-        In the system's state, input, parameter and output names, rates and ``t``.
-    terminal : bool
-        Default: stop the integration at the first root.
-    direction : int
-        Default: -1 (falling zero crossings only), +1 (rising), 0 (both).
-    """
-
-    name: str
-    expr: object
-    terminal: bool = False
-    direction: int = 0
-
 
 def _versions():
-    out = {"generator": GENERATOR_VERSION, "python": platform.python_version()}
-    for pkg in ("numba", "sympy", "numpy"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:  # pragma: no cover
-            out[pkg] = "none"
-    return out
+    return versions()
 
 
 def normalize_events(system, events):
@@ -220,6 +193,33 @@ def _default_exprs(system, R):
     return out
 
 
+_C_WRAPPERS = '''
+
+# C-ABI wrappers (compiled on demand by codegen._jit.kernel_cfunc / c_rhs_callback)
+def rhs_c(t, x_ptr, u_ptr, p_ptr, out_ptr):
+    return rhs(t, carray(x_ptr, (N_STATES,)), carray(u_ptr, (_NU,)), carray(p_ptr, (_NP,)),
+               carray(out_ptr, (N_STATES,)))
+
+
+def outputs_c(t, x_ptr, u_ptr, p_ptr, out_ptr):
+    return outputs(t, carray(x_ptr, (N_STATES,)), carray(u_ptr, (_NU,)), carray(p_ptr, (_NP,)),
+                   carray(out_ptr, (_NY,)))
+
+
+def events_c(t, x_ptr, u_ptr, p_ptr, out_ptr):
+    return events(t, carray(x_ptr, (N_STATES,)), carray(u_ptr, (_NU,)), carray(p_ptr, (_NP,)),
+                  carray(out_ptr, (_NE,)))
+
+
+def rhs_void_c(t, x_ptr, p_ptr, xd_ptr):
+    xd = carray(xd_ptr, (N_STATES,))
+    st = rhs(t, carray(x_ptr, (N_STATES,)), ZERO_U, carray(p_ptr, (_NP,)), xd)
+    if st != 0:
+        for i in range(N_STATES):
+            xd[i] = np.nan
+'''
+
+
 def generate_module(system, events, key: str) -> str:
     """Source text of the numba module of ``system`` (see module docstring).
 
@@ -269,8 +269,7 @@ def generate_module(system, events, key: str) -> str:
         "",
         "import numpy as np",
         "",
-        "from codegen._jit import kernel, leaf_kernel, inline_kernel, parallel_kernel, prange, carray, "
-        "c_rhs_callback, c_rhs_u_callback",
+        "from codegen._jit import carray, leaf_kernel",
         "",
         f"SPEC = {pprint.pformat(spec, width=100, sort_dicts=False)}",
         f"N_STATES = {n}",
@@ -280,6 +279,10 @@ def generate_module(system, events, key: str) -> str:
         f"N_EVENTS = {len(events)}",
         f"AUTONOMOUS = {bool(spec['autonomous'])}",
         "ZERO_U = np.zeros(max(N_INPUTS, 1))",
+        "_NU = max(N_INPUTS, 1)",
+        "_NP = max(N_PARAMS, 1)",
+        "_NY = max(N_OUTPUTS, 1)",
+        "_NE = max(N_EVENTS, 1)",
         "",
         "",
         py_kernel("rhs", plan["rhs"], n, nu, np_, _doc(system, "xdot = M^-1 F")),
@@ -291,6 +294,6 @@ def generate_module(system, events, key: str) -> str:
         py_kernel("events", plan["events"], n, nu, np_,
                   _doc(system, "Event functions") + "\ng: "
                   + ", ".join(f"{i}: {e.name}" for i, e in enumerate(events))),
-        INTEGRATOR_SOURCE,
+        _C_WRAPPERS,
     ]
     return "\n".join(parts)

@@ -21,17 +21,18 @@ True
 from __future__ import annotations
 
 import math
+import re
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from . import cache
+from . import cache, integrators
 from .errors import CodegenError
 
-__all__ = ["CompiledModel", "SimulationResult", "BatchResult", "compile_model", "MESSAGES",
-           "METHODS"]
+__all__ = ["CompiledModel", "SimulationResult", "BatchResult", "compile_model", "load_cached",
+           "MESSAGES", "METHODS"]
 
 #: Integrator status -> message (like scipy's ``ivp.MESSAGES``).
 MESSAGES = {
@@ -44,7 +45,10 @@ MESSAGES = {
 }
 
 #: Method name -> integer code of the compiled integrator.
-METHODS = {"dopri5": 0, "rk45": 0, "RK45": 0, "rosenbrock23": 1, "ros23": 1, "stiff": 1}
+METHODS = {"dopri5": 0, "rk45": 0, "RK45": 0, "rosenbrock23": 1, "ros23": 1, "radau5": 2,
+           "radau": 2, "Radau": 2, "stiff": 2}
+
+_READY = integrators.READY  # entry point name -> compiled dispatcher (this process)
 
 _N_INFO = 8
 _EPS = float(np.finfo(float).eps)
@@ -223,7 +227,10 @@ class CompiledModel:
         self._derived_order = self._order_derived()
         self._derived_code = {}  # name -> compiled code object of its default expression
         self._c_rhs = None
-        self._c_rhs_u = None
+        self._cfuncs = {}  # "rhs_c" / "outputs_c" / "events_c" -> numba cfunc
+        # [rhs, outputs, events, autonomous]: C addresses of the kernels (0: not compiled yet)
+        self._kern = np.zeros(4, dtype=np.int64)
+        self._kern[3] = int(bool(spec["autonomous"]))
 
     # -- pickling ------------------------------------------------------------
     def __reduce__(self):
@@ -237,8 +244,32 @@ class CompiledModel:
 
     @property
     def kernels(self):
-        """The generated module (``rhs``, ``outputs``, ``events``, ``integrate``, ...)."""
+        """The generated module (``rhs``, ``outputs``, ``events``, their C wrappers, ``SPEC``)."""
         return self._mod
+
+    # -- kernel addresses ------------------------------------------------------
+    def _cfunc(self, name):
+        """The C kernel ``name`` (``rhs_c``, ``outputs_c``, ``events_c``), compiled on first use."""
+        cf = self._cfuncs.get(name)
+        if cf is None:
+            from . import _jit
+
+            py = getattr(self._mod, name)
+            cf = cache.guard_numba(lambda: _jit.kernel_cfunc(py), self.path,
+                                   f"kernel `{name}` of {self.name!r}", py)
+            self._cfuncs[name] = cf
+        return cf
+
+    def _kern_for(self, outputs: bool, events: bool) -> np.ndarray:
+        """The kernel address vector with rhs, and outputs/events when they are needed."""
+        k = self._kern
+        if k[0] == 0:
+            k[0] = self._cfunc("rhs_c").address
+        if outputs and k[1] == 0:
+            k[1] = self._cfunc("outputs_c").address
+        if events and k[2] == 0:
+            k[2] = self._cfunc("events_c").address
+        return k
 
     # -- parameters ------------------------------------------------------------
     def _order_derived(self):
@@ -445,11 +476,12 @@ class CompiledModel:
         return rtol, a
 
     def _method(self, method):
-        if method not in METHODS:
+        m = METHODS.get(method) if isinstance(method, str) else None
+        if m is None:
             raise CodegenError(
-                f"unknown `method` {method!r}; use 'dopri5' (explicit, non-stiff) or "
-                "'rosenbrock23' (implicit, stiff)")
-        return METHODS[method]
+                f"unknown `method` {method!r}; use 'dopri5' (explicit, non-stiff), 'radau5' "
+                "(implicit, order 5, stiff) or 'rosenbrock23' (implicit, order 2, stiff)")
+        return m
 
     # -- kernels ---------------------------------------------------------------
     def rhs(self, t, x, p=None, u=None) -> np.ndarray:
@@ -472,7 +504,8 @@ class CompiledModel:
         ut, uv = self._u_table(u)
         out = np.empty_like(X2)
         status = np.zeros(X2.shape[0], dtype=np.int64)
-        self._mod.rhs_many(T, X2, ut, uv, pv, out, status)
+        args = (self._kern_for(False, False), T, X2, ut, uv, pv, out, status)
+        (_READY.get("rhs_many") or integrators.entry("rhs_many", args))(*args)
         self._raise_kernel(status, T)
         return out[0] if single else out
 
@@ -488,9 +521,12 @@ class CompiledModel:
                 f"({', '.join(self.state_names)})")
         T = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.float64), X2.shape[:1]))
         ut, uv = self._u_table(u)
-        out = np.empty((X2.shape[0], self.n_outputs))
+        out = np.empty((X2.shape[0], max(self.n_outputs, 1)))
         status = np.zeros(X2.shape[0], dtype=np.int64)
-        self._mod.outputs_many(T, X2, ut, uv, pv, out, status)
+        if self.n_outputs == 0:
+            return out[0, :0] if single else out[:, :0]
+        args = (self._kern_for(True, False), T, X2, ut, uv, pv, out, status)
+        (_READY.get("outputs_many") or integrators.entry("outputs_many", args))(*args)
         self._raise_kernel(status, T)
         return out[0] if single else out
 
@@ -566,9 +602,11 @@ class CompiledModel:
         ev_x = np.empty((max_events, n))
         info = np.zeros(_N_INFO, dtype=np.int64)
         finfo = np.zeros(2)
-        self._mod.integrate(x0, pv, te, ut, uv, rtol, atol, h_max, h_first, max_steps, m,
-                            term, dirs, act, bool(outputs), out_x, out_y, ev_t, ev_k, ev_x,
-                            info, finfo)
+        want_y = bool(outputs) and self.n_outputs > 0
+        args = (self._kern_for(want_y, bool(act.any())), x0, pv, te, ut, uv, rtol, atol, h_max,
+                h_first, max_steps, m, term, dirs, act, want_y, out_x, out_y, ev_t, ev_k, ev_x,
+                info, finfo)
+        (_READY.get("integrate") or integrators.entry("integrate", args))(*args)
         return self._result(te, out_x, out_y if outputs else None, ev_t, ev_k, ev_x, info,
                             finfo, max_events)
 
@@ -653,9 +691,11 @@ class CompiledModel:
         ev_x = np.empty((B, max_events, n))
         info = np.zeros((B, _N_INFO), dtype=np.int64)
         finfo = np.zeros((B, 2))
-        self._mod.integrate_batch(X0, P, te, ut, uv, rtol, atol, h_max, h_first, max_steps, m,
-                                  term, dirs, act, bool(outputs), out_x, out_y, ev_t, ev_k,
-                                  ev_x, info, finfo)
+        want_y = bool(outputs) and self.n_outputs > 0
+        args = (self._kern_for(want_y, bool(act.any())), X0, P, te, ut, uv, rtol, atol, h_max,
+                h_first, max_steps, m, term, dirs, act, want_y, out_x, out_y, ev_t, ev_k, ev_x,
+                info, finfo)
+        (_READY.get("integrate_batch") or integrators.entry("integrate_batch", args))(*args)
         tds, xds, msgs = [], [], []
         for b in range(B):
             td, xd = self._event_dicts(ev_t[b], ev_k[b], ev_x[b], info[b, 5], max_events)
@@ -684,16 +724,18 @@ class CompiledModel:
         singular mass matrix leaves NaN in ``xdot``.
         """
         if self._c_rhs is None:
-            self._c_rhs = self._mod.make_c_rhs()
+            from . import _jit
+
+            py = self._mod.rhs_void_c
+            self._c_rhs = cache.guard_numba(lambda: _jit.c_rhs_callback(py), self.path,
+                                            f"kernel `rhs_void_c` of {self.name!r}", py)
         return self._c_rhs
 
     @property
     def c_rhs_u(self):
         """numba cfunc ``int rhs_u(double t, const double *x, const double *u,
         const double *p, double *xdot)``, returning 0 or 1 + the singular state's index."""
-        if self._c_rhs_u is None:
-            self._c_rhs_u = self._mod.make_c_rhs_u()
-        return self._c_rhs_u
+        return self._cfunc("rhs_c")
 
 
 def what_plural(what):
@@ -704,6 +746,28 @@ def what_plural(what):
 def _restore(key, source):
     mod = cache.load_source(key, source)
     return CompiledModel(mod, key, True, source)
+
+
+def load_cached(key: str) -> CompiledModel | None:
+    """The compiled model with cache key ``key`` from the kernel cache, or None.
+
+    Nothing is derived or generated and sympy is not imported: the generated
+    module is read from the cache (checksum verified) and imported. The key is
+    :attr:`CompiledModel.key` (:func:`codegen.generate.model_key` of the system
+    and events).
+
+    Raises
+    ------
+    CodegenError
+        If ``key`` is not a 64-digit lowercase hex string.
+    """
+    if not isinstance(key, str) or not re.fullmatch(r"[0-9a-f]{64}", key):
+        raise CodegenError(f"`key` must be a 64-digit hex model key (CompiledModel.key); "
+                           f"got {key!r}")
+    got = cache.load_existing(key)
+    if got is None:
+        return None
+    return CompiledModel(got[0], key, True, got[1])
 
 
 def compile_model(system, events=None) -> CompiledModel:

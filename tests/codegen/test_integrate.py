@@ -24,7 +24,9 @@ def scaled_error(y, y_true, rtol, atol):
 
 
 def test_dense_output_coefficients_match_scipy():
-    src = __import__("codegen._integrator_src", fromlist=["SOURCE"]).SOURCE
+    from codegen.integrators import source
+
+    src = source()
     ns = {}
     start = src.index("DP_P = np.array(")
     end = src.index("])\n", start) + 2

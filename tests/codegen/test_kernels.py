@@ -90,7 +90,9 @@ def test_parameters_are_runtime_arguments(compiled):
     x = np.array([0.1, -0.2, 0.3, 0.0])
     for m2 in (0.5, 2.0, 1e-3):
         model.rhs(0.0, x, p=model.params(m2=m2))
-    assert len(model.kernels.rhs_many.signatures) == 1  # one compilation for every p
+    from codegen import integrators
+
+    assert len(integrators.module().rhs_many.signatures) == 1  # one compilation for every p
 
 
 def test_singular_mass_matrix_names_state(compiled):

@@ -1,9 +1,18 @@
-"""Source text of the compiled integrators, appended to every generated kernel module.
+"""The compiled integrators, independent of any model (numba source).
 
-The text below is not imported as code here (this module does not import
-numba); :mod:`codegen.generate` appends it to a model's kernels, where the
-names ``rhs``, ``outputs``, ``events``, ``N_STATES``, ``N_INPUTS``,
-``N_OUTPUTS``, ``N_EVENTS``, ``N_PARAMS`` and ``AUTONOMOUS`` are defined.
+This file is not imported from the package: :mod:`codegen.integrators` copies
+its text into the kernel cache under a content-hashed name and imports it from
+there, so numba's disk cache (``cache=True``) sits next to it in a directory
+the user owns, and the integrators are compiled once per installation. A model
+contributes only its kernels, passed as C function addresses (``kern``)::
+
+    int rhs(double t, const double *x, const double *u, const double *p, double *xdot)
+    int outputs(double t, const double *x, const double *u, const double *p, double *y)
+    int events(double t, const double *x, const double *u, const double *p, double *g)
+
+each returning 0 or ``1 + i`` when the mass-matrix pivot of state ``i`` is
+singular. ``kern`` = ``[rhs, outputs, events, autonomous]`` (int64; an unused
+kernel may be 0). The call through an address is :func:`codegen._jit.call_kernel`.
 
 Methods (``method`` argument):
 
@@ -17,6 +26,18 @@ Methods (``method`` argument):
    ``W = I - h d J`` with a finite-difference Jacobian ``J = df/dx`` (and
    ``df/dt`` unless the system is autonomous), dense output
    ``y(t + s h) = y + h * (s (1 - s) k1 + s (s - 2 d) k2) / (1 - 2 d)``.
+2. Radau IIA of order 5 (Hairer & Wanner, *Solving ODEs II*, IV.8; the
+   controller of scipy's ``Radau``): the 3-stage collocation method with nodes
+   ``c = ((4 - sqrt 6)/10, (4 + sqrt 6)/10, 1)``, L-stable, stiffly accurate.
+   The stage increments ``Z`` solve ``Z = h (A (x) I) F(y + Z)`` by simplified
+   Newton iterations in the variables ``W = T^-1 Z`` that diagonalise ``A^-1``
+   into a real eigenvalue ``gamma`` and a complex pair ``alpha +- i beta``: one
+   real LU of ``gamma/h I - J`` and one complex LU of ``(alpha + i beta)/h I - J``
+   per step size (kept while the step size is unchanged and Newton converges
+   fast), ``J`` by forward differences, recomputed only when Newton converges
+   slowly. Error ``(gamma/h I - J)^-1 (f(y) + Z^T e / h)`` (filtered, order 3),
+   predictive step-size control (Gustafsson), dense output on the collocation
+   polynomial ``y(t + s h) = y + Q [s, s^2, s^3]`` with ``Q = Z^T P``.
 
 Events ``g_k(t, x) = 0`` are checked after every accepted step with scipy's
 sign-change rule and located on the dense interpolant with Brent's method.
@@ -31,10 +52,12 @@ Status codes (``info[0]``), mapped to messages by :data:`codegen.model.MESSAGES`
     -4  non-finite state or derivative (info[1] = state index)
 """
 
-SOURCE = r'''
-# ---------------------------------------------------------------------------
-# integrators (codegen._integrator_src)
-# ---------------------------------------------------------------------------
+import math
+
+import numpy as np
+
+from codegen._jit import call_kernel, inline_kernel, kernel, leaf_kernel, parallel_kernel, prange
+
 ST_SUCCESS = 0
 ST_EVENT = 1
 ST_SINGULAR = -1
@@ -52,6 +75,12 @@ I_NEVENTS = 5
 I_NREJECT = 6
 I_NJAC = 7
 N_INFO = 8
+
+# kern[] layout
+K_RHS = 0
+K_OUTPUTS = 1
+K_EVENTS = 2
+K_AUTONOMOUS = 3
 
 # Dormand-Prince 5(4) tableau
 DP_C2 = 1.0 / 5.0
@@ -105,10 +134,41 @@ DP_P = np.array([
 RB_D = 1.0 / (2.0 + math.sqrt(2.0))
 RB_E32 = 6.0 + math.sqrt(2.0)
 
+# Radau IIA, 3 stages, order 5
+RD_S6 = math.sqrt(6.0)
+RD_C1 = (4.0 - RD_S6) / 10.0
+RD_C2 = (4.0 + RD_S6) / 10.0
+# error weights e (Z^T e / h is the filtered local-error source)
+RD_E1 = (-13.0 - 7.0 * RD_S6) / 3.0
+RD_E2 = (-13.0 + 7.0 * RD_S6) / 3.0
+RD_E3 = -1.0 / 3.0
+# eigenvalues of A^-1: gamma and alpha +- i beta
+RD_GAMMA = 3.0 + 3.0 ** (2.0 / 3.0) - 3.0 ** (1.0 / 3.0)
+RD_ALPHA = 3.0 + 0.5 * (3.0 ** (1.0 / 3.0) - 3.0 ** (2.0 / 3.0))
+RD_BETA = 0.5 * (3.0 ** (5.0 / 6.0) + 3.0 ** (7.0 / 6.0))
+# T^-1 A^-1 T = [[gamma, 0, 0], [0, alpha, -beta], [0, beta, alpha]]
+RD_T = np.array([
+    [0.09443876248897524, -0.14125529502095421, 0.03002919410514742],
+    [0.25021312296533332, 0.20412935229379994, -0.38294211275726192],
+    [1.0, 1.0, 0.0]])
+RD_TI = np.array([
+    [4.17871859155190428, 0.32768282076106237, 0.52337644549944951],
+    [-4.17871859155190428, -0.32768282076106237, 0.47662355450055044],
+    [0.50287263494578682, -2.57192694985560522, 0.59603920482822492]])
+# collocation polynomial: Q = Z^T P, y(t + s h) = y + Q [s, s^2, s^3]
+RD_P = np.array([
+    [13.0 / 3.0 + 7.0 * RD_S6 / 3.0, -23.0 / 3.0 - 22.0 * RD_S6 / 3.0, 10.0 / 3.0 + 5.0 * RD_S6],
+    [13.0 / 3.0 - 7.0 * RD_S6 / 3.0, -23.0 / 3.0 + 22.0 * RD_S6 / 3.0, 10.0 / 3.0 - 5.0 * RD_S6],
+    [1.0 / 3.0, -8.0 / 3.0, 10.0 / 3.0]])
+RD_NEWTON_MAXITER = 6
+
 SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 EPS = 2.220446049250313e-16
+
+# rows of the (N_WORK, n) work array of integrate_core
+N_WORK = 30
 
 
 @leaf_kernel
@@ -140,6 +200,14 @@ def interp_u(t, ut, uv, hint, u):
         u[j] = uv[k, j] + s * (uv[k + 1, j] - uv[k, j])
 
 
+@inline_kernel
+def f_at(kern, t, y, p, ut, uv, hint, u, out):
+    """rhs at (t, y) into out, with u interpolated at t when the model has inputs."""
+    if uv.shape[1] > 0:
+        interp_u(t, ut, uv, hint, u)
+    return call_kernel(kern[K_RHS], t, y, u, p, out)
+
+
 @leaf_kernel
 def rms_norm(v, scale):
     n = v.shape[0]
@@ -160,7 +228,10 @@ def first_nonfinite(v):
 
 @leaf_kernel
 def dense_eval(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, s, y):
-    """Interpolant at t_old + s h into y (s0..s6: DP stage derivatives; RB: k1, k2)."""
+    """Interpolant at t_old + s h into y.
+
+    s0..s6: DP stage derivatives; RB: k1, k2; Radau: the columns of Q.
+    """
     n = y.shape[0]
     if method == 0:
         s2_ = s * s
@@ -175,26 +246,33 @@ def dense_eval(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, s, y):
         for i in range(n):
             y[i] = y_old[i] + h * (q0 * s0[i] + q2 * s2[i] + q3 * s3[i] + q4 * s4[i]
                                    + q5 * s5[i] + q6 * s6[i])
-    else:
+    elif method == 1:
         c1 = s * (1.0 - s) / (1.0 - 2.0 * RB_D)
         c2 = s * (s - 2.0 * RB_D) / (1.0 - 2.0 * RB_D)
         for i in range(n):
             y[i] = y_old[i] + h * (c1 * s0[i] + c2 * s1[i])
+    else:
+        sq = s * s
+        sc = sq * s
+        for i in range(n):
+            y[i] = y_old[i] + s * s0[i] + sq * s1[i] + sc * s2[i]
 
 
 dense_eval_inline = inline_kernel(dense_eval.py_func)
 
 
 @leaf_kernel
-def event_at(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, tau, p, ut, uv, hint, u, yq, g):
+def event_at(kern, method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, tau, p, ut, uv, hint,
+             u, yq, g):
     """g(tau) on the interpolant of the current step; returns the events status."""
     dense_eval(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, (tau - t_old) / h, yq)
     interp_u(tau, ut, uv, hint, u)
-    return events(tau, yq, u, p, g)
+    return call_kernel(kern[K_EVENTS], tau, yq, u, p, g)
 
 
 @leaf_kernel
-def locate_root(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, k, ta, tb, ga, gb, p, ut, uv, hint, u, yq, g):
+def locate_root(kern, method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, k, ta, tb, ga, gb,
+                p, ut, uv, hint, u, yq, g):
     """Brent's method for g_k = 0 on [ta, tb] with g_k(ta) ga <= 0 <= ... gb.
 
     Returns the root; the bracket is narrowed to 4 eps |t| + 1e-13.
@@ -259,14 +337,15 @@ def locate_root(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, k, ta, tb, 
             b += tol
         else:
             b -= tol
-        event_at(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, b, p, ut, uv, hint, u, yq, g)
+        event_at(kern, method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, b, p, ut, uv, hint,
+                 u, yq, g)
         fb = g[k]
     return b
 
 
 @leaf_kernel
 def lu_factor(A, piv):
-    """In-place LU with partial pivoting; returns False if a pivot is zero."""
+    """In-place LU with partial pivoting (real or complex); False if a pivot is zero."""
     n = A.shape[0]
     for k in range(n):
         im = k
@@ -316,43 +395,171 @@ def lu_solve(A, piv, b):
 
 
 @leaf_kernel
-def write_outputs(t, y, n_out, p, ut, uv, hint, u, out_y):
+def fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, yt, J):
+    """J = df/dx at (t, y) by forward differences (f = f(t, y)); returns the rhs status."""
+    n = y.shape[0]
+    for j in range(n):
+        dj = math.sqrt(EPS) * max(1e-5, abs(y[j]))
+        yj = y[j]
+        y[j] = yj + dj
+        dj = y[j] - yj
+        st = f_at(kern, t, y, p, ut, uv, hint, u, yt)
+        y[j] = yj
+        if st != 0:
+            return st
+        for i in range(n):
+            J[i, j] = (yt[i] - f[i]) / dj
+    return 0
+
+
+@leaf_kernel
+def radau_matrices(h, J, LR, LC, piv_r, piv_c):
+    """LU of gamma/h I - J (real) and (alpha + i beta)/h I - J (complex); False if singular."""
+    n = J.shape[0]
+    mr = RD_GAMMA / h
+    mc = complex(RD_ALPHA / h, -RD_BETA / h)
+    for i in range(n):
+        for j in range(n):
+            LR[i, j] = -J[i, j]
+            LC[i, j] = -J[i, j]
+        LR[i, i] += mr
+        LC[i, i] += mc
+    if not lu_factor(LR, piv_r):
+        return False
+    return lu_factor(LC, piv_c)
+
+
+@leaf_kernel
+def radau_newton(kern, t, y, h, Z, W, Fs, dW, scale, newton_tol, LR, LC, piv_r, piv_c, p, ut,
+                 uv, hint, u, yt, vr, vc, res):
+    """Simplified Newton iterations for the stage increments Z (in place, from the guess in Z).
+
+    res[0] = 1 if converged, res[1] = iterations, res[2] = last rate (-1: none),
+    res[3] = rhs evaluations. Returns the rhs status (0, or 1 + singular state).
+    """
+    n = y.shape[0]
+    mr = RD_GAMMA / h
+    mc = complex(RD_ALPHA / h, -RD_BETA / h)
+    for i in range(n):
+        W[0, i] = RD_TI[0, 0] * Z[0, i] + RD_TI[0, 1] * Z[1, i] + RD_TI[0, 2] * Z[2, i]
+        W[1, i] = RD_TI[1, 0] * Z[0, i] + RD_TI[1, 1] * Z[1, i] + RD_TI[1, 2] * Z[2, i]
+        W[2, i] = RD_TI[2, 0] * Z[0, i] + RD_TI[2, 1] * Z[1, i] + RD_TI[2, 2] * Z[2, i]
+    dw_old = -1.0
+    rate = -1.0
+    converged = False
+    nf = 0
+    k = 0
+    st = 0
+    while k < RD_NEWTON_MAXITER:
+        finite = True
+        for s in range(3):
+            cs = RD_C1 if s == 0 else (RD_C2 if s == 1 else 1.0)
+            for i in range(n):
+                yt[i] = y[i] + Z[s, i]
+            st = f_at(kern, t + cs * h, yt, p, ut, uv, hint, u, Fs[s])
+            nf += 1
+            if st != 0:
+                break
+            for i in range(n):
+                if not math.isfinite(Fs[s, i]):
+                    finite = False
+        if st != 0 or not finite:
+            break
+        for i in range(n):
+            vr[i] = (RD_TI[0, 0] * Fs[0, i] + RD_TI[0, 1] * Fs[1, i] + RD_TI[0, 2] * Fs[2, i]
+                     - mr * W[0, i])
+            fc_re = RD_TI[1, 0] * Fs[0, i] + RD_TI[1, 1] * Fs[1, i] + RD_TI[1, 2] * Fs[2, i]
+            fc_im = RD_TI[2, 0] * Fs[0, i] + RD_TI[2, 1] * Fs[1, i] + RD_TI[2, 2] * Fs[2, i]
+            vc[i] = complex(fc_re, fc_im) - mc * complex(W[1, i], W[2, i])
+        lu_solve(LR, piv_r, vr)
+        lu_solve(LC, piv_c, vc)
+        acc = 0.0
+        for i in range(n):
+            dW[0, i] = vr[i]
+            dW[1, i] = vc[i].real
+            dW[2, i] = vc[i].imag
+            r0 = dW[0, i] / scale[i]
+            r1 = dW[1, i] / scale[i]
+            r2 = dW[2, i] / scale[i]
+            acc += r0 * r0 + r1 * r1 + r2 * r2
+        dw = math.sqrt(acc / (3 * n))
+        if not math.isfinite(dw):
+            break
+        if dw_old >= 0.0:
+            rate = dw / dw_old
+        if rate >= 0.0 and (rate >= 1.0 or
+                            rate ** (RD_NEWTON_MAXITER - k) / (1.0 - rate) * dw > newton_tol):
+            break
+        for i in range(n):
+            W[0, i] += dW[0, i]
+            W[1, i] += dW[1, i]
+            W[2, i] += dW[2, i]
+            Z[0, i] = RD_T[0, 0] * W[0, i] + RD_T[0, 1] * W[1, i] + RD_T[0, 2] * W[2, i]
+            Z[1, i] = RD_T[1, 0] * W[0, i] + RD_T[1, 1] * W[1, i] + RD_T[1, 2] * W[2, i]
+            Z[2, i] = RD_T[2, 0] * W[0, i] + RD_T[2, 1] * W[1, i] + RD_T[2, 2] * W[2, i]
+        if dw == 0.0 or (rate >= 0.0 and rate / (1.0 - rate) * dw < newton_tol):
+            converged = True
+            k += 1
+            break
+        dw_old = dw
+        k += 1
+    res[0] = 1.0 if converged else 0.0
+    res[1] = float(k if converged else min(k + 1, RD_NEWTON_MAXITER))
+    res[2] = rate
+    res[3] = float(nf)
+    return st
+
+
+@leaf_kernel
+def radau_factor(h_abs, h_abs_old, err, err_old):
+    """Step factor of the predictive (Gustafsson) controller, before safety and limits."""
+    if err_old < 0.0 or h_abs_old <= 0.0 or err == 0.0:
+        mult = 1.0
+    else:
+        mult = h_abs / h_abs_old * (err_old / err) ** 0.25
+    if err == 0.0:
+        return math.inf
+    return min(1.0, mult) * err ** -0.25
+
+
+@leaf_kernel
+def write_outputs(kern, t, y, n_out, p, ut, uv, hint, u, out_y):
     """The outputs at y into out_y[n_out]; returns the outputs status."""
     interp_u(t, ut, uv, hint, u)
-    return outputs(t, y, u, p, out_y[n_out])
-
-
-# rows of the (N_WORK, n) work array of integrate_core
-N_WORK = 18
+    return call_kernel(kern[K_OUTPUTS], t, y, u, p, out_y[n_out])
 
 
 @kernel
-def integrate(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
+def integrate(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
               ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k, ev_x, info, finfo):
     """Integrate from t_eval[0] to t_eval[-1]; see the module docstring for the layout.
 
     Allocates the work arrays and runs :func:`integrate_core`, which is compiled
     without reference counting (no atomic increments in the step loop).
     """
-    n = N_STATES
-    n_ev = max(N_EVENTS, 1)
+    n = x0.shape[0]
+    n_ev = max(ev_term.shape[0], 1)
     work = np.empty((N_WORK, n))
-    mwork = np.empty((2, n, n))
+    mwork = np.empty((3, n, n))
+    cwork = np.empty((n, n), dtype=np.complex128)
+    cvec = np.empty(n, dtype=np.complex128)
     ework = np.zeros((4, n_ev))
-    iwork = np.zeros(n + n_ev + 1, dtype=np.int64)
-    u = np.zeros(max(N_INPUTS, 1))
-    integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
+    iwork = np.zeros(n_ev + 2 * n + 1, dtype=np.int64)
+    rwork = np.zeros(4)
+    u = np.zeros(max(uv.shape[1], 1))
+    integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
                    ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k, ev_x, info, finfo,
-                   work, mwork, ework, iwork, u)
+                   work, mwork, cwork, cvec, ework, iwork, rwork, u)
 
 
 @leaf_kernel
-def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
+def integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
                    ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k, ev_x, info, finfo,
-                   work, mwork, ework, iwork, u):
+                   work, mwork, cwork, cvec, ework, iwork, rwork, u):
     """The integrator of :func:`integrate` on caller-provided work arrays (no allocation)."""
-    n = N_STATES
+    n = x0.shape[0]
     n_t = t_eval.shape[0]
+    autonomous = kern[K_AUTONOMOUS] != 0
     y = work[0]
     y_new = work[1]
     f = work[2]
@@ -371,20 +578,30 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
     f1 = work[15]
     k3 = work[16]
     dfdt = work[17]
-    n_ev = max(N_EVENTS, 1)
+    # Radau work: Z, W, stage derivatives, Newton updates (3 rows each), error source
+    Z = work[18:21]
+    W = work[21:24]
+    Fs = work[24:27]
+    dW = work[27:30]
+    n_events_k = ev_term.shape[0]
+    n_ev = max(n_events_k, 1)
     g_old = ework[0]
     g_new = ework[1]
     g_tmp = ework[2]
     ev_root = ework[3]
     ev_order = iwork[0:n_ev]
     piv = iwork[n_ev:n_ev + n]
-    hint = iwork[n_ev + n:n_ev + n + 1]
+    piv_c = iwork[n_ev + n:n_ev + 2 * n]
+    hint = iwork[n_ev + 2 * n:n_ev + 2 * n + 1]
     hint[0] = 0
     for j in range(u.shape[0]):
         u[j] = 0.0
-    # Rosenbrock work
+    # Rosenbrock / Radau work
     J = mwork[0]
-    W = mwork[1]
+    Wm = mwork[1]
+    LR = mwork[2]
+    LC = cwork
+    rres = rwork  # Newton results of radau_newton
     for i in range(info.shape[0]):
         info[i] = 0
     max_ev = ev_t.shape[0]
@@ -402,7 +619,7 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
     t = t0
     h_abs = 0.0
     any_event = False
-    for k in range(N_EVENTS):
+    for k in range(n_events_k):
         if ev_act[k] != 0:
             any_event = True
     n_out = 0
@@ -416,7 +633,7 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
             out_x[0, i] = y[i]
         st = 0
         if want_y:
-            st = write_outputs(t0, y, 0, p, ut, uv, hint, u, out_y)
+            st = write_outputs(kern, t0, y, 0, p, ut, uv, hint, u, out_y)
         if st != 0:
             status = ST_SINGULAR
             detail = st - 1
@@ -424,9 +641,7 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
         n_out = 1
         if n_t == 1 or tf <= t0:
             break
-        if N_INPUTS > 0:
-            interp_u(t, ut, uv, hint, u)
-        st = rhs(t, y, u, p, f)
+        st = f_at(kern, t, y, p, ut, uv, hint, u, f)
         nfev += 1
         if st != 0:
             status = ST_SINGULAR
@@ -439,14 +654,14 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
             break
         if any_event:
             interp_u(t, ut, uv, hint, u)
-            st = events(t, y, u, p, g_old)
+            st = call_kernel(kern[K_EVENTS], t, y, u, p, g_old)
             if st != 0:
                 status = ST_SINGULAR
                 detail = st - 1
                 break
-        # initial step (scipy select_initial_step), error order 4 (DP) or 2 (RB)
+        # initial step (scipy select_initial_step), error order 4 (DP), 2 (RB) or 3 (Radau)
         span = tf - t0
-        order = 4.0 if method == 0 else 2.0
+        order = 4.0 if method == 0 else (2.0 if method == 1 else 3.0)
         if h_first > 0.0:
             h_abs = min(h_first, span)
         else:
@@ -461,10 +676,7 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
             h0 = min(h0, span)
             for i in range(n):
                 yt[i] = y[i] + h0 * f[i]
-            tc = t + h0
-            if N_INPUTS > 0:
-                interp_u(tc, ut, uv, hint, u)
-            st = rhs(tc, yt, u, p, f_new)
+            st = f_at(kern, t + h0, yt, p, ut, uv, hint, u, f_new)
             nfev += 1
             if st != 0:
                 status = ST_SINGULAR
@@ -483,6 +695,29 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
         err_exp = -1.0 / (order + 1.0)
         have_jac = False
         error_norm = 0.0
+        # Radau state: previous step size and error (-1: none), Jacobian at the current
+        # point, LU factors valid for h_lu, a previous interpolant for the Newton guess
+        rd_h_old = -1.0
+        rd_err_old = -1.0
+        rd_current_jac = False
+        rd_lu_ok = False
+        rd_lu_h = 0.0
+        rd_have_sol = False
+        rd_t_old = t
+        rd_h_prev = 0.0
+        rd_safety = SAFETY
+        rd_n_iter = 0
+        rd_rate = -1.0
+        newton_tol = max(10.0 * EPS / rtol, min(0.03, math.sqrt(rtol)))
+        if method == 2:
+            st = fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, yt, J)
+            nfev += n
+            njac += 1
+            if st != 0:
+                status = ST_SINGULAR
+                detail = st - 1
+                break
+            rd_current_jac = True
         # ------------------------------------------------------------ steps
         while status == ST_SUCCESS:
             if t >= tf:
@@ -493,8 +728,12 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
             min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
             if h_abs > h_max:
                 h_abs = h_max
+                rd_h_old = -1.0
+                rd_err_old = -1.0
             elif h_abs < min_step:
                 h_abs = min_step
+                rd_h_old = -1.0
+                rd_err_old = -1.0
             accepted = False
             rejected = False
             n_bad = 0
@@ -502,33 +741,18 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
             t_new = t
             if method == 1 and not have_jac:
                 # J = df/dx by forward differences, df/dt unless autonomous
-                for j in range(n):
-                    dj = math.sqrt(EPS) * max(1e-5, abs(y[j]))
-                    yj = y[j]
-                    y[j] = yj + dj
-                    dj = y[j] - yj
-                    if N_INPUTS > 0:
-                        interp_u(t, ut, uv, hint, u)
-                    st = rhs(t, y, u, p, yt)
-                    nfev += 1
-                    y[j] = yj
-                    if st != 0:
-                        status = ST_SINGULAR
-                        detail = st - 1
-                        break
-                    for i in range(n):
-                        J[i, j] = (yt[i] - f[i]) / dj
-                if status != ST_SUCCESS:
+                st = fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, yt, J)
+                nfev += n
+                if st != 0:
+                    status = ST_SINGULAR
+                    detail = st - 1
                     break
-                if AUTONOMOUS:
+                if autonomous:
                     for i in range(n):
                         dfdt[i] = 0.0
                 else:
                     dt_ = math.sqrt(EPS) * max(abs(t), 1e-3)
-                    tc = t + dt_
-                    if N_INPUTS > 0:
-                        interp_u(tc, ut, uv, hint, u)
-                    st = rhs(tc, y, u, p, yt)
+                    st = f_at(kern, t + dt_, y, p, ut, uv, hint, u, yt)
                     nfev += 1
                     if st != 0:
                         status = ST_SINGULAR
@@ -554,105 +778,188 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
                         s0[i] = f[i]
                     for i in range(n):
                         yt[i] = y[i] + h * DP_A21 * s0[i]
-                    tc = t + DP_C2 * h
-                    if N_INPUTS > 0:
-                        interp_u(tc, ut, uv, hint, u)
-                    st = rhs(tc, yt, u, p, s1)
+                    st = f_at(kern, t + DP_C2 * h, yt, p, ut, uv, hint, u, s1)
                     if st == 0:
                         for i in range(n):
                             yt[i] = y[i] + h * (DP_A31 * s0[i] + DP_A32 * s1[i])
-                        tc = t + DP_C3 * h
-                        if N_INPUTS > 0:
-                            interp_u(tc, ut, uv, hint, u)
-                        st = rhs(tc, yt, u, p, s2)
+                        st = f_at(kern, t + DP_C3 * h, yt, p, ut, uv, hint, u, s2)
                     if st == 0:
                         for i in range(n):
                             yt[i] = y[i] + h * (DP_A41 * s0[i] + DP_A42 * s1[i]
                                                 + DP_A43 * s2[i])
-                        tc = t + DP_C4 * h
-                        if N_INPUTS > 0:
-                            interp_u(tc, ut, uv, hint, u)
-                        st = rhs(tc, yt, u, p, s3)
+                        st = f_at(kern, t + DP_C4 * h, yt, p, ut, uv, hint, u, s3)
                     if st == 0:
                         for i in range(n):
                             yt[i] = y[i] + h * (DP_A51 * s0[i] + DP_A52 * s1[i]
                                                 + DP_A53 * s2[i] + DP_A54 * s3[i])
-                        tc = t + DP_C5 * h
-                        if N_INPUTS > 0:
-                            interp_u(tc, ut, uv, hint, u)
-                        st = rhs(tc, yt, u, p, s4)
+                        st = f_at(kern, t + DP_C5 * h, yt, p, ut, uv, hint, u, s4)
                     if st == 0:
                         for i in range(n):
                             yt[i] = y[i] + h * (DP_A61 * s0[i] + DP_A62 * s1[i]
                                                 + DP_A63 * s2[i] + DP_A64 * s3[i]
                                                 + DP_A65 * s4[i])
-                        tc = t + h
-                        if N_INPUTS > 0:
-                            interp_u(tc, ut, uv, hint, u)
-                        st = rhs(tc, yt, u, p, s5)
+                        st = f_at(kern, t + h, yt, p, ut, uv, hint, u, s5)
                     if st == 0:
                         for i in range(n):
                             y_new[i] = y[i] + h * (DP_B1 * s0[i] + DP_B3 * s2[i]
                                                    + DP_B4 * s3[i] + DP_B5 * s4[i]
                                                    + DP_B6 * s5[i])
-                        tc = t + h
-                        if N_INPUTS > 0:
-                            interp_u(tc, ut, uv, hint, u)
-                        st = rhs(tc, y_new, u, p, s6)
+                        st = f_at(kern, t + h, y_new, p, ut, uv, hint, u, s6)
                     nfev += 6
                     if st == 0:
                         for i in range(n):
                             f_new[i] = s6[i]
                             err[i] = h * (DP_E1 * s0[i] + DP_E3 * s2[i] + DP_E4 * s3[i]
                                           + DP_E5 * s4[i] + DP_E6 * s5[i] + DP_E7 * s6[i])
-                else:
+                elif method == 1:
                     # W = I - h d J
                     hd = h * RB_D
                     for i in range(n):
                         for j in range(n):
-                            W[i, j] = -hd * J[i, j]
-                        W[i, i] += 1.0
-                    ok = lu_factor(W, piv)
+                            Wm[i, j] = -hd * J[i, j]
+                        Wm[i, i] += 1.0
+                    ok = lu_factor(Wm, piv)
                     if not ok:
                         finite = False
                     else:
                         # k1 = W \ (f0 + h d T)
                         for i in range(n):
                             s0[i] = f[i] + hd * dfdt[i]
-                        lu_solve(W, piv, s0)
+                        lu_solve(Wm, piv, s0)
                         for i in range(n):
                             yt[i] = y[i] + 0.5 * h * s0[i]
-                        tc = t + 0.5 * h
-                        if N_INPUTS > 0:
-                            interp_u(tc, ut, uv, hint, u)
-                        st = rhs(tc, yt, u, p, f1)
+                        st = f_at(kern, t + 0.5 * h, yt, p, ut, uv, hint, u, f1)
                         nfev += 1
                         if st == 0:
                             # k2 = W \ (f1 - k1) + k1
                             for i in range(n):
                                 s1[i] = f1[i] - s0[i]
-                            lu_solve(W, piv, s1)
+                            lu_solve(Wm, piv, s1)
                             for i in range(n):
                                 s1[i] += s0[i]
                                 y_new[i] = y[i] + h * s1[i]
-                            tc = t + h
-                            if N_INPUTS > 0:
-                                interp_u(tc, ut, uv, hint, u)
-                            st = rhs(tc, y_new, u, p, f_new)
+                            st = f_at(kern, t + h, y_new, p, ut, uv, hint, u, f_new)
                             nfev += 1
                         if st == 0:
                             # k3 = W \ (f2 - e32 (k2 - f1) - 2 (k1 - f0) + h d T)
                             for i in range(n):
                                 k3[i] = (f_new[i] - RB_E32 * (s1[i] - f1[i])
                                          - 2.0 * (s0[i] - f[i]) + hd * dfdt[i])
-                            lu_solve(W, piv, k3)
+                            lu_solve(Wm, piv, k3)
                             for i in range(n):
                                 err[i] = h / 6.0 * (s0[i] - 2.0 * s1[i] + k3[i])
+                else:
+                    # ---- Radau IIA 5: Newton guess from the previous collocation polynomial
+                    if rd_have_sol:
+                        for s in range(3):
+                            cs = RD_C1 if s == 0 else (RD_C2 if s == 1 else 1.0)
+                            x_ = (t + cs * h - rd_t_old) / rd_h_prev
+                            xq = x_ * x_
+                            xc = xq * x_
+                            for i in range(n):
+                                # y_prev(t + c h) - y, with y = y_prev(1)
+                                Z[s, i] = ((x_ - 1.0) * s0[i] + (xq - 1.0) * s1[i]
+                                           + (xc - 1.0) * s2[i])
+                    else:
+                        for s in range(3):
+                            for i in range(n):
+                                Z[s, i] = 0.0
+                    for i in range(n):
+                        scale[i] = atol[i] + abs(y[i]) * rtol
+                    converged = False
+                    lu_ok = True
+                    while True:
+                        if not rd_lu_ok or abs(h - rd_lu_h) > 1e-10 * h:
+                            lu_ok = radau_matrices(h, J, LR, LC, piv, piv_c)
+                            rd_lu_ok = lu_ok
+                            rd_lu_h = h
+                            if not lu_ok:
+                                break
+                        st = radau_newton(kern, t, y, h, Z, W, Fs, dW, scale, newton_tol, LR,
+                                          LC, piv, piv_c, p, ut, uv, hint, u, yt, err, cvec,
+                                          rres)
+                        nfev += int(rres[3])
+                        if st != 0:
+                            break
+                        converged = rres[0] > 0.0
+                        rd_n_iter = int(rres[1])
+                        rd_rate = rres[2]
+                        if converged or rd_current_jac:
+                            break
+                        st = fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, yt, J)
+                        nfev += n
+                        njac += 1
+                        if st != 0:
+                            break
+                        rd_current_jac = True
+                        rd_lu_ok = False
+                    if st == 0 and not converged:
+                        # Newton failed (or a singular iteration matrix): halve the step
+                        h_abs *= 0.5
+                        rd_lu_ok = False
+                        nrej += 1
+                        rejected = True
+                        continue
+                    if st == 0:
+                        for i in range(n):
+                            y_new[i] = y[i] + Z[2, i]
+                            # error source f + Z^T e / h, solved with the real factors
+                            err[i] = f[i] + (RD_E1 * Z[0, i] + RD_E2 * Z[1, i]
+                                             + RD_E3 * Z[2, i]) / h
+                            f_new[i] = err[i]  # keep f + Z^T e / h for a second estimate
+                        lu_solve(LR, piv, err)
+                        rd_safety = SAFETY * (2 * RD_NEWTON_MAXITER + 1) / (
+                            2 * RD_NEWTON_MAXITER + rd_n_iter)
+                        # f_new is evaluated after acceptance; finiteness of y_new only here
+                        acc = 0.0
+                        all_finite = True
+                        for i in range(n):
+                            sc = atol[i] + max(abs(y[i]), abs(y_new[i])) * rtol
+                            scale[i] = sc
+                            r = err[i] / sc
+                            acc += r * r
+                            if not math.isfinite(y_new[i]):
+                                all_finite = False
+                        error_norm = math.sqrt(acc / n)
+                        if rejected and error_norm > 1.0 and all_finite:
+                            # a second, filtered estimate after a rejection (Hairer & Wanner)
+                            for i in range(n):
+                                yt[i] = y[i] + err[i]
+                            st = f_at(kern, t, yt, p, ut, uv, hint, u, f1)
+                            nfev += 1
+                            if st == 0:
+                                for i in range(n):
+                                    err[i] = f1[i] + (f_new[i] - f[i])
+                                lu_solve(LR, piv, err)
+                                acc = 0.0
+                                for i in range(n):
+                                    r = err[i] / scale[i]
+                                    acc += r * r
+                                error_norm = math.sqrt(acc / n)
+                        if st == 0:
+                            if not (all_finite and math.isfinite(error_norm)):
+                                finite = False
+                            elif error_norm > 1.0:
+                                fac = radau_factor(h_abs, rd_h_old, error_norm, rd_err_old)
+                                h_abs *= max(MIN_FACTOR, rd_safety * fac)
+                                rd_lu_ok = False
+                                rejected = True
+                                nrej += 1
+                                continue
+                            else:
+                                st = f_at(kern, t_new, y_new, p, ut, uv, hint, u, f_new)
+                                nfev += 1
+                                if st == 0:
+                                    if first_nonfinite(f_new) >= 0:
+                                        finite = False
+                                    else:
+                                        accepted = True
+                                        continue
                 if st != 0:
                     status = ST_SINGULAR
                     detail = st - 1
                     break
-                if finite:
+                if finite and method != 2:
                     # rms_norm(err, scale) with scale = atol + rtol max(|y|, |y_new|),
                     # and the finiteness of y_new and f_new, in one pass
                     acc = 0.0
@@ -677,6 +984,7 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
                         detail = max(bad, 0)
                         break
                     h_abs *= MIN_FACTOR
+                    rd_lu_ok = False
                     rejected = True
                     continue
                 if error_norm < 1.0:
@@ -694,19 +1002,50 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
                     nrej += 1
             if not accepted:
                 break
+            if method == 2:
+                # after acceptance: the next step size, Jacobian and LU reuse
+                recompute_jac = rd_n_iter > 2 and rd_rate > 1e-3
+                fac = min(MAX_FACTOR,
+                          rd_safety * radau_factor(h_abs, rd_h_old, error_norm, rd_err_old))
+                if not recompute_jac and fac < 1.2:
+                    fac = 1.0
+                else:
+                    rd_lu_ok = False
+                rd_h_old = h_abs
+                rd_err_old = error_norm
+                # Q = Z^T P into s0, s1, s2 (the interpolant of this step)
+                for i in range(n):
+                    s0[i] = Z[0, i] * RD_P[0, 0] + Z[1, i] * RD_P[1, 0] + Z[2, i] * RD_P[2, 0]
+                    s1[i] = Z[0, i] * RD_P[0, 1] + Z[1, i] * RD_P[1, 1] + Z[2, i] * RD_P[2, 1]
+                    s2[i] = Z[0, i] * RD_P[0, 2] + Z[1, i] * RD_P[1, 2] + Z[2, i] * RD_P[2, 2]
+                rd_have_sol = True
+                rd_t_old = t
+                rd_h_prev = h
+                h_next = h_abs * fac
+                if recompute_jac:
+                    st = fd_jacobian(kern, t_new, y_new, f_new, p, ut, uv, hint, u, yt, J)
+                    nfev += n
+                    njac += 1
+                    if st != 0:
+                        status = ST_SINGULAR
+                        detail = st - 1
+                        break
+                    rd_current_jac = True
+                else:
+                    rd_current_jac = False
             nstep += 1
             # ---------------------------------------------------- events
             t_stop = t_new
             terminal = False
             if any_event:
                 interp_u(t_new, ut, uv, hint, u)
-                st = events(t_new, y_new, u, p, g_new)
+                st = call_kernel(kern[K_EVENTS], t_new, y_new, u, p, g_new)
                 if st != 0:
                     status = ST_SINGULAR
                     detail = st - 1
                     break
                 n_found = 0
-                for k in range(N_EVENTS):
+                for k in range(n_events_k):
                     if ev_act[k] == 0:
                         continue
                     up = g_old[k] <= 0.0 and g_new[k] >= 0.0
@@ -716,8 +1055,9 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
                         # skip the trivial zero at the start of a step that ended on it
                         if g_old[k] == 0.0 and g_new[k] == 0.0:
                             continue
-                        ev_root[k] = locate_root(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, k, t, t_new, g_old[k],
-                                                 g_new[k], p, ut, uv, hint, u, yq, g_tmp)
+                        ev_root[k] = locate_root(kern, method, t, h, y, s0, s1, s2, s3, s4, s5,
+                                                 s6, k, t, t_new, g_old[k], g_new[k], p, ut, uv,
+                                                 hint, u, yq, g_tmp)
                         # insertion by time
                         j = n_found
                         while j > 0 and ev_root[ev_order[j - 1]] > ev_root[k]:
@@ -739,7 +1079,7 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
                         terminal = True
                         t_stop = te
                         break
-                for k in range(N_EVENTS):
+                for k in range(n_events_k):
                     g_old[k] = g_new[k]
             # ------------------------------------------- dense output on t_eval
             while n_out < n_t and t_eval[n_out] <= t_stop:
@@ -749,14 +1089,15 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
                         out_x[n_out, i] = y_new[i]
                     st = 0
                     if want_y:
-                        st = write_outputs(te, y_new, n_out, p, ut, uv, hint, u, out_y)
+                        st = write_outputs(kern, te, y_new, n_out, p, ut, uv, hint, u, out_y)
                 else:
-                    dense_eval_inline(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, (te - t) / h, yq)
+                    dense_eval_inline(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, (te - t) / h,
+                                      yq)
                     for i in range(n):
                         out_x[n_out, i] = yq[i]
                     st = 0
                     if want_y:
-                        st = write_outputs(te, yq, n_out, p, ut, uv, hint, u, out_y)
+                        st = write_outputs(kern, te, yq, n_out, p, ut, uv, hint, u, out_y)
                 if st != 0:
                     status = ST_SINGULAR
                     detail = st - 1
@@ -773,6 +1114,8 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
                 y[i] = y_new[i]
                 f[i] = f_new[i]
             have_jac = False
+            if method == 2:
+                h_abs = h_next
         break
     info[I_STATUS] = status
     info[I_DETAIL] = detail
@@ -787,76 +1130,41 @@ def integrate_core(x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
 
 
 @parallel_kernel
-def integrate_batch(X0, P, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
+def integrate_batch(kern, X0, P, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
                     ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k, ev_x, info, finfo):
     """integrate() for every row b of X0 and P, in parallel; one bad run stops only itself."""
     B = X0.shape[0]
     for b in prange(B):
-        integrate(X0[b], P[b], t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
-                  ev_term, ev_dir, ev_act, want_y, out_x[b], out_y[b], ev_t[b], ev_k[b],
+        integrate(kern, X0[b], P[b], t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
+                  method, ev_term, ev_dir, ev_act, want_y, out_x[b], out_y[b], ev_t[b], ev_k[b],
                   ev_x[b], info[b], finfo[b])
 
 
 @kernel
-def rhs_many(t, X, ut, uv, p, XD, status):
+def rhs_many(kern, t, X, ut, uv, p, XD, status):
     """xdot at every row of X (times t), u interpolated; status per row."""
-    u = np.zeros(max(N_INPUTS, 1))
+    u = np.zeros(max(uv.shape[1], 1))
     hint = np.zeros(1, dtype=np.int64)
     for r in range(X.shape[0]):
         interp_u(t[r], ut, uv, hint, u)
-        status[r] = rhs(t[r], X[r], u, p, XD[r])
+        status[r] = call_kernel(kern[K_RHS], t[r], X[r], u, p, XD[r])
 
 
 @kernel
-def outputs_many(t, X, ut, uv, p, Y, status):
+def outputs_many(kern, t, X, ut, uv, p, Y, status):
     """Outputs at every row of X (times t), u interpolated; status per row."""
-    u = np.zeros(max(N_INPUTS, 1))
+    u = np.zeros(max(uv.shape[1], 1))
     hint = np.zeros(1, dtype=np.int64)
     for r in range(X.shape[0]):
         interp_u(t[r], ut, uv, hint, u)
-        status[r] = outputs(t[r], X[r], u, p, Y[r])
+        status[r] = call_kernel(kern[K_OUTPUTS], t[r], X[r], u, p, Y[r])
 
 
 @kernel
-def rhs_loop(n_calls, t, x, u, p, xdot):
+def rhs_loop(kern, n_calls, t, x, u, p, xdot):
     """Benchmark helper: n_calls RHS evaluations, perturbing t so none is hoisted."""
     acc = 0.0
     for k in range(n_calls):
-        rhs(t + k * 1e-9, x, u, p, xdot)
+        call_kernel(kern[K_RHS], t + k * 1e-9, x, u, p, xdot)
         acc += xdot[0]
     return acc
-
-
-def make_c_rhs():
-    """C callback ``void rhs(double t, const double *x, const double *p, double *xdot)``.
-
-    Inputs are held at zero; a singular mass matrix leaves NaN in ``xdot``.
-    """
-
-    @c_rhs_callback
-    def c_rhs(t, x_ptr, p_ptr, xd_ptr):
-        x = carray(x_ptr, (N_STATES,))
-        p = carray(p_ptr, (max(N_PARAMS, 1),))
-        xd = carray(xd_ptr, (N_STATES,))
-        st = rhs(t, x, ZERO_U, p, xd)
-        if st != 0:
-            for i in range(N_STATES):
-                xd[i] = np.nan
-
-    return c_rhs
-
-
-def make_c_rhs_u():
-    """C callback ``int rhs_u(double t, const double *x, const double *u, const double *p,
-    double *xdot)`` returning the kernel status."""
-
-    @c_rhs_u_callback
-    def c_rhs_u(t, x_ptr, u_ptr, p_ptr, xd_ptr):
-        x = carray(x_ptr, (N_STATES,))
-        u = carray(u_ptr, (max(N_INPUTS, 1),))
-        p = carray(p_ptr, (max(N_PARAMS, 1),))
-        xd = carray(xd_ptr, (N_STATES,))
-        return rhs(t, x, u, p, xd)
-
-    return c_rhs_u
-'''

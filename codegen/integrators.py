@@ -1,0 +1,206 @@
+"""The model-independent integrators: written into the kernel cache, compiled once, loaded.
+
+The numba source lives in ``codegen/_integrators.py``. :func:`module` copies
+its text to ``<cache>/integrators/bl_integrators_<h>.py``, where ``h`` hashes
+the text and the library versions, and imports it from there: numba's disk
+cache then sits beside it, in the user's own cache directory, and the package
+directory (site-packages may be read-only) is never written. Every model calls
+the same compiled code; a model only adds its kernels (see
+:mod:`codegen._integrators` for the calling convention).
+
+Entry points (numba dispatchers of that module)::
+
+    integrate        one run (Dormand-Prince 5(4), Rosenbrock 2(3), Radau IIA 5)
+    integrate_batch  B runs in parallel (prange)
+    rhs_many         xdot at many points
+    outputs_many     outputs at many points
+
+:func:`entry` returns an entry point compiled for given arguments. The first
+time an entry point is compiled in an installation (no numba cache file yet),
+one line on stderr says so and roughly how long it takes; ``bondleg warmup``
+(:func:`warmup`) compiles them all ahead of time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from . import cache
+from .errors import CodegenCacheWarning
+
+__all__ = ["module", "entry", "is_cached", "warmup", "source", "ENTRY_POINTS",
+           "COMPILE_SECONDS"]
+
+ENTRY_POINTS = ("integrate", "integrate_batch", "rhs_many", "outputs_many")
+
+#: Rough one-time compile cost of each entry point on 2 cores (s), for the first-run message.
+COMPILE_SECONDS = {"integrate": 25, "integrate_batch": 35, "rhs_many": 2, "outputs_many": 2}
+
+_SOURCE_FILE = Path(__file__).with_name("_integrators.py")
+_STATE: dict = {}  # "module", "path", "source"
+#: name -> dispatcher already compiled (or loaded) in this process
+READY: dict = {}
+
+
+def source() -> str:
+    """The text of the integrator module."""
+    text = _STATE.get("source")
+    if text is None:
+        text = _SOURCE_FILE.read_text(encoding="utf-8")
+        _STATE["source"] = text
+    return text
+
+
+def _digest() -> str:
+    from ._versions import versions
+
+    h = hashlib.sha256(source().encode())
+    h.update(repr(sorted(versions().items())).encode())
+    return h.hexdigest()[:20]
+
+
+def module_path() -> Path:
+    """Where the integrator module lives in the cache."""
+    return cache.cache_dir() / "integrators" / f"bl_integrators_{_digest()}.py"
+
+
+def module():
+    """The imported integrator module (written to the cache first if missing or altered)."""
+    mod = _STATE.get("module")
+    if mod is not None:
+        return mod
+    text = source()
+    path = module_path()
+    try:
+        current = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        current = None
+    except (OSError, UnicodeDecodeError):
+        current = ""
+    if current != text:
+        if current is not None:
+            warnings.warn(f"integrator cache entry {path} differs from the installed source; "
+                          "rewriting it", CodegenCacheWarning, stacklevel=2)
+            # its numba cache belongs to the altered text
+            for f in cache.numba_cache_files(path):
+                f.unlink(missing_ok=True)
+        cache._atomic_write(path, text.encode("utf-8"))
+    mod = cache.import_file(f"bondleg_integrators_{_digest()}", path)
+    _STATE["module"] = mod
+    _STATE["path"] = path
+    return mod
+
+
+def _index_file(dispatcher):
+    try:
+        return Path(dispatcher._cache._cache_file._index_path)
+    except AttributeError:  # another numba layout: assume not cached
+        return None
+
+
+def is_cached(name: str) -> bool:
+    """Whether numba's disk cache holds entry point ``name`` (its index file exists)."""
+    idx = _index_file(getattr(module(), name))
+    return idx is not None and idx.exists()
+
+
+def _say_compiling(name: str, path: Path) -> None:
+    what = {"integrate": "the integrators (Dormand-Prince 5(4), Rosenbrock 2(3), Radau IIA 5)",
+            "integrate_batch": "the parallel batch integrator",
+            "rhs_many": "the rhs evaluator", "outputs_many": "the outputs evaluator"}[name]
+    print(f"bondleg: compiling {what} once for this installation, about "
+          f"{COMPILE_SECONDS[name]} s on 2 cores (cached in {path.parent}; `bondleg warmup` "
+          "does this ahead of time)", file=sys.stderr, flush=True)
+
+
+def entry(name: str, args: tuple):
+    """Entry point ``name`` compiled (or loaded from numba's cache) for ``args``.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`ENTRY_POINTS`.
+    args : tuple
+        Arguments of a call, used for their numba types only.
+
+    Returns
+    -------
+    numba dispatcher
+    """
+    disp = READY.get(name)
+    if disp is not None:
+        return disp
+    import numba
+
+    from ._jit import no_loop_vectorize
+
+    mod = module()
+    disp = getattr(mod, name)
+    sig = tuple(numba.typeof(a) for a in args)
+    if not is_cached(name):
+        _say_compiling(name, _STATE["path"])
+
+    def build():
+        with no_loop_vectorize():
+            return disp.compile(sig)
+
+    cache.guard_numba(build, _STATE["path"], f"the integrator `{name}`", disp.py_func)
+    READY[name] = disp
+    return disp
+
+
+def warmup(entries=ENTRY_POINTS, log=None) -> dict:
+    """Compile (or load) every entry point by running a 1-state model through it.
+
+    Parameters
+    ----------
+    entries : iterable of str
+    log : callable (str) -> None, optional
+        Progress lines.
+
+    Returns
+    -------
+    dict
+        name -> seconds spent (compile or cache load).
+    """
+    import numpy as np
+
+    model = _tiny_model()
+    times = {}
+    runs = {
+        "integrate": lambda: [model.simulate([1.0], [0.0, 0.1], outputs=True, method=m)
+                              for m in ("dopri5", "rosenbrock23", "radau5")],
+        "integrate_batch": lambda: model.simulate_batch(np.ones((2, 1)), [0.0, 0.1],
+                                                        outputs=True),
+        "rhs_many": lambda: model.rhs(0.0, [1.0]),
+        "outputs_many": lambda: model.outputs(0.0, [1.0]),
+    }
+    for name in entries:
+        cached = is_cached(name)
+        t0 = time.perf_counter()
+        runs[name]()
+        times[name] = time.perf_counter() - t0
+        if log is not None:
+            log(f"{name}: {'loaded from the cache' if cached else 'compiled'} in "
+                f"{times[name]:.1f} s")
+    return times
+
+
+def _tiny_model():
+    """A 1-state model ``x' = -k x + u`` with an output and an event, for :func:`warmup`."""
+    import sympy as sp
+
+    from bondgraph.system import DerivedSystem, StateInfo
+
+    from .model import compile_model
+
+    x, k, u, t = sp.symbols("x k u t")
+    system = DerivedSystem(
+        name="warmup", states=(x,), state_info=(StateInfo("x", "flow", "warmup"),),
+        rates=(sp.Symbol("x_dot"),), inputs=(u,), params=(k,), param_defaults={"k": 1.0},
+        t=t, M=sp.Matrix([[1]]), F=sp.Matrix([-k * x + u]), outputs={"y": 2 * x})
+    return compile_model(system, events={"half": {"expr": "x - 0.5", "terminal": False}})
