@@ -32,7 +32,7 @@ Methods (``method`` argument):
    The stage increments ``Z`` solve ``Z = h (A (x) I) F(y + Z)`` by simplified
    Newton iterations in the variables ``W = T^-1 Z`` that diagonalise ``A^-1``
    into a real eigenvalue ``gamma`` and a complex pair ``alpha +- i beta``: one
-   real LU of ``gamma/h I - J`` and one complex LU of ``(alpha + i beta)/h I - J``
+   real LU of ``gamma/h I - J`` and one complex LU of ``(alpha - i beta)/h I - J``
    per step size (kept while the step size is unchanged and Newton converges
    fast), ``J`` by forward differences, recomputed only when Newton converges
    slowly. Error ``(gamma/h I - J)^-1 (f(y) + Z^T e / h)`` (filtered, order 3),
@@ -146,7 +146,7 @@ RD_E3 = -1.0 / 3.0
 RD_GAMMA = 3.0 + 3.0 ** (2.0 / 3.0) - 3.0 ** (1.0 / 3.0)
 RD_ALPHA = 3.0 + 0.5 * (3.0 ** (1.0 / 3.0) - 3.0 ** (2.0 / 3.0))
 RD_BETA = 0.5 * (3.0 ** (5.0 / 6.0) + 3.0 ** (7.0 / 6.0))
-# T^-1 A^-1 T = [[gamma, 0, 0], [0, alpha, -beta], [0, beta, alpha]]
+# T^-1 A^-1 T = [[gamma, 0, 0], [0, alpha, beta], [0, -beta, alpha]]: W1 + i W2 sees alpha - i beta
 RD_T = np.array([
     [0.09443876248897524, -0.14125529502095421, 0.03002919410514742],
     [0.25021312296533332, 0.20412935229379994, -0.38294211275726192],
@@ -414,7 +414,7 @@ def fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, yt, J):
 
 @leaf_kernel
 def radau_matrices(h, J, LR, LC, piv_r, piv_c):
-    """LU of gamma/h I - J (real) and (alpha + i beta)/h I - J (complex); False if singular."""
+    """LU of gamma/h I - J (real) and (alpha - i beta)/h I - J (complex); False if singular."""
     n = J.shape[0]
     mr = RD_GAMMA / h
     mc = complex(RD_ALPHA / h, -RD_BETA / h)

@@ -63,7 +63,7 @@ _FALLBACK: list = []  # the private temporary cache of this process, if one was 
 # -- the directory -------------------------------------------------------------------------
 def _configured_root() -> Path:
     env = os.environ.get("BONDLEG_CACHE_DIR")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "bondleg"
+    return Path(env).expanduser().absolute() if env else Path.home() / ".cache" / "bondleg"
 
 
 def _check_secure(path: Path, st) -> None:

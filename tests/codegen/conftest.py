@@ -1,8 +1,8 @@
 """Fixtures for the codegen tests.
 
-The kernel cache goes to one temporary directory per test session
-(``BONDLEG_CACHE_DIR``), and compiled models are shared per session, so each
-model is generated and jitted once per run.
+The kernel cache is the session's (``kernel_cache_dir``, tests/conftest.py), and
+compiled models are shared per session, so each model is generated and jitted
+once per run.
 """
 
 from __future__ import annotations
@@ -13,8 +13,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
-pytest.importorskip("numba")
 
 _HERE = Path(__file__).parent
 ROOT = _HERE.parents[1]
@@ -32,19 +30,6 @@ def _load_systems():
 
 
 systems_module = _load_systems()
-
-
-@pytest.fixture(scope="session", autouse=True)
-def kernel_cache_dir(tmp_path_factory):
-    """A fresh kernel cache for this session (also seen by subprocesses)."""
-    path = tmp_path_factory.mktemp("bondleg_cache")
-    old = os.environ.get("BONDLEG_CACHE_DIR")
-    os.environ["BONDLEG_CACHE_DIR"] = str(path)
-    yield path
-    if old is None:
-        os.environ.pop("BONDLEG_CACHE_DIR", None)
-    else:
-        os.environ["BONDLEG_CACHE_DIR"] = old
 
 
 @pytest.fixture(scope="session")
@@ -85,14 +70,20 @@ def subprocess_env():
 
 @pytest.fixture(scope="session")
 def run_python(kernel_cache_dir):
-    """run_python(code) -> stdout of ``python -c code`` in a fresh process (same cache)."""
+    """run_python(code, env=None, stderr=False) -> stdout of ``python -c code`` in a fresh process.
+
+    The process sees the session's cache unless ``env`` overrides variables;
+    ``stderr=True`` returns ``(stdout, stderr)``.
+    """
     import subprocess
 
-    def run(code, check=True):
-        proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=subprocess_env(),
+    def run(code, check=True, env=None, stderr=False):
+        full = subprocess_env()
+        full.update(env or {})
+        proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=full,
                               capture_output=True, text=True)
         if check and proc.returncode != 0:
             raise AssertionError(f"subprocess failed ({proc.returncode}):\n{proc.stderr}")
-        return proc.stdout
+        return (proc.stdout, proc.stderr) if stderr else proc.stdout
 
     return run

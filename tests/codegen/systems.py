@@ -181,10 +181,23 @@ def blowup():
     return make_system("blowup", (x,), (), {}, [[1]], [x**2])
 
 
+def robertson():
+    """Robertson's chemical kinetics (stiff; Hairer & Wanner II, IV.1), M = I.
+
+    a' = -k1 a + k3 b c,  b' = k1 a - k3 b c - k2 b^2,  c' = k2 b^2,
+    k1 = 0.04, k2 = 3e7, k3 = 1e4; a + b + c is conserved.
+    """
+    a, b, c = sp.symbols("a b c")
+    k1, k2, k3 = sp.symbols("k1 k2 k3")
+    return make_system("robertson", (a, b, c), (k1, k2, k3), {"k1": 0.04, "k2": 3e7, "k3": 1e4},
+                       sp.eye(3), [-k1 * a + k3 * b * c, k1 * a - k3 * b * c - k2 * b**2,
+                                   k2 * b**2])
+
+
 ALL = {
     "msd": msd, "rlc": rlc, "pendulum": pendulum, "vdp": van_der_pol, "ball": bouncing_ball,
     "double_pendulum": double_pendulum, "two_mass": two_mass, "nonsym": nonsymmetric,
-    "integrator": integrator, "blowup": blowup,
+    "integrator": integrator, "blowup": blowup, "robertson": robertson,
 }
 
 

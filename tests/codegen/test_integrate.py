@@ -266,3 +266,153 @@ def test_batch_equals_single_runs(compiled, rng):
         np.testing.assert_array_equal(run.x, single.x, err_msg=f"run {b}")
         np.testing.assert_array_equal(run.y, single.y, err_msg=f"run {b}")
         assert run.n_rhs == single.n_rhs and run.n_steps == single.n_steps
+
+
+# ---------------------------------------------------------------- Radau IIA 5
+def _radau_constants():
+    from codegen import integrators
+
+    return integrators.module()
+
+
+def test_radau_coefficients():
+    """The tableau constants against the Radau IIA (s = 3) definition (Hairer & Wanner IV.5)."""
+    K = _radau_constants()
+    s6 = np.sqrt(6.0)
+    c = np.array([(4 - s6) / 10, (4 + s6) / 10, 1.0])
+    A = np.array([[(88 - 7 * s6) / 360, (296 - 169 * s6) / 1800, (-2 + 3 * s6) / 225],
+                  [(296 + 169 * s6) / 1800, (88 + 7 * s6) / 360, (-2 - 3 * s6) / 225],
+                  [(16 - s6) / 36, (16 + s6) / 36, 1 / 9]])
+    # collocation: A c^(k-1) = c^k / k for k = 1, 2, 3 (stage order 3)
+    for k in (1, 2, 3):
+        np.testing.assert_allclose(A @ c ** (k - 1), c**k / k, rtol=0, atol=1e-15)
+    assert (K.RD_C1, K.RD_C2) == pytest.approx(tuple(c[:2]), abs=1e-16)
+    np.testing.assert_allclose(K.RD_T @ K.RD_TI, np.eye(3), rtol=0, atol=1e-14)
+    block = K.RD_TI @ np.linalg.inv(A) @ K.RD_T
+    want = np.array([[K.RD_GAMMA, 0, 0], [0, K.RD_ALPHA, K.RD_BETA], [0, -K.RD_BETA, K.RD_ALPHA]])
+    np.testing.assert_allclose(block, want, rtol=0, atol=1e-12)
+    # the interpolant y + Q [s, s^2, s^3] with Q = Z^T P passes through every stage: at s = c_k
+    # it gives Z_k, i.e. sum_j P[i, j] c_k^(j+1) = delta_ik
+    V = np.array([[ck ** (j + 1) for j in range(3)] for ck in c])
+    np.testing.assert_allclose(K.RD_P @ V.T, np.eye(3), rtol=0, atol=1e-13)
+
+
+def test_radau_stiff_light_mass_closed_form(compiled):
+    """m = 1e-4, k = 1e4, c = 100 (eigenvalues about -1e6 and -100) against the closed form."""
+    model = compiled("msd")
+    m, c, k = 1e-4, 100.0, 1e4
+    t = np.linspace(0, 0.1, 51)
+    disc = np.sqrt(c**2 - 4 * m * k)
+    l1, l2 = (-c + disc) / (2 * m), (-c - disc) / (2 * m)
+    A = 0.01 * l2 / (l2 - l1)
+    x = A * np.exp(l1 * t) + (0.01 - A) * np.exp(l2 * t)
+    for tol in (1e-4, 1e-6, 1e-8, 1e-10):
+        r = model.simulate([0.01, 0.0], t, p=[m, c, k], rtol=tol, atol=tol * 1e-3,
+                           method="radau5")
+        ros = model.simulate([0.01, 0.0], t, p=[m, c, k], rtol=tol, atol=tol * 1e-3,
+                             method="rosenbrock23")
+        assert r.status == 0 and r.n_jac > 0, r.message
+        err = np.abs(r.x[:, 0] - x).max() / 0.01
+        # measured err / tol: 0.097, 0.052, 0.084, 0.068 (order 5: it falls with the tolerance)
+        assert err < tol, (tol, err)
+        # the 2nd-order method needs more evaluations for a larger error (measured 1.1-3.9x)
+        err_ros = np.abs(ros.x[:, 0] - x).max() / 0.01
+        assert r.n_rhs < ros.n_rhs and err < err_ros, (tol, r.n_rhs, ros.n_rhs, err, err_ros)
+
+
+def _scipy_robertson():
+    k1, k2, k3 = 0.04, 3e7, 1e4
+
+    def f(t, x):
+        a, b, c = x
+        return [-k1 * a + k3 * b * c, k1 * a - k3 * b * c - k2 * b * b, k2 * b * b]
+
+    def jac(t, x):
+        a, b, c = x
+        return [[-k1, k3 * c, k3 * b], [k1, -k3 * c - 2 * k2 * b, -k3 * b], [0, 2 * k2 * b, 0]]
+
+    return f, jac
+
+
+def test_radau_robertson_against_scipy_radau(compiled):
+    """Robertson on [0, 1e5] against scipy's Radau (analytic Jacobian, rtol 1e-12)."""
+    model = compiled("robertson")
+    f, jac = _scipy_robertson()
+    te = np.concatenate([[0.0], np.logspace(-5, 5, 41)])
+    x0 = [1.0, 0.0, 0.0]
+    ref = solve_ivp(f, (0, te[-1]), x0, method="Radau", t_eval=te, rtol=1e-12, atol=1e-16,
+                    jac=jac)
+    assert ref.success
+    for rtol, atol in ((1e-6, 1e-10), (1e-10, 1e-14)):
+        r = model.simulate(x0, te, rtol=rtol, atol=atol, method="radau5")
+        sc = solve_ivp(f, (0, te[-1]), x0, method="Radau", t_eval=te, rtol=rtol, atol=atol)
+        assert r.status == 0, r.message
+        e = np.abs(r.x - ref.y.T) / (np.abs(ref.y.T) * rtol + atol)
+        # measured max e: 0.24 (scipy 0.24) and 0.26 (scipy 0.19)
+        assert e.max() < 2.0, (rtol, e.max())
+        # a + b + c = 1 (the method conserves linear invariants): measured 1.6e-15
+        assert np.abs(r.x.sum(axis=1) - 1.0).max() < 1e-13
+        # the same controller as scipy: Jacobians and rhs evaluations agree (measured
+        # 41/41 and 169/168 Jacobians; rhs without the Jacobian's within 0.5%)
+        assert abs(r.n_jac - sc.njev) <= 3, (r.n_jac, sc.njev)
+        n_newton = r.n_rhs - 3 * r.n_jac
+        assert abs(n_newton - sc.nfev) <= 0.03 * sc.nfev, (n_newton, sc.nfev)
+
+
+def test_radau_van_der_pol_mu_1000_against_scipy_radau(compiled):
+    model = compiled("vdp")
+    mu = 1000.0
+
+    def f(t, x):
+        return [x[1], mu * (1 - x[0] ** 2) * x[1] - x[0]]
+
+    def jac(t, x):
+        return [[0.0, 1.0], [-2 * mu * x[0] * x[1] - 1.0, mu * (1 - x[0] ** 2)]]
+
+    T = 2000.0
+    te = np.linspace(0, T, 201)
+    ref = solve_ivp(f, (0, T), [2.0, 0.0], method="Radau", t_eval=te, rtol=1e-12, atol=1e-12,
+                    jac=jac)
+    assert ref.success
+    for tol in (1e-6, 1e-10):
+        r = model.simulate([2.0, 0.0], te, p=[mu], rtol=tol, atol=tol, method="radau5")
+        sc = solve_ivp(f, (0, T), [2.0, 0.0], method="Radau", t_eval=te, rtol=tol, atol=tol)
+        assert r.status == 0, r.message
+        err = np.abs(r.x[:, 0] - ref.y[0]).max()
+        err_sc = np.abs(sc.y[0] - ref.y[0]).max()
+        # measured (T = 3000): 5.4e-6 vs scipy 7.2e-6 at 1e-6; 2.0e-10 vs 2.1e-10 at 1e-10
+        assert err < 2.0 * err_sc + 10 * tol, (tol, err, err_sc)
+        assert abs(r.n_jac - sc.njev) <= 0.03 * sc.njev + 2, (r.n_jac, sc.njev)
+
+
+def test_radau_events_dense_output_and_batch(S, compiled, rng):
+    """Events on Radau's collocation polynomial; a batch equals its single runs bitwise."""
+    ball = compiled("ball", events={"ground": S.EventSpecs.ground})
+    g = ball.params()[ball.param_index["g"]]
+    h0 = 1.7
+    res = ball.simulate([h0, 0.0], np.linspace(0, 2, 201), rtol=1e-8, atol=1e-10,
+                        method="radau5")
+    assert res.status == 1, res.message
+    # the fall is a quadratic in t: the cubic collocation polynomial holds it exactly
+    assert abs(res.t_events["ground"][0] - np.sqrt(2 * h0 / g)) < 1e-10
+    model = compiled("double_pendulum")
+    B = 12
+    P = np.tile(model.default_params(), (B, 1))
+    P[:, model.param_index["m2"]] *= rng.uniform(0.5, 2.0, B)
+    P[3, model.param_index["m2"]] = 0.0
+    P[3, model.param_index["J2"]] = 0.0          # singular
+    X0 = rng.uniform(-1, 1, (B, 4))
+    t = np.linspace(0, 1, 21)
+    batch = model.simulate_batch(X0, t, p=P, rtol=1e-7, atol=1e-9, method="radau5",
+                                 outputs=True)
+    assert batch.status[3] == -1 and "`w2`" in batch.messages[3]
+    for b in range(B):
+        single = model.simulate(X0[b], t, p=P[b], rtol=1e-7, atol=1e-9, method="radau5",
+                                outputs=True)
+        run = batch.run(b)
+        assert run.status == single.status and run.n_rhs == single.n_rhs
+        np.testing.assert_array_equal(run.x, single.x)
+        np.testing.assert_array_equal(run.y, single.y)
+    # and against the explicit method at a tight tolerance
+    dp = model.simulate(X0[0], t, p=P[0], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(batch.run(0).x, dp.x, rtol=0, atol=1e-5)

@@ -1,26 +1,8 @@
-"""Fixtures for the reduction tests: a session kernel cache and shared compiled models."""
+"""Fixtures for the reduction tests: shared compiled models (in the session's kernel cache)."""
 
 from __future__ import annotations
 
-import os
-
 import pytest
-
-pytest.importorskip("numba")
-
-
-@pytest.fixture(scope="session", autouse=True)
-def kernel_cache_dir(tmp_path_factory):
-    """A fresh kernel cache for this session (``BONDLEG_CACHE_DIR``)."""
-    path = tmp_path_factory.mktemp("bondleg_reduction_cache")
-    old = os.environ.get("BONDLEG_CACHE_DIR")
-    os.environ["BONDLEG_CACHE_DIR"] = str(path)
-    yield path
-    if old is None:
-        os.environ.pop("BONDLEG_CACHE_DIR", None)
-    else:
-        os.environ["BONDLEG_CACHE_DIR"] = old
-
 
 _MODELS: dict = {}
 
