@@ -12,7 +12,7 @@ import importlib
 import sys
 
 # subcommand modules, in the order `bondleg --help` lists them
-COMMANDS = ("models", "equations", "compile", "simulate", "draw", "study", "demo")
+COMMANDS = ("models", "equations", "compile", "simulate", "draw", "study", "demo", "warmup")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -11,7 +11,7 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-__all__ = ["py_expr", "c_expr", "py_kernel", "c_kernel_body", "used_inputs"]
+__all__ = ["py_expr", "c_expr", "py_kernel", "py_kernel_body", "c_kernel_body", "used_inputs"]
 
 _MAX_UNROLL = 8
 
@@ -121,14 +121,10 @@ def _unpack(used, n_x, n_u, n_p):
     return out
 
 
-def py_kernel(name, statements, n_x, n_u, n_p, doc):
-    """Source of one numba kernel ``name(t, x, u, p, out) -> int``."""
+def py_kernel_body(statements, n_x, n_u, n_p) -> list:
+    """Body lines (indented) of a Python kernel with ``t, x, u, p, out`` in scope."""
     used = used_inputs(statements)
-    lines = [
-        "@leaf_kernel",
-        f"def {name}(t, x, u, p, out):",
-        "    " + repr(doc),  # user names reach generated source only through repr()
-    ]
+    lines = []
     if "tt" in used:
         lines.append("    tt = t")
     for var, arr, i in _unpack(used, n_x, n_u, n_p):
@@ -151,6 +147,33 @@ def py_kernel(name, statements, n_x, n_u, n_p, doc):
         elif kind == "out":
             lines.append(f"    out[{s[1]}] = {py_expr(s[2])}")
     lines.append("    return 0")
+    return lines
+
+
+def py_kernel(name, statements, n_x, n_u, n_p, doc, c_abi=None, body=None):
+    """Source of one numba kernel ``name(t, x, u, p, out) -> int``.
+
+    With ``c_abi = (nx, nu, np, nout)`` (names or numbers of the array sizes), the
+    kernel is a plain function ``name(t, x_ptr, u_ptr, p_ptr, out_ptr)`` on C
+    pointers (wrapped with ``carray``), to be compiled as a numba ``cfunc``; the
+    body is the same. ``body``: the lines of :func:`py_kernel_body`, if already printed.
+    """
+    if c_abi is None:
+        lines = [
+            "@leaf_kernel",
+            f"def {name}(t, x, u, p, out):",
+            "    " + repr(doc),  # user names reach generated source only through repr()
+        ]
+    else:
+        lines = [
+            f"def {name}(t, x_ptr, u_ptr, p_ptr, out_ptr):",
+            "    " + repr(doc),
+            f"    x = carray(x_ptr, ({c_abi[0]},))",
+            f"    u = carray(u_ptr, ({c_abi[1]},))",
+            f"    p = carray(p_ptr, ({c_abi[2]},))",
+            f"    out = carray(out_ptr, ({c_abi[3]},))",
+        ]
+    lines.extend(py_kernel_body(statements, n_x, n_u, n_p) if body is None else body)
     return "\n".join(lines) + "\n"
 
 

@@ -6,8 +6,8 @@ and event functions ``e_k(x, xdot, u, p, t)``, the generated module holds::
     rhs(t, x, u, p, xdot) -> int        xdot = M^-1 F by an unrolled factorisation
     outputs(t, x, u, p, y) -> int       y = g(...), computing xdot first when g needs it
     events(t, x, u, p, g) -> int        g_k = e_k(...)
-    rhs_c, outputs_c, events_c          the same with C pointers (compiled on demand by
-                                        codegen._jit.kernel_cfunc; their addresses are
+    rhs_c, outputs_c, events_c          the same bodies on C pointers (compiled on demand
+                                        by codegen._jit.kernel_cfunc; their addresses are
                                         what the integrators call)
     rhs_void_c                          void rhs(t, x, p, xdot) with u = 0 (C callback)
     SPEC                                names, defaults, event settings (JSON-able dict)
@@ -30,7 +30,7 @@ from bondgraph.errors import ModelError
 from bondgraph.expressions import as_expr, check_identifier, parse_expression
 
 from . import _symbolic as sym
-from ._printers import py_expr, py_kernel
+from ._printers import py_expr, py_kernel, py_kernel_body
 from ._spec import EventSpec
 from ._versions import GENERATOR_VERSION, versions
 from .errors import CodegenError
@@ -193,25 +193,10 @@ def _default_exprs(system, R):
     return out
 
 
-_C_WRAPPERS = '''
-
-# C-ABI wrappers (compiled on demand by codegen._jit.kernel_cfunc / c_rhs_callback)
-def rhs_c(t, x_ptr, u_ptr, p_ptr, out_ptr):
-    return rhs(t, carray(x_ptr, (N_STATES,)), carray(u_ptr, (_NU,)), carray(p_ptr, (_NP,)),
-               carray(out_ptr, (N_STATES,)))
-
-
-def outputs_c(t, x_ptr, u_ptr, p_ptr, out_ptr):
-    return outputs(t, carray(x_ptr, (N_STATES,)), carray(u_ptr, (_NU,)), carray(p_ptr, (_NP,)),
-                   carray(out_ptr, (_NY,)))
-
-
-def events_c(t, x_ptr, u_ptr, p_ptr, out_ptr):
-    return events(t, carray(x_ptr, (N_STATES,)), carray(u_ptr, (_NU,)), carray(p_ptr, (_NP,)),
-                  carray(out_ptr, (_NE,)))
-
+_C_RHS_VOID = '''
 
 def rhs_void_c(t, x_ptr, p_ptr, xd_ptr):
+    """void rhs(t, x, p, xdot) with u = 0 (NaN in xdot on a singular M), for C callers."""
     xd = carray(xd_ptr, (N_STATES,))
     st = rhs(t, carray(x_ptr, (N_STATES,)), ZERO_U, carray(p_ptr, (_NP,)), xd)
     if st != 0:
@@ -263,6 +248,12 @@ def generate_module(system, events, key: str) -> str:
            f"params: {', '.join(system.param_names) or '(none)'}\n"
            f"inputs: {', '.join(system.input_names) or '(none)'}\n"
            f"factorisation of the dynamic block: {spec['factorisation']}\n")
+    rhs_doc = _doc(system, "xdot = M^-1 F")
+    out_doc = (_doc(system, "Outputs y = g(x, xdot, u, p, t)") + "\ny: "
+               + ", ".join(f"{i}: {k}" for i, k in enumerate(system.outputs)))
+    ev_doc = (_doc(system, "Event functions") + "\ng: "
+              + ", ".join(f"{i}: {e.name}" for i, e in enumerate(events)))
+    body = {k: py_kernel_body(plan[k], n, nu, np_) for k in ("rhs", "outputs", "events")}
     parts = [
         repr(doc),
         "import math",
@@ -285,15 +276,22 @@ def generate_module(system, events, key: str) -> str:
         "_NE = max(N_EVENTS, 1)",
         "",
         "",
-        py_kernel("rhs", plan["rhs"], n, nu, np_, _doc(system, "xdot = M^-1 F")),
+        py_kernel("rhs", plan["rhs"], n, nu, np_, rhs_doc, body=body["rhs"]),
         "",
-        py_kernel("outputs", plan["outputs"], n, nu, np_,
-                  _doc(system, "Outputs y = g(x, xdot, u, p, t)") + "\ny: "
-                  + ", ".join(f"{i}: {k}" for i, k in enumerate(system.outputs))),
+        py_kernel("outputs", plan["outputs"], n, nu, np_, out_doc, body=body["outputs"]),
         "",
-        py_kernel("events", plan["events"], n, nu, np_,
-                  _doc(system, "Event functions") + "\ng: "
-                  + ", ".join(f"{i}: {e.name}" for i, e in enumerate(events))),
-        _C_WRAPPERS,
+        py_kernel("events", plan["events"], n, nu, np_, ev_doc, body=body["events"]),
+        "",
+        "# the same kernels on C pointers: compiled on demand as numba cfuncs",
+        "# (codegen._jit.kernel_cfunc); their addresses are what the integrators call",
+        py_kernel("rhs_c", plan["rhs"], n, nu, np_, rhs_doc, body=body["rhs"],
+                  c_abi=("N_STATES", "_NU", "_NP", "N_STATES")),
+        "",
+        py_kernel("outputs_c", plan["outputs"], n, nu, np_, out_doc, body=body["outputs"],
+                  c_abi=("N_STATES", "_NU", "_NP", "_NY")),
+        "",
+        py_kernel("events_c", plan["events"], n, nu, np_, ev_doc, body=body["events"],
+                  c_abi=("N_STATES", "_NU", "_NP", "_NE")),
+        _C_RHS_VOID,
     ]
     return "\n".join(parts)

@@ -260,6 +260,10 @@ class CompiledModel:
             self._cfuncs[name] = cf
         return cf
 
+    def warm(self) -> None:
+        """Compile (or load from the cache) every C kernel of the model now, not on first use."""
+        self._kern_for(True, True)
+
     def _kern_for(self, outputs: bool, events: bool) -> np.ndarray:
         """The kernel address vector with rhs, and outputs/events when they are needed."""
         k = self._kern

@@ -1,0 +1,45 @@
+"""``bondleg warmup``: compile the integrators (and the built-in models' kernels) ahead of time.
+
+The integrators (Dormand-Prince 5(4), Rosenbrock 2(3), Radau IIA 5, the
+parallel batch driver) are compiled once per installation into the kernel
+cache; without this command the first simulation of an installation pays
+for it. ``make venv`` runs it. Running it again only loads what is cached.
+"""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "warmup",
+        help="compile the integrators and the built-in models' kernels ahead of time",
+        description="Compile the model-independent integrators (once per installation) and "
+        "the kernels of the built-in models into the kernel cache "
+        "($BONDLEG_CACHE_DIR, else ~/.cache/bondleg).",
+    )
+    p.add_argument("--no-models", action="store_true",
+                   help="only the integrators, not the built-in models' kernels")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import time
+
+    from codegen import cache, integrators
+
+    t0 = time.perf_counter()
+    print(f"kernel cache: {cache.cache_dir()}")
+    integrators.warmup(log=lambda line: print(f"  integrators, {line}", flush=True))
+    if not args.no_models:
+        from codegen import compile_model
+
+        from bondleg.models import get_model, list_models
+
+        for name, _ in list_models():
+            t1 = time.perf_counter()
+            model = compile_model(get_model(name))
+            model.warm()
+            how = "loaded" if model.cache_hit else "compiled"
+            print(f"  model {name}: {how} in {time.perf_counter() - t1:.1f} s", flush=True)
+    print(f"warm-up done in {time.perf_counter() - t0:.1f} s")
+    return 0
