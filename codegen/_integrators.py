@@ -168,7 +168,7 @@ MAX_FACTOR = 10.0
 EPS = 2.220446049250313e-16
 
 # rows of the (N_WORK, n) work array of integrate_core
-N_WORK = 30
+N_WORK = 33
 
 
 @leaf_kernel
@@ -396,7 +396,12 @@ def lu_solve(A, piv, b):
 
 @leaf_kernel
 def fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, yt, J):
-    """J = df/dx at (t, y) by forward differences (f = f(t, y)); returns the rhs status."""
+    """J = df/dx at (t, y) by forward differences (f = f(t, y)); returns the rhs status.
+
+    Column j steps ``sqrt(eps) max(1e-5, |y_j|)``. (scipy's adaptive rule, a step
+    along sign(f_j) with per-column factors, was measured worse on the Linkage
+    Leg sweep: 21-30 against 18-26 failed swing subsets, 2.4-3.6x the evaluations.)
+    """
     n = y.shape[0]
     for j in range(n):
         dj = math.sqrt(EPS) * max(1e-5, abs(y[j]))
@@ -583,6 +588,7 @@ def integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_
     W = work[21:24]
     Fs = work[24:27]
     dW = work[27:30]
+    Z0 = work[30:33]  # the Newton guess of a step, kept for a retry with a new Jacobian
     n_events_k = ev_term.shape[0]
     n_ev = max(n_events_k, 1)
     g_old = ework[0]
@@ -726,6 +732,7 @@ def integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_
                 status = ST_MAX_STEPS
                 break
             min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+            rd_h_start = h_abs  # the proposed step (Radau's predictive control uses it)
             if h_abs > h_max:
                 h_abs = h_max
                 rd_h_old = -1.0
@@ -858,12 +865,12 @@ def integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_
                             xc = xq * x_
                             for i in range(n):
                                 # y_prev(t + c h) - y, with y = y_prev(1)
-                                Z[s, i] = ((x_ - 1.0) * s0[i] + (xq - 1.0) * s1[i]
-                                           + (xc - 1.0) * s2[i])
+                                Z0[s, i] = ((x_ - 1.0) * s0[i] + (xq - 1.0) * s1[i]
+                                            + (xc - 1.0) * s2[i])
                     else:
                         for s in range(3):
                             for i in range(n):
-                                Z[s, i] = 0.0
+                                Z0[s, i] = 0.0
                     for i in range(n):
                         scale[i] = atol[i] + abs(y[i]) * rtol
                     converged = False
@@ -875,6 +882,9 @@ def integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_
                             rd_lu_h = h
                             if not lu_ok:
                                 break
+                        for s in range(3):
+                            for i in range(n):
+                                Z[s, i] = Z0[s, i]
                         st = radau_newton(kern, t, y, h, Z, W, Fs, dW, scale, newton_tol, LR,
                                           LC, piv, piv_c, p, ut, uv, hint, u, yt, err, cvec,
                                           rres)
@@ -898,7 +908,6 @@ def integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_
                         h_abs *= 0.5
                         rd_lu_ok = False
                         nrej += 1
-                        rejected = True
                         continue
                     if st == 0:
                         for i in range(n):
@@ -1011,7 +1020,7 @@ def integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_
                     fac = 1.0
                 else:
                     rd_lu_ok = False
-                rd_h_old = h_abs
+                rd_h_old = rd_h_start
                 rd_err_old = error_norm
                 # Q = Z^T P into s0, s1, s2 (the interpolant of this step)
                 for i in range(n):

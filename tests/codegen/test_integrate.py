@@ -348,15 +348,18 @@ def test_radau_robertson_against_scipy_radau(compiled):
         sc = solve_ivp(f, (0, te[-1]), x0, method="Radau", t_eval=te, rtol=rtol, atol=atol)
         assert r.status == 0, r.message
         e = np.abs(r.x - ref.y.T) / (np.abs(ref.y.T) * rtol + atol)
-        # measured max e: 0.24 (scipy 0.24) and 0.26 (scipy 0.19)
-        assert e.max() < 2.0, (rtol, e.max())
+        e_sc = np.abs(sc.y.T - ref.y.T) / (np.abs(ref.y.T) * rtol + atol)
+        # the same method and controller as scipy's Radau: measured max e 0.2430388 (scipy
+        # 0.2430388) at 1e-6 and 0.18791 (scipy 0.18790) at 1e-10
+        assert e.max() < 1.0, (rtol, e.max())
+        assert abs(e.max() / e_sc.max() - 1.0) < 0.05, (rtol, e.max(), e_sc.max())
         # a + b + c = 1 (the method conserves linear invariants): measured 1.6e-15
         assert np.abs(r.x.sum(axis=1) - 1.0).max() < 1e-13
-        # the same controller as scipy: Jacobians and rhs evaluations agree (measured
-        # 41/41 and 169/168 Jacobians; rhs without the Jacobian's within 0.5%)
-        assert abs(r.n_jac - sc.njev) <= 3, (r.n_jac, sc.njev)
+        # Jacobians 41/41 and 167/168; rhs evaluations without the Jacobian's 1483/1483 and
+        # 12995/13001 (scipy does not count its finite-difference evaluations)
+        assert abs(r.n_jac - sc.njev) <= 2, (r.n_jac, sc.njev)
         n_newton = r.n_rhs - 3 * r.n_jac
-        assert abs(n_newton - sc.nfev) <= 0.03 * sc.nfev, (n_newton, sc.nfev)
+        assert abs(n_newton - sc.nfev) <= 0.01 * sc.nfev, (n_newton, sc.nfev)
 
 
 def test_radau_van_der_pol_mu_1000_against_scipy_radau(compiled):
@@ -380,9 +383,10 @@ def test_radau_van_der_pol_mu_1000_against_scipy_radau(compiled):
         assert r.status == 0, r.message
         err = np.abs(r.x[:, 0] - ref.y[0]).max()
         err_sc = np.abs(sc.y[0] - ref.y[0]).max()
-        # measured (T = 3000): 5.4e-6 vs scipy 7.2e-6 at 1e-6; 2.0e-10 vs 2.1e-10 at 1e-10
-        assert err < 2.0 * err_sc + 10 * tol, (tol, err, err_sc)
-        assert abs(r.n_jac - sc.njev) <= 0.03 * sc.njev + 2, (r.n_jac, sc.njev)
+        # measured (T = 3000): 7.17e-6 (scipy 7.17e-6) at 1e-6, 2.13e-10 (2.08e-10) at 1e-10;
+        # Jacobians 184/184 and 896/897
+        assert err < 1.2 * err_sc + 0.1 * tol, (tol, err, err_sc)
+        assert abs(r.n_jac - sc.njev) <= 0.01 * sc.njev + 2, (r.n_jac, sc.njev)
 
 
 def test_radau_events_dense_output_and_batch(S, compiled, rng):
