@@ -24,9 +24,12 @@ test-slow: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/bondleg demo
 
+# results go to results/ (untracked); `--update-committed` rewrites the committed ones
 bench: $(STAMP)
 	$(PY) -m benchmarks.run
 	$(PY) -m benchmarks.bench_sweep
+	$(PY) -m benchmarks.bench_stiff
+	$(PY) -m benchmarks.bench_compile
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bondleg bondgraph codegen leg_models reduction tests benchmarks

@@ -10,7 +10,8 @@ In one process, side by side:
   and integrate with ``scipy.integrate.solve_ivp`` (RK45, same tolerances); the per-subset
   mean is extrapolated to 762 subsets.
 
-Writes ``benchmarks/sweep_results.json`` and prints a table. Targets: under 1 s warm on
+Writes ``results/bench_sweep.json`` (or ``--out``; ``--update-committed`` also
+the committed ``benchmarks/sweep_results.json``) and prints a table. Targets: under 1 s warm on
 2 cores; at least 1000x faster than rebuild-per-subset.
 """
 
@@ -84,14 +85,23 @@ def rebuild_per_subset(subsets=(("m4",), ("I3", "I4"), ("m2", "m4", "I3")), rtol
 
 
 def main(argv=None) -> int:
+    import argparse
     import platform
 
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.bench_sweep",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="results/bench_sweep.json")
+    ap.add_argument("--update-committed", action="store_true",
+                    help="also rewrite the committed benchmarks/sweep_results.json")
+    args = ap.parse_args(argv)
     t = compiled_sweep()
     r = rebuild_per_subset()
     res = {"machine": {"python": platform.python_version(), "cores": __import__("os").cpu_count()},
            "compiled_sweep": t, "rebuild_per_subset": r,
            "ratio": r["extrapolated_762_s"] / t["median_s"]}
-    (HERE / "sweep_results.json").write_text(json.dumps(res, indent=1))
+    for out in [Path(args.out)] + ([HERE / "sweep_results.json"] if args.update_committed else []):
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(res, indent=1))
     print(f"{'step 1, all 3 cases x 2 phases':<44}{'time':>14}")
     print(f"{'compiled sweep, warm (' + str(t['simulations']) + ' simulations)':<44}{t['median_s']:>12.3f} s")
     print(f"{'rebuild per subset (mean of ' + str(len(r['per_subset'])) + ')':<44}{r['mean_s']:>12.3f} s/subset")

@@ -12,9 +12,10 @@ registry model) and in one process, side by side, in interleaved rounds (medians
   ``solve_ivp(RK45)`` with the lambdified RHS.
 * Batch: B simulations through ``simulate_batch`` (prange) vs a Python loop.
 
-Writes ``benchmarks/results.json`` (with machine and library versions) and prints
-a table with the ratios. Targets: numba within 1.2x of the C loop, and >= 100x
-faster than lambdify + solve_ivp.
+Writes ``results/bench_run.json`` (or ``--out``; with machine and library
+versions) and prints a table with the ratios; ``--update-committed`` also
+rewrites the committed ``benchmarks/results.json``. Targets: numba within 1.2x
+of the C loop, and >= 100x faster than lambdify + solve_ivp.
 """
 
 from __future__ import annotations
@@ -126,11 +127,16 @@ def bench(model_name="double_pendulum", rounds=7, t_end=10.0, n_rhs_loop=2_000_0
     x0[: min(2, n)] = [1.2, -0.4][: min(2, n)]
     t_eval = np.linspace(0.0, t_end, 1001)
     rtol, atol = 1e-8, 1e-10
-    K = model.kernels
+    from codegen import integrators
+
+    K = integrators.module()
+    kern = model._kern_for(False, False)
     u = np.zeros(max(model.n_inputs, 1))
     xd = np.empty(n)
     # warm up (jit or load from the cache)
-    K.rhs_loop(10, 0.0, x0 + 0.1, u, p, xd)
+    with __import__("codegen._jit", fromlist=["x"]).no_loop_vectorize():
+        K.rhs_loop(kern, 10, 0.0, x0 + 0.1, u, p, xd)
+    model.kernels.rhs(0.0, x0 + 0.1, u, p, xd)
     res = model.simulate(x0, t_eval, p=p, rtol=rtol, atol=atol)
     model.simulate_batch(np.tile(x0, (4, 1)), t_eval, p=p, rtol=rtol, atol=atol)
     compile_s = time.perf_counter() - t0
@@ -171,8 +177,8 @@ def bench(model_name="double_pendulum", rounds=7, t_end=10.0, n_rhs_loop=2_000_0
     info, finfo = np.zeros(8, dtype=np.int64), np.zeros(2)
 
     def kernel_sim():
-        K.integrate(x0, p, te_, ut, uv, rtol_, atol_, h_max, h_first, max_steps, meth, term,
-                    dirs, act, False, ox, oy, et, ek, ex, info, finfo)
+        K.integrate(kern, x0, p, te_, ut, uv, rtol_, atol_, h_max, h_first, max_steps, meth,
+                    term, dirs, act, False, ox, oy, et, ek, ex, info, finfo)
 
     kernel_sim()
     rows = {k: [] for k in ("rhs_numba_loop", "rhs_c_loop", "rhs_numba_from_python",
@@ -182,13 +188,13 @@ def bench(model_name="double_pendulum", rounds=7, t_end=10.0, n_rhs_loop=2_000_0
     n_lam = 2000
     for _ in range(rounds):
         rows["rhs_numba_loop"].append(
-            _time(lambda: K.rhs_loop(n_rhs_loop, 0.0, xq, u, p, xd)) / n_rhs_loop * 1e9)
+            _time(lambda: K.rhs_loop(kern, n_rhs_loop, 0.0, xq, u, p, xd)) / n_rhs_loop * 1e9)
         rows["rhs_c_loop"].append(
             _time(lambda: so.bl_rhs_loop(n_rhs_loop, 0.0, xq.ctypes.data_as(D),
                                          p.ctypes.data_as(D), xd.ctypes.data_as(D)))
             / n_rhs_loop * 1e9)
         rows["rhs_numba_from_python"].append(
-            _time(lambda: K.rhs(0.0, xq, u, p, xd), repeat=20000) * 1e9)
+            _time(lambda: model.kernels.rhs(0.0, xq, u, p, xd), repeat=20000) * 1e9)
         rows["rhs_lambdify"].append(_time(lambda: f_lam(0.0, xq), repeat=n_lam) * 1e9)
         rows["sim_numba"].append(
             _time(lambda: model.simulate(x0, t_eval, p=p, rtol=rtol, atol=atol), 20) * 1e3)
@@ -265,12 +271,19 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.split("\n")[0])
     ap.add_argument("--model", default="double_pendulum")
     ap.add_argument("--rounds", type=int, default=7)
-    ap.add_argument("--out", default=str(HERE / "results.json"))
+    ap.add_argument("--out", default="results/bench_run.json",
+                    help="where to write the results (default results/bench_run.json)")
+    ap.add_argument("--update-committed", action="store_true",
+                    help="also rewrite the committed benchmarks/results.json")
     args = ap.parse_args(argv)
     r = bench(args.model, rounds=args.rounds)
-    Path(args.out).write_text(json.dumps(r, indent=2) + "\n")
+    text = json.dumps(r, indent=2) + "\n"
+    outs = [Path(args.out)] + ([HERE / "results.json"] if args.update_committed else [])
+    for out in outs:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
     print(format_table(r))
-    print(f"results -> {args.out}")
+    print(f"results -> {', '.join(map(str, outs))}")
     return 0
 
 

@@ -1,0 +1,321 @@
+"""``python -m benchmarks.bench_compile``: whole-process times of a new model and of a warm run.
+
+Every figure is the wall time of a fresh Python process, from its start to its exit,
+median of ``--rounds``; baselines run in the same benchmark:
+
+* **integrators, once per installation**: ``bondleg warmup --no-models`` into an empty cache.
+* **new model, nothing to first result** (integrators cached, empty kernel cache): a
+  crank-rocker four-bar (build, derive, compile, simulate 1 s) and the Linkage Leg
+  (``leg.simulate_phase(3, "swing")``). Baselines: ``python -c "import numpy"``; gcc
+  building the exported C of the same model (``export_c`` + ``cc -O2 -shared``); with
+  ``--baseline-rev REV``, the same script on that revision of the code (``git archive``)
+  with an empty cache.
+* **warm process**: ``bondleg simulate --model pendulum --t-end 5 --out p.csv`` with
+  everything cached (the issue's target: under 1 s).
+* **warm per simulation**: the Linkage Leg swing (case 3) through
+  ``CompiledModel.simulate`` at rtol 3e-4 and 1e-8 and the integrator call alone (the
+  wrapper's overhead), in this process; with ``--baseline-rev``, the same in a process
+  on that revision.
+
+Writes ``results/bench_compile.json`` (or ``--out``; ``--update-committed`` also the
+committed ``benchmarks/compile_results.json``) and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).parent
+ROOT = HERE.parent
+
+# Self-contained scripts (they run on this tree or on an older revision of it).
+FOURBAR = r'''
+import math, sys, time
+t0 = time.perf_counter()
+import numpy as np
+from bondgraph import BondGraph, Se, derive
+from leg_models.rigid_body import pin_to_ground, planar_body, revolute
+from codegen import compile_model
+t1 = time.perf_counter()
+g = BondGraph("fourbar")
+for k, v in dict(lc=0.10, lk=0.35, lr=0.25, mc=0.5, mk=1.0, mr=0.8, gg=9.81).items():
+    g.param(k, v)
+bars = {"crank": ("A", "B", "lc", "mc", "state"), "coupler": ("B", "C", "lk", "mk", "dependent"),
+        "rocker": ("D", "C", "lr", "mr", "dependent")}
+for name, (p0, p1, ln, m, rot) in bars.items():
+    body = planar_body({p0: ("-l/2", 0), p1: ("l/2", 0)}, geometry={"l": 1.0}, rotation=rot,
+                       translation="dependent", name=name)
+    g.add_submodel(body, name, params=dict(m=m, J=f"{m}*{ln}**2/12", g="gg", l=ln))
+pin_to_ground(g, "crank.A", "pinA")
+pin_to_ground(g, "rocker.D", "pinD")
+revolute(g, "crank.B", "coupler.B")
+revolute(g, "coupler.C", "rocker.C")
+w = g.flow_of("crank.J")
+g.add(Se("motor", 2.0 - 0.5 * w))
+g.bond("motor", "crank.omega")
+system = derive(g)
+t2 = time.perf_counter()
+model = compile_model(system)
+t3 = time.perf_counter()
+crank, A, D = 0.3, (0.0, 0.0), (0.20, -0.25)
+B = np.array(A) + 0.10 * np.array([math.cos(crank), math.sin(crank)])
+d = np.array(D) - B
+L = np.hypot(*d)
+th_k = math.atan2(d[1], d[0]) + math.acos((0.35**2 + L**2 - 0.25**2) / (2 * 0.35 * L))
+C = B + 0.35 * np.array([math.cos(th_k), math.sin(th_k)])
+th_r = math.atan2(C[1] - D[1], C[0] - D[0])
+x0 = {"crank_omega": 0.0, "crank_theta": crank, "coupler_theta": th_k, "rocker_theta": th_r}
+r = model.simulate([x0.get(n, 0.0) for n in model.state_names], np.linspace(0, 1, 101),
+                   rtol=1e-8, atol=1e-10)
+t4 = time.perf_counter()
+assert r.status == 0, r.message
+print("JSON", {"import": t1 - t0, "derive": t2 - t1, "compile_model": t3 - t2,
+               "first_simulate": t4 - t3, "n_rhs": r.n_rhs})
+'''
+
+LEG_FIRST = r'''
+import time
+t0 = time.perf_counter()
+from bondleg import leg
+t1 = time.perf_counter()
+system = leg.leg_system()
+t2 = time.perf_counter()
+cm = leg.compiled_leg()
+t3 = time.perf_counter()
+r = leg.simulate_phase(3, "swing")
+t4 = time.perf_counter()
+assert r.status >= 0, r.message
+print("JSON", {"import": t1 - t0, "derive": t2 - t1, "compile_model": t3 - t2,
+               "first_simulate": t4 - t3, "n_rhs": r.n_rhs})
+'''
+
+LEG_WARM = r'''
+import statistics, time
+import numpy as np
+from bondleg import leg
+from leg_models import linkage_leg as LL
+from leg_models.parameters import load_case
+cm = leg.compiled_leg()
+lp = load_case(3)
+pv, u = leg.phase_inputs(lp, "swing")
+p = cm.params(**pv)
+x0 = LL.initial_state(lp, "swing", cm.state_names)
+te = leg._grid(0.0, lp.swing_duration, 1e-3)
+out = {}
+for rtol, atol in ((3e-4, 1e-6), (1e-8, 1e-10)):
+    sim = lambda: cm.simulate(x0, te, p, events=False, rtol=rtol, atol=atol)
+    r = sim()
+    assert r.status == 0, r.message
+    kernel = None
+    if hasattr(cm, "_kern_for"):
+        from codegen import integrators
+        (te_, ut, uv, term, dirs, act, rt, at, m, ms, hm, hf) = cm._prepare(
+            te, None, False, rtol, atol, "dopri5", 1_000_000, None, None)
+        n = cm.n_states
+        ox, oy = np.empty((len(te_), n)), np.empty((len(te_), 0))
+        et, ek, ex = np.empty(1), np.empty(1, dtype=np.int64), np.empty((1, n))
+        info, finfo = np.zeros(8, dtype=np.int64), np.zeros(2)
+        x0a = np.asarray(x0, dtype=float)
+        args = (cm._kern_for(False, False), x0a, p, te_, ut, uv, rt, at, hm, hf, ms, m, term,
+                dirs, act, False, ox, oy, et, ek, ex, info, finfo)
+        fn = integrators.entry("integrate", args)
+        kernel = lambda: fn(*args)
+    rows = {"simulate": [], "integrator_call": []}
+    for _ in range(15):
+        t0 = time.perf_counter()
+        for _ in range(50):
+            sim()
+        rows["simulate"].append((time.perf_counter() - t0) / 50 * 1e6)
+        if kernel is not None:
+            t0 = time.perf_counter()
+            for _ in range(50):
+                kernel()
+            rows["integrator_call"].append((time.perf_counter() - t0) / 50 * 1e6)
+    out[f"{rtol:g}"] = {k: (min(v), statistics.median(v)) for k, v in rows.items() if v}
+    out[f"{rtol:g}"]["n_rhs"] = r.n_rhs
+print("JSON", out)
+'''
+
+
+def _env(cache: Path, tree: Path | None = None) -> dict:
+    env = dict(os.environ)
+    env["BONDLEG_CACHE_DIR"] = str(cache)
+    src = str(tree or ROOT)
+    env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")])
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    return env
+
+
+def _run(cmd, env, cwd=None) -> tuple:
+    """(wall seconds, the JSON the script printed or None)."""
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, cwd=cwd or ROOT, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"{cmd[:3]} failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
+    data = None
+    for line in proc.stdout.splitlines():
+        if line.startswith("JSON "):
+            import ast
+
+            data = ast.literal_eval(line[5:])
+    return wall, data
+
+
+def _fresh_cache(base: Path, integrators_from: Path | None) -> Path:
+    d = Path(tempfile.mkdtemp(prefix="bondleg-bench-", dir=base))
+    if integrators_from is not None:
+        shutil.copytree(integrators_from / "integrators", d / "integrators",
+                        copy_function=shutil.copy2)
+    return d
+
+
+def _export_tree(rev: str, base: Path) -> Path:
+    dst = Path(tempfile.mkdtemp(prefix="bondleg-rev-", dir=base))
+    arch = subprocess.run(["git", "archive", rev], cwd=ROOT, capture_output=True, check=True)
+    subprocess.run(["tar", "-x", "-C", str(dst)], input=arch.stdout, check=True)
+    return dst
+
+
+def _cc_build(model: str, base: Path) -> float:
+    """Wall time of exporting the model's C and building it (a process, like the others)."""
+    code = (
+        "import shutil, subprocess, sys, time\n"
+        "from codegen import export_c\n"
+        + ("from bondleg.leg import leg_system as get\n" if model == "linkage-leg" else
+           "exec(open(sys.argv[1]).read().split('system = derive(g)')[0] + 'system = derive(g)')\n"
+           "get = lambda: system\n")
+        + "t0 = time.perf_counter()\n"
+        "files = export_c(get(), sys.argv[2], name='m')\n"
+        "t1 = time.perf_counter()\n"
+        "cc = shutil.which('gcc') or shutil.which('cc')\n"
+        "subprocess.run([cc, '-O2', '-shared', '-fPIC', '-o', sys.argv[2] + '/libm.so', "
+        "str(files['source']), '-lm'], check=True)\n"
+        "print('JSON', {'export': t1 - t0, 'cc': time.perf_counter() - t1})\n")
+    out = Path(tempfile.mkdtemp(prefix="bondleg-cc-", dir=base))
+    script = out / "fourbar.py"
+    script.write_text(FOURBAR)
+    cache = _fresh_cache(base, None)
+    _, data = _run([sys.executable, "-c", code, str(script), str(out)], _env(cache))
+    return data["cc"]
+
+
+def bench(rounds: int = 3, baseline_rev: str | None = None, workdir: Path | None = None) -> dict:
+    base = Path(tempfile.mkdtemp(prefix="bondleg-bench-", dir=workdir))
+    res: dict = {"rounds": rounds, "baseline_rev": baseline_rev}
+    try:
+        py = sys.executable
+        # integrators, once per installation
+        integ = _fresh_cache(base, None)
+        wall, _ = _run([py, "-m", "bondleg.cli", "warmup", "--no-models"], _env(integ))
+        res["integrators_once_s"] = wall
+        floor = [_run([py, "-c", "import numpy"], _env(integ))[0] for _ in range(rounds)]
+        res["python_import_numpy_s"] = statistics.median(floor)
+        old = _export_tree(baseline_rev, base) if baseline_rev else None
+        for name, script in (("fourbar", FOURBAR), ("linkage-leg", LEG_FIRST)):
+            new_w, new_d, old_w, old_d = [], [], [], []
+            for _ in range(rounds):
+                w, d = _run([py, "-c", script], _env(_fresh_cache(base, integ)))
+                new_w.append(w)
+                new_d.append(d)
+                if old is not None:
+                    w, d = _run([py, "-c", script], _env(_fresh_cache(base, None), old))
+                    old_w.append(w)
+                    old_d.append(d)
+            entry = {"new_model_s": statistics.median(new_w), "all_s": new_w,
+                     "parts": new_d[len(new_d) // 2],
+                     "gcc_build_exported_c_s": _cc_build(name, base)}
+            if old is not None:
+                entry.update(baseline_new_model_s=statistics.median(old_w), baseline_all_s=old_w,
+                             baseline_parts=old_d[len(old_d) // 2])
+            res[name] = entry
+        # warm process: bondleg simulate
+        warm = _fresh_cache(base, integ)
+        cmd = [py, "-m", "bondleg.cli", "simulate", "--model", "pendulum", "--t-end", "5",
+               "--out", str(base / "p.csv")]
+        _run(cmd, _env(warm))
+        res["warm_simulate_pendulum_s"] = statistics.median(
+            [_run(cmd, _env(warm))[0] for _ in range(max(rounds, 5))])
+        # warm per simulation, Linkage Leg swing
+        _run([py, "-c", LEG_FIRST], _env(warm))
+        res["leg_swing_us"] = _run([py, "-c", LEG_WARM], _env(warm))[1]
+        if old is not None:
+            oc = _fresh_cache(base, None)
+            _run([py, "-c", LEG_FIRST], _env(oc, old))
+            res["baseline_leg_swing_us"] = _run([py, "-c", LEG_WARM], _env(oc, old))[1]
+    finally:
+        shutil.rmtree(base, ignore_errors=True)
+    return res
+
+
+def format_table(r) -> str:
+    lines = [f"{'measurement (whole processes, median)':58s} {'value':>9s}  baseline"]
+    lines.append(f"{'integrators compiled once per installation':58s} "
+                 f"{r['integrators_once_s']:8.1f} s")
+    label = 'python -c "import numpy"'
+    lines.append(f"{label:58s} {r['python_import_numpy_s']:8.2f} s")
+    targets = {"fourbar": 3.0, "linkage-leg": 5.0}
+    for name in ("fourbar", "linkage-leg"):
+        e = r[name]
+        base = (f"  old code {e['baseline_new_model_s']:.1f} s "
+                f"({e['baseline_new_model_s'] / e['new_model_s']:.1f}x)"
+                if "baseline_new_model_s" in e else "")
+        lines.append(f"{'new ' + name + ', nothing to first result (target < %g s)' % targets[name]:58s} "
+                     f"{e['new_model_s']:8.2f} s{base}; gcc builds its C in "
+                     f"{e['gcc_build_exported_c_s']:.2f} s")
+        p = e["parts"]
+        lines.append(f"    import {p['import']:.2f}, derive {p['derive']:.2f}, compile_model "
+                     f"{p['compile_model']:.2f}, first simulate {p['first_simulate']:.2f} s")
+    lines.append(f"{'warm bondleg simulate --model pendulum (target < 1 s)':58s} "
+                 f"{r['warm_simulate_pendulum_s']:8.2f} s")
+    for tol, e in r["leg_swing_us"].items():
+        old = r.get("baseline_leg_swing_us", {}).get(tol)
+        sim = e["simulate"][0]
+        ratio = f"  old code {old['simulate'][0]:.0f} us ({sim / old['simulate'][0]:.2f}x)" \
+            if old else ""
+        lines.append(f"{'Linkage Leg swing, simulate(), rtol ' + tol + ' (min)':58s} "
+                     f"{sim:8.0f} us{ratio}")
+        if "integrator_call" in e:
+            ic = e["integrator_call"][0]
+            lines.append(f"{'    the integrator call alone; wrapper overhead':58s} {ic:8.0f} us"
+                         f"  {sim / ic:.2f}x")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.bench_compile",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--baseline-rev", default=None,
+                    help="a git revision to run the same scripts on (e.g. the code before "
+                    "the integrators were compiled once)")
+    ap.add_argument("--out", default="results/bench_compile.json")
+    ap.add_argument("--update-committed", action="store_true",
+                    help="also rewrite the committed benchmarks/compile_results.json")
+    args = ap.parse_args(argv)
+    r = bench(args.rounds, args.baseline_rev)
+    from .run import _machine
+
+    r["machine"] = _machine()
+    r["date"] = time.strftime("%Y-%m-%d")
+    text = json.dumps(r, indent=1) + "\n"
+    outs = [Path(args.out)] + ([HERE / "compile_results.json"] if args.update_committed else [])
+    for out in outs:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
+    print(format_table(r))
+    print(f"results -> {', '.join(map(str, outs))}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
