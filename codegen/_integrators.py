@@ -53,6 +53,7 @@ Status codes (``info[0]``), mapped to messages by :data:`codegen.model.MESSAGES`
 """
 
 import math
+import types
 
 import numpy as np
 
@@ -552,13 +553,17 @@ def integrate(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps
     iwork = np.zeros(n_ev + 2 * n + 1, dtype=np.int64)
     rwork = np.zeros(4)
     u = np.zeros(max(uv.shape[1], 1))
-    integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
-                   ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k, ev_x, info, finfo,
-                   work, mwork, cwork, cvec, ework, iwork, rwork, u)
+    if n >= VEC_MIN_STATES:
+        integrate_core_vec(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
+                           method, ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k,
+                           ev_x, info, finfo, work, mwork, cwork, cvec, ework, iwork, rwork, u)
+    else:
+        integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps,
+                       method, ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k, ev_x,
+                       info, finfo, work, mwork, cwork, cvec, ework, iwork, rwork, u)
 
 
-@leaf_kernel
-def integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
+def _integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_steps, method,
                    ev_term, ev_dir, ev_act, want_y, out_x, out_y, ev_t, ev_k, ev_x, info, finfo,
                    work, mwork, cwork, cvec, ework, iwork, rwork, u):
     """The integrator of :func:`integrate` on caller-provided work arrays (no allocation)."""
@@ -1136,6 +1141,24 @@ def integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max_
     info[I_NJAC] = njac
     finfo[0] = t
     finfo[1] = h_abs
+
+
+def _renamed(fn, name):
+    """``fn`` under another name (numba caches a function by its name: two builds, two files)."""
+    g = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    g.__qualname__ = name
+    g.__doc__ = fn.__doc__
+    return g
+
+
+# Two builds of one integrator: the loops over the states run scalar (compiled without the
+# loop vectorizer, which codegen.integrators arranges) for small n, vectorised for larger n.
+# Measured (Dormand-Prince, whole simulations): the double pendulum (n = 4) 0.245 ms scalar
+# against 0.33-0.44 ms vectorised (runtime alias checks, a vector body that never runs); the
+# Linkage Leg swing (n = 13) 23-75 us vectorised against 29-84 us scalar.
+VEC_MIN_STATES = 8
+integrate_core = leaf_kernel(_renamed(_integrate_core, "integrate_core"))
+integrate_core_vec = leaf_kernel(_renamed(_integrate_core, "integrate_core_vec"))
 
 
 @parallel_kernel

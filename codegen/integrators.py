@@ -145,12 +145,31 @@ def entry(name: str, args: tuple):
         _say_compiling(name, _STATE["path"])
 
     def build():
+        if name in ("integrate", "integrate_batch") and not is_cached(name):
+            # the vectorised build for larger n first, with LLVM's loop vectorizer on
+            # (see _integrators.VEC_MIN_STATES); the call below then links it
+            mod.integrate_core_vec.compile(_core_signature(name, args))
         with no_loop_vectorize():
             return disp.compile(sig)
 
     cache.guard_numba(build, _STATE["path"], f"the integrator `{name}`", disp.py_func)
     READY[name] = disp
     return disp
+
+
+def _core_signature(name: str, args: tuple) -> tuple:
+    """numba types of integrate_core's arguments for a call of ``name`` with ``args``."""
+    import numba
+    import numpy as np
+
+    args = list(args)
+    if name == "integrate_batch":  # one run's rows
+        for i in (1, 2, 16, 17, 18, 19, 20, 21, 22):
+            args[i] = args[i][0]
+    work = (np.empty((1, 1)), np.empty((1, 1, 1)), np.empty((1, 1), dtype=np.complex128),
+            np.empty(1, dtype=np.complex128), np.empty((1, 1)), np.empty(1, dtype=np.int64),
+            np.empty(1), np.empty(1))
+    return tuple(numba.typeof(a) for a in (*args, *work))
 
 
 def warmup(entries=ENTRY_POINTS, log=None) -> dict:

@@ -228,6 +228,9 @@ class CompiledModel:
         self._derived_code = {}  # name -> compiled code object of its default expression
         self._c_rhs = None
         self._cfuncs = {}  # "rhs_c" / "outputs_c" / "events_c" -> numba cfunc
+        self._event_defaults = {}  # events None (True) / False -> (terminal, direction, active)
+        self._u_none = None  # the input table of u = None
+        self._no_events = None  # the `active` array of events=False
         # [rhs, outputs, events, autonomous]: C addresses of the kernels (0: not compiled yet)
         self._kern = np.zeros(4, dtype=np.int64)
         self._kern[3] = int(bool(spec["autonomous"]))
@@ -380,7 +383,9 @@ class CompiledModel:
         """``u`` as (times, values): None (zeros), a vector (constant), or a (times, values) pair."""
         nu = self.n_inputs
         if u is None:
-            return np.zeros(1), np.zeros((1, nu))
+            if self._u_none is None:  # shared between calls (read only by the integrators)
+                self._u_none = (np.zeros(1), np.zeros((1, nu)))
+            return self._u_none
         if isinstance(u, tuple) and len(u) == 2:
             ut = np.ascontiguousarray(u[0], dtype=np.float64)
             uv = np.ascontiguousarray(u[1], dtype=np.float64)
@@ -409,6 +414,11 @@ class CompiledModel:
         return np.zeros(1), row[None, :].copy()
 
     def _events(self, events):
+        if events is None or events is False:
+            # the compile-time settings, all on or all off: read-only arrays made once
+            got = self._event_defaults.get(events is None)
+            if got is not None:
+                return got
         ne = len(self.event_names)
         term = np.array(self.spec["event_terminal"], dtype=np.int64).reshape(ne)
         dirs = np.array(self.spec["event_direction"], dtype=np.int64).reshape(ne)
@@ -442,8 +452,14 @@ class CompiledModel:
                             f"event `{name}`: `direction` is {opts['direction']!r}; use -1, 0, +1")
                     dirs[k] = int(opts["direction"])
                 act[k] = int(bool(opts.get("active", True)))
-        return (np.ascontiguousarray(term), np.ascontiguousarray(dirs),
-                np.ascontiguousarray(act))
+        out = (np.ascontiguousarray(term), np.ascontiguousarray(dirs), np.ascontiguousarray(act))
+        if events is None or events is False:
+            # shared between calls: the integrators only read them (and must get writeable
+            # arrays: numba types a read-only array differently, which would compile again)
+            self._event_defaults[events is None] = out
+            if events is False:
+                self._no_events = out[2]
+        return out
 
     def _t_eval(self, t_eval):
         te = np.ascontiguousarray(t_eval, dtype=np.float64)
@@ -607,7 +623,8 @@ class CompiledModel:
         info = np.zeros(_N_INFO, dtype=np.int64)
         finfo = np.zeros(2)
         want_y = bool(outputs) and self.n_outputs > 0
-        args = (self._kern_for(want_y, bool(act.any())), x0, pv, te, ut, uv, rtol, atol, h_max,
+        args = (self._kern_for(want_y, act is not self._no_events and bool(act.any())), x0, pv,
+                te, ut, uv, rtol, atol, h_max,
                 h_first, max_steps, m, term, dirs, act, want_y, out_x, out_y, ev_t, ev_k, ev_x,
                 info, finfo)
         (_READY.get("integrate") or integrators.entry("integrate", args))(*args)
@@ -619,6 +636,10 @@ class CompiledModel:
         if n_events > max_events:
             warnings.warn(f"{n_events} events occurred; only the first {max_events} are "
                           "recorded (raise `max_events`)", stacklevel=4)
+        if k == 0:  # the common case: no event, no masks
+            n = ev_x.shape[1]
+            return ({name: np.empty(0) for name in self.event_names},
+                    {name: np.empty((0, n)) for name in self.event_names})
         td, xd = {}, {}
         for j, name in enumerate(self.event_names):
             sel = ev_k[:k] == j
@@ -627,7 +648,7 @@ class CompiledModel:
         return td, xd
 
     def _result(self, te, out_x, out_y, ev_t, ev_k, ev_x, info, finfo, max_events):
-        status, detail, nrhs, nsteps, nout, nev, nrej, njac = (int(v) for v in info[:8])
+        status, detail, nrhs, nsteps, nout, nev, nrej, njac = info[:8].tolist()
         td, xd = self._event_dicts(ev_t, ev_k, ev_x, nev, max_events)
         # out_x and out_y are this call's own buffers: keep them whole when they are full
         full = nout == out_x.shape[0]
@@ -696,7 +717,8 @@ class CompiledModel:
         info = np.zeros((B, _N_INFO), dtype=np.int64)
         finfo = np.zeros((B, 2))
         want_y = bool(outputs) and self.n_outputs > 0
-        args = (self._kern_for(want_y, bool(act.any())), X0, P, te, ut, uv, rtol, atol, h_max,
+        args = (self._kern_for(want_y, act is not self._no_events and bool(act.any())), X0, P,
+                te, ut, uv, rtol, atol, h_max,
                 h_first, max_steps, m, term, dirs, act, want_y, out_x, out_y, ev_t, ev_k, ev_x,
                 info, finfo)
         (_READY.get("integrate_batch") or integrators.entry("integrate_batch", args))(*args)

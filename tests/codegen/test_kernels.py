@@ -161,3 +161,18 @@ def test_codegen_imports_without_numba(run_python):
             "codegen.c_export, codegen.errors\n"
             "assert 'numba' not in sys.modules, 'numba imported'\n")
     run_python(code)
+
+
+def test_import_and_cached_load_without_sympy_or_matplotlib(compiled, run_python):
+    """`import codegen` imports neither; loading a cached model and simulating adds numba only."""
+    model = compiled("msd")
+    model.simulate([1.0, 0.0], [0.0, 0.5])
+    code = ("import sys\n"
+            "import codegen\n"
+            "heavy = ('sympy', 'matplotlib', 'numba', 'scipy')\n"
+            "assert not [m for m in heavy if m in sys.modules], sys.modules.keys()\n"
+            f"m = codegen.load_cached({model.key!r})\n"
+            "r = m.simulate([1.0, 0.0], [0.0, 0.5])\n"
+            "print(r.status, 'sympy' in sys.modules, 'matplotlib' in sys.modules, "
+            "'numba' in sys.modules, m.cache_hit)\n")
+    assert run_python(code).split() == ["0", "False", "False", "True", "True"]
