@@ -37,8 +37,11 @@ __all__ = ["module", "entry", "is_cached", "warmup", "source", "ENTRY_POINTS",
 
 ENTRY_POINTS = ("integrate", "integrate_batch", "rhs_many", "outputs_many")
 
-#: Rough one-time compile cost of each entry point on 2 cores (s), for the first-run message.
-COMPILE_SECONDS = {"integrate": 25, "integrate_batch": 35, "rhs_many": 2, "outputs_many": 2}
+#: Rough one-time compile cost of each entry point on 2 cores, for the first-run message
+#: (measured 2026-12-15: integrate 30-56 s, integrate_batch 35-60 s, the others 0.5-2 s,
+#: the range being the load of the machine).
+COMPILE_SECONDS = {"integrate": "30-60 s", "integrate_batch": "30-60 s", "rhs_many": "1-2 s",
+                   "outputs_many": "1-2 s"}
 
 _SOURCE_FILE = Path(__file__).with_name("_integrators.py")
 _STATE: dict = {}  # "module", "path", "source"
@@ -112,8 +115,10 @@ def _say_compiling(name: str, path: Path) -> None:
     what = {"integrate": "the integrators (Dormand-Prince 5(4), Rosenbrock 2(3), Radau IIA 5)",
             "integrate_batch": "the parallel batch integrator",
             "rhs_many": "the rhs evaluator", "outputs_many": "the outputs evaluator"}[name]
+    if _STATE.get("quiet"):
+        return
     print(f"bondleg: compiling {what} once for this installation, about "
-          f"{COMPILE_SECONDS[name]} s on 2 cores (cached in {path.parent}; `bondleg warmup` "
+          f"{COMPILE_SECONDS[name]} on 2 cores (cached in {path.parent}; `bondleg warmup` "
           "does this ahead of time)", file=sys.stderr, flush=True)
 
 
@@ -200,8 +205,14 @@ def warmup(entries=ENTRY_POINTS, log=None) -> dict:
     }
     for name in entries:
         cached = is_cached(name)
+        if log is not None and not cached:
+            log(f"{name}: compiling, about {COMPILE_SECONDS[name]} on 2 cores ...")
         t0 = time.perf_counter()
-        runs[name]()
+        _STATE["quiet"] = log is not None  # the log says it instead
+        try:
+            runs[name]()
+        finally:
+            _STATE["quiet"] = False
         times[name] = time.perf_counter() - t0
         if log is not None:
             log(f"{name}: {'loaded from the cache' if cached else 'compiled'} in "
