@@ -116,6 +116,8 @@ for rtol, atol in ((3e-4, 1e-6), (1e-8, 1e-10)):
     r = sim()
     assert r.status == 0, r.message
     kernel = None
+    import codegen
+    print("JSON-TREE", codegen.__file__)
     if hasattr(cm, "_kern_for"):
         from codegen import integrators
         (te_, ut, uv, term, dirs, act, rt, at, m, ms, hm, hf) = cm._prepare(
@@ -147,6 +149,7 @@ print("JSON", out)
 
 
 def _env(cache: Path, tree: Path | None = None) -> dict:
+    """Environment of a benchmark process: its cache, the code tree first on the path."""
     env = dict(os.environ)
     env["BONDLEG_CACHE_DIR"] = str(cache)
     src = str(tree or ROOT)
@@ -156,7 +159,11 @@ def _env(cache: Path, tree: Path | None = None) -> dict:
 
 
 def _run(cmd, env, cwd=None) -> tuple:
-    """(wall seconds, the JSON the script printed or None)."""
+    """(wall seconds, the JSON the script printed or None).
+
+    The process runs in ``cwd`` (default this checkout): with ``python -c`` the working
+    directory comes first on the import path, so a baseline tree must be its ``cwd``.
+    """
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, env=env, cwd=cwd or ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0
@@ -228,7 +235,7 @@ def bench(rounds: int = 3, baseline_rev: str | None = None, workdir: Path | None
                 new_w.append(w)
                 new_d.append(d)
                 if old is not None:
-                    w, d = _run([py, "-c", script], _env(_fresh_cache(base, None), old))
+                    w, d = _run([py, "-c", script], _env(_fresh_cache(base, None), old), cwd=old)
                     old_w.append(w)
                     old_d.append(d)
             entry = {"new_model_s": statistics.median(new_w), "all_s": new_w,
@@ -250,8 +257,8 @@ def bench(rounds: int = 3, baseline_rev: str | None = None, workdir: Path | None
         res["leg_swing_us"] = _run([py, "-c", LEG_WARM], _env(warm))[1]
         if old is not None:
             oc = _fresh_cache(base, None)
-            _run([py, "-c", LEG_FIRST], _env(oc, old))
-            res["baseline_leg_swing_us"] = _run([py, "-c", LEG_WARM], _env(oc, old))[1]
+            _run([py, "-c", LEG_FIRST], _env(oc, old), cwd=old)
+            res["baseline_leg_swing_us"] = _run([py, "-c", LEG_WARM], _env(oc, old), cwd=old)[1]
     finally:
         shutil.rmtree(base, ignore_errors=True)
     return res
