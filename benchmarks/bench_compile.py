@@ -116,8 +116,6 @@ for rtol, atol in ((3e-4, 1e-6), (1e-8, 1e-10)):
     r = sim()
     assert r.status == 0, r.message
     kernel = None
-    import codegen
-    print("JSON-TREE", codegen.__file__)
     if hasattr(cm, "_kern_for"):
         from codegen import integrators
         (te_, ut, uv, term, dirs, act, rt, at, m, ms, hm, hf) = cm._prepare(

@@ -31,9 +31,8 @@ def run(args) -> int:
     print(f"kernel cache: {cache.cache_dir()}")
     integrators.warmup(log=lambda line: print(f"  integrators, {line}", flush=True))
     if not args.no_models:
-        from codegen import compile_model
-
         from bondleg.models import get_model, list_models
+        from codegen import compile_model
 
         for name, _ in list_models():
             t1 = time.perf_counter()
