@@ -12,6 +12,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
+	$(VENV)/bin/bondleg warmup
 	touch $(STAMP)
 
 test: $(STAMP)
@@ -23,10 +24,13 @@ test-slow: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/bondleg demo
 
+# results go to results/ (untracked); `--update-committed` rewrites the committed ones
 bench: $(STAMP)
 	$(PY) -m benchmarks.run
 	$(PY) -m benchmarks.bench_sweep
 	$(PY) -m benchmarks.bench_fmu
+	$(PY) -m benchmarks.bench_stiff
+	$(PY) -m benchmarks.bench_compile
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bondleg bondgraph codegen leg_models reduction tests benchmarks

@@ -6,40 +6,65 @@ Data flow::
     assign_causality(FrozenGraph)          -> Causality
     derive_equations(FrozenGraph, Causality) -> DerivedSystem   # M(x, p) xdot = F(x, u, p, t)
 
-The names below are imported on first use, so ``import bondgraph.errors`` or
-``import bondgraph.model`` does not import sympy.
+The names are imported on first use, so ``bondgraph.errors`` and ``bondgraph.model``
+(a model's description) load without sympy.
 """
 
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 
 _WHERE = {
     "Causality": "causality", "assign_causality": "causality",
     "derive": "derive", "derive_equations": "derive",
-    "GY": "elements", "MGY": "elements", "MTF": "elements", "TF": "elements", "C": "elements",
-    "I": "elements", "One": "elements", "OneJunction": "elements", "R": "elements",
-    "Se": "elements", "Sf": "elements", "Zero": "elements", "ZeroJunction": "elements",
-    "AmbiguousCausality": "errors", "BondGraphError": "errors", "CausalityConflict": "errors",
-    "CausalityError": "errors", "DerivationError": "errors", "ModelError": "errors",
-    "ValidationError": "errors",
-    "BondGraph": "graph", "FrozenGraph": "graph", "T": "graph", "sanitize": "graph",
+    **{n: "elements" for n in ("GY", "MGY", "MTF", "TF", "C", "I", "One", "OneJunction", "R",
+                               "Se", "Sf", "Zero", "ZeroJunction")},
+    **{n: "errors" for n in ("AmbiguousCausality", "BondGraphError", "CausalityConflict",
+                             "CausalityError", "DerivationError", "ModelError",
+                             "ValidationError")},
+    **{n: "graph" for n in ("BondGraph", "FrozenGraph", "T", "sanitize")},
     "DerivedSystem": "system", "StateInfo": "system",
-    "ModelSpec": "model", "ParameterSet": "model", "Phase": "model", "PhaseSequence": "model",
-    "Transition": "model", "EventDef": "model", "Bound": "model",
+    **{n: "model" for n in ("ModelSpec", "ParameterSet", "Phase", "PhaseSequence", "Transition",
+                            "EventDef", "Bound")},
 }
 
-__all__ = sorted(_WHERE)
+__all__ = [
+    "BondGraph", "FrozenGraph", "T", "sanitize",
+    "Se", "Sf", "C", "I", "R", "TF", "GY", "MTF", "MGY", "Zero", "One", "ZeroJunction", "OneJunction",
+    "Causality", "assign_causality", "derive_equations", "derive", "DerivedSystem", "StateInfo",
+    "BondGraphError", "ModelError", "ValidationError", "CausalityError", "CausalityConflict",
+    "AmbiguousCausality", "DerivationError",
+    "ModelSpec", "ParameterSet", "Phase", "PhaseSequence", "Transition", "EventDef", "Bound",
+]
 
 
 def __getattr__(name):
-    mod = _WHERE.get(name)
-    if mod is None:
+    # names are imported on first use (PEP 562), so that `bondgraph.errors` (used by
+    # codegen on the sympy-free path of a cached model) does not import sympy
+    where = _WHERE.get(name)
+    if where is None:
         raise AttributeError(f"module 'bondgraph' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    value = getattr(importlib.import_module(f".{where}", __name__), name)
     globals()[name] = value
     return value
 
 
 def __dir__():
-    return __all__
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """Keeps the function ``derive`` as ``bondgraph.derive`` when the submodule of that name loads.
+
+    (Python's import system sets a package attribute to every submodule it loads.)
+    """
+
+    def __setattr__(self, name, value):
+        if name == "derive" and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
