@@ -299,6 +299,8 @@ def derive_equations(
             dep.add_edge(s_, v)  # s_ must be known before v
     value: dict = {}
     loops = []
+    indicators = []  # (elements, det / scale) of every loop whose matrix moves
+    moving = set(state_syms) | {T} | set(fg.inputs) | {pr[0] for pr in fg.probes}
     cond = nx.condensation(dep)
     for c in nx.topological_sort(cond):
         members = cond.nodes[c]["members"]
@@ -307,8 +309,11 @@ def derive_equations(
             if not dep.has_edge(v, v):
                 value[v] = sp.sympify(rules[v].expr, strict=True).xreplace(value)
                 continue
-        value.update(_solve_loop(members, rules, dep, value, els, fg))
+        solved, indicator = _solve_loop(members, rules, dep, value, els, fg, moving)
+        value.update(solved)
         loops.append(tuple(sorted(str(m) for m in members)))
+        if indicator is not None:
+            indicators.append(indicator)
 
     # ---- derivative causality: d/dt of the kinematic maps -------------------------------------
     Dsub = {}
@@ -408,9 +413,22 @@ def derive_equations(
         bonds=bonds,
         dependent=tuple(els[i].name for i in causality.derivative),
         loops=tuple(loops),
+        singularities=tuple(
+            (f"singular_{k}", expr, _loop_description(elems))
+            for k, (elems, expr) in enumerate(indicators)),
         param_default_exprs=default_exprs,
         param_units={p.symbol.name: p.unit for p in fg.params if p.unit},
     )
+
+
+def _loop_description(labels) -> str:
+    """``the closed loop through foot, tendon, thigh, tibia``: its submodels, else elements."""
+    names = [lab.split(" ", 1)[1].strip("'") for lab in labels]
+    spaces = sorted({n.split(".", 1)[0] for n in names if "." in n})
+    if spaces:
+        return f"the closed loop through {', '.join(spaces)}"
+    shown = ", ".join(names[:4]) + (f" and {len(names) - 4} more" if len(names) > 4 else "")
+    return f"the closed loop through {shown}"
 
 
 def _param_defaults(fg: FrozenGraph):
@@ -454,7 +472,7 @@ def _param_defaults(fg: FrozenGraph):
     }
 
 
-def _solve_loop(members, rules, dep, value, els, fg):
+def _solve_loop(members, rules, dep, value, els, fg, moving=frozenset()):
     """Tear and solve one algebraic loop (a strongly connected set of bond variables)."""
     members = set(members)
     sub = dep.subgraph(members).copy()
@@ -517,7 +535,15 @@ def _solve_loop(members, rules, dep, value, els, fg):
     xcache = Memo()
     for v in members:
         out[v] = solmap[v] if v in solmap else memo_xreplace(local[v], solmap, xcache)
-    return out
+    indicator = None
+    if det.free_symbols & moving:
+        # det(A) scaled by the product of A's row lengths (Hadamard: |det| <= that), so
+        # the indicator lies in [-1, 1] whatever the units; it crosses 0 exactly where the
+        # loop loses rank (a singular configuration of the closed chain)
+        rows = [sp.sqrt(sum(A[i, j] ** 2 for j in range(n_t))) for i in range(n_t)]
+        indicator = (tuple(elems), det / sp.Mul(*rows))
+    return out, indicator
+
 
 
 def derive(graph, *, states=None, dependent=None, simplify: bool = False) -> DerivedSystem:

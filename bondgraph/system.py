@@ -90,6 +90,12 @@ class DerivedSystem:
         Storage elements in derivative causality.
     loops : tuple of tuple of str
         Algebraic loops found (the tear variables of each, by name).
+    singularities : tuple of (str, sympy.Expr, str)
+        One per algebraic loop whose matrix depends on the states: a name, the
+        loop's determinant scaled into [-1, 1] (by the product of its rows'
+        lengths), and a description. It is zero exactly where the loop loses
+        rank, a singular configuration of a closed chain (a four-bar folding
+        flat); compiled models stop there with a status that says so.
     """
 
     name: str
@@ -106,6 +112,7 @@ class DerivedSystem:
     bonds: tuple = ()
     dependent: tuple = ()
     loops: tuple = ()
+    singularities: tuple = ()
     param_default_exprs: dict = field(default_factory=dict)
     param_units: dict = field(default_factory=dict)
 

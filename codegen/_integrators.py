@@ -605,6 +605,8 @@ def _integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max
     piv_c = iwork[n_ev + n:n_ev + 2 * n]
     hint = iwork[n_ev + 2 * n:n_ev + 2 * n + 1]
     hint[0] = 0
+    n_knots = ut.shape[0] if uv.shape[1] > 0 else 0
+    knot = 0
     for j in range(u.shape[0]):
         u[j] = 0.0
     # Rosenbrock / Radau work
@@ -781,6 +783,13 @@ def _integrate_core(kern, x0, p, t_eval, ut, uv, rtol, atol, h_max, h_first, max
                 t_new = t + h_abs
                 if t_new > tf:
                     t_new = tf
+                # a step ends at the next knot of a piecewise-linear input table: u has a
+                # kink there, which a step across would smear (its error estimate misses it)
+                if n_knots > 1:
+                    while knot < n_knots and ut[knot] <= t + 4.0 * EPS * max(abs(t), 1.0):
+                        knot += 1
+                    if knot < n_knots and t_new > ut[knot]:
+                        t_new = ut[knot]
                 h = t_new - t
                 h_abs = abs(h)
                 st = 0

@@ -54,6 +54,23 @@ def normalize_events(system, events):
         On an unparsable expression, an unknown name, a bad direction or a
         duplicate event name.
     """
+    result = _normalize_user_events(system, events)
+    # every closed chain's singularity indicator, a terminal event in both directions: a run
+    # stops where the loop loses rank instead of stepping through it (or across it, onto
+    # another assembly branch) without a word
+    taken = {e.name for e in result}
+    for name, expr, _doc in getattr(system, "singularities", ()):
+        if name not in taken:
+            result.append(EventSpec(name, as_expr(expr, f"singularity {name}"), True, 0))
+    return result
+
+
+def singularity_docs(system) -> dict:
+    """``{event name: what lost rank}`` of a system's singularity events."""
+    return {name: doc for name, _expr, doc in getattr(system, "singularities", ())}
+
+
+def _normalize_user_events(system, events):
     if not events:
         return []
     if isinstance(events, dict):
@@ -251,6 +268,7 @@ def generate_module(system, events, key: str) -> str:
         "input_names": list(system.input_names),
         "output_names": list(system.outputs),
         "event_names": [e.name for e in events],
+        "singularity_events": singularity_docs(system),
         "event_terminal": [bool(e.terminal) for e in events],
         "event_direction": [int(e.direction) for e in events],
         "param_defaults": [

@@ -42,6 +42,7 @@ MESSAGES = {
     -2: "Step size collapsed: the required step is below 10 ulp of t.",
     -3: "Too many steps: `max_steps` reached.",
     -4: "Non-finite state or derivative",
+    -6: "Singular configuration",
 }
 
 #: Method name -> integer code of the compiled integrator.
@@ -217,6 +218,11 @@ class CompiledModel:
         self.input_names = tuple(spec["input_names"])
         self.output_names = tuple(spec["output_names"])
         self.event_names = tuple(spec["event_names"])
+        # the closed chains' singularity events (always on): index -> what loses rank there
+        sing = spec.get("singularity_events", {})
+        self._singular = {self.event_names.index(k): v for k, v in sing.items()
+                          if k in self.event_names}
+        self.user_event_names = tuple(n for n in self.event_names if n not in sing)
         self.n_states = len(self.state_names)
         self.n_params = len(self.param_names)
         self.n_inputs = len(self.input_names)
@@ -452,12 +458,17 @@ class CompiledModel:
                             f"event `{name}`: `direction` is {opts['direction']!r}; use -1, 0, +1")
                     dirs[k] = int(opts["direction"])
                 act[k] = int(bool(opts.get("active", True)))
+        named = set(events) if isinstance(events, dict) else set()
+        for k in self._singular:  # a closed chain's singularity is watched unless named off
+            if self.event_names[k] not in named:
+                act[k] = 1
+                term[k] = 1
         out = (np.ascontiguousarray(term), np.ascontiguousarray(dirs), np.ascontiguousarray(act))
         if events is None or events is False:
             # shared between calls: the integrators only read them (and must get writeable
             # arrays: numba types a read-only array differently, which would compile again)
             self._event_defaults[events is None] = out
-            if events is False:
+            if events is False and not out[2].any():  # nothing to watch: no events kernel
                 self._no_events = out[2]
         return out
 
@@ -638,24 +649,43 @@ class CompiledModel:
                           "recorded (raise `max_events`)", stacklevel=4)
         if k == 0:  # the common case: no event, no masks
             n = ev_x.shape[1]
-            return ({name: np.empty(0) for name in self.event_names},
-                    {name: np.empty((0, n)) for name in self.event_names})
+            return ({name: np.empty(0) for name in self.user_event_names},
+                    {name: np.empty((0, n)) for name in self.user_event_names})
         td, xd = {}, {}
         for j, name in enumerate(self.event_names):
+            if j in self._singular:
+                continue  # reported by the status, not as an event of the model
             sel = ev_k[:k] == j
             td[name] = ev_t[:k][sel].copy()
             xd[name] = ev_x[:k][sel].copy()
         return td, xd
 
+    def _singular_stop(self, status, ev_k, nev, max_events, t_reached):
+        """``(-6, message)`` when a closed chain's singularity event ended the run, else None."""
+        if status != 1 or not self._singular or nev < 1 or nev > max_events:
+            return None
+        k = int(ev_k[nev - 1])
+        if k not in self._singular:
+            return None
+        return -6, (f"{MESSAGES[-6]}: {self._singular[k]} lost rank at t = {t_reached:.9g} (its "
+                    "determinant crossed zero): the mechanism reached a singular configuration, "
+                    "such as a four-bar folding flat, where the model does not determine its "
+                    "motion; the run stops there")
+
     def _result(self, te, out_x, out_y, ev_t, ev_k, ev_x, info, finfo, max_events):
         status, detail, nrhs, nsteps, nout, nev, nrej, njac = info[:8].tolist()
         td, xd = self._event_dicts(ev_t, ev_k, ev_x, nev, max_events)
+        stop = self._singular_stop(status, ev_k, nev, max_events, float(finfo[0]))
+        message = (_message(status, detail, self.state_names, float(finfo[0])) if stop is None
+                   else stop[1])
+        if stop is not None:
+            status = stop[0]
         # out_x and out_y are this call's own buffers: keep them whole when they are full
         full = nout == out_x.shape[0]
         return SimulationResult(
             t=te[:nout].copy(), x=out_x if full else out_x[:nout].copy(),
             y=None if out_y is None else (out_y if full else out_y[:nout].copy()), status=status,
-            message=_message(status, detail, self.state_names, float(finfo[0])),
+            message=message,
             t_events=td, x_events=xd, n_rhs=nrhs, n_steps=nsteps, n_rejected=nrej, n_jac=njac,
             t_reached=float(finfo[0]), state_names=self.state_names,
             output_names=self.output_names if out_y is not None else (), status_detail=detail)
@@ -727,8 +757,14 @@ class CompiledModel:
             td, xd = self._event_dicts(ev_t[b], ev_k[b], ev_x[b], info[b, 5], max_events)
             tds.append(td)
             xds.append(xd)
-            msgs.append(_message(int(info[b, 0]), int(info[b, 1]), self.state_names,
-                                 float(finfo[b, 0])))
+            stop = self._singular_stop(int(info[b, 0]), ev_k[b], int(info[b, 5]), max_events,
+                                       float(finfo[b, 0]))
+            if stop is not None:
+                info[b, 0] = stop[0]
+                msgs.append(stop[1])
+            else:
+                msgs.append(_message(int(info[b, 0]), int(info[b, 1]), self.state_names,
+                                     float(finfo[b, 0])))
             k = int(info[b, 4])
             out_x[b, k:] = np.nan
             if outputs:

@@ -1,6 +1,7 @@
 /* bondleg: Dormand-Prince 5(4) with events (see bl_dopri5.h). Part of bondleg (MIT licence). */
 #include "bl_dopri5.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -404,6 +405,12 @@ int bl_dp_step(bl_dopri5 *s, double tf)
         }
         t_new = t + s->h_abs;
         if (t_new > tf) t_new = tf;
+        /* a step ends at the next knot of an input table (u has a kink there) */
+        if (s->n_knots > 1) {
+            double tiny = 4.0 * DBL_EPSILON * (fabs(t) > 1.0 ? fabs(t) : 1.0);
+            while (s->knot < s->n_knots && s->knots[s->knot] <= t + tiny) s->knot += 1;
+            if (s->knot < s->n_knots && t_new > s->knots[s->knot]) t_new = s->knots[s->knot];
+        }
         h = t_new - t;
         s->h_abs = fabs(h);
         int st = 0, finite = 1;

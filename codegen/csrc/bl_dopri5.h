@@ -59,6 +59,10 @@ typedef struct bl_dopri5 {
     double h_max;             /* default inf */
     double h_first;           /* 0: scipy's initial step */
     long max_steps;           /* default 1000000 */
+    /* knots of a piecewise-linear input table: steps end at each (optional, caller-owned) */
+    const double *knots;
+    long n_knots;
+    long knot;                /* the next knot, advanced by the stepper */
     int *ev_term, *ev_dir, *ev_act;   /* per event; defaults from the model, all active */
     /* event records (optional, caller-provided) */
     double *ev_t;             /* max_ev */

@@ -496,6 +496,10 @@ int bl_sim_main(const bl_model *m, int argc, char **argv)
     s.p = o.p;
     s.input = bl_table_input;
     s.input_ctx = &table;
+    if (m->n_inputs > 0 && table.n > 1) {  /* steps end at the table's knots, as in numba */
+        s.knots = table.times;
+        s.n_knots = table.n;
+    }
     s.rtol = o.rtol;
     for (int i = 0; i < n; ++i) s.atol[i] = o.atol;
     s.max_steps = o.max_steps;

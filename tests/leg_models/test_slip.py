@@ -12,7 +12,6 @@ Tolerances are stated at each assertion.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 import pytest
@@ -29,18 +28,10 @@ def system():
 
 
 @pytest.fixture(scope="module")
-def model(system, tmp_path_factory):
+def model(system):
     from codegen import EventSpec, compile_model
 
-    old = os.environ.get("BONDLEG_CACHE_DIR")
-    os.environ["BONDLEG_CACHE_DIR"] = str(tmp_path_factory.mktemp("slip_cache"))
-    try:
-        yield compile_model(system, events=[EventSpec(**slip.liftoff_event())])
-    finally:
-        if old is None:
-            os.environ.pop("BONDLEG_CACHE_DIR", None)
-        else:
-            os.environ["BONDLEG_CACHE_DIR"] = old
+    return compile_model(system, events=[EventSpec(**slip.liftoff_event())])
 
 
 def cartesian_rhs(t, s, m, k, L0, g, xt, yt):
