@@ -300,13 +300,95 @@ def _cost_fn(cost):
     raise ReductionError(f"`cost` must be 'sum', 'mean' or a callable f(t, y_ref, y_run); got {cost!r}")
 
 
+@dataclass(frozen=True)
+class _SweepTask:
+    """What every chunk of a sweep shares (sent once per worker)."""
+
+    model: object
+    x0: np.ndarray
+    te: np.ndarray
+    u: object
+    events: object
+    need_y: bool
+    s_idx: np.ndarray
+    o_idx: np.ndarray
+    n_test: int
+    test_names: tuple
+    rtol: float
+    atol: object
+    method: str
+    retry_method: str | None
+    max_steps: int
+    max_step: float | None
+    batch_size: int
+
+
+def _sweep_pass(task: _SweepTask, P: np.ndarray, meth: str):
+    model, te = task.model, task.te
+    n, n_t = P.shape[0], te.size
+    Y = np.full((n, n_t, task.n_test), np.nan)
+    st = np.zeros(n, dtype=np.int64)
+    nout = np.zeros(n, dtype=np.int64)
+    treach = np.zeros(n)
+    msgs = [""] * n
+    for a in range(0, n, task.batch_size):
+        b = min(a + task.batch_size, n)
+        br = model.simulate_batch(task.x0, te, P[a:b], u=task.u, events=task.events,
+                                  outputs=task.need_y, rtol=task.rtol, atol=task.atol,
+                                  method=meth, max_steps=task.max_steps, max_step=task.max_step)
+        parts = []
+        if task.s_idx.size:
+            parts.append(br.x[:, :, task.s_idx])
+        if task.need_y:
+            parts.append(br.y[:, :, task.o_idx])
+        Y[a:b] = np.concatenate(parts, axis=2)
+        st[a:b] = br.status
+        nout[a:b] = br.n_out
+        treach[a:b] = br.t_reached
+        msgs[a:b] = list(br.messages)
+    for j in range(n):
+        k = int(nout[j])
+        if st[j] >= 0 and not np.all(np.isfinite(Y[j, :k])):
+            msgs[j] = (f"non-finite test quantity ({', '.join(task.test_names)}) although the "
+                       f"integrator reported status {int(st[j])}")
+            st[j] = STATUS_NONFINITE_TEST
+    return Y, st, nout, treach, msgs
+
+
+def _sweep_chunk(task: _SweepTask, P: np.ndarray) -> dict:
+    """One chunk of a sweep: every row with `method`, the failures again with `retry_method`."""
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    n = P.shape[0]
+    Y, status, n_out, t_reached, messages = _sweep_pass(task, P, task.method)
+    methods = [task.method] * n
+    retried = np.zeros(n, dtype=bool)
+    n_sims = n
+    failed = np.nonzero(status < 0)[0]
+    rm = task.retry_method
+    if failed.size and rm is not None and rm != task.method:
+        Y2, st2, no2, tr2, m2 = _sweep_pass(task, P[failed], rm)
+        n_sims += failed.size
+        for j, i in enumerate(failed):
+            retried[i] = True
+            first = messages[i]
+            Y[i], status[i], n_out[i], t_reached[i] = Y2[j], st2[j], no2[j], tr2[j]
+            methods[i] = rm
+            if st2[j] >= 0:
+                messages[i] = f"{m2[j]} ({task.method} failed first: {first})"
+            else:
+                messages[i] = f"{task.method}: {first}; {rm}: {m2[j]}"
+    return {"Y": Y, "status": status, "n_out": n_out, "t_reached": t_reached,
+            "retried": retried, "messages": messages, "methods": methods, "n_simulations": n_sims}
+
+
 def run_sweep(model, base_params, x0, t_eval, elements: dict, *, test_states=(), test_outputs=(),
               levels=None, cost="sum", unit: str = "1", scale: float | None = None,
               events=None, u=None, rtol: float = 1e-6, atol=1e-9, method: str = "dopri5",
               retry_method: str | None = "rosenbrock23", batch_size: int | None = None,
               max_steps: int = 1_000_000, max_step: float | None = None,
               progress: Callable[[int, int], None] | None = None,
-              adjust: Callable | None = None) -> SweepResult:
+              adjust: Callable | None = None, executor=None,
+              chunk_size: int | None = None) -> SweepResult:
     """Sweep every subset of candidate elements: zero their parameters, simulate, score.
 
     Parameters
@@ -348,11 +430,18 @@ def run_sweep(model, base_params, x0, t_eval, elements: dict, *, test_states=(),
         Runs per ``simulate_batch`` call (default: all at once, or fewer when
         outputs are needed, keeping each call's output array below ~200 MB).
     progress : callable(done, total), optional
-        Called after every batch call.
+        Called as chunks of runs finish.
     adjust : callable(subset, p) -> None, optional
         Called with each subset (a tuple of element names) and its parameter
         row after zeroing, to set parameters that depend on what was removed
         (e.g. the hip-torque replay scale of a simplified leg); edits `p` in place.
+        It runs in this process, before any run is sent out.
+    executor : reduction.executors.Executor, optional
+        Where the runs are computed (default: in this process, batched, numba
+        threads). Results are bit for bit the same on every executor.
+    chunk_size : int, optional
+        Runs per chunk sent to the executor (default:
+        :func:`reduction.executors.chunk_size_for`; in-process: all at once).
 
     Returns
     -------
@@ -401,61 +490,37 @@ def run_sweep(model, base_params, x0, t_eval, elements: dict, *, test_states=(),
         if need_y:
             batch_size = max(1, int(2e8 // (8 * n_t * max(model.n_outputs, 1))))
     batch_size = max(1, int(batch_size))
-    total = S
-    done = 0
-    n_sims = 0
+    x0 = np.ascontiguousarray(x0, dtype=np.float64)
+    task = _SweepTask(model=model, x0=x0, te=te, u=u, events=events, need_y=need_y, s_idx=s_idx,
+                      o_idx=o_idx, n_test=len(test_names), test_names=test_names, rtol=rtol,
+                      atol=atol, method=method, retry_method=retry_method, max_steps=max_steps,
+                      max_step=max_step, batch_size=batch_size)
+    from .executors import InProcessExecutor, chunk_ranges, chunk_size_for
 
-    def run(rows, meth):
-        nonlocal done, n_sims
-        Y = np.full((len(rows), n_t, len(test_names)), np.nan)
-        st = np.zeros(len(rows), dtype=np.int64)
-        nout = np.zeros(len(rows), dtype=np.int64)
-        treach = np.zeros(len(rows))
-        msgs = [""] * len(rows)
-        for a in range(0, len(rows), batch_size):
-            sel = rows[a:a + batch_size]
-            br = model.simulate_batch(x0, te, P[sel], u=u, events=events, outputs=need_y,
-                                      rtol=rtol, atol=atol, method=meth, max_steps=max_steps,
-                                      max_step=max_step)
-            n_sims += len(sel)
-            parts = []
-            if s_idx.size:
-                parts.append(br.x[:, :, s_idx])
-            if need_y:
-                parts.append(br.y[:, :, o_idx])
-            Y[a:a + len(sel)] = np.concatenate(parts, axis=2)
-            st[a:a + len(sel)] = br.status
-            nout[a:a + len(sel)] = br.n_out
-            treach[a:a + len(sel)] = br.t_reached
-            msgs[a:a + len(sel)] = list(br.messages)
-            done += len(sel)
-            if progress is not None:
-                progress(done, total)
-        for j in range(len(rows)):
-            k = int(nout[j])
-            if st[j] >= 0 and not np.all(np.isfinite(Y[j, :k])):
-                msgs[j] = (f"non-finite test quantity ({', '.join(test_names)}) although the "
-                           f"integrator reported status {int(st[j])}")
-                st[j] = STATUS_NONFINITE_TEST
-        return Y, st, nout, treach, msgs
+    ex = executor if executor is not None else InProcessExecutor()
+    if chunk_size is None:
+        chunk_size = chunk_size_for(S, ex)
+    ranges = chunk_ranges(S, chunk_size)
+    count = {"done": 0, "total": S}
 
-    rows = np.arange(S)
-    Y, status, n_out, t_reached, messages = run(rows, method)
-    methods = [method] * S
-    retried = np.zeros(S, dtype=bool)
-    failed = np.nonzero(status < 0)[0]
-    if failed.size and retry_method is not None and retry_method != method:
-        total += failed.size
-        Y2, st2, no2, tr2, m2 = run(failed, retry_method)
-        for j, i in enumerate(failed):
-            retried[i] = True
-            first = messages[i]
-            Y[i], status[i], n_out[i], t_reached[i] = Y2[j], st2[j], no2[j], tr2[j]
-            methods[i] = retry_method
-            if st2[j] >= 0:
-                messages[i] = f"{m2[j]} ({method} failed first: {first})"
-            else:
-                messages[i] = f"{method}: {first}; {retry_method}: {m2[j]}"
+    def finished(i, r):
+        # runs integrated so far, retries included; the total grows by each chunk's retries
+        a, b = ranges[i]
+        count["done"] += r["n_simulations"]
+        count["total"] += r["n_simulations"] - (b - a)
+        if progress is not None:
+            progress(count["done"], count["total"])
+
+    parts = ex.map(_sweep_chunk, task, [P[a:b] for a, b in ranges],
+                   sizes=[b - a for a, b in ranges], on_result=finished)
+    Y = np.concatenate([r["Y"] for r in parts], axis=0)
+    status = np.concatenate([r["status"] for r in parts])
+    n_out = np.concatenate([r["n_out"] for r in parts])
+    t_reached = np.concatenate([r["t_reached"] for r in parts])
+    retried = np.concatenate([r["retried"] for r in parts])
+    messages = [m for r in parts for m in r["messages"]]
+    methods = [m for r in parts for m in r["methods"]]
+    n_sims = int(sum(r["n_simulations"] for r in parts))
     if status[0] < 0:
         raise ReductionError(
             f"the reference run (nothing removed) of model {model.name!r} failed: {messages[0]}; "
