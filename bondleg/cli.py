@@ -12,7 +12,8 @@ import importlib
 import sys
 
 # subcommand modules, in the order `bondleg --help` lists them
-COMMANDS = ("models", "equations", "compile", "simulate", "draw", "study", "demo")
+COMMANDS = ("models", "equations", "compile", "simulate", "sweep", "draw", "study", "robustness",
+            "demo")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -141,11 +141,11 @@ class Model:
     spec : ModelSpec
     """
 
-    def __init__(self, spec: ModelSpec):
+    def __init__(self, spec: ModelSpec, compiled=None):
         self.spec = spec
         self.name = spec.name
         self._system = None
-        self._compiled = None
+        self._compiled = compiled  # a CompiledModel already loaded (e.g. sent to a worker)
         self._pset_cache: dict = {}
 
     def __repr__(self) -> str:
@@ -406,8 +406,25 @@ class Model:
                                                         if k != "terminal"})}
         return ev or False
 
-    def _simulate_phase(self, ph, *, params, zero, overrides, x0, t_end, dt, rtol, atol, method,
-                        max_steps, outputs, options, retry_stiff, t0, x_start, until=None):
+    def prepare(self, phase=None, params=None, *, zero=(), overrides=None, x0=None, t_end=None,
+                dt=None, rtol=None, atol=None, outputs="named", options=None, t0=0.0,
+                x_start=None, until=None) -> dict:
+        """Everything one run of a single phase needs, checked, without simulating it.
+
+        Returns
+        -------
+        dict
+            ``values`` (the parameter values after the phase's `prepare` hook), ``p``
+            (the parameter vector), ``u`` (input table or None), ``x0``, ``t_eval``,
+            ``events``, ``outputs`` (names), ``rtol``, ``atol``, ``parameter_set``, ``zero``.
+        """
+        ph = self.spec.phase(phase)
+        if isinstance(ph, PhaseSequence):
+            raise ModelError(f"{ph.name!r} is a phase sequence; prepare one of its phases: "
+                             f"{', '.join(ph.phases)}")
+        tol = self.spec.tolerances or (_DEFAULT_RTOL, _DEFAULT_ATOL)
+        rtol = tol[0] if rtol is None else float(rtol)
+        atol = tol[1] if atol is None else float(atol)
         cm = self.compiled()
         pset = self.parameter_set(params)
         zero = _names(zero)
@@ -437,9 +454,20 @@ class Model:
         step = float(step)
         if not (math.isfinite(step) and step > 0):
             raise ModelError(f"`dt` must be a positive finite number of seconds, got {step!r}")
-        te = grid(t0, t0 + duration, step, n_values=cm.n_states + len(self._output_selection(outputs)))
-        events = self._events_for(ph, until)
         want = self._output_selection(outputs)
+        te = grid(t0, t0 + duration, step, n_values=cm.n_states + len(want))
+        return {"values": values, "p": p, "u": u, "x0": x_init, "t_eval": te,
+                "events": self._events_for(ph, until), "outputs": want, "rtol": rtol,
+                "atol": atol, "parameter_set": pset, "zero": zero}
+
+    def _simulate_phase(self, ph, *, params, zero, overrides, x0, t_end, dt, rtol, atol, method,
+                        max_steps, outputs, options, retry_stiff, t0, x_start, until=None):
+        cm = self.compiled()
+        run = self.prepare(ph.name, params, zero=zero, overrides=overrides, x0=x0, t_end=t_end,
+                           dt=dt, rtol=rtol, atol=atol, outputs=outputs, options=options, t0=t0,
+                           x_start=x_start, until=until)
+        pset, zero, p, u = run["parameter_set"], run["zero"], run["p"], run["u"]
+        x_init, te, events, want = run["x0"], run["t_eval"], run["events"], run["outputs"]
         r = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
                         atol=atol, method=method, max_steps=max_steps)
         used = method

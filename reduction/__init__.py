@@ -26,6 +26,8 @@ energy_trajectories(t, P, signed=False) -> E
 reduce_graph(graph, remove, zero=None, ...) -> BondGraph
 plan_reduction(graph, remove, zero=None) -> ReductionPlan
 copy_graph(graph, name=None) -> BondGraph
+run_parameter_sweep(model, P, x0, t_eval, test=..., executor=...) -> ParameterSweepResult
+make_executor(workers=None, scheduler=None) -> Executor   (in-process, processes, Dask)
 """
 
 from .energy import (
@@ -38,6 +40,21 @@ from .energy import (
     stages_of,
 )
 from .errors import ReductionError
+from .executors import (
+    DaskExecutor,
+    Executor,
+    InProcessExecutor,
+    ProcessExecutor,
+    chunk_size_for,
+    make_executor,
+)
+from .psweep import (
+    STATUS_INVALID,
+    MetricPlan,
+    ParameterSweepResult,
+    run_parameter_sweep,
+    simulate_metrics,
+)
 from .reduce import ReductionPlan, copy_graph, plan_reduction, reduce_graph
 from .sweep import STATUS_NONFINITE_TEST, SweepResult, run_sweep
 
@@ -47,4 +64,8 @@ __all__ = [
     "energy_trajectories", "power_matrix",
     "reduce_graph", "plan_reduction", "copy_graph", "ReductionPlan",
     "ReductionError",
+    "run_parameter_sweep", "ParameterSweepResult", "MetricPlan", "simulate_metrics",
+    "STATUS_INVALID",
+    "Executor", "InProcessExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
+    "chunk_size_for",
 ]

@@ -417,7 +417,7 @@ class DaskExecutor(Executor):
                 for i, c in enumerate(chunks)]
         index = {f.key: i for i, f in enumerate(futs)}
         try:
-            for f in as_completed(futs):
+            for f in as_completed(futs, loop=self.client.loop):
                 try:
                     res = f.result()
                 except Exception as err:

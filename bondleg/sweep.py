@@ -1,0 +1,777 @@
+"""Parameter sweeps of any model: grids, Latin hypercube and Sobol' samples, zeroed subsets.
+
+A sweep is the product of three designs over one phase of one model::
+
+    runs = grid points  x  sample points  x  element subsets
+    grid:    --vary m2=0.2:1.5:50          50 values (linear; ``:log`` geometric; or a,b,c)
+    sample:  --sample sobol:1024 --range k_knee=1500:3000 --range m3=0.2:0.6
+             (scipy.stats.qmc, scrambled, seeded; lhs:N or random:N too)
+    subsets: --subsets m1,m2,m3 --levels 0-3   every subset of those removable
+             elements with 0..3 of them zeroed
+
+Each run's values are formed and checked exactly as for ``bondleg simulate``
+(:meth:`bondleg.runtime.Model.prepare`: parameter set < phase < zeroed
+elements < ``--set`` < the run's own values, then bounds and relations); a run
+whose values fail the checks is recorded with status
+:data:`reduction.psweep.STATUS_INVALID` and the reason, and is not simulated.
+The metrics of each run (:mod:`reduction.psweep`): status, message, method,
+end time, final state, first time and count of every event, min and max of the
+test quantities, and the cost against the baseline run (the phase with the
+parameter set, ``--set`` and ``--zero`` alone)::
+
+    J = sum_k sum_j (y_j(t_k) - y_base,j(t_k))^2     on the grid points both runs reached
+
+Chunks of runs go to an executor (:mod:`reduction.executors`); a worker
+rebuilds the model from its reference (a built-in name or a ``file.py:fn``
+builder, which must exist at the same path on every worker) around the
+compiled model it was sent, so nothing is derived per chunk. Results are bit
+for bit the same on every executor and chunking.
+
+Finished chunks are stored under ``<out>.parts/`` with a resume key that hashes
+every input (the model's source, the parameter set's values, every design point,
+tolerances, grid, versions): an interrupted sweep resumes, a changed input
+starts afresh.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bondgraph.errors import ModelError
+
+__all__ = ["SweepSpec", "Axis", "Sample", "parse_vary", "parse_range", "parse_sample",
+           "parse_levels", "plan", "run", "SweepOutcome", "write_table", "MAX_RUNS"]
+
+#: no sweep runs more than this many simulations in one go (split it)
+MAX_RUNS = 50_000_000
+_FORMAT = "bondleg.sweep/1"
+
+
+# ------------------------------------------------------------------------------ design specs
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis: a parameter and its values."""
+
+    name: str
+    values: tuple
+
+
+@dataclass(frozen=True)
+class Sample:
+    """A space-filling sample of parameter ranges (scipy.stats.qmc)."""
+
+    kind: str  # "sobol", "lhs", "random"
+    n: int
+    ranges: tuple  # ((name, lo, hi), ...)
+    seed: int = 0
+
+    def points(self) -> np.ndarray:
+        """The sample, shape (n, len(ranges)), scaled to the ranges."""
+        from scipy.stats import qmc
+
+        d = len(self.ranges)
+        if self.kind == "sobol":
+            u = qmc.Sobol(d, scramble=True, seed=self.seed).random_base2(int(math.log2(self.n)))
+        elif self.kind == "lhs":
+            u = qmc.LatinHypercube(d, seed=self.seed).random(self.n)
+        else:
+            u = np.random.default_rng(self.seed).random((self.n, d))
+        lo = np.array([r[1] for r in self.ranges])
+        hi = np.array([r[2] for r in self.ranges])
+        return lo + u * (hi - lo)
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise ModelError(f"{what}: {text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise ModelError(f"{what}: {text!r} must be finite")
+    return v
+
+
+def parse_vary(text: str) -> Axis:
+    """``NAME=LO:HI:N`` (linear), ``NAME=LO:HI:N:log`` (geometric) or ``NAME=a,b,c``."""
+    what = f"`--vary {text}`"
+    name, sep, rest = text.partition("=")
+    name = name.strip()
+    if not sep or not name or not rest.strip():
+        raise ModelError(f"{what}: expected NAME=LO:HI:N (e.g. m2=0.2:1.5:50), "
+                         "NAME=LO:HI:N:log, or NAME=v1,v2,...")
+    if ":" not in rest:
+        vals = tuple(_number(v.strip(), what) for v in rest.split(",") if v.strip())
+        if not vals:
+            raise ModelError(f"{what}: no values")
+        if len(set(vals)) != len(vals):
+            raise ModelError(f"{what}: a value is given twice")
+        return Axis(name, vals)
+    parts = rest.split(":")
+    if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3].strip() != "log"):
+        raise ModelError(f"{what}: expected NAME=LO:HI:N or NAME=LO:HI:N:log")
+    lo, hi = _number(parts[0], what), _number(parts[1], what)
+    try:
+        n = int(parts[2])
+    except ValueError:
+        raise ModelError(f"{what}: the number of values {parts[2]!r} must be an integer") from None
+    if n < 1:
+        raise ModelError(f"{what}: the number of values must be at least 1, got {n}")
+    if n > 1 and lo == hi:
+        raise ModelError(f"{what}: the range {lo:g}:{hi:g} is empty; give LO < HI (or one "
+                         "value with N = 1)")
+    if len(parts) == 4:
+        if lo <= 0 or hi <= 0:
+            raise ModelError(f"{what}: a geometric (log) grid needs positive ends")
+        return Axis(name, tuple(float(v) for v in np.geomspace(lo, hi, n)))
+    return Axis(name, tuple(float(v) for v in np.linspace(lo, hi, n)))
+
+
+def parse_range(text: str) -> tuple:
+    """``NAME=LO:HI`` -> ``(name, lo, hi)`` with LO < HI."""
+    what = f"`--range {text}`"
+    name, sep, rest = text.partition("=")
+    name = name.strip()
+    parts = rest.split(":")
+    if not sep or not name or len(parts) != 2:
+        raise ModelError(f"{what}: expected NAME=LO:HI, e.g. k_knee=1500:3000")
+    lo, hi = _number(parts[0], what), _number(parts[1], what)
+    if not lo < hi:
+        raise ModelError(f"{what}: the range is empty; LO must be below HI")
+    return name, lo, hi
+
+
+def parse_sample(text: str) -> tuple:
+    """``sobol:N``, ``lhs:N`` or ``random:N`` -> ``(kind, n)``."""
+    what = f"`--sample {text}`"
+    kind, sep, n_text = text.partition(":")
+    kind = kind.strip().lower()
+    if kind in ("latin", "latin-hypercube", "lh"):
+        kind = "lhs"
+    if not sep or kind not in ("sobol", "lhs", "random"):
+        raise ModelError(f"{what}: expected sobol:N, lhs:N or random:N")
+    try:
+        n = int(n_text)
+    except ValueError:
+        raise ModelError(f"{what}: N must be an integer, got {n_text!r}") from None
+    if n < 1:
+        raise ModelError(f"{what}: N must be at least 1")
+    if kind == "sobol" and n & (n - 1):
+        lo = 1 << (n.bit_length() - 1)
+        raise ModelError(f"{what}: Sobol' points keep their balance only in powers of 2; use "
+                         f"sobol:{lo} or sobol:{2 * lo} (or lhs:{n})")
+    return kind, n
+
+
+def parse_levels(text: str | None, n: int) -> tuple:
+    """``"0-3"``, ``"1,3"`` or ``"2"`` -> sorted levels within ``0..n`` (None: all)."""
+    if text is None or not str(text).strip():
+        return tuple(range(n + 1))
+    out = set()
+    for part in str(text).split(","):
+        part = part.strip()
+        try:
+            if "-" in part:
+                a, b = (int(x) for x in part.split("-", 1))
+                if a > b:
+                    raise ValueError
+                out.update(range(a, b + 1))
+            else:
+                out.add(int(part))
+        except ValueError:
+            raise ModelError(f"`--levels {text}`: expected levels like 0-3 or 1,3") from None
+    bad = sorted(v for v in out if not 0 <= v <= n)
+    if bad:
+        raise ModelError(f"`--levels {text}`: {bad} out of range; with {n} subset elements use "
+                         f"0..{n}")
+    return tuple(sorted(out))
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Everything a sweep is (what ``bondleg sweep`` parses its flags into).
+
+    Attributes
+    ----------
+    model : str
+        What ``--model`` takes.
+    phase, params : str or None
+    sets : dict
+        Fixed overrides (``--set``).
+    zero : tuple of str
+        Elements zeroed in every run (``--zero``).
+    options : dict
+        Phase options.
+    axes : tuple of Axis
+    sample : Sample or None
+    subsets : tuple of str
+        Removable elements whose subsets are swept.
+    levels : tuple of int
+        Subset sizes.
+    test, extrema : tuple of str
+        Quantities of the cost and of the extrema (empty: the model's default).
+    scale : float
+        Factor on the test quantities in the cost.
+    t_end, dt, rtol, atol : float or None
+    method : str
+    max_steps : int
+    """
+
+    model: str
+    phase: str | None = None
+    params: str | None = None
+    sets: dict = field(default_factory=dict)
+    zero: tuple = ()
+    options: dict = field(default_factory=dict)
+    axes: tuple = ()
+    sample: Sample | None = None
+    subsets: tuple = ()
+    levels: tuple = ()
+    test: tuple = ()
+    extrema: tuple = ()
+    scale: float = 1.0
+    t_end: float | None = None
+    dt: float | None = None
+    rtol: float | None = None
+    atol: float | None = None
+    method: str = "dopri5"
+    max_steps: int = 1_000_000
+
+
+# ------------------------------------------------------------------------------ the plan
+@dataclass(frozen=True)
+class Plan:
+    """A checked sweep: the design, the baseline, what each worker needs."""
+
+    spec: SweepSpec
+    model: object = field(repr=False)
+    phase: str
+    varied: tuple  # names of the design columns
+    design: np.ndarray  # (n_points, n_varied)
+    subsets: tuple  # tuple of tuples of element names
+    n_runs: int
+    task: object = field(repr=False)
+    key: str = ""
+    baseline: dict = field(default_factory=dict)
+
+    def point_of(self, run: int) -> int:
+        return run // len(self.subsets)
+
+    def subset_of(self, run: int) -> int:
+        return run % len(self.subsets)
+
+
+def _memory_bytes() -> int:
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return 8 * 2**30
+
+
+def _default_test(model) -> tuple:
+    cm = model.compiled()
+    spec = model.spec
+    known = set(cm.state_names) | set(cm.output_names)
+    plot = tuple(q for q in spec.plot if q in known)
+    if plot:
+        return plot
+    named = tuple(k for k in spec.outputs if k in cm.output_names)
+    return named or tuple(cm.state_names)
+
+
+def model_reference(model) -> str:
+    """What rebuilds `model` in another process: its built-in name or its file reference."""
+    return model.spec.name if model.spec.source == "built-in" else str(model.spec.source)
+
+
+def _check_names(model, spec: SweepSpec) -> None:
+    cm = model.compiled()
+    unused = set(cm.spec.get("unused_params", ()))
+    seen = {}
+    for flag, names in (("--set", list(spec.sets)), ("--vary", [a.name for a in spec.axes]),
+                        ("--range", [r[0] for r in (spec.sample.ranges if spec.sample else ())])):
+        for n in names:
+            if n in seen:
+                raise ModelError(f"parameter `{n}` is given by both `{seen[n]}` and `{flag}`; "
+                                 "give each parameter once")
+            seen[n] = flag
+            if n not in cm.param_index:
+                import difflib
+
+                close = difflib.get_close_matches(n, cm.param_names, n=3)
+                hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                raise ModelError(f"`{flag}`: model {model.name!r} has no parameter `{n}`{hint}; "
+                                 f"its parameters: {', '.join(cm.param_names)}")
+            if n in unused:
+                raise ModelError(f"`{flag}`: parameter `{n}` of model {model.name!r} does not "
+                                 "enter the equations (nothing uses it); varying it changes nothing")
+    removable = model.spec.removable
+    for flag, names in (("--zero", spec.zero), ("--subsets", spec.subsets)):
+        for z in names:
+            if z not in removable:
+                avail = ", ".join(removable) or "(none: this model declares no removable elements)"
+                raise ModelError(f"`{flag}`: {z!r} is not a removable element of model "
+                                 f"{model.name!r}; removable: {avail}")
+    both = set(spec.zero) & set(spec.subsets)
+    if both:
+        raise ModelError(f"`--zero` and `--subsets` both name {sorted(both)}; an element is either "
+                         "always zeroed or swept")
+    if len(set(spec.subsets)) != len(spec.subsets):
+        raise ModelError("`--subsets`: an element is given twice")
+
+
+def _design_size(spec: SweepSpec) -> tuple:
+    """``(names, n_points)`` of the grid x sample product (the subsets are crossed later)."""
+    names = [a.name for a in spec.axes]
+    n_grid = math.prod(len(a.values) for a in spec.axes) if spec.axes else 1
+    n_sample = spec.sample.n if spec.sample else 1
+    if spec.sample:
+        names += [r[0] for r in spec.sample.ranges]
+    return tuple(names), n_grid * n_sample
+
+
+def plan(model, spec: SweepSpec) -> Plan:
+    """Check `spec` against `model` and build the design; nothing is simulated but the baseline.
+
+    Raises
+    ------
+    ModelError
+        Unknown or duplicated names, empty ranges, unknown subsets or levels, a sweep
+        too large for this machine's memory, or a baseline run that fails.
+    """
+    from reduction.psweep import MetricPlan, simulate_metrics
+
+    from .runtime import load_model
+
+    model = load_model(model)
+    ph = model.spec.phase(spec.phase)
+    from bondgraph.model import PhaseSequence
+
+    if isinstance(ph, PhaseSequence):
+        raise ModelError(f"`--phase {ph.name}` is a phase sequence; a sweep runs one phase at a "
+                         f"time: sweep {' and '.join(repr(p) for p in ph.phases)} separately")
+    if spec.sample is not None and not spec.sample.ranges:
+        raise ModelError("`--sample` needs at least one `--range NAME=LO:HI` to sample")
+    _check_names(model, spec)
+    cm = model.compiled()
+    names, n_points = _design_size(spec)
+    subsets = [()]
+    if spec.subsets:
+        levels = spec.levels or tuple(range(len(spec.subsets) + 1))
+        subsets = [c for k in levels for c in itertools.combinations(spec.subsets, k)]
+    n_runs = n_points * len(subsets)
+    test = tuple(spec.test) or _default_test(model)
+    extrema = tuple(spec.extrema) or test
+    n_cols = (2 * cm.n_params + cm.n_states + 2 * len(cm.event_names) + 2 * len(extrema)
+              + len(names) + 14)
+    need = n_runs * (n_cols * 8 + 64)
+    mem = _memory_bytes()
+    if n_runs > MAX_RUNS or need > mem // 4:
+        raise ModelError(
+            f"the sweep has {n_runs:,} runs ({n_points:,} parameter points x {len(subsets)} "
+            f"subsets); its table would take about {need / 2**30:.3g} GiB, more than a quarter "
+            f"of this machine's memory ({mem / 2**30:.3g} GiB)" if need > mem // 4 else
+            f"the sweep has {n_runs:,} runs, more than {MAX_RUNS:,}; split it into several sweeps")
+    # the design points, now that their size is known to fit
+    grid_pts = (np.array(list(itertools.product(*[a.values for a in spec.axes])), dtype=float)
+                if spec.axes else np.zeros((1, 0)))
+    if spec.sample is not None:
+        s = spec.sample.points()
+        design = np.hstack([np.repeat(grid_pts, len(s), axis=0), np.tile(s, (len(grid_pts), 1))])
+    else:
+        design = grid_pts
+    # the baseline: the phase with the parameter set, --set and --zero alone
+    base = model.prepare(ph.name, spec.params, zero=spec.zero, overrides=spec.sets, t_end=spec.t_end,
+                         dt=spec.dt, rtol=spec.rtol, atol=spec.atol, outputs="all",
+                         options=spec.options)
+    try:
+        mplan = MetricPlan.build(cm, test, extrema)
+    except Exception as err:  # ReductionError: a test or extrema name is unknown
+        raise ModelError(f"`--test`/`--extrema`: {err}") from None
+    opts = dict(rtol=base["rtol"], atol=base["atol"], method=spec.method,
+                retry_method="rosenbrock23" if spec.method == "dopri5" else None,
+                max_steps=spec.max_steps)
+    t0 = time.perf_counter()
+    ref = simulate_metrics(cm, mplan, base["p"][None, :], base["x0"], base["t_eval"], u=base["u"],
+                           events=base["events"], keep_trajectories=True, **opts)
+    t_run = time.perf_counter() - t0
+    if ref["status"][0] < 0:
+        raise ModelError(f"the baseline run (model {model.name!r}, phase {ph.name!r}, without "
+                         f"the sweep's values) failed: {ref['messages'][0]}; fix the parameters, "
+                         "tolerances or duration before sweeping")
+    k = int(ref["n_out"][0])
+    mplan = mplan.with_reference(ref["Y"][0], k, float(ref["t_end"][0]))
+    pset = base["parameter_set"]
+    task = _Task(ref=model_reference(model), model_key=model.source_key(), compiled=cm,
+                 pset=pset, phase=ph.name, sets=dict(spec.sets), zero=tuple(spec.zero),
+                 options=dict(spec.options), t_end=spec.t_end, dt=spec.dt, rtol=base["rtol"],
+                 atol=base["atol"], varied=names, subsets=tuple(subsets), plan=mplan, opts=opts)
+    _register_model(task, model)
+    key = _resume_key(model, spec, task, design)
+    baseline = {"t_end": float(ref["t_end"][0]), "n_out": k, "status": int(ref["status"][0]),
+                "message": ref["messages"][0], "seconds": t_run,
+                "final": dict(zip(cm.state_names, ref["final"][0].tolist())),
+                "test": list(mplan.test_names)}
+    return Plan(spec=spec, model=model, phase=ph.name, varied=names, design=design,
+                subsets=tuple(subsets), n_runs=n_runs, task=task, key=key, baseline=baseline)
+
+
+def _pset_payload(pset) -> dict:
+    return {"name": pset.name, "values": dict(pset.values),
+            "phase_values": {k: dict(v) for k, v in pset.phase_values.items()},
+            "initial_states": {k: dict(v) for k, v in pset.initial_states.items()},
+            "durations": dict(pset.durations)}
+
+
+def _resume_key(model, spec: SweepSpec, task, design: np.ndarray) -> str:
+    from dataclasses import asdict
+
+    from .runtime import package_digest
+
+    d = asdict(spec)
+    d.pop("sample", None)
+    d["axes"] = [[a.name, list(a.values)] for a in spec.axes]
+    payload = {
+        "format": _FORMAT, "spec": d, "model": model.source_key(), "kernel": task.compiled.key,
+        "parameter_set": _pset_payload(task.pset), "packages": package_digest(),
+        "design": hashlib.sha256(np.ascontiguousarray(design).tobytes()).hexdigest(),
+        "design_shape": list(design.shape), "varied": list(task.varied),
+        "subsets": [list(s) for s in task.subsets], "reference": hashlib.sha256(
+            task.plan.reference["Y"].tobytes()).hexdigest(),
+        "test": list(task.plan.test_names), "extrema": list(task.plan.extrema_names),
+        "opts": task.opts, "tolerances": [task.rtol, task.atol],
+        "sample": None if spec.sample is None else [spec.sample.kind, spec.sample.n,
+                                                   [list(r) for r in spec.sample.ranges],
+                                                   spec.sample.seed],
+    }
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()
+
+
+# ------------------------------------------------------------------------------ the workers
+@dataclass(frozen=True)
+class _Task:
+    """What every chunk shares (pickled once per worker; the compiled model as its source)."""
+
+    ref: str
+    model_key: str
+    compiled: object
+    pset: object
+    phase: str
+    sets: dict
+    zero: tuple
+    options: dict
+    t_end: float | None
+    dt: float | None
+    rtol: float
+    atol: float
+    varied: tuple
+    subsets: tuple
+    plan: object
+    opts: dict
+
+
+_WORKER_MODELS: dict = {}
+
+
+def _register_model(task: _Task, model) -> None:
+    _WORKER_MODELS[(task.model_key, task.compiled.key)] = model
+
+
+def _worker_model(task: _Task):
+    """The Model in this process: rebuilt once from its reference around the compiled model."""
+    key = (task.model_key, task.compiled.key)
+    m = _WORKER_MODELS.get(key)
+    if m is None:
+        from .models import resolve_spec
+        from .runtime import Model
+
+        m = Model(resolve_spec(task.ref), compiled=task.compiled)
+        if m.source_key() != task.model_key:
+            raise ModelError(f"model {task.ref!r} on this worker differs from the one the sweep "
+                             "was planned with (another version of the package or of the model "
+                             "file); install the same version on every worker")
+        if len(_WORKER_MODELS) > 8:
+            _WORKER_MODELS.clear()
+        _WORKER_MODELS[key] = m
+    return m
+
+
+def _chunk(task: _Task, chunk) -> dict:
+    """One chunk of runs: form and check each run's values, simulate the valid ones, reduce."""
+    from reduction.psweep import (
+        STATUS_INVALID,
+        empty_metrics,
+        merge_metrics,
+        simulate_metrics,
+        take_metrics,
+    )
+
+    rows, subset_idx = chunk
+    model = _worker_model(task)
+    cm = task.compiled
+    n = len(subset_idx)
+    P = np.full((n, cm.n_params), np.nan)
+    X0 = np.zeros((n, cm.n_states))
+    invalid = {}
+    groups: dict = {}
+    te = events = None
+    for i in range(n):
+        over = dict(task.sets)
+        over.update(zip(task.varied, (float(v) for v in rows[i])))
+        zero = task.zero + tuple(task.subsets[int(subset_idx[i])])
+        try:
+            r = model.prepare(task.phase, task.pset, zero=zero, overrides=over, t_end=task.t_end,
+                              dt=task.dt, rtol=task.rtol, atol=task.atol, outputs="all",
+                              options=task.options)
+        except ModelError as err:
+            invalid[i] = " ".join(str(err).split())
+            continue
+        P[i] = r["p"]
+        X0[i] = r["x0"]
+        te, events = r["t_eval"], r["events"]
+        u = r["u"]
+        gk = None if u is None else hashlib.sha1(
+            np.ascontiguousarray(u[0]).tobytes() + np.ascontiguousarray(u[1]).tobytes()).hexdigest()
+        groups.setdefault(gk, (u, []))[1].append(i)
+    parts, order = [], []
+    if invalid:
+        idx = sorted(invalid)
+        parts.append(empty_metrics(task.plan, len(idx), [f"invalid parameters: {invalid[i]}"
+                                                         for i in idx], STATUS_INVALID))
+        order.extend(idx)
+    for u, idx in groups.values():
+        m = simulate_metrics(cm, task.plan, P[idx], X0[idx], te, u=u, events=events, **task.opts)
+        parts.append(m)
+        order.extend(idx)
+    if not parts:
+        out = empty_metrics(task.plan, 0, [])
+    else:
+        merged = merge_metrics(parts)
+        inv = np.argsort(np.array(order, dtype=np.int64), kind="stable")
+        out = take_metrics(merged, inv)
+        out["n_simulations"] = merged["n_simulations"]
+    out["P"] = P
+    return out
+
+
+# ------------------------------------------------------------------------------ running
+@dataclass(frozen=True, repr=False)
+class SweepOutcome:
+    """A finished sweep: its table columns and how it went."""
+
+    plan: Plan
+    columns: dict
+    n_runs: int
+    n_failed: int
+    n_invalid: int
+    n_simulations: int
+    n_resumed: int
+    wall_time: float
+    executor: str
+    chunk_size: int
+
+    def __repr__(self) -> str:
+        return (f"SweepOutcome({self.n_runs} runs, {self.n_invalid} invalid, {self.n_failed} "
+                f"failed, {self.n_resumed} resumed, {self.executor}, {self.wall_time:.3g} s)")
+
+
+def _parts_dir(out: Path) -> Path:
+    return out.with_name(out.name + ".parts")
+
+
+def _load_parts(pdir: Path, key: str, n_runs: int) -> dict:
+    """Stored chunks of this key: ``{(a, b): metrics}`` (others are removed)."""
+    found = {}
+    if not pdir.is_dir():
+        return found
+    kfile = pdir / "key.txt"
+    try:
+        same = kfile.read_text().strip() == key
+    except OSError:
+        same = False
+    if not same:
+        import shutil
+
+        shutil.rmtree(pdir, ignore_errors=True)
+        return found
+    for f in sorted(pdir.glob("rows_*.npz")):
+        try:
+            a, b = (int(x) for x in f.stem.split("_")[1:3])
+            with np.load(f, allow_pickle=False) as z:
+                if str(z["key"]) != key or not 0 <= a < b <= n_runs:
+                    continue
+                m = {k: z[k] for k in z.files if k not in ("key", "messages", "methods")}
+                m["messages"] = [str(s) for s in z["messages"]]
+                m["methods"] = [str(s) for s in z["methods"]]
+                m["n_simulations"] = int(m["n_simulations"])
+                if len(m["status"]) != b - a or len(m["messages"]) != b - a:
+                    continue
+            found[(a, b)] = m
+        except (OSError, ValueError, KeyError, IndexError):
+            continue  # unreadable: computed again
+    return found
+
+
+def _store_part(pdir: Path, key: str, a: int, b: int, m: dict) -> None:
+    arrays = {k: v for k, v in m.items() if isinstance(v, np.ndarray)}
+    arrays["messages"] = np.array(m["messages"], dtype=str)
+    arrays["methods"] = np.array(m["methods"], dtype=str)
+    arrays["n_simulations"] = np.array(m["n_simulations"])
+    arrays["key"] = np.array(key)
+    tmp = pdir / f".rows_{a}_{b}.tmp.npz"
+    np.savez(tmp, **arrays)
+    os.replace(tmp, pdir / f"rows_{a}_{b}.npz")
+
+
+def run(model, spec: SweepSpec, *, out=None, executor=None, chunk_size: int | None = None,
+        resume: bool = True, progress=None) -> SweepOutcome:
+    """Plan and run a sweep; with `out`, store finished chunks beside it to resume.
+
+    Parameters
+    ----------
+    model : str or Model
+    spec : SweepSpec
+    out : path, optional
+        The table the caller will write (``write_table``); its ``.parts`` directory
+        holds the finished chunks.
+    executor : reduction.executors.Executor, optional
+        Default: in this process.
+    chunk_size : int, optional
+        Runs per chunk (default :func:`reduction.executors.chunk_size_for`).
+    resume : bool
+        Reuse finished chunks stored under the same resume key.
+    progress : callable (done, total), optional
+    """
+    from reduction.executors import InProcessExecutor, chunk_ranges, chunk_size_for
+    from reduction.psweep import STATUS_INVALID, merge_metrics, metric_columns
+
+    t0 = time.perf_counter()
+    p = plan(model, spec)
+    ex = executor if executor is not None else InProcessExecutor()
+    n = p.n_runs
+    if chunk_size is None:
+        chunk_size = chunk_size_for(n, ex, p.baseline["seconds"])
+    chunk_size = int(chunk_size)
+    if chunk_size < 1:
+        raise ModelError(f"`--chunk-size {chunk_size}`: must be at least 1")
+    pdir = _parts_dir(Path(out)) if out is not None else None
+    stored = _load_parts(pdir, p.key, n) if (pdir is not None and resume) else {}
+    covered = np.zeros(n, dtype=bool)
+    for a, b in stored:
+        covered[a:b] = True
+    if pdir is not None:
+        pdir.mkdir(parents=True, exist_ok=True)
+        (pdir / "key.txt").write_text(p.key + "\n")
+    todo = []
+    for a, b in chunk_ranges(n, chunk_size):
+        if covered[a:b].all():
+            continue
+        # only the rows not stored yet, in stretches
+        idx = np.nonzero(~covered[a:b])[0] + a
+        splits = np.split(idx, np.nonzero(np.diff(idx) != 1)[0] + 1)
+        todo.extend((int(s[0]), int(s[-1]) + 1) for s in splits if len(s))
+    n_sub = len(p.subsets)
+
+    def chunk_of(a, b):
+        runs = np.arange(a, b)
+        return (p.design[runs // n_sub], (runs % n_sub).astype(np.int64))
+
+    n_resumed = int(covered.sum())
+    if progress is not None and n_resumed:
+        progress(n_resumed, n)
+    done = {"n": n_resumed}
+
+    def finished(i, m):
+        a, b = todo[i]
+        if pdir is not None:
+            _store_part(pdir, p.key, a, b, m)
+        done["n"] += b - a
+        if progress is not None:
+            progress(done["n"], n)
+
+    results = ex.map(_chunk, p.task, [chunk_of(a, b) for a, b in todo],
+                     sizes=[b - a for a, b in todo], on_result=finished)
+    pieces = dict(stored)
+    pieces.update({rng: m for rng, m in zip(todo, results)})
+    keys = sorted(pieces)
+    merged = merge_metrics([pieces[k] for k in keys])
+    P = np.concatenate([pieces[k]["P"] for k in keys], axis=0)
+    n_sims = int(sum(m["n_simulations"] for m in results))
+    cm = p.task.compiled
+    runs = np.arange(n)
+    cols = {"run": runs, "point": runs // n_sub}
+    if spec.subsets:
+        cols["removed"] = np.array(["+".join(p.subsets[i]) for i in runs % n_sub], dtype=object)
+        cols["level"] = np.array([len(p.subsets[i]) for i in runs % n_sub], dtype=np.int64)
+    for j, name in enumerate(p.varied):
+        cols[name] = p.design[runs // n_sub, j]
+    cols.update(metric_columns(merged, cm.state_names, cm.event_names, p.task.plan.extrema_names))
+    for j, name in enumerate(cm.param_names):
+        cols[f"p.{name}"] = P[:, j]
+    status = merged["status"]
+    return SweepOutcome(plan=p, columns=cols, n_runs=n,
+                        n_failed=int(np.sum((status < 0) & (status != STATUS_INVALID))),
+                        n_invalid=int(np.sum(status == STATUS_INVALID)), n_simulations=n_sims,
+                        n_resumed=n_resumed, wall_time=time.perf_counter() - t0,
+                        executor=ex.describe(), chunk_size=chunk_size)
+
+
+def write_table(columns: dict, out, *, parquet: bool | None = None) -> list:
+    """Write the tidy table as CSV at `out` and, with pyarrow installed, as Parquet beside it.
+
+    Parameters
+    ----------
+    parquet : bool or None
+        None: Parquet when pyarrow is importable; True: required; False: CSV only.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    import csv
+
+    out = Path(out)
+    names = list(columns)
+    n = len(next(iter(columns.values()))) if columns else 0
+    tmp = out.with_name(f".{out.name}.tmp")
+    with open(tmp, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        cols = [columns[k] for k in names]
+        for i in range(n):
+            w.writerow([_cell(c[i]) for c in cols])
+    os.replace(tmp, out)
+    written = [out]
+    if parquet is not False:
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            if parquet:
+                raise ModelError("`--parquet`: pyarrow is not installed; pip install "
+                                 "'bondleg[parquet]'") from None
+            return written
+        table = pa.table({k: (list(v) if np.asarray(v).dtype == object else np.asarray(v))
+                          for k, v in columns.items()})
+        pq_path = out.with_suffix(".parquet")
+        pq.write_table(table, pq_path)
+        written.append(pq_path)
+    return written
+
+
+def _cell(v):
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return "" if math.isnan(v) else repr(v)
+    if isinstance(v, (np.integer, np.bool_)):
+        return int(v)
+    return v
