@@ -7,7 +7,8 @@ run is retried once with the stiff method) and reduced to metrics:
 - ``status``, ``message``, ``method`` (the one reported), ``retried``, ``n_rhs``;
 - ``t_end``: where it stopped (``t_eval[-1]``, a terminal event's time, or
   where it failed), and ``dt_end = t_end - t_end_ref``;
-- ``final``: the state at the last output point reached;
+- ``final``: the state where the run ended: at a terminal event, the event's
+  state; otherwise at the last output point reached;
 - ``event_first``, ``event_count``: per event, the first time it occurred
   (NaN if never) and how often;
 - ``min``, ``max``: extrema of chosen states and outputs over the output points;
@@ -157,11 +158,16 @@ def _one_pass(model, plan, X0, te, P, u, events, meth, opts, batch_size):
             k = int(br.n_out[j])
             if k:
                 r["final"][a + j] = br.x[j, k - 1]
+            last_t = -math.inf
             for e, name in enumerate(plan.event_names):
                 times = br.t_events[j].get(name, ())
                 r["event_count"][a + j, e] = len(times)
                 if len(times):
                     r["event_first"][a + j, e] = float(times[0])
+                    if br.status[j] == 1 and float(times[-1]) > last_t:
+                        # ended by a terminal event: the final state is the state at the event
+                        last_t = float(times[-1])
+                        r["final"][a + j] = br.x_events[j][name][-1]
     for j in range(n):
         k = int(r["n_out"][j])
         if r["status"][j] >= 0 and not (np.all(np.isfinite(r["Y"][j, :k]))
