@@ -23,9 +23,10 @@ test-slow: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/bondleg demo
 
-bench: $(STAMP)
-	$(PY) -m benchmarks.run
-	$(PY) -m benchmarks.bench_sweep
+bench: $(STAMP)  # writes under results/ only (never a tracked file)
+	$(PY) -m benchmarks.run --out results/bench_results.json
+	$(PY) -m benchmarks.bench_sweep --out results/sweep_results.json
+	$(PY) -m benchmarks.bench_executors --out results/bench_executors.json
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bondleg bondgraph codegen leg_models reduction tests benchmarks

@@ -10,7 +10,7 @@ In one process, side by side:
   and integrate with ``scipy.integrate.solve_ivp`` (RK45, same tolerances); the per-subset
   mean is extrapolated to 762 subsets.
 
-Writes ``benchmarks/sweep_results.json`` and prints a table. Targets: under 1 s warm on
+Writes ``results/sweep_results.json`` (or ``--out``) and prints a table. Targets: under 1 s warm on
 2 cores; at least 1000x faster than rebuild-per-subset.
 """
 
@@ -30,21 +30,21 @@ HERE = Path(__file__).parent
 def compiled_sweep(rounds: int = 5, rtol: float = 1e-8, atol: float = 1e-10) -> dict:
     from bondleg import leg
     from bondleg.study import StudyConfig, step1
-    from leg_models.parameters import load_case
+    from bondleg.study.setup import resolve_cases
 
     cfg = StudyConfig(rtol=rtol, atol=atol)
-    cases = {c: load_case(c) for c in (1, 2, 3)}
+    cases = {c.label: c for c in resolve_cases(cfg)}
     leg.compiled_leg()
     for lp in cases.values():  # warm: compile, load, record the swing torque tables
         for phase in ("swing", "stance"):
-            step1(lp, phase, cfg)
+            step1.run(lp, phase, cfg)
     times, n_sims = [], 0
     for _ in range(rounds):
         t0 = time.perf_counter()
         n_sims = 0
         for lp in cases.values():
             for phase in ("swing", "stance"):
-                n_sims += step1(lp, phase, cfg).n_simulations
+                n_sims += step1.run(lp, phase, cfg).n_simulations
         times.append(time.perf_counter() - t0)
     return {"median_s": statistics.median(times), "min_s": min(times), "rounds": rounds,
             "simulations": n_sims}
@@ -84,14 +84,21 @@ def rebuild_per_subset(subsets=(("m4",), ("I3", "I4"), ("m2", "m4", "I3")), rtol
 
 
 def main(argv=None) -> int:
+    import argparse
     import platform
 
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="results/sweep_results.json",
+                    help="where to write the results (default results/sweep_results.json)")
+    args = ap.parse_args(argv)
     t = compiled_sweep()
     r = rebuild_per_subset()
     res = {"machine": {"python": platform.python_version(), "cores": __import__("os").cpu_count()},
            "compiled_sweep": t, "rebuild_per_subset": r,
            "ratio": r["extrapolated_762_s"] / t["median_s"]}
-    (HERE / "sweep_results.json").write_text(json.dumps(res, indent=1))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(res, indent=1))
     print(f"{'step 1, all 3 cases x 2 phases':<44}{'time':>14}")
     print(f"{'compiled sweep, warm (' + str(t['simulations']) + ' simulations)':<44}{t['median_s']:>12.3f} s")
     print(f"{'rebuild per subset (mean of ' + str(len(r['per_subset'])) + ')':<44}{r['mean_s']:>12.3f} s/subset")
