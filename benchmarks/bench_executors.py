@@ -8,14 +8,15 @@ between rows measured in the same run are what to read):
   stiffness and damping varied, to lift-off, rtol 1e-8) in-process (batched,
   numba threads), on 2 local worker processes (concurrent.futures) and on a Dask
   LocalCluster of 2 workers (1 numba thread each), warm (workers started and
-  their kernels loaded before timing);
+  their kernels loaded before timing; the fastest of 3 rounds);
 * **per-task overhead**: M tasks that do nothing, mapped on each executor:
   ``t_task = wall * workers / M``;
 * **chunk size** keeping the overhead under 5 %: ``c >= 19 t_task / t_run``
   with ``t_run = workers / throughput`` (seconds per run on one worker);
 * **projection**: the wall time of a robustness study of 10^6 simulations on 64
-  cores, ``10^6 t_run_core / 64 (1 + overhead) + start-up``, the arithmetic
-  printed and stored.
+  cores, ``10^6 t_core / 64 (1 + overhead) + start-up``, with ``t_core`` the time
+  per simulation per core of that study's own workload (a few parameter sets
+  timed here), the arithmetic printed and stored.
 
 Writes ``--out`` (default ``results/bench_executors.json``).
 """
@@ -60,6 +61,16 @@ def _sweep(cm, P, base, executor=None, chunk_size=None):
     return r, time.perf_counter() - t0
 
 
+def _best(fn, rounds: int):
+    """The fastest of `rounds` runs (the least disturbed by other jobs on the machine)."""
+    best = None
+    for _ in range(max(rounds, 1)):
+        r, t = fn()
+        if best is None or t < best[1]:
+            best = (r, t)
+    return best
+
+
 def _overhead(executor, m: int) -> float:
     chunks = list(range(m))
     executor.map(_noop, None, chunks[: max(4, m // 10)])  # warm
@@ -75,22 +86,24 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="results/bench_executors.json")
     ap.add_argument("--runs", type=int, default=2048, help="runs per sweep (default 2048)")
     ap.add_argument("--tasks", type=int, default=400, help="no-op tasks for the overhead")
+    ap.add_argument("--rounds", type=int, default=3, help="timed rounds, the fastest kept")
+    ap.add_argument("--sets", type=int, default=4, help="robustness sets timed for the projection")
     args = ap.parse_args(argv)
     cm, P, base = _sweep_inputs(args.runs)
     rows = {}
     # in-process (warm: the kernels loaded, then timed)
     ex = InProcessExecutor()
-    _sweep(cm, P[:64], base)
-    ref, t = _sweep(cm, P, base)
+    _sweep(cm, P, base)  # warm: every kernel (both methods) loaded
+    ref, t = _best(lambda: _sweep(cm, P, base), args.rounds)
     rows["in-process"] = {"wall_s": t, "sims_per_s": ref.n_simulations / t, "workers": 1,
                           "chunk": args.runs, "task_overhead_s": _overhead(ex, args.tasks)}
     results = {}
     for name, make in (("2 processes", lambda: ProcessExecutor(2)),
                        ("dask LocalCluster, 2 workers", lambda: DaskExecutor(workers=2))):
         with make() as ex:
-            _sweep(cm, P[:64], base, ex, chunk_size=32)  # start and warm the workers
+            _sweep(cm, P, base, ex, chunk_size=256)  # start and warm the workers
             t_task = _overhead(ex, args.tasks)
-            r, t = _sweep(cm, P, base, ex, chunk_size=256)
+            r, t = _best(lambda ex=ex: _sweep(cm, P, base, ex, chunk_size=256), args.rounds)
             results[name] = r
             rows[name] = {"wall_s": t, "sims_per_s": r.n_simulations / t, "workers": 2,
                           "chunk": 256, "task_overhead_s": t_task}
@@ -104,18 +117,28 @@ def main(argv=None) -> int:
         row["t_run_s"] = row["workers"] / row["sims_per_s"]
         row["chunk_for_5pct"] = (math.ceil(19 * row["task_overhead_s"] / row["t_run_s"])
                                  if row["task_overhead_s"] > 0 else None)
-    # projection: 10^6 simulations of step 1 (the robustness study) on 64 cores
-    from bondleg.robustness import CLUSTER_N
+    # projection: 10^6 simulations of the robustness study (step 1 on parameter sets) on 64
+    # cores, from the time per simulation of that very workload here (in-process, 2 threads)
+    from bondleg.robustness import CLUSTER_N, RobustnessConfig, draw, evaluate_set, load_ranges
 
-    t_core = rows["in-process"]["t_run_s"] * 2  # in-process runs 2 threads: s per run per core
+    rng = load_ranges()
+    X = draw(rng, args.sets, seed=1)
+    evaluate_set(rng, X[0], RobustnessConfig())  # warm
+    t0 = time.perf_counter()
+    n_rob = sum(evaluate_set(rng, x, RobustnessConfig())["n_simulations"] for x in X)
+    t_rob = time.perf_counter() - t0
+    t_core = t_rob * 2 / n_rob  # s per simulation per core (2 threads in-process)
     n_sims, cores, start = 1_000_000, 64, 60.0
     over = dask["task_overhead_s"] / (dask["task_overhead_s"] + 762 * t_core)  # a set per task
     proj = n_sims * t_core / cores * (1 + over) + start
-    arithmetic = (f"10^6 simulations x {t_core * 1e3:.3g} ms per simulation per core / 64 cores "
-                  f"x (1 + {100 * over:.2g} % per-task overhead, one 762-run parameter set per "
-                  f"task) + {start:.0f} s start-up (workers, kernels compiled once per machine) = "
-                  f"{proj:.0f} s = {proj / 60:.1f} min; the cluster study of {CLUSTER_N} sets is "
-                  f"{CLUSTER_N * 762:,} simulations")
+    arithmetic = (f"{args.sets} parameter sets here: {n_rob} simulations (with the stiff retries "
+                  f"and the reference runs) in {t_rob:.2f} s on 2 cores = {t_core * 1e3:.3g} ms "
+                  f"per simulation per core; 10^6 x {t_core * 1e3:.3g} ms / 64 cores x (1 + "
+                  f"{100 * over:.2g} % Dask per-task overhead, one 762-run set per task) + "
+                  f"{start:.0f} s start-up (workers; kernels compiled once per machine) = "
+                  f"{proj:.0f} s = {proj / 60:.1f} min. The documented cluster study, "
+                  f"{CLUSTER_N} sets = {CLUSTER_N * 762:,} simulations, scales to "
+                  f"{(CLUSTER_N * 762 * t_core / cores * (1 + over) + start) / 60:.1f} min")
     out = {"machine": {"python": platform.python_version(), "cores": __import__("os").cpu_count(),
                        "note": "shared 2-core machine; timings noisy, compare rows of one run"},
            "workload": f"Linkage Leg stance to lift-off, {args.runs} runs, k_ground and c_ground "

@@ -82,8 +82,8 @@ MIN_CHUNK = 100
 #: chunks per worker aimed at, so that the last chunks do not leave workers idle
 CHUNKS_PER_WORKER = 4
 #: per-task overhead (s) of each executor, measured by benchmarks/bench_executors.py on
-#: this 2-core machine while other jobs ran (noisy; upper figures of several runs)
-TASK_OVERHEAD_S = {"in-process": 0.0, "processes": 0.002, "dask": 0.010}
+#: a shared 2-core machine (noisy): processes 0.2-0.5 ms, a Dask LocalCluster 9.4-9.8 ms
+TASK_OVERHEAD_S = {"in-process": 0.0, "processes": 0.001, "dask": 0.010}
 
 
 def dask_available() -> bool:
