@@ -376,12 +376,14 @@ def evaluate_set(ranges: Ranges, x, cfg: RobustnessConfig, label: str = "draw") 
         margins["5"] = _margin_claim5(results["stance"])
     best = {f"{ph}_{c}_{lv}": list(r.best_subset(lv) or ["(failed)"]) for ph, d in results.items()
             for c, r in d.items() for lv in r.levels}
-    per_case = {}
+    per_case, per_level = {}, {}
     for c, r in results.get("swing", {}).items():
         k4, k5 = set(r.best_subset(4) or ()), set(r.best_subset(5) or ())
         per_case[c] = k4 == set(_T4) and k5 == set(_T5)
+        per_level[c] = {"4": k4 == set(_T4), "5": k5 == set(_T5)}
     return {"ok": True, "holds": holds, "margins": margins, "best": best,
-            "per_case_table4": per_case, "n_simulations": int(n_sims), "failed_runs": int(failed)}
+            "per_case_table4": per_case, "per_level_table4": per_level,
+            "n_simulations": int(n_sims), "failed_runs": int(failed)}
 
 
 @dataclass(frozen=True)

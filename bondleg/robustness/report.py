@@ -102,6 +102,24 @@ def analyse(ranges, X, sets: list, seed: int = 0) -> dict:
     for case in ("case1", "case2", "case3"):
         h = np.array([bool(sets[i]["per_case_table4"].get(case)) for i in good])
         region[case] = _region(ranges, Xg, h)
+    # how close the sets come: each level of the pattern on its own, and the best margin
+    levels = {}
+    for case in ("case1", "case2", "case3"):
+        for lev in ("4", "5"):
+            h = [bool(sets[i].get("per_level_table4", {}).get(case, {}).get(lev)) for i in good]
+            p, lo, hi = wilson(sum(h), len(h))
+            levels[f"{case}_level{lev}"] = {"holds": int(sum(h)), "n": len(h), "fraction": p,
+                                            "ci95": [lo, hi]}
+    region["by_level"] = levels
+    m3 = [(sets[i]["margins"].get("3", -math.inf), i) for i in good]
+    if m3:
+        best_m, best_i = max(m3)
+        region["closest"] = {"set": int(best_i), "margin": float(best_m),
+                             "best_level4": {c: sets[best_i]["best"].get(f"swing_{c}_4")
+                                             for c in ("case1", "case2", "case3")},
+                             "best_level5": {c: sets[best_i]["best"].get(f"swing_{c}_5")
+                                             for c in ("case1", "case2", "case3")},
+                             "x": {n: float(X[best_i, j]) for j, n in enumerate(ranges.names)}}
     out["table4_region"] = region
     return out
 
@@ -238,6 +256,23 @@ def write_report(result: dict, out, meta: dict) -> list:
     elif not a["holds"]:
         L += ["", "The pattern appears in no set: within these ranges, the reconstruction does not "
               "reach the paper's Table 4."]
+    lv = reg.get("by_level", {})
+    if lv:
+        L += ["", "Each half of the pattern on its own (the level-4 best subset removes "
+              "{m2, m4, I3, I4}; the level-5 best removes {m1, m3, m4, I3, I4}):", "",
+              "| case | level 4 as the paper | level 5 as the paper |", "|---|---|---|"]
+        for case in ("case1", "case2", "case3"):
+            a4, a5 = lv[f"{case}_level4"], lv[f"{case}_level5"]
+            L.append(f"| {case} | {a4['holds']} of {a4['n']} ({_fmt_ci(a4)}) | {a5['holds']} of "
+                     f"{a5['n']} ({_fmt_ci(a5)}) |")
+    cl = reg.get("closest")
+    if cl:
+        ratio = math.exp(-cl["margin"]) if cl["margin"] < 0 else None
+        L += ["", f"Closest approach: set {cl['set']}, claim-3 margin {cl['margin']:.3g}"
+              + (f" (the paper's subset costs {ratio:.3g}x the best one at its weakest level "
+                 "and case)" if ratio else "") + "; its best level-4 subsets remove "
+              + "; ".join(f"{c}: {{{', '.join(v or [])}}}" for c, v in cl["best_level4"].items())
+              + "."]
     L += ["", "## The ranges", "", "| parameter | low | high | why |", "|---|---|---|---|"]
     for prm in result["parameters"]:
         L.append(f"| `{prm['name']}` | {prm['low']:g} | {prm['high']:g} | {prm['why']} |")
