@@ -372,10 +372,15 @@ class DaskExecutor(Executor):
             workers = int(workers)
             if workers < 1:
                 raise ReductionError(f"`workers` must be at least 1, got {workers}")
-            self._cluster = LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=logging.ERROR,
-                env={"NUMBA_NUM_THREADS": str(max(int(threads), 1))})
+            import warnings
+
+            with warnings.catch_warnings():
+                # the scheduler's HTTP server moves to a free port when 8787 is taken
+                warnings.filterwarnings("ignore", message="Port .* is already in use")
+                self._cluster = LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True,
+                    dashboard_address=None, silence_logs=logging.ERROR,
+                    env={"NUMBA_NUM_THREADS": str(max(int(threads), 1))})
             self.client = Client(self._cluster, set_as_default=False)
         else:
             try:

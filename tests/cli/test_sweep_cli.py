@@ -124,3 +124,19 @@ def test_same_table_on_worker_processes(tmp_path):
     assert main(common + ["--out", str(b), "--workers", "2", "--backend", "processes",
                           "--chunk-size", "6"]) == 0
     assert a.read_text() == b.read_text()
+
+
+def test_same_table_on_a_dask_scheduler(tmp_path):
+    """--scheduler ADDRESS: workers rebuild the model from its name around the compiled model."""
+    from reduction.executors import DaskExecutor
+
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    common = ["sweep", "--model", "msd", "--sample", "lhs:64", "--range", "k=1:9", "--range",
+              "m=-0.5:2", "--quiet", "--no-parquet"]
+    assert main(common + ["--out", str(a)]) == 0
+    with DaskExecutor(workers=2) as cluster:
+        address = cluster._cluster.scheduler_address
+        assert main(common + ["--out", str(b), "--scheduler", address, "--chunk-size", "5"]) == 0
+    assert a.read_text() == b.read_text()
+    rows = _read(b)
+    assert any(r["status"] == "-6" for r in rows) and any(r["status"] == "0" for r in rows)
