@@ -132,6 +132,34 @@ def _pick(br, s_idx, o_idx):
     return np.concatenate(parts, axis=2)
 
 
+def _batch(model, X0: np.ndarray, te, P: np.ndarray, **kw):
+    """``simulate_batch`` called the way the element sweep calls it, so that numba compiles
+    the batch integrator once per machine.
+
+    ``simulate_batch`` broadcasts ``x0`` and ``p`` to B rows; an array that already has B
+    rows comes out as a read-only view, which numba compiles as another specialisation (tens
+    of seconds for a small model). Here ``x0`` is one shared row when the rows agree, else a
+    Fortran-ordered copy (copied again on the way, so writable), and a single run goes out
+    as two identical rows (rows are integrated independently; the first is kept).
+    """
+    single = P.shape[0] == 1
+    if single:
+        P = np.repeat(P, 2, axis=0)
+    if X0.shape[0] == 1 or np.all(X0 == X0[0]):
+        x = np.array(X0[0])
+    else:
+        x = np.asfortranarray(X0)
+    br = model.simulate_batch(x, te, P, **kw)
+    if not single:
+        return br
+    from types import SimpleNamespace
+
+    return SimpleNamespace(
+        x=br.x[:1], y=None if br.y is None else br.y[:1], status=br.status[:1],
+        n_out=br.n_out[:1], t_reached=br.t_reached[:1], n_rhs=br.n_rhs[:1],
+        t_events=br.t_events[:1], x_events=br.x_events[:1], messages=br.messages[:1])
+
+
 def _one_pass(model, plan, X0, te, P, u, events, meth, opts, batch_size):
     n, ns, ne = P.shape[0], model.n_states, len(plan.event_names)
     r = {
@@ -145,8 +173,8 @@ def _one_pass(model, plan, X0, te, P, u, events, meth, opts, batch_size):
     msgs = [""] * n
     for a in range(0, n, batch_size):
         b = min(a + batch_size, n)
-        br = model.simulate_batch(X0[a:b], te, P[a:b], u=u, events=events,
-                                  outputs=plan.need_outputs, method=meth, **opts)
+        br = _batch(model, X0[a:b], te, P[a:b], u=u, events=events,
+                    outputs=plan.need_outputs, method=meth, **opts)
         r["status"][a:b] = br.status
         r["n_out"][a:b] = br.n_out
         r["t_reached"][a:b] = br.t_reached

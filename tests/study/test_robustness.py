@@ -106,18 +106,30 @@ def test_nominal_claims_are_the_studys(ranges):
     assert set(e["best"]["swing_case3_5"]) == {"m1", "m2", "m4", "I3", "I4"}
 
 
-def test_run_in_process_equals_dask_and_resumes(tmp_path, capsys):
+def test_run_writes_the_report_and_resumes(tmp_path):
+    cfg = RobustnessConfig(n=2, seed=7)
+    a = run_robustness(cfg, tmp_path)
+    for f in ("robustness.md", "robustness.json", "robustness_sets.csv", "robustness.png"):
+        assert (tmp_path / f).is_file()
+    assert a["n_evaluated"] == 2 and [c["decided"] for c in a["claims"]] == [2] * 5
+    md = (tmp_path / "robustness.md").read_text()
+    assert "| `x3` | 0.35 | 0.5 |" in md and "Table 4 pattern" in md
+    again = run_robustness(cfg, tmp_path)
+    assert again["n_resumed"] == 2 and again["claims"] == a["claims"]
+
+
+@pytest.mark.slow  # a LocalCluster loading the Linkage Leg in two workers, 6 sets: ~1 min
+def test_run_in_process_equals_dask(tmp_path):
     from reduction.executors import DaskExecutor
 
     cfg = RobustnessConfig(n=3, seed=7)
     a = run_robustness(cfg, tmp_path / "a")
     with DaskExecutor(workers=2) as ex:
         b = run_robustness(cfg, tmp_path / "b", executor=ex)
-    sa = [json.loads(p.read_text())["value"] for p in sorted((tmp_path / "a" / ".robustness_parts").glob("set_*.json"))]
-    sb = [json.loads(p.read_text())["value"] for p in sorted((tmp_path / "b" / ".robustness_parts").glob("set_*.json"))]
-    assert sa == sb and len(sa) == 3
-    assert [c["holds"] for c in a["claims"]] == [c["holds"] for c in b["claims"]]
-    for f in ("robustness.md", "robustness.json", "robustness_sets.csv", "robustness.png"):
-        assert (tmp_path / "a" / f).is_file()
-    again = run_robustness(cfg, tmp_path / "a")
-    assert again["n_resumed"] == 3 and again["claims"] == a["claims"]
+
+    def stored(d):
+        return [json.loads(p.read_text())["value"]
+                for p in sorted((d / ".robustness_parts").glob("set_*.json"))]
+
+    assert stored(tmp_path / "a") == stored(tmp_path / "b") and len(stored(tmp_path / "a")) == 3
+    assert a["claims"] == b["claims"]
