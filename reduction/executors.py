@@ -297,10 +297,10 @@ class ProcessExecutor(Executor):
                 fh.write(blob)
             os.replace(path + ".tmp", path)
         while True:
-            pool = self._pool or self._start()
             todo = [i for i in range(len(chunks)) if not tr.finished[i]]
             if not todo:
                 return tr.results
+            pool = self._pool or self._start()
             futs = {pool.submit(_process_task, fn, token, path, chunks[i]): i for i in todo}
             try:
                 for f in cf.as_completed(futs):

@@ -180,14 +180,16 @@ def write_report(result: dict, out, meta: dict) -> list:
                 continue
             for j, n in enumerate(names):
                 M[r, j] = c["indices"]["S1"][list(meta["names"]).index(n)]
-        im = a2.imshow(np.clip(M, 0, 1), aspect="auto", cmap="viridis", vmin=0, vmax=1)
+        top = float(np.nanmax(M)) if np.any(np.isfinite(M)) else 1.0
+        im = a2.imshow(np.clip(M, 0, 1), aspect="auto", cmap="viridis", vmin=0,
+                       vmax=min(1.0, max(0.3, top)))
         a2.set_xticks(range(len(names)), names, rotation=45, ha="right")
         a2.set_yticks(range(len(claims)), [f"claim {i}" for i in ids])
         for r in range(M.shape[0]):
             for j in range(M.shape[1]):
                 if np.isfinite(M[r, j]):
                     a2.text(j, r, f"{M[r, j]:.2f}", ha="center", va="center",
-                            color="white" if M[r, j] < 0.5 else "black", fontsize=8)
+                            color="white" if M[r, j] < 0.6 * top else "black", fontsize=8)
         fig.colorbar(im, ax=a2, label="first-order Sobol' index S1 of the margin")
         a2.set_title("Which parameters decide each claim (RBD-FAST)")
     else:

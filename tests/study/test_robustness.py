@@ -133,3 +133,16 @@ def test_run_in_process_equals_dask(tmp_path):
 
     assert stored(tmp_path / "a") == stored(tmp_path / "b") and len(stored(tmp_path / "a")) == 3
     assert a["claims"] == b["claims"]
+
+
+def test_cli_errors(tmp_path, capsys):
+    from bondleg.cli import main
+
+    assert main(["robustness", "--n", "0", "--out", str(tmp_path)]) == 2
+    assert "draw at least one" in capsys.readouterr().err
+    assert main(["robustness", "--phases", "flight", "--out", str(tmp_path)]) == 2
+    assert "use swing, stance" in capsys.readouterr().err
+    bad = tmp_path / "r.toml"
+    bad.write_text('format = "bondleg.robustness_ranges/1"\n[[parameter]]\nname = "m9"\n')
+    assert main(["robustness", "--ranges", str(bad), "--out", str(tmp_path)]) == 2
+    assert "parameter `m9`: unknown" in capsys.readouterr().err
