@@ -20,14 +20,7 @@ from .c_export import export_c
 from .cache import get_or_derive
 from .errors import CodegenCacheWarning, CodegenError
 from .generate import EventSpec
-from .model import (
-           MESSAGES,
-           BatchResult,
-           CompiledModel,
-           SimulationResult,
-           compile_model,
-           load_cached,
-)
+from .model import MESSAGES, BatchResult, CompiledModel, SimulationResult, compile_model, load_cached
 
 __all__ = ["compile_model", "CompiledModel", "SimulationResult", "BatchResult", "EventSpec",
            "export_c", "get_or_derive", "CodegenError", "CodegenCacheWarning", "MESSAGES",
