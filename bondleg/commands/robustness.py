@@ -18,7 +18,7 @@ def register(sub) -> None:
         "robustness",
         help="how often the paper's step-1 claims hold over plausible parameters of the leg",
         description="Step 1 of the study on N parameter sets drawn within documented plausible "
-        f"ranges. The default N = {DEFAULT_N} takes about 2 minutes on 2 cores; on a cluster, "
+        f"ranges. The default N = {DEFAULT_N} takes 1-3 minutes on 2 cores; on a cluster, "
         f"N = {CLUSTER_N} (3.1 million simulations) with --scheduler.",
     )
     p.add_argument("--n", type=int, default=DEFAULT_N, help=f"parameter sets (default {DEFAULT_N})")

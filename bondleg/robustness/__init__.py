@@ -34,7 +34,7 @@ from .core import CLAIM_IDS, DEFAULT_RANGES, RobustnessConfig, draw, evaluate_se
 __all__ = ["RobustnessConfig", "run_robustness", "load_ranges", "draw", "evaluate_set",
            "DEFAULT_RANGES", "DEFAULT_N", "CLUSTER_N"]
 
-#: parameter sets of the default study (about 2 minutes on 2 cores, measured with other jobs)
+#: parameter sets of the default study (46-173 s on 2 cores in-process, measured with other jobs)
 DEFAULT_N = 128
 #: a study for a cluster: 4096 sets, 3.1 million simulations (see benchmarks/bench_executors.py)
 CLUSTER_N = 4096
