@@ -33,7 +33,7 @@ def test_grid_matches_closed_form(tmp_path, capsys):
     assert len(rows) == 10 and {r["status"] for r in rows} == {"0"}
     err = max(abs(float(r["final.q_spring"]) - _q(10.0, 1.0, 1.0, float(r["k"]), float(r["b"])))
               for r in rows)
-    assert err < 1e-8  # measured 3e-11
+    assert err < 5e-9  # measured 5.0e-11
     # the values used are recorded: p.k equals the grid value, p.m the default
     assert all(float(r["p.k"]) == float(r["k"]) and float(r["p.m"]) == 1.0 for r in rows)
     assert "10 runs" in capsys.readouterr().out

@@ -82,9 +82,9 @@ def test_parameter_sweep_against_closed_form(chain_model):
         exact = [_step_response(t, d["F"], m, d["k"], d["b"]) for t in T]
         err.append(abs(r.metrics["final"][i, iq] - exact[-1]))
         # extrema over the output points: the closed form on the same points
-        assert abs(r.metrics["max"][i, 0] - max(exact)) < 1e-8
-        assert abs(r.metrics["min"][i, 0] - min(exact)) < 1e-8
-    assert max(err) < 1e-8  # measured 2.6e-11
+        assert abs(r.metrics["max"][i, 0] - max(exact)) < 2e-9  # measured 2.1e-11
+        assert abs(r.metrics["min"][i, 0] - min(exact)) < 2e-9
+    assert max(err) < 4e-9  # measured 4.0e-11
     # the cost against row 0 is the sum of squared differences on the grid
     d0 = dict(zip(chain_model.param_names, P[0]))
     d5 = dict(zip(chain_model.param_names, P[5]))
