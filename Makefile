@@ -31,6 +31,7 @@ bench: $(STAMP)
 	$(PY) -m benchmarks.bench_fmu
 	$(PY) -m benchmarks.bench_stiff
 	$(PY) -m benchmarks.bench_compile
+	$(PY) -m benchmarks.bench_executors --out results/bench_executors.json
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bondleg bondgraph codegen leg_models reduction tests benchmarks

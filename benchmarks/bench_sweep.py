@@ -31,21 +31,21 @@ HERE = Path(__file__).parent
 def compiled_sweep(rounds: int = 5, rtol: float = 1e-8, atol: float = 1e-10) -> dict:
     from bondleg import leg
     from bondleg.study import StudyConfig, step1
-    from leg_models.parameters import load_case
+    from bondleg.study.setup import resolve_cases
 
     cfg = StudyConfig(rtol=rtol, atol=atol)
-    cases = {c: load_case(c) for c in (1, 2, 3)}
+    cases = {c.label: c for c in resolve_cases(cfg)}
     leg.compiled_leg()
     for lp in cases.values():  # warm: compile, load, record the swing torque tables
         for phase in ("swing", "stance"):
-            step1(lp, phase, cfg)
+            step1.run(lp, phase, cfg)
     times, n_sims = [], 0
     for _ in range(rounds):
         t0 = time.perf_counter()
         n_sims = 0
         for lp in cases.values():
             for phase in ("swing", "stance"):
-                n_sims += step1(lp, phase, cfg).n_simulations
+                n_sims += step1.run(lp, phase, cfg).n_simulations
         times.append(time.perf_counter() - t0)
     return {"median_s": statistics.median(times), "min_s": min(times), "rounds": rounds,
             "simulations": n_sims}

@@ -142,11 +142,11 @@ class Model:
     spec : ModelSpec
     """
 
-    def __init__(self, spec: ModelSpec):
+    def __init__(self, spec: ModelSpec, compiled=None):
         self.spec = spec
         self.name = spec.name
         self._system = None
-        self._compiled = None
+        self._compiled = compiled  # a CompiledModel already loaded (e.g. sent to a worker)
         self._pset_cache: dict = {}
         self._prepared: dict = {}
 
@@ -419,21 +419,49 @@ class Model:
                                                         if k != "terminal"})}
         return ev or False
 
-    def _simulate_phase(self, ph, *, params, zero, overrides, x0, t_end, dt, rtol, atol, method,
-                        max_steps, outputs, options, retry_stiff, t0, x_start, until=None,
-                        initial=None):
+    def prepare(self, phase=None, params=None, *, zero=(), overrides=None, x0=None, t_end=None,
+                dt=None, rtol=None, atol=None, outputs="named", options=None, t0=0.0,
+                x_start=None, until=None, initial=None) -> dict:
+        """Everything one run of a single phase needs, checked, without simulating it.
+
+        Returns
+        -------
+        dict
+            ``values`` (the parameter values after the phase's `prepare` hook), ``p``
+            (the parameter vector), ``u`` (input table or None), ``x0``, ``t_eval``,
+            ``events``, ``outputs`` (names), ``rtol``, ``atol``, ``parameter_set``, ``zero``.
+            The arrays are the caller's own copies.
+        """
+        run = self._prepare(phase, params, zero=zero, overrides=overrides, x0=x0, t_end=t_end,
+                            dt=dt, rtol=rtol, atol=atol, outputs=outputs, options=options, t0=t0,
+                            x_start=x_start, until=until, initial=initial)
+        out = dict(run)
+        for k in ("p", "x0", "t_eval"):
+            out[k] = np.array(run[k], dtype=float)
+        out["values"] = dict(run["values"])
+        return out
+
+    def _prepare(self, phase=None, params=None, *, zero=(), overrides=None, x0=None, t_end=None,
+                 dt=None, rtol=None, atol=None, outputs="named", options=None, t0=0.0,
+                 x_start=None, until=None, initial=None) -> dict:
+        """:meth:`prepare` without copies; a repeated call reuses its checked inputs."""
+        ph = self.spec.phase(phase)
+        if isinstance(ph, PhaseSequence):
+            raise ModelError(f"{ph.name!r} is a phase sequence; prepare one of its phases: "
+                             f"{', '.join(ph.phases)}")
+        tol = self.spec.tolerances or (_DEFAULT_RTOL, _DEFAULT_ATOL)
+        rtol = tol[0] if rtol is None else float(rtol)
+        atol = tol[1] if atol is None else float(atol)
         cm = self.compiled()
         pset = self.parameter_set(params)
         zero = _names(zero)
         key = None
-        if x_start is None:  # a repeated call reuses its checked inputs (the wrapper stays thin)
+        if x_start is None:  # the checked inputs of a repeated call are reused (a thin wrapper)
             key = (ph.name, id(pset), zero, _frozen(overrides), _frozen(x0), t_end, dt, rtol,
                    atol, _frozen(options), outputs, t0, until, initial)
             hit = self._prepared.get(key)
-            if hit is not None and hit[0] is pset:
-                _, p, u, x_init, te, events, want = hit
-                return self._run(cm, ph, pset, zero, p, u, x_init, te, events, want, rtol, atol,
-                                 method, max_steps, retry_stiff)
+            if hit is not None and hit["parameter_set"] is pset:
+                return hit
         values = self.values(ph.name, pset, zero=zero, overrides=overrides)
         u = None
         opts = _options(self.name, ph, options)
@@ -462,13 +490,25 @@ class Model:
             raise ModelError(f"`dt` must be a positive finite number of seconds, got {step!r}")
         want = self._output_selection(outputs)
         te = grid(t0, t0 + duration, step, n_values=cm.n_states + len(want))
-        events = self._events_for(ph, until)
+        run = {"values": values, "p": p, "u": u, "x0": x_init, "t_eval": te,
+               "events": self._events_for(ph, until), "outputs": want, "rtol": rtol,
+               "atol": atol, "parameter_set": pset, "zero": zero}
         if key is not None:
             if len(self._prepared) > 256:
                 self._prepared.clear()
-            self._prepared[key] = (pset, p, u, x_init, te, events, want)
-        return self._run(cm, ph, pset, zero, p, u, x_init, te, events, want, rtol, atol, method,
-                         max_steps, retry_stiff)
+            self._prepared[key] = run
+        return run
+
+    def _simulate_phase(self, ph, *, params, zero, overrides, x0, t_end, dt, rtol, atol, method,
+                        max_steps, outputs, options, retry_stiff, t0, x_start, until=None,
+                        initial=None):
+        cm = self.compiled()
+        run = self._prepare(ph.name, params, zero=zero, overrides=overrides, x0=x0, t_end=t_end,
+                            dt=dt, rtol=rtol, atol=atol, outputs=outputs, options=options, t0=t0,
+                            x_start=x_start, until=until, initial=initial)
+        return self._run(cm, ph, run["parameter_set"], run["zero"], run["p"], run["u"],
+                         run["x0"], run["t_eval"], run["events"], run["outputs"], rtol, atol,
+                         method, max_steps, retry_stiff)
 
     def _run(self, cm, ph, pset, zero, p, u, x_init, te, events, want, rtol, atol, method,
              max_steps, retry_stiff):
