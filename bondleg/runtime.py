@@ -515,7 +515,7 @@ class Model:
         r = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
                         atol=atol, method=method, max_steps=max_steps)
         used = method
-        if not r.success and retry_stiff and method == "dopri5":
+        if not r.success and retry_stiff and method == "dopri5" and r.status != -6:
             r2 = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
                              atol=atol, method="rosenbrock23", max_steps=max_steps)
             if r2.success:

@@ -13,6 +13,8 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
 
+from ._symbolic import GUARD_TOL
+
 __all__ = ["py_expr", "c_expr", "py_kernel", "py_kernel_body", "c_kernel_body", "used_inputs"]
 
 _MAX_UNROLL = 8
@@ -146,6 +148,9 @@ def used_inputs(statements):
             exprs = [s[2]]
         elif s[0] == "tol":
             exprs = s[2]
+        elif s[0] in ("check", "guard"):
+            used.add(s[1])
+            continue
         else:
             continue
         for e in exprs:
@@ -186,6 +191,9 @@ def py_kernel_body(statements, n_x, n_u, n_p) -> list:
                 lines.append(f"    {s[1]} = {1e-12!r} * max({', '.join(terms)})")
         elif kind == "check":
             lines.append(f"    if abs({s[1]}) <= piv_tol:")
+            lines.append(f"        return {s[2]}")
+        elif kind == "guard":  # a closed chain at a singular configuration
+            lines.append(f"    if not abs({s[1]}) > {GUARD_TOL!r}:")
             lines.append(f"        return {s[2]}")
         elif kind == "out":
             lines.append(f"    out[{s[1]}] = {py_expr(s[2])}")
@@ -243,6 +251,8 @@ def c_kernel_body(statements, n_x, n_u, n_p, indent="    "):
                 lines.append(f"{indent}const double {s[1]} = 1e-12 * {acc};")
         elif kind == "check":
             lines.append(f"{indent}if (fabs({s[1]}) <= piv_tol) return {s[2]};")
+        elif kind == "guard":  # a closed chain at a singular configuration
+            lines.append(f"{indent}if (!(fabs({s[1]}) > {GUARD_TOL!r})) return {s[2]};")
         elif kind == "out":
             lines.append(f"{indent}out[{s[1]}] = {c_expr(s[2])};")
     lines.append(f"{indent}return 0;")

@@ -40,6 +40,9 @@ __all__ = ["Renamed", "rename", "plan_kernel", "is_symmetric", "kinematic_and_dy
 
 #: A pivot is singular when ``|pivot| <= PIVOT_RTOL * max_i |A_ii|``.
 PIVOT_RTOL = 1e-12
+#: A closed chain is at a singular configuration when its scaled loop determinant (in
+#: [-1, 1]) is within this of zero; the kernel then returns ``1 + n_states + k`` (loop k).
+GUARD_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,7 @@ class Renamed:
     rd: tuple
     tt: sp.Symbol
     subs: dict  # user symbol -> internal symbol
+    guards: tuple = ()  # the closed chains' singularity indicators, in internal names
 
 
 def rename(system) -> Renamed:
@@ -125,7 +129,12 @@ def rename(system) -> Renamed:
     # expressions share large subexpressions: visit each distinct one once
     Mi = M.applyfunc(lambda e: memo_xreplace(e, with_rates, xr_cache))
     Fi = F.applyfunc(lambda e: memo_xreplace(e, with_rates, xr_cache))
-    return Renamed(Mi, Fi, tuple(outs), xs, us, ps, rd, tt, with_rates)
+    guards = []
+    for name, e, _doc in getattr(system, "singularities", ()):
+        e = sp.sympify(e, strict=True)
+        check(e, f"singularity `{name}`", base)
+        guards.append(memo_xreplace(e, with_rates, xr_cache))
+    return Renamed(Mi, Fi, tuple(outs), xs, us, ps, rd, tt, with_rates, tuple(guards))
 
 
 def _names(syms):
@@ -197,13 +206,17 @@ def plan_kernel(R: Renamed, exprs, *, solve: bool, kin, dyn, symmetric: bool, ou
     -------
     list of tuple
         ``("let", name, expr)``, ``("tol", name, [exprs])``,
-        ``("check", name, status)``, ``("out", index, expr)``.
+        ``("check", name, status)``, ``("guard", name, status)``, ``("out", index, expr)``.
+        A guard returns `status` when ``|name| <= GUARD_TOL`` (a closed chain at a
+        singular configuration), before the solve divides by its determinant.
     """
     n = R.M.rows
     XD = [sp.Symbol(f"XD_{i}") for i in range(n)]
     keys_m, keys_c = [], []
     pre = []
+    n_guards = len(R.guards) if solve else 0
     if solve:
+        pre.extend(R.guards)
         for a, i in enumerate(dyn):
             for b, j in enumerate(dyn):
                 if symmetric and b > a:
@@ -248,6 +261,13 @@ def plan_kernel(R: Renamed, exprs, *, solve: bool, kin, dyn, symmetric: bool, ou
         return sym
 
     if solve:
+        for k in range(n_guards):
+            g = take(f"G_{k}")
+            if g.is_Number:
+                if abs(float(g)) <= GUARD_TOL:
+                    st.append(("guard", "1.0", 1 + n + k))  # always singular: reported as such
+                continue
+            st.append(("guard", g.name, 1 + n + k))
         A = {}
         for a, b in keys_m:
             A[(a, b)] = take(f"M_{a}_{b}")
@@ -293,6 +313,8 @@ def _prune(st):
         if kind == "check":
             needed.add(s[1])
             needed.add("piv_tol")
+        elif kind == "guard":
+            needed.add(s[1])
         elif kind == "tol":
             if s[1] not in needed:
                 continue

@@ -145,6 +145,7 @@ def model_key(system, events) -> str:
                                 for k, v in (system.param_default_exprs or {}).items()),
         "events": [(e.name, sp.srepr(e.expr), bool(e.terminal), int(e.direction))
                    for e in events],
+        "singularities": sorted(singularity_docs(system).items()),
         "versions": _versions(),
     }
     h.update(json.dumps(payload, sort_keys=True).encode())

@@ -45,6 +45,10 @@ MESSAGES = {
     -6: "Singular configuration",
 }
 
+#: Status of a run stopped where a closed chain loses rank (a property of the model, not of
+#: the integration method: retrying with another method meets it again).
+STATUS_SINGULAR_CONFIGURATION = -6
+
 #: Method name -> integer code of the compiled integrator.
 METHODS = {"dopri5": 0, "rk45": 0, "RK45": 0, "rosenbrock23": 1, "ros23": 1, "radau5": 2,
            "radau": 2, "Radau": 2, "stiff": 2}
@@ -61,7 +65,8 @@ def _message(status, detail, state_names, t_reached):
         name = state_names[detail] if 0 <= detail < len(state_names) else f"#{detail}"
         return (f"{base}: the pivot of the row of state `{name}` (index {detail}) is below "
                 f"1e-12 times the largest diagonal entry at t = {t_reached:.9g}; a parameter "
-                "that zeroes that row's inertia (mass, inductance, ...) makes M singular")
+                "that zeroes that row's inertia (mass, inductance, ...) makes M singular, and "
+                "so do inertias more than 12 orders of magnitude apart (an extreme value)")
     if status == -4:
         name = state_names[detail] if 0 <= detail < len(state_names) else f"#{detail}"
         return f"{base} (state `{name}`) near t = {t_reached:.9g}."
@@ -223,6 +228,7 @@ class CompiledModel:
         self._singular = {self.event_names.index(k): v for k, v in sing.items()
                           if k in self.event_names}
         self.user_event_names = tuple(n for n in self.event_names if n not in sing)
+        self._guards = tuple(sing.values())  # loop k's description (guards in singularity order)
         self.n_states = len(self.state_names)
         self.n_params = len(self.param_names)
         self.n_inputs = len(self.input_names)
@@ -566,7 +572,8 @@ class CompiledModel:
         if bad.size:
             r = int(bad[0])
             i = int(status[r]) - 1
-            raise CodegenError(_message(-1, i, self.state_names, float(T[r])))
+            stop = self._singular_stop(-1, None, 0, 0, float(T[r]), i)
+            raise CodegenError(stop[1] if stop else _message(-1, i, self.state_names, float(T[r])))
 
     # -- simulation ------------------------------------------------------------
     def _prepare(self, t_eval, u, events, rtol, atol, method, max_steps, max_step, first_step):
@@ -660,8 +667,21 @@ class CompiledModel:
             xd[name] = ev_x[:k][sel].copy()
         return td, xd
 
-    def _singular_stop(self, status, ev_k, nev, max_events, t_reached):
-        """``(-6, message)`` when a closed chain's singularity event ended the run, else None."""
+    def _singular_stop(self, status, ev_k, nev, max_events, t_reached, detail=0):
+        """``(-6, message)`` when a closed chain's singularity ended the run, else None.
+
+        Either its event (the scaled loop determinant crossed zero between two steps) or
+        its guard in the kernels (the determinant came within GUARD_TOL of zero, which
+        a kernel reports as ``1 + n_states + k``).
+        """
+        if status == -1 and detail >= self.n_states and self._guards:
+            k = detail - self.n_states
+            if 0 <= k < len(self._guards):
+                return -6, (f"{MESSAGES[-6]}: {self._guards[k]} lost rank at t = "
+                            f"{t_reached:.9g} (its determinant reached zero): the mechanism "
+                            "reached a singular configuration, such as a four-bar folding "
+                            "flat, where the model does not determine its motion; the run "
+                            "stops there")
         if status != 1 or not self._singular or nev < 1 or nev > max_events:
             return None
         k = int(ev_k[nev - 1])
@@ -675,7 +695,7 @@ class CompiledModel:
     def _result(self, te, out_x, out_y, ev_t, ev_k, ev_x, info, finfo, max_events):
         status, detail, nrhs, nsteps, nout, nev, nrej, njac = info[:8].tolist()
         td, xd = self._event_dicts(ev_t, ev_k, ev_x, nev, max_events)
-        stop = self._singular_stop(status, ev_k, nev, max_events, float(finfo[0]))
+        stop = self._singular_stop(status, ev_k, nev, max_events, float(finfo[0]), detail)
         message = (_message(status, detail, self.state_names, float(finfo[0])) if stop is None
                    else stop[1])
         if stop is not None:
@@ -758,7 +778,7 @@ class CompiledModel:
             tds.append(td)
             xds.append(xd)
             stop = self._singular_stop(int(info[b, 0]), ev_k[b], int(info[b, 5]), max_events,
-                                       float(finfo[b, 0]))
+                                       float(finfo[b, 0]), int(info[b, 1]))
             if stop is not None:
                 info[b, 0] = stop[0]
                 msgs.append(stop[1])
@@ -858,25 +878,3 @@ def compile_model(system, events=None) -> CompiledModel:
     key = model_key(system, evs)
     mod, hit, body = cache.load_module(key, lambda: generate_module(system, evs, key))
     return CompiledModel(mod, key, hit, body)
-
-
-def load_cached(key: str):
-    """The compiled model whose kernel key is `key`, from the disk cache; None if absent.
-
-    Needs neither sympy nor the model's equations: the kernel module is imported
-    directly (its checksum is verified first).
-    """
-    path = cache.module_path(key)
-    if not path.is_file():
-        return None
-    try:
-        body = cache._unwrap(path.read_text(), key)
-    except (OSError, UnicodeDecodeError):
-        return None
-    if body is None:
-        return None
-    try:
-        mod = cache.load_source(key, body)
-    except Exception:  # noqa: BLE001 - a broken entry is rebuilt by the caller
-        return None
-    return CompiledModel(mod, key, True, body)

@@ -84,9 +84,14 @@ static const char *state_name(const bl_model *m, int i)
 
 static fmi2Status singular(Inst *c, const char *fn, int st)
 {
+    if (st - 1 >= c->m->n_states)  /* a closed chain's guard: 1 + n_states + loop */
+        return fail(c, fn, "singular configuration: closed loop %d lost rank at t = %.9g (its "
+                    "determinant reached zero), such as a four-bar folding flat",
+                    st - 1 - c->m->n_states, c->t);
     return fail(c, fn, "singular mass matrix: the pivot of the row of state `%s` is below 1e-12 "
                 "times the largest diagonal entry at t = %.9g; a parameter that zeroes that row's "
-                "inertia (mass, inductance, ...) makes M singular", state_name(c->m, st - 1), c->t);
+                "inertia (mass, inductance, ...) makes M singular, and so do inertias more than 12 "
+                "orders of magnitude apart (an extreme value)", state_name(c->m, st - 1), c->t);
 }
 
 static void invalidate(Inst *c)

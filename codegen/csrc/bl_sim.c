@@ -523,10 +523,16 @@ int bl_sim_main(const bl_model *m, int argc, char **argv)
         return 1;
     }
     char msg[512];
-    if (status == BL_SINGULAR)
+    if (status == BL_SINGULAR && s.detail >= n)  /* a closed chain's guard: 1 + n + loop */
+        snprintf(msg, sizeof msg, "Singular configuration: closed loop %d lost rank at t = %.9g "
+                 "(its determinant reached zero): the mechanism reached a singular "
+                 "configuration, such as a four-bar folding flat; the run stops there",
+                 s.detail - n, s.t);
+    else if (status == BL_SINGULAR)
         snprintf(msg, sizeof msg, "%s: the pivot of the row of state `%s` (index %d) is below "
                  "1e-12 times the largest diagonal entry at t = %.9g; a parameter that zeroes "
-                 "that row's inertia (mass, inductance, ...) makes M singular",
+                 "that row's inertia (mass, inductance, ...) makes M singular, and so do inertias "
+                 "more than 12 orders of magnitude apart (an extreme value)",
                  bl_status_message(status), s.detail >= 0 && s.detail < n ?
                  m->state_names[s.detail] : "?", s.detail, s.t);
     else if (status == BL_NONFINITE)

@@ -37,7 +37,8 @@ SINGULAR = [("m1", "m2", "m3", "m4", "mrobot"), ("m1", "m2", "m3", "m4", "mrobot
 SINGULAR_MESSAGE = (
     "Singular mass matrix: the pivot of the row of state `robot_vx` (index 2) is below 1e-12 "
     "times the largest diagonal entry at t = 0; a parameter that zeroes that row's inertia "
-    "(mass, inductance, ...) makes M singular")
+    "(mass, inductance, ...) makes M singular, and so do inertias more than 12 orders "
+    "of magnitude apart (an extreme value)")
 
 
 @pytest.fixture(scope="module")
@@ -197,12 +198,10 @@ def test_swing_replay_equals_reference(zero):
     assert e["th"] < 2e-6 and e["hip"] < 6e-8 and e["vel"] < 1e-5, (zero, e)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "codegen's DOPRI5 does not stop at the knots of a piecewise-linear input table: each knot "
-    "is a kink in u, and the error estimate steps over it, so the replay at rtol 1e-10 is off "
-    "by 2.6e-7 rad (m2 zeroed), 1e4 times the 2.6e-11 rad of the same run with the "
-    "closed-loop law; stopping steps at the knots (as the reference does) would fix it"))
 def test_swing_replay_as_accurate_as_closed_loop():
+    """The replayed torque is a piecewise-linear table: steps end at its knots (kinks in u),
+    so the replay is as accurate as the closed-loop law (it was 2.6e-7 rad off when steps
+    crossed the knots)."""
     run = P.simulate_phase(3, "swing", zero=("m2",), hip="replay", rtol=1e-10, atol=1e-12)
     e = _compare_runs(run, ref.simulate("swing", 3, zero=("m2",), hip="replay"), "swing")
     assert e["th"] < 3e-9, e

@@ -11,7 +11,8 @@ from tests.leg_models import project as P
 
 _PIVOT = ("Singular mass matrix: the pivot of the row of state `robot_vx` (index 2) is below "
           "1e-12 times the largest diagonal entry at t = 0; a parameter that zeroes that row's "
-          "inertia (mass, inductance, ...) makes M singular")
+          "inertia (mass, inductance, ...) makes M singular, and so do inertias more than 12 orders "
+    "of magnitude apart (an extreme value)")
 
 
 @pytest.fixture(scope="module")
