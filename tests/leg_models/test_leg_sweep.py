@@ -197,7 +197,7 @@ def test_swing_failures_are_the_flat_four_bar(sweeps, lp, rtol, atol):
     x0 = P.initial_state(lp, "swing", cm.state_names)
     u = P.replay_table(lp)
     worst = 0.0
-    for z, status in failed.items():
+    for z in failed:
         i = sw.index(z)
         assert FLAT_MESSAGE.match(sw.messages[i]), sw.messages[i]
         assert not sw.retried[i]  # a property of the model: no retry with another method
