@@ -49,7 +49,8 @@ def _one_line(err) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; every error ends in one line on stderr and an exit status.
 
-    0 success; 1 a numerical failure (the run's message says why) or an I/O failure;
+    0 success; 1 a numerical failure (the run's message says why), an I/O failure or an
+    unusable kernel cache;
     2 bad input (a model, file, parameter or option that is wrong, with what to do);
     130 interrupted (Ctrl-C). ``BONDLEG_DEBUG=1`` shows the traceback of an internal error.
     """
@@ -76,8 +77,13 @@ def main(argv: list[str] | None = None) -> int:
 
     saved = warnings.showwarning
     warnings.showwarning = one_line_warning
+    from codegen.errors import CodegenCacheError
+
     try:
         return int(args.func(args) or 0)
+    except CodegenCacheError as err:  # the machine's set-up, not the input
+        print(f"{cmd}: error: {_one_line(err)}", file=sys.stderr)
+        return 1
     except BondGraphError as err:
         print(f"{cmd}: error: {_one_line(err)}", file=sys.stderr)
         return 2

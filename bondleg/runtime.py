@@ -160,6 +160,7 @@ class Model:
         s = self.spec
         payload = {
             "name": s.name, "source": s.source, "key": s.key, "packages": package_digest(),
+            "build": _callable_id(s.build), "description": s.description,
             "events": {k: [e.expr, bool(e.terminal), int(e.direction)] for k, e in s.events.items()},
             "outputs": dict(s.outputs),
         }
@@ -597,6 +598,21 @@ def grid(t0: float, t1: float, dt: float, *, n_values: int = 1) -> np.ndarray:
     if len(te) < 2:
         te = np.array([t0, t1])
     return te
+
+
+def _callable_id(fn) -> str:
+    """Which function builds a model: its module, qualified name and simple closure values."""
+    mod = getattr(fn, "__module__", "") or ""
+    name = getattr(fn, "__qualname__", type(fn).__name__)
+    cells = []
+    for c in getattr(fn, "__closure__", None) or ():
+        try:
+            v = c.cell_contents
+        except ValueError:
+            continue
+        cells.append(repr(v) if isinstance(v, (str, int, float, bool, tuple)) else
+                     f"{getattr(v, '__module__', '')}.{getattr(v, '__qualname__', type(v).__name__)}")
+    return f"{mod}.{name}({', '.join(cells)})"
 
 
 def _frozen(d):

@@ -41,7 +41,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from .errors import CodegenCacheWarning, CodegenError
+from .errors import CodegenCacheError, CodegenCacheWarning, CodegenError
 
 __all__ = ["cache_dir", "get_or_derive", "load_module", "load_existing", "load_source",
            "write_module", "module_path", "guard_numba", "numba_cache_files", "STATS",
@@ -72,7 +72,7 @@ def _check_secure(path: Path, st) -> None:
         return
     uid = os.getuid()
     if st.st_uid != uid:
-        raise CodegenError(
+        raise CodegenCacheError(
             f"the kernel cache directory `{path}` belongs to user id {st.st_uid}, not to you "
             f"(uid {uid}); whoever can write it can run code in your processes. Set "
             "BONDLEG_CACHE_DIR to a directory of your own (for example ~/.cache/bondleg), "
@@ -80,7 +80,7 @@ def _check_secure(path: Path, st) -> None:
     if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
         who = " and ".join(w for w, bit in (("group", stat.S_IWGRP), ("others", stat.S_IWOTH))
                            if st.st_mode & bit)
-        raise CodegenError(
+        raise CodegenCacheError(
             f"the kernel cache directory `{path}` is writable by {who} (mode "
             f"{stat.S_IMODE(st.st_mode):04o}); whoever can write it can run code in your "
             f"processes. Fix: `chmod 700 {path}`, or set BONDLEG_CACHE_DIR to a private "

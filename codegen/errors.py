@@ -10,11 +10,15 @@ from __future__ import annotations
 
 from bondgraph.errors import BondGraphError
 
-__all__ = ["CodegenError", "CodegenCacheWarning"]
+__all__ = ["CodegenError", "CodegenCacheError", "CodegenCacheWarning"]
 
 
 class CodegenError(BondGraphError):
     """A system cannot be compiled, or a compiled model was called wrongly."""
+
+
+class CodegenCacheError(CodegenError):
+    """The kernel cache cannot be used safely (owned by someone else, writable by others)."""
 
 
 class CodegenCacheWarning(UserWarning):

@@ -222,12 +222,14 @@ class CompiledModel:
         self.param_names = tuple(spec["param_names"])
         self.input_names = tuple(spec["input_names"])
         self.output_names = tuple(spec["output_names"])
-        self.event_names = tuple(spec["event_names"])
+        # every compiled event function, the closed chains' singularity events last
+        self._all_events = tuple(spec["event_names"])
         # the closed chains' singularity events (always on): index -> what loses rank there
         sing = spec.get("singularity_events", {})
-        self._singular = {self.event_names.index(k): v for k, v in sing.items()
-                          if k in self.event_names}
-        self.user_event_names = tuple(n for n in self.event_names if n not in sing)
+        self._singular = {self._all_events.index(k): v for k, v in sing.items()
+                          if k in self._all_events}
+        #: the model's own events (the singularity events are reported by the status)
+        self.event_names = tuple(n for n in self._all_events if n not in sing)
         self._guards = tuple(sing.values())  # loop k's description (guards in singularity order)
         self.n_states = len(self.state_names)
         self.n_params = len(self.param_names)
@@ -431,7 +433,7 @@ class CompiledModel:
             got = self._event_defaults.get(events is None)
             if got is not None:
                 return got
-        ne = len(self.event_names)
+        ne = len(self._all_events)
         term = np.array(self.spec["event_terminal"], dtype=np.int64).reshape(ne)
         dirs = np.array(self.spec["event_direction"], dtype=np.int64).reshape(ne)
         act = np.ones(ne, dtype=np.int64)
@@ -444,12 +446,12 @@ class CompiledModel:
                     "'active': bool}}, or False to switch all events off")
             act[:] = 0
             for name, opts in events.items():
-                if name not in self.event_names:
+                if name not in self._all_events:
                     raise CodegenError(
                         f"unknown event `{name}`; events compiled into {self.name!r}: "
                         f"{', '.join(self.event_names) or '(none)'}; events are given at "
                         "compile time: compile_model(system, events={...})")
-                k = self.event_names.index(name)
+                k = self._all_events.index(name)
                 opts = {} if opts is True or opts is None else dict(opts)
                 bad = set(opts) - {"terminal", "direction", "active"}
                 if bad:
@@ -466,7 +468,7 @@ class CompiledModel:
                 act[k] = int(bool(opts.get("active", True)))
         named = set(events) if isinstance(events, dict) else set()
         for k in self._singular:  # a closed chain's singularity is watched unless named off
-            if self.event_names[k] not in named:
+            if self._all_events[k] not in named:
                 act[k] = 1
                 term[k] = 1
         out = (np.ascontiguousarray(term), np.ascontiguousarray(dirs), np.ascontiguousarray(act))
@@ -656,10 +658,10 @@ class CompiledModel:
                           "recorded (raise `max_events`)", stacklevel=4)
         if k == 0:  # the common case: no event, no masks
             n = ev_x.shape[1]
-            return ({name: np.empty(0) for name in self.user_event_names},
-                    {name: np.empty((0, n)) for name in self.user_event_names})
+            return ({name: np.empty(0) for name in self.event_names},
+                    {name: np.empty((0, n)) for name in self.event_names})
         td, xd = {}, {}
-        for j, name in enumerate(self.event_names):
+        for j, name in enumerate(self._all_events):
             if j in self._singular:
                 continue  # reported by the status, not as an event of the model
             sel = ev_k[:k] == j

@@ -63,11 +63,15 @@ def on_grid(t, X, t_ref):
     return t[keep], X[keep]
 
 
-def test_leg_fmu_validates_with_two_event_indicators(leg_fmu):
+def test_leg_fmu_validates_with_its_event_indicators(leg_fmu):
+    """Lift-off and touchdown, and the closed four-bar's two singularity indicators (its flow
+    and effort loops; terminal, in both directions: the FMU stops where the loop loses rank)."""
     assert validate_fmu(str(leg_fmu)) == []
     md = read_model_description(str(leg_fmu))
-    assert md.numberOfEventIndicators == 2
+    assert md.numberOfEventIndicators == 4
     names = {v.name: v for v in md.modelVariables}
+    assert names["event.singular_0.terminal"].start == "true"
+    assert names["event.singular_1.direction"].start == "0"
     assert names["event.liftoff.direction"].start == "-1"
     assert names["event.touchdown.terminal"].start == "true"
     assert [v.name for v in md.modelVariables if v.causality == "input"] == ["u_hip"]
