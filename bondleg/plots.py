@@ -82,6 +82,11 @@ def save(fig, path) -> None:
     fig.savefig(path, dpi=120)
 
 
+_QUANTITY = {"rad": "angle (rad)", "rad/s": "angular rate (rad/s)", "m": "position (m)",
+             "m/s": "velocity (m/s)", "W": "power (W)", "N": "force (N)", "N m": "torque (N m)",
+             "A": "current (A)", "C": "charge (C)"}
+
+
 def guess_unit(name: str, units: dict) -> str:
     """The unit of a state or output: the model's own, else from the naming conventions."""
     if name in units:
@@ -131,7 +136,7 @@ def run_figure(run, spec=None, *, modified: bool = False, columns=None):
             a.axvline(tb, color="0.5", ls="--", lw=0.8)
             a.annotate(f"{name} from here", (tb, 1.0), xycoords=("data", "axes fraction"),
                        fontsize="small", ha="right", va="top", rotation=90)
-        a.set(xlabel="time (s)", ylabel=unit or "value")
+        a.set(xlabel="time (s)", ylabel=_QUANTITY.get(unit, f"({unit})" if unit else "value"))
         a.grid(True, alpha=0.3)
         a.legend(fontsize="small", loc="best")
     title = f"{run.model}: {run.phase}, parameters {run.parameter_set}"

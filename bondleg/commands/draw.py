@@ -10,7 +10,7 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    from bondleg.draw import LAYOUTS
+    LAYOUTS = ("kamada", "spring", "dot-like")  # bondleg.draw.LAYOUTS (not imported: heavy)
 
     p = sub.add_parser(
         "draw",

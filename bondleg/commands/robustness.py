@@ -11,9 +11,13 @@ into the same ``--out``.
 from __future__ import annotations
 
 
-def register(sub) -> None:
-    from bondleg.robustness import CLUSTER_N, DEFAULT_N
+#: the default number of parameter sets, and the one documented for a cluster (the same as
+#: bondleg.robustness's; not imported here, so the command line starts fast)
+DEFAULT_N = 128
+CLUSTER_N = 4096
 
+
+def register(sub) -> None:
     p = sub.add_parser(
         "robustness",
         help="how often the paper's step-1 claims hold over plausible parameters of the leg",

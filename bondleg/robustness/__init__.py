@@ -35,7 +35,7 @@ __all__ = ["RobustnessConfig", "run_robustness", "load_ranges", "draw", "evaluat
            "DEFAULT_RANGES", "DEFAULT_N", "CLUSTER_N"]
 
 #: parameter sets of the default study (46-173 s on 2 cores in-process, measured with other jobs)
-DEFAULT_N = 128
+DEFAULT_N = 128  # also in bondleg/commands/robustness.py (a test keeps them equal)
 #: a study for a cluster: 4096 sets, 3.1 million simulations (see benchmarks/bench_executors.py)
 CLUSTER_N = 4096
 

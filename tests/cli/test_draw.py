@@ -165,3 +165,20 @@ def test_importing_and_drawing_leave_pyplot_alone(tmp_path):
     root = Path(__file__).resolve().parents[2]
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_layout_choices_match_the_drawing_module():
+    """The command lists the layouts without importing the drawing module (a fast CLI start)."""
+    from bondleg.cli import build_parser
+    from bondleg.draw import LAYOUTS
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    layout = next(a for a in sub.choices["draw"]._actions if a.dest == "layout")
+    assert tuple(layout.choices) == LAYOUTS
+
+
+def test_robustness_defaults_match():
+    from bondleg import robustness
+    from bondleg.commands import robustness as cmd
+
+    assert (cmd.DEFAULT_N, cmd.CLUSTER_N) == (robustness.DEFAULT_N, robustness.CLUSTER_N)

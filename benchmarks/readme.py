@@ -1,0 +1,91 @@
+"""``python -m benchmarks.readme``: the README's performance table, from the committed results.
+
+The README quotes these lines verbatim (``tests/docs/test_readme.py`` checks it), so its
+numbers are always those of the committed ``benchmarks/*.json`` files, which
+``make bench -- --update-committed`` (each benchmark's ``--update-committed``) rewrites on
+purpose. Missing result files are left out of the table.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+HERE = Path(__file__).parent
+
+
+def _load(name):
+    path = HERE / name
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _ms(s):
+    return f"{s * 1e3:.3g} ms"
+
+
+def performance_lines() -> list:
+    """The rows of the README's performance table (markdown), and its heading line."""
+    rows = []
+    run = _load("results.json")
+    comp = _load("compile_results.json")
+    sweep = _load("sweep_results.json")
+    mj = _load("mujoco_results.json")
+    fmu = _load("fmu_results.json")
+    meta = run or comp or {}
+    m = meta.get("machine", {})
+    date = (comp or {}).get("date") or meta.get("date", "")
+    rows.append(f"Measured on {m.get('cpu', 'this machine')}, {m.get('cores', '?')} cores, "
+                f"Python {m.get('python', '?')}, numba {m.get('numba', '?')}"
+                + (f", {date}" if date else "") + ":")
+    rows.append("| measurement | bondleg | baseline | ratio |")
+    rows.append("|---|---|---|---|")
+    if run:
+        md, r = run["median"], run["ratios"]
+        rows.append(f"| double pendulum, 10 s at rtol 1e-8, whole simulation | "
+                    f"{md['sim_numba']:.3g} ms | C Dormand-Prince loop, gcc -O3: "
+                    f"{md['sim_c']:.3g} ms | {r['sim_numba_vs_c']:.2f}x |")
+        rows.append(f"| the same, scipy `solve_ivp` on a lambdified right-hand side | "
+                    f"{md['sim_numba']:.3g} ms | {md['sim_scipy_lambdify']:.3g} ms | "
+                    f"{r['sim_scipy_lambdify_vs_numba']:.0f}x faster |")
+        rows.append(f"| one right-hand side in a compiled loop | {md['rhs_numba_loop']:.3g} ns | "
+                    f"gcc -O3: {md['rhs_c_loop']:.3g} ns | {r['rhs_numba_vs_c']:.2f}x |")
+    if sweep:
+        cs, rb = sweep["compiled_sweep"], sweep["rebuild_per_subset"]
+        rows.append(f"| step 1 of the study, {cs['simulations']} simulations, warm | "
+                    f"{cs['median_s']:.3g} s | rebuilding, deriving and lambdifying per subset: "
+                    f"{rb['extrapolated_762_s']:.0f} s | {sweep['ratio']:.0f}x faster |")
+    if comp:
+        rows.append(f"| integrators, compiled once per installation | "
+                    f"{comp['integrators_once_s']:.0f} s | | |")
+        for name, target in (("fourbar", 3.0), ("linkage-leg", 5.0)):
+            e = comp[name]
+            rows.append(f"| new {name}, nothing to its first result (target < {target:g} s) | "
+                        f"{e['new_model_s']:.2f} s | gcc building its exported C: "
+                        f"{e['gcc_build_exported_c_s']:.2f} s | |")
+        rows.append(f"| warm `bondleg simulate --model pendulum --t-end 5` (target < 1 s) | "
+                    f"{comp['warm_simulate_pendulum_s']:.2f} s | `python -c \"import numpy\"`: "
+                    f"{comp['python_import_numpy_s']:.2f} s | |")
+        for tol, e in comp.get("leg_swing_us", {}).items():
+            sim = e["simulate"][0]
+            ic = e.get("integrator_call", [None])[0]
+            extra = f"the integrator call alone: {ic:.0f} us" if ic else ""
+            ratio = f"{sim / ic:.2f}x" if ic else ""
+            rows.append(f"| Linkage Leg swing, `CompiledModel.simulate`, rtol {tol} | "
+                        f"{sim:.0f} us | {extra} | {ratio} |")
+    if mj:
+        for row in mj.get("readme_rows", []):
+            rows.append(row)
+    if fmu:
+        leg = fmu["models"]["linkage-leg"]
+        rows.append(f"| Linkage Leg FMU (ME and CS): size, `export_fmu` time | "
+                    f"{leg['fmu_bytes'] / 1000:.1f} kB, {leg['export_fmu_s']:.1f} s | | |")
+    return rows
+
+
+def main() -> int:
+    print("\n".join(performance_lines()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
