@@ -32,6 +32,7 @@ bench: $(STAMP)
 	$(PY) -m benchmarks.bench_stiff
 	$(PY) -m benchmarks.bench_compile
 	$(PY) -m benchmarks.bench_executors --out results/bench_executors.json
+	$(PY) -m benchmarks.bench_mujoco
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bondleg bondgraph codegen leg_models reduction tests benchmarks

@@ -42,9 +42,11 @@ minimal coordinates with scipy DOP853 at rtol 1e-12), at MuJoCo's steps and at b
    ``--threads`` threads. The batch settings meet the target on the grid's corners and
    the nominal state.
 
-The speed-up is MuJoCo's time over bondleg's (above 1: bondleg is faster). Also
-reported: the same with MuJoCo constrained to deliver bondleg's 1 ms output grid (its step
-must divide 1 ms), and the machine's load average. Writes ``results/bench_mujoco.json``
+The speed-up is MuJoCo's time over bondleg's (above 1: bondleg is faster); MuJoCo's single
+run is the faster of ``rollout`` and a Python loop of ``mj_step``. Also reported, as
+context: MuJoCo constrained to deliver bondleg's 1 ms output grid (its step must divide
+1 ms); bondleg reporting only at MuJoCo's steps (the same output points); the errors of
+the timed batches at the grid's corners; ``leg.simulate_phase``; the load average. Writes ``results/bench_mujoco.json``
 (or ``--out``; ``--update-committed`` also the committed ``benchmarks/mujoco_results.json``)
 and prints a table.
 """
@@ -384,19 +386,20 @@ def mujoco_error(prob: Swing, ref: Reference, n_steps: int, batch=False, rigid_l
     return angle_error(prob, ref, X, leg.times(), th1, th2), leg.loop_gap(out)
 
 
-def bondleg_error(prob: Swing, ref: Reference, rtol: float, batch=False) -> tuple:
-    """(max angle error on the 1 ms grid, n_rhs of the nominal run), nominal or a batch's."""
+def bondleg_error(prob: Swing, ref: Reference, rtol: float, batch=False, grid=None) -> tuple:
+    """(max angle error on `grid` (default the 1 ms grid), n_rhs of the nominal run)."""
     from bondleg import leg
 
     cm = leg.compiled_leg()
     X = _starts(prob, batch)
+    grid = prob.grid if grid is None else grid
     err, n_rhs = 0.0, 0
     for x in X:
-        r = cm.simulate(x, prob.grid, prob.p, events=False, rtol=rtol, atol=rtol)
+        r = cm.simulate(x, grid, prob.p, events=False, rtol=rtol, atol=rtol)
         if r.status != 0:
             return math.inf, r.n_rhs
         th1, th2 = _angles(r.x, prob.state_names)
-        r1, r2 = ref.angles(x, prob.state_names, prob.grid)
+        r1, r2 = ref.angles(x, prob.state_names, grid)
         err = max(err, float(np.abs(th1 - r1).max()), float(np.abs(th2 - r2).max()))
         n_rhs = n_rhs or r.n_rhs
     return err, n_rhs
@@ -466,11 +469,16 @@ def _bondleg_calls(prob, c) -> dict:
     def simulate_phase():
         return leg.simulate_phase(3, "swing", rtol=rt, atol=rt)
 
+    te_mj = np.linspace(0.0, prob.t_end, c["mujoco_single"]["n_steps"] + 1)
+
+    def at_mujoco_steps():  # output only where MuJoCo's single run has its states
+        return cm.simulate(prob.x0, te_mj, prob.p, events=False, rtol=rt, atol=rt)
+
     def batch():
         return cm.simulate_batch(prob.batch_x0, prob.grid, prob.p, events=False, rtol=rb, atol=rb)
 
     return {"bondleg_single": single, "bondleg_simulate_phase": simulate_phase,
-            "bondleg_batch": batch}
+            "bondleg_single_at_mujoco_steps": at_mujoco_steps, "bondleg_batch": batch}
 
 
 def _mujoco_calls(prob, c, runner, threads) -> tuple:
@@ -603,6 +611,9 @@ def bench(rounds: int = 7, threads: int = 2) -> dict:
                 break
         else:
             raise RuntimeError(f"MuJoCo did not reach {tgt:g} rad with dt down to 1 ms / 64")
+        te_mj = np.linspace(0.0, prob.t_end, c["mujoco_single"]["n_steps"] + 1)
+        c["bondleg_single_at_mujoco_steps_error"] = bondleg_error(
+            prob, ref, c["bondleg_single"]["rtol"], grid=te_mj)[0]
         cells[f"{tgt:g}"] = c
     # 3. timings
     times, checked = time_cells(prob, ref, cells, rounds, threads)
@@ -616,6 +627,8 @@ def bench(rounds: int = 7, threads: int = 2) -> dict:
         c["speedup_batch"] = t["mujoco_batch"]["best_us"] / t["bondleg_batch"]["best_us"]
         c["speedup_single_1ms_grid"] = (t["mujoco_single_1ms_grid"]["best_us"]
                                         / t["bondleg_single"]["best_us"])
+        c["speedup_single_same_points"] = (mj_single
+                                           / t["bondleg_single_at_mujoco_steps"]["best_us"])
     res["cells"] = cells
     res["settings"] = {"rounds": rounds, "threads": threads,
                        "numba_threads": os.environ.get("NUMBA_NUM_THREADS", "default"),
@@ -659,6 +672,10 @@ def format_table(r) -> str:
                          f"({c['speedup_single_1ms_grid']:.1f}x); leg.simulate_phase "
                          f"{t['bondleg_simulate_phase']:.1f} us; MuJoCo mj_step loop "
                          f"{t['mujoco_single_python_loop']:.1f} us")
+        lines.append(f"{'':7s} bondleg output only at MuJoCo's steps: "
+                     f"{t['bondleg_single_at_mujoco_steps']:.1f} us, "
+                     f"{c['bondleg_single_at_mujoco_steps_error']:.1e} rad "
+                     f"({c['speedup_single_same_points']:.2f}x)")
         ce = c["timed_batch_corner_error_rad"]
         lines.append(f"{'':7s} the timed batches at the grid's corners: MuJoCo {ce['mujoco']:.1e}, "
                      f"bondleg {ce['bondleg']:.1e} rad")
