@@ -46,9 +46,10 @@ The speed-up is MuJoCo's time over bondleg's (above 1: bondleg is faster); MuJoC
 run is the faster of ``rollout`` and a Python loop of ``mj_step``. Also reported, as
 context: MuJoCo constrained to deliver bondleg's 1 ms output grid (its step must divide
 1 ms); bondleg reporting only at MuJoCo's steps (the same output points); the errors of
-the timed batches at the grid's corners; ``leg.simulate_phase``; the load average. Writes ``results/bench_mujoco.json``
-(or ``--out``; ``--update-committed`` also the committed ``benchmarks/mujoco_results.json``)
-and prints a table.
+the timed batches at the grid's corners; ``leg.simulate_phase``; the load average.
+
+Writes ``results/bench_mujoco.json`` (or ``--out``; ``--update-committed`` also the
+committed ``benchmarks/mujoco_results.json``) and prints a table.
 """
 
 from __future__ import annotations
@@ -232,7 +233,8 @@ def swing_problem(case=3) -> Swing:
     pset = leg.parameter_set(case)
     values, table = leg.phase_inputs(pset, "swing")
     if table is not None:
-        raise RuntimeError("the full leg's swing has no input table; got one")
+        raise RuntimeError("the full leg's swing runs the closed hip law, but "
+                           "`leg.phase_inputs` returned an input table")
     x0 = model.initial_state("swing", pset)
     t_end = float(pset.durations["swing"])
     n = int(round(t_end / GRID_DT))
@@ -289,12 +291,12 @@ class Reference:
 class MuJoCoLeg:
     """The MJCF leg at one time step: state conversion, rollouts, angles."""
 
-    def __init__(self, prob: Swing, n_steps: int, rigid_loop: bool = True, dt: float | None = None):
+    def __init__(self, prob: Swing, n_steps: int, rigid_loop: bool = True):
         import mujoco
 
         self.mj = mujoco
         self.prob = prob
-        self.dt = prob.t_end / n_steps if dt is None else dt
+        self.dt = prob.t_end / n_steps
         self.n_steps = n_steps
         self.xml = leg_mjcf(prob.values, self.dt, rigid_loop=rigid_loop)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
@@ -376,10 +378,10 @@ def angle_error(prob: Swing, ref: Reference, X, t, th1, th2) -> float:
     return err
 
 
-def mujoco_error(prob: Swing, ref: Reference, n_steps: int, batch=False, rigid_loop=True,
-                 dt=None) -> tuple:
+def mujoco_error(prob: Swing, ref: Reference, n_steps: int, batch=False,
+                 rigid_loop=True) -> tuple:
     """(max angle error at MuJoCo's steps, loop gap), from the nominal state or a batch's."""
-    leg = MuJoCoLeg(prob, n_steps, rigid_loop, dt)
+    leg = MuJoCoLeg(prob, n_steps, rigid_loop)
     X = _starts(prob, batch)
     out = leg.rollout(leg.states(X))
     th1, th2 = leg.angles(out)
