@@ -73,8 +73,15 @@ def performance_lines() -> list:
             rows.append(f"| Linkage Leg swing, `CompiledModel.simulate`, rtol {tol} | "
                         f"{sim:.0f} us | {extra} | {ratio} |")
     if mj:
-        for row in mj.get("readme_rows", []):
-            rows.append(row)
+        for tol, c in mj["cells"].items():
+            t = c["times_us"]
+            for kind, label in (("single", "single run"), ("batch", "batch of 256, 2 threads, per run")):
+                dt = c[f"mujoco_{kind}"]["dt"]
+                rows.append(
+                    f"| Linkage Leg swing within {float(tol):g} rad of the reference, {label} | "
+                    f"{t[f'bondleg_{kind}']:.0f} us | MuJoCo {mj.get('mujoco_version', '')} RK4, "
+                    f"dt {dt:.3g} s: {t[f'mujoco_{kind}']:.0f} us | "
+                    f"{t[f'mujoco_{kind}'] / t[f'bondleg_{kind}']:.1f}x faster |")
     if fmu:
         leg = fmu["models"]["linkage-leg"]
         rows.append(f"| Linkage Leg FMU (ME and CS): size, `export_fmu` time | "

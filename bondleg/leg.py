@@ -97,7 +97,7 @@ def _check_zero(zero) -> tuple:
     return zero
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class LegRun:
     """One phase of the Linkage Leg.
 
@@ -131,15 +131,13 @@ class LegRun:
     zero: tuple
     t: np.ndarray
     x: np.ndarray
-    th1: np.ndarray
-    th2: np.ndarray
-    hip: np.ndarray
     status: int
     message: str
     t_end: float
     y: np.ndarray | None = None
     output_names: tuple = ()
-    params: dict = field(default_factory=dict)
+    param_vector: np.ndarray | None = None
+    param_names: tuple = ()
     state_names: tuple = ()
     n_rhs: int = 0
     method: str = "dopri5"
@@ -149,6 +147,24 @@ class LegRun:
     @property
     def success(self) -> bool:
         return self.status >= 0
+
+    @property
+    def th1(self) -> np.ndarray:
+        return self.x[:, _columns(self.state_names)[0]]
+
+    @property
+    def th2(self) -> np.ndarray:
+        i1, i12, _ = _columns(self.state_names)
+        return self.x[:, i12] - self.x[:, i1]
+
+    @property
+    def hip(self) -> np.ndarray:
+        hip = self.x[:, _columns(self.state_names)[2]]
+        return hip - hip[0] if len(hip) else hip
+
+    @property
+    def params(self) -> dict:
+        return dict(zip(self.param_names, self.param_vector.tolist()))
 
     def output(self, name: str) -> np.ndarray:
         if self.y is None:
@@ -170,19 +186,13 @@ def _columns(names: tuple) -> tuple:
 
 
 def _leg_run(run, zero=()) -> LegRun:
-    names = run.state_names
-    i1, i12, ih = _columns(tuple(names))
-    th1 = run.x[:, i1]
-    th2 = run.x[:, i12] - th1
-    hip = run.x[:, ih]
-    if len(hip):
-        hip = hip - hip[0]
+    names = tuple(run.values)
     return LegRun(
-        phase=run.phase, case=run.parameter_set, zero=tuple(zero), t=run.t, x=run.x, th1=th1,
-        th2=th2, hip=hip, status=run.status, message=run.message, t_end=run.t_end, y=run.y,
-        output_names=run.output_names, params=dict(run.values), state_names=names,
-        n_rhs=run.n_rhs, method=run.method, t_events=dict(run.t_events),
-        x_events=dict(run.x_events))
+        phase=run.phase, case=run.parameter_set, zero=tuple(zero), t=run.t, x=run.x,
+        status=run.status, message=run.message, t_end=run.t_end, y=run.y,
+        output_names=run.output_names, param_vector=np.fromiter(run.values.values(), float),
+        param_names=names, state_names=tuple(run.state_names), n_rhs=run.n_rhs,
+        method=run.method, t_events=dict(run.t_events), x_events=dict(run.x_events))
 
 
 def swing_torque(lp: LegParameters, t, x, state_names, j_hip: float | None = None) -> np.ndarray:
@@ -251,11 +261,21 @@ def simulate_phase(case=3, phase: str = "stance", *, zero=(), overrides: dict | 
     if phase not in LL.PHASES:
         raise ModelError(f"`phase` must be one of {', '.join(LL.PHASES)}, got {phase!r}")
     zero = _check_zero(zero)
-    run = leg_model().simulate(phase, parameter_set(case), zero=zero, overrides=overrides,
-                               x0=x0, t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=method,
-                               outputs="all" if outputs else False,
-                               options={"hip": hip} if phase == "swing" else None)
-    return _leg_run(run, zero)
+    m = leg_model()
+    cm = m.compiled()
+    ps = parameter_set(case)
+    prep = m._prepare(phase, ps, zero=zero, overrides=overrides, x0=x0, t_end=t_end, dt=dt,
+                      rtol=rtol, atol=atol, outputs="all" if outputs else False,
+                      options={"hip": hip} if phase == "swing" else None)
+    r, used = m._integrate(cm, prep["p"], prep["u"], prep["x0"], prep["t_eval"],
+                           prep["events"], prep["outputs"], rtol, atol, method, 1_000_000, True)
+    return LegRun(
+        phase=phase, case=ps.name, zero=zero, t=r.t, x=r.x, status=r.status,
+        message=r.message, t_end=r.t_reached, y=r.y, output_names=r.output_names,
+        param_vector=prep["p"].copy(), param_names=cm.param_names, state_names=cm.state_names,
+        n_rhs=r.n_rhs, method=used,
+        t_events={k: v for k, v in r.t_events.items() if len(v)},
+        x_events={k: v for k, v in r.x_events.items() if len(v)})
 
 
 @dataclass(frozen=True)

@@ -65,7 +65,7 @@ def package_digest() -> str:
     return _DIGEST["d"]
 
 
-@dataclass(frozen=True, repr=False)
+@dataclass(slots=True, repr=False)
 class Run:
     """One simulation of a model's phase (or phase sequence).
 
@@ -511,16 +511,23 @@ class Model:
                          run["x0"], run["t_eval"], run["events"], run["outputs"], rtol, atol,
                          method, max_steps, retry_stiff)
 
-    def _run(self, cm, ph, pset, zero, p, u, x_init, te, events, want, rtol, atol, method,
-             max_steps, retry_stiff):
+    @staticmethod
+    def _integrate(cm, p, u, x_init, te, events, want, rtol, atol, method, max_steps,
+                   retry_stiff):
+        """The compiled run (and the method that gave it), retried once with the stiff method."""
         r = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
                         atol=atol, method=method, max_steps=max_steps)
-        used = method
         if not r.success and retry_stiff and method == "dopri5" and r.status != -6:
             r2 = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
                              atol=atol, method="rosenbrock23", max_steps=max_steps)
             if r2.success:
-                r, used = r2, "rosenbrock23"
+                return r2, "rosenbrock23"
+        return r, method
+
+    def _run(self, cm, ph, pset, zero, p, u, x_init, te, events, want, rtol, atol, method,
+             max_steps, retry_stiff):
+        r, used = self._integrate(cm, p, u, x_init, te, events, want, rtol, atol, method,
+                                  max_steps, retry_stiff)
         y = None
         if want:
             cols = [cm.output_names.index(k) for k in want]
