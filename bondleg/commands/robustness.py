@@ -10,7 +10,6 @@ into the same ``--out``.
 
 from __future__ import annotations
 
-
 #: the default number of parameter sets, and the one documented for a cluster (the same as
 #: bondleg.robustness's; not imported here, so the command line starts fast)
 DEFAULT_N = 128
