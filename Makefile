@@ -3,17 +3,23 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+WARM   := $(VENV)/.warm
 
 .PHONY: venv test test-slow demo bench lint clean
 
-venv: $(STAMP)
+venv: $(WARM)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
-	$(VENV)/bin/bondleg warmup
 	touch $(STAMP)
+
+# the integrators and built-in kernels, compiled once into the user's kernel cache; the tests
+# use a fresh private cache of their own each session, so `make test` does not need this
+$(WARM): $(STAMP)
+	$(VENV)/bin/bondleg warmup
+	touch $(WARM)
 
 test: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
@@ -21,11 +27,11 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
 
-demo: $(STAMP)
+demo: $(WARM)
 	$(VENV)/bin/bondleg demo
 
 # results go to results/ (untracked); `--update-committed` rewrites the committed ones
-bench: $(STAMP)
+bench: $(WARM)
 	$(PY) -m benchmarks.run
 	$(PY) -m benchmarks.bench_sweep
 	$(PY) -m benchmarks.bench_fmu

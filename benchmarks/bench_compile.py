@@ -125,8 +125,11 @@ for rtol, atol in ((3e-4, 1e-6), (1e-8, 1e-10)):
         et, ek, ex = np.empty(1), np.empty(1, dtype=np.int64), np.empty((1, n))
         info, finfo = np.zeros(8, dtype=np.int64), np.zeros(2)
         x0a = np.asarray(x0, dtype=float)
-        args = (cm._kern_for(False, False), x0a, p, te_, ut, uv, rt, at, hm, hf, ms, m, term,
-                dirs, act, False, ox, oy, et, ek, ex, info, finfo)
+        # the same kernel simulate() picks: with the always-on singularity watch of the
+        # four-bar (an event function per step), so the ratio is the wrapper alone
+        kern = cm._kern_for(False, bool(act.any()))
+        args = (kern, x0a, p, te_, ut, uv, rt, at, hm, hf, ms, m, term, dirs, act, False, ox,
+                oy, et, ek, ex, info, finfo)
         fn = integrators.entry("integrate", args)
         kernel = lambda: fn(*args)
     rows = {"simulate": [], "integrator_call": []}

@@ -68,9 +68,9 @@ def performance_lines() -> list:
         for tol, e in comp.get("leg_swing_us", {}).items():
             sim = e["simulate"][0]
             ic = e.get("integrator_call", [None])[0]
-            extra = f"the integrator call alone: {ic:.0f} us" if ic else ""
+            extra = f"its integrator call alone: {ic:.0f} us" if ic else ""
             ratio = f"{sim / ic:.2f}x" if ic else ""
-            rows.append(f"| Linkage Leg swing, `CompiledModel.simulate`, rtol {tol} | "
+            rows.append(f"| Linkage Leg swing, `CompiledModel.simulate`, rtol {float(tol):.0e} | "
                         f"{sim:.0f} us | {extra} | {ratio} |")
     if mj:
         for tol, c in mj["cells"].items():
