@@ -102,3 +102,19 @@ def test_no_path_outside_the_repository():
     for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
         text = path.read_text()
         assert "/work/" not in text and "shared/" not in text and "REFERENCE.md" not in text, path
+
+
+def test_every_relative_link_and_image_exists():
+    """Every `[text](path)` and `![alt](path)` in the README and docs/ that is not a web
+    address names a file of the repository."""
+    missing = []
+    for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for target in re.findall(r"\]\(([^)\s]+)\)", path.read_text()):
+            if re.match(r"[a-z]+://|#|mailto:", target):
+                continue
+            if not (path.parent / target.split("#")[0]).exists():
+                missing.append(f"{path.relative_to(ROOT)}: {target}")
+    assert not missing, missing
+    # the findings show the figures the study draws
+    for fig in ("docs/fig4_step.png", "docs/fig5_swing_levels.png", "docs/fig11_slip.png"):
+        assert f"]({fig})" in README, fig

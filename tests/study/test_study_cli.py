@@ -21,9 +21,16 @@ def study_dir(tmp_path_factory):
 
 
 def test_every_file_written(study_dir):
+    import os
+
+    umask = os.umask(0o022)
+    os.umask(umask)
     for name in FILES:
         assert (study_dir / name).exists(), name
         assert (study_dir / name).stat().st_size > 100, name
+        # ordinary files a user shares: the mode open() gives (the atomic writer's temporary
+        # file starts 0600)
+        assert (study_dir / name).stat().st_mode & 0o777 == 0o666 & ~umask, name
 
 
 def test_study_json_schema_and_content(study_dir):
