@@ -13,8 +13,9 @@ median of ``--rounds``; baselines run in the same benchmark:
 * **warm process**: ``bondleg simulate --model pendulum --t-end 5 --out p.csv`` with
   everything cached (the issue's target: under 1 s).
 * **warm per simulation**: the Linkage Leg swing (case 3) through
-  ``CompiledModel.simulate`` at rtol 3e-4 and 1e-8 and the integrator call alone (the
-  wrapper's overhead), in this process; with ``--baseline-rev``, the same in a process
+  ``CompiledModel.simulate`` at rtol 3e-4 and 1e-8, the integrator call alone (the
+  wrapper's overhead), and ``leg.simulate_phase(3, "swing")`` around it (the issue's
+  target: within 1.2x of ``simulate``), in this process; with ``--baseline-rev``, the same in a process
   on that revision.
 
 Writes ``results/bench_compile.json`` (or ``--out``; ``--update-committed`` also the
@@ -132,12 +133,18 @@ for rtol, atol in ((3e-4, 1e-6), (1e-8, 1e-10)):
                 oy, et, ek, ex, info, finfo)
         fn = integrators.entry("integrate", args)
         kernel = lambda: fn(*args)
-    rows = {"simulate": [], "integrator_call": []}
+    rows = {"simulate": [], "integrator_call": [], "simulate_phase": []}
+    phase_call = lambda: leg.simulate_phase(3, "swing", rtol=rtol, atol=atol)
+    assert phase_call().n_rhs == r.n_rhs  # the same run as `sim`
     for _ in range(15):
         t0 = time.perf_counter()
         for _ in range(50):
             sim()
         rows["simulate"].append((time.perf_counter() - t0) / 50 * 1e6)
+        t0 = time.perf_counter()
+        for _ in range(50):
+            phase_call()
+        rows["simulate_phase"].append((time.perf_counter() - t0) / 50 * 1e6)
         if kernel is not None:
             t0 = time.perf_counter()
             for _ in range(50):
@@ -296,6 +303,10 @@ def format_table(r) -> str:
             ic = e["integrator_call"][0]
             lines.append(f"{'    the integrator call alone; wrapper overhead':58s} {ic:8.0f} us"
                          f"  {sim / ic:.2f}x")
+        if "simulate_phase" in e:
+            sp_ = e["simulate_phase"][0]
+            label = '    leg.simulate_phase(3, "swing") (target < 1.2x simulate)'
+            lines.append(f"{label:58s} {sp_:8.0f} us  {sp_ / sim:.2f}x")
     return "\n".join(lines)
 
 

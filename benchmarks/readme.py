@@ -72,6 +72,11 @@ def performance_lines() -> list:
             ratio = f"{sim / ic:.2f}x" if ic else ""
             rows.append(f"| Linkage Leg swing, `CompiledModel.simulate`, rtol {float(tol):.0e} | "
                         f"{sim:.0f} us | {extra} | {ratio} |")
+            if "simulate_phase" in e:
+                sp_ = e["simulate_phase"][0]
+                rows.append(f"| Linkage Leg swing, `leg.simulate_phase(3, \"swing\")`, rtol "
+                            f"{float(tol):.0e} (target < 1.2x `simulate`) | {sp_:.0f} us | "
+                            f"`CompiledModel.simulate`: {sim:.0f} us | {sp_ / sim:.2f}x |")
     if mj:
         for tol, c in mj["cells"].items():
             t = c["times_us"]

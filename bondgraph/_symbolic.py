@@ -232,15 +232,19 @@ def tree_size(expr, cache: Memo | None = None) -> int:
     return size(sp.sympify(expr, strict=True))
 
 
-def fast_str(expr, cache: Memo | None = None) -> str:
+def fast_str(expr, cache: Memo | None = None, names: dict | None = None) -> str:
     """A string :func:`bondgraph.expressions.parse_expression` reads back to `expr`, built once
     per distinct subexpression.
 
     Composite operands are parenthesised; Add terms keep their internal order
     (no sorting), which is what makes ``sympy.sstr`` slow on large expressions.
+    A subexpression found in `names` (expression -> name) is written as its name,
+    except `expr` itself (so a named subexpression's own definition is its body).
     """
     if cache is None:
         cache = Memo()
+    names = names or {}
+    root = sp.sympify(expr, strict=True)
 
     from .expressions import contract_str
 
@@ -254,6 +258,8 @@ def fast_str(expr, cache: Memo | None = None) -> str:
         return str(e)
 
     def s(e):
+        if e is not root and e in names:
+            return names[e]
         hit = cache.get(e)
         if hit is not None:
             return hit
@@ -279,8 +285,39 @@ def fast_str(expr, cache: Memo | None = None) -> str:
 
     def p(e):
         r = s(e)
+        if e is not root and e in names:
+            return r
         if e.args or (e.is_Number and e.is_negative) or (e.is_Rational and not e.is_Integer):
             return f"({r})"
         return r
 
-    return s(sp.sympify(expr, strict=True))
+    r = s(root)
+    cache.pop(root, None)  # its body is not how another expression that names it writes it
+    return r
+
+
+def shared_subexpressions(exprs, *, min_size: int = 12) -> list:
+    """The subexpressions worth naming to write `exprs` without repeating any: each used
+    more than once (by distinct parents, or as two of `exprs`) and at least `min_size`
+    nodes as a tree. In dependency order (every one after those it contains).
+
+    Written out as trees, the equations of a closed chain grow exponentially (the solved
+    loop is shared many times over); named, they stay the size of the expression graph.
+    """
+    uses, order = Memo(), []
+
+    def visit(e):
+        if e in uses:
+            uses[e] += 1
+            return
+        uses[e] = 1
+        # a Piecewise's conditions are written out whole (fast_str), its branches shared
+        for a in ([ex for ex, _ in e.args] if isinstance(e, sp.Piecewise) else e.args):
+            visit(a)
+        order.append(e)
+
+    for e in exprs:
+        visit(sp.sympify(e, strict=True))
+    size = Memo()
+    return [e for e in order if e.args and uses[e] > 1 and isinstance(e, sp.Expr)
+            and tree_size(e, size) >= min_size]

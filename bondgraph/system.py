@@ -189,29 +189,47 @@ class DerivedSystem:
         :func:`bondgraph.expressions.parse_expression` reads (never ``sympify``,
         which runs Python); :meth:`from_json_dict` reads the whole form back.
 
+        ``"subexpressions"`` is a list of ``[name, expression]`` pairs, empty for
+        small models: for large ones, every subexpression that M, F or the outputs
+        share is written once under a name (``cse0``, ``cse1``, ...; the prefix is
+        lengthened if a model name starts with it), in order, each using only the
+        names before it. Without them the equations of a closed chain written as
+        trees run to gigabytes (Jansen's linkage: 2 GB); with them, megabytes.
+
         Parameters
         ----------
         fast : bool, optional
             Print with :func:`bondgraph._symbolic.fast_str` (fully parenthesised,
-            built once per distinct subexpression) instead of ``sympy.sstr``.
-            Default: only for large models (over 20,000 tree nodes in all).
+            built once per distinct subexpression), sharing subexpressions by name,
+            instead of ``sympy.sstr``. Default: only for large models (over 20,000
+            tree nodes in all).
         """
-        from ._symbolic import Memo, fast_str, tree_size
+        from ._symbolic import Memo, fast_str, shared_subexpressions, tree_size
 
         exprs = list(self.M) + list(self.F) + list(self.outputs.values())
         if fast is None:
             cache = Memo()
             fast = sum(tree_size(e, cache) for e in exprs) > 20_000
+        subexpressions = []
         if fast:
-            pcache = Memo()
+            pcache, named = Memo(), {}
+            taken = {*self.state_names, *(r.name for r in self.rates), *self.input_names,
+                     *self.param_defaults, self.t.name}
+            prefix = "cse"
+            while any(k.startswith(prefix) for k in taken):
+                prefix += "_"
+            for k, e in enumerate(shared_subexpressions(exprs)):
+                subexpressions.append([f"{prefix}{k}", fast_str(e, pcache, named)])
+                named[e] = f"{prefix}{k}"
 
             def pr(e):
-                return fast_str(e, pcache)
+                return fast_str(e, pcache, named)
         else:
             from .expressions import contract_str as pr
         n = self.n_states
         return {
             "name": self.name,
+            "subexpressions": subexpressions,
             "states": list(self.state_names),
             "rates": [r.name for r in self.rates],
             "inputs": list(self.input_names),
@@ -272,6 +290,30 @@ class DerivedSystem:
         base = {k: v for k, v in sym.items() if k not in rates}
         big = 1 << 24  # machine-written equations: long, but shallow (depth is still bounded)
         n = len(states)
+        # named shared subexpressions (large models): each in the names before it
+        subs = d.get("subexpressions", [])
+        if not isinstance(subs, list):
+            raise ModelError(f"equations JSON: field 'subexpressions' must be a list of "
+                             f"[name, expression] pairs, got {type(subs).__name__}")
+        scope, scope_no_rates = dict(sym), dict(base)
+        for i, item in enumerate(subs):
+            if (not isinstance(item, list) or len(item) != 2 or not isinstance(item[0], str)):
+                raise ModelError(f"equations JSON: subexpressions[{i}] must be a [name, "
+                                 f"expression] pair, got {str(item)[:60]!r}")
+            name = check_identifier(item[0], f"equations JSON subexpressions[{i}]", reserved=())
+            if name in scope:
+                raise ModelError(f"equations JSON: subexpressions[{i}] {name!r} is already a "
+                                 f"name (of a state, rate, input, parameter, t or an earlier "
+                                 f"subexpression)")
+            what = f"subexpressions[{i}] ({name})"
+            try:  # M and F may use only the subexpressions free of rates
+                e = parse_expression(item[1], scope_no_rates, what=what, max_length=big)
+                scope_no_rates[name] = e
+            except ModelError:
+                e = parse_expression(item[1], scope, what=what, max_length=big)
+            scope[name] = e
+        base = scope_no_rates
+        sym = scope
         Mraw, Fraw = field_("M", list), field_("F", list)
         if len(Mraw) != n or any(not isinstance(r, list) or len(r) != n for r in Mraw):
             raise ModelError(f"equations JSON: `M` must be {n} rows of {n} expressions")

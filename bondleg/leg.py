@@ -258,24 +258,48 @@ def simulate_phase(case=3, phase: str = "stance", *, zero=(), overrides: dict | 
     x0 : dict, optional
         Initial state values by state name, over the phase's own initial state.
     """
+    m = leg_model()
+    # a repeated call (same case, phase and settings) reuses its checked inputs: the case's
+    # file is still checked for changes (parameter_set), nothing else is redone
+    key = None
+    if overrides is None and x0 is None and isinstance(case, (int, str, LegParameters)):
+        ref = ("file", id(case)) if isinstance(case, LegParameters) else case
+        key = (ref, phase, tuple(zero or ()), t_end, dt, rtol, atol, bool(outputs), hip)
+        hit = _REPEAT.get(key)
+        if hit is not None and hit[0] is parameter_set(case):
+            return _run_prepared(m, hit[1], hit[2], method)
     if phase not in LL.PHASES:
         raise ModelError(f"`phase` must be one of {', '.join(LL.PHASES)}, got {phase!r}")
     zero = _check_zero(zero)
-    m = leg_model()
-    cm = m.compiled()
     ps = parameter_set(case)
     prep = m._prepare(phase, ps, zero=zero, overrides=overrides, x0=x0, t_end=t_end, dt=dt,
                       rtol=rtol, atol=atol, outputs="all" if outputs else False,
                       options={"hip": hip} if phase == "swing" else None)
+    info = (phase, ps.name, zero, rtol, atol)
+    if key is not None:
+        if len(_REPEAT) > 64:
+            _REPEAT.clear()
+        _REPEAT[key] = (ps, prep, info)
+    return _run_prepared(m, prep, info, method)
+
+
+#: simulate_phase's checked inputs of a repeated call: key -> (parameter set, prepared, info)
+_REPEAT: dict = {}
+
+
+def _run_prepared(m, prep, info, method) -> "LegRun":
+    phase, name, zero, rtol, atol = info
+    cm = m.compiled()
     r, used = m._integrate(cm, prep["p"], prep["u"], prep["x0"], prep["t_eval"],
                            prep["events"], prep["outputs"], rtol, atol, method, 1_000_000, True)
+    te, xe = r.t_events, r.x_events
     return LegRun(
-        phase=phase, case=ps.name, zero=zero, t=r.t, x=r.x, status=r.status,
+        phase=phase, case=name, zero=zero, t=r.t, x=r.x, status=r.status,
         message=r.message, t_end=r.t_reached, y=r.y, output_names=r.output_names,
         param_vector=prep["p"].copy(), param_names=cm.param_names, state_names=cm.state_names,
         n_rhs=r.n_rhs, method=used,
-        t_events={k: v for k, v in r.t_events.items() if len(v)},
-        x_events={k: v for k, v in r.x_events.items() if len(v)})
+        t_events={k: v for k, v in te.items() if len(v)} if te else {},
+        x_events={k: v for k, v in xe.items() if len(v)} if xe else {})
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ def prob():
 @pytest.fixture(scope="module")
 def tight(prob):
     """bondleg's swing at rtol 1e-12 on the 1 ms grid: (th1, th2)."""
+    pytest.importorskip("mujoco")  # before the run: without MuJoCo its users skip at once
     from bondleg import leg
 
     r = leg.compiled_leg().simulate(prob.x0, prob.grid, prob.p, events=False, rtol=1e-12,

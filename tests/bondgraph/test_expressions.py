@@ -147,13 +147,17 @@ def test_event_strings_are_parsed_safely(tmp_path, monkeypatch):
     assert not os.path.exists("PWNED")
 
 
-@pytest.mark.parametrize("name", ["msd", "rlc", "pendulum", "two-masses", "r-loop", "double-pendulum", "slip"])
-def test_json_contract_round_trip(name):
-    """`bondleg equations --format json` read back with the safe parser gives the same M and F."""
+@pytest.mark.parametrize("name, fast", [(n, False) for n in ["msd", "rlc", "pendulum", "two-masses", "r-loop", "double-pendulum", "slip"]]
+                         + [("double-pendulum", True), ("slip", True)])
+def test_json_contract_round_trip(name, fast):
+    """`bondleg equations --format json` read back with the safe parser gives the same M and F
+    (the large-model form, with named shared subexpressions, too)."""
     from bondleg.models import get_model
 
     s = get_model(name)
-    s2 = DerivedSystem.from_json_dict(json.loads(json.dumps(s.to_json_dict())))
+    d = s.to_json_dict(fast=fast)
+    assert bool(d["subexpressions"]) == fast
+    s2 = DerivedSystem.from_json_dict(json.loads(json.dumps(d)))
     assert s2.state_names == s.state_names and s2.param_names == s.param_names
     args = [*s.states, *s.rates, *s.inputs, *s.params, s.t]
     args2 = [*s2.states, *s2.rates, *s2.inputs, *s2.params, s2.t]
@@ -174,6 +178,34 @@ def test_json_contract_errors_name_the_field():
     d = get_model("msd").to_json_dict()
     del d["M"]
     with pytest.raises(ModelError, match="missing field 'M'"):
+        DerivedSystem.from_json_dict(d)
+
+
+def test_json_subexpressions_are_checked():
+    from bondleg.models import get_model
+
+    good = get_model("double-pendulum").to_json_dict(fast=True)
+    first = good["subexpressions"][0][0]
+    cases = [
+        ({"subexpressions": "cse0 = 1"}, "field 'subexpressions' must be a list"),
+        ({"subexpressions": [["cse0"]]}, r"subexpressions\[0\] must be a \[name, expression\]"),
+        ({"subexpressions": [["m1", "1"]]}, r"subexpressions\[0\] 'm1' is already a name"),
+        ({"subexpressions": [["a", "__import__('os')"]]}, r"subexpressions\[0\] \(a\): unknown function"),
+        ({"subexpressions": [["a", "b + 1"], ["b", "2"]]}, r"subexpressions\[0\] \(a\): unknown name 'b'"),
+    ]
+    for change, msg in cases:
+        d = dict(good, **change)
+        with pytest.raises(ModelError, match=msg):
+            DerivedSystem.from_json_dict(d)
+    # M and F may not use a subexpression that holds a rate
+    rate = good["rates"][0]
+    d = dict(good, subexpressions=[["r_dep", f"2*{rate}"], *good["subexpressions"]])
+    d["F"] = ["r_dep", *good["F"][1:]]
+    with pytest.raises(ModelError, match=r"^F\[0\]: unknown name 'r_dep'"):
+        DerivedSystem.from_json_dict(d)
+    # a subexpression used before it is defined is refused where it is used
+    d = dict(good, subexpressions=good["subexpressions"][1:])
+    with pytest.raises(ModelError, match=f"unknown name '{first}'"):
         DerivedSystem.from_json_dict(d)
 
 

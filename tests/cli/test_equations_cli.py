@@ -24,29 +24,38 @@ def test_models_lists_the_examples(capsys):
 @pytest.mark.parametrize("name", MODEL_NAMES)
 def test_equations_json_contract(name, capsys):
     assert main(["equations", "--model", name, "--format", "json"]) == 0
-    data = json.loads(capsys.readouterr().out)
-    for key in ("states", "inputs", "params", "M", "F", "outputs"):
+    text = capsys.readouterr().out
+    # shared subexpressions are named, so a closed chain's equations stay small (Jansen's
+    # linkage written as trees was 2 GB; named, 0.2 MB)
+    assert len(text) < 5_000_000, len(text)
+    data = json.loads(text)
+    for key in ("states", "inputs", "params", "M", "F", "outputs", "subexpressions"):
         assert key in data, key
     n = len(data["states"])
     assert len(data["M"]) == n and all(len(r) == n for r in data["M"]) and len(data["F"]) == n
     assert all(isinstance(v, float) for v in data["params"].values())
-    # every expression parses with plain sympify and uses only the declared names and t
-    allowed = set(data["states"]) | set(data["inputs"]) | set(data["params"]) | set(data["rates"]) | {"t"}
-    outs = list(data["outputs"].values())
-    if len(outs) > 100:  # the Linkage Leg: 414 outputs, tens of MB; parse a sample of them
-        outs = outs[::40]
-    exprs = [e for row in data["M"] for e in row] + data["F"] + outs
-    for e in exprs:
+    # every expression parses with plain sympify and uses only the declared names, t and the
+    # subexpressions defined before it; M and F never use the rates
+    base = set(data["states"]) | set(data["inputs"]) | set(data["params"]) | {"t"}
+    allowed = base | set(data["rates"])
+    subs = {}  # name -> parsed, each with the ones before it substituted
+    for sub_name, e in data["subexpressions"]:
+        assert sub_name not in allowed and sub_name not in subs, sub_name
         parsed = sp.sympify(e)
-        assert {s.name for s in parsed.free_symbols} <= allowed, e
+        assert {s.name for s in parsed.free_symbols} <= allowed | set(subs), e[:200]
+        subs[sub_name] = sp.sympify(e, locals=dict(subs))
+    for e in [e for row in data["M"] for e in row] + data["F"] + list(data["outputs"].values()):
+        parsed = sp.sympify(e)
+        assert {s.name for s in parsed.free_symbols} <= allowed | set(subs), e[:200]
     # and the parsed equations are the derived ones: at 5 seeded random points, 1e-12 relative
     import numpy as np
 
     system = get_model(name)
     syms = list(system.states) + list(system.inputs) + list(system.params)
-    names = {s.name: s for s in syms}
+    names = {s.name: s for s in syms} | subs
     Mj = sp.Matrix([[sp.sympify(e, locals=names) for e in row] for row in data["M"]])
     Fj = sp.Matrix([sp.sympify(e, locals=names) for e in data["F"]])
+    assert {s.name for s in Mj.free_symbols | Fj.free_symbols} <= base
     f = sp.lambdify(syms, [Mj, Fj, sp.Matrix(system.M), sp.Matrix(system.F)], "numpy", cse=True)
     rng = np.random.default_rng(7)
     for _ in range(5):

@@ -356,3 +356,31 @@ def test_touchdown_state_equals_reference(model, ref_step):
     np.testing.assert_allclose(qd, ref_step.qd_touchdown, rtol=0, atol=1.4e-10)
     # the toe is on the ground there (measured 2.2e-16 m)
     assert abs(ref.toe_position(q, ref_step.swing.p)[1]) < 2e-14
+
+
+def test_repeated_simulate_phase_sees_an_edited_case_file(tmp_path):
+    """simulate_phase reuses a repeated call's checked inputs, but never past a change of the
+    case's file: after editing m2 it gives the run of the edited file (equal, bit for bit, to
+    the file loaded afresh), and a repeated call before the edit reproduces the first."""
+    import json
+    import os
+
+    from bondleg import leg
+    from leg_models.parameters import case_path
+
+    path = tmp_path / "mine.json"
+    data = json.loads(case_path(3).read_text())
+    path.write_text(json.dumps(data))
+    a = leg.simulate_phase(str(path), "swing", rtol=1e-8, atol=1e-10)
+    a2 = leg.simulate_phase(str(path), "swing", rtol=1e-8, atol=1e-10)
+    np.testing.assert_array_equal(a.x, a2.x)
+    data["masses"]["m2_kg"] = 0.9
+    path.write_text(json.dumps(data))
+    st = path.stat()  # a new mtime even on a coarse-clock file system
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+    b = leg.simulate_phase(str(path), "swing", rtol=1e-8, atol=1e-10)
+    # the edited file read afresh, as parameters (not through the path's cache)
+    ref = leg.simulate_phase(load_case(path), "swing", rtol=1e-8, atol=1e-10)
+    assert b.params["m2"] == 0.9
+    np.testing.assert_array_equal(b.x, ref.x)
+    assert np.abs(b.th2 - a.th2).max() > 1e-3  # a heavier tibia swings differently
