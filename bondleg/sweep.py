@@ -41,6 +41,7 @@ import json
 import math
 import os
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -411,7 +412,7 @@ def plan(model, spec: SweepSpec) -> Plan:
     mplan = mplan.with_reference(ref["Y"][0], k, float(ref["t_end"][0]))
     pset = base["parameter_set"]
     task = _Task(ref=model_reference(model), model_key=model.source_key(), compiled=cm,
-                 pset=pset, phase=ph.name, sets=dict(spec.sets), zero=tuple(spec.zero),
+                 pset=_portable(pset, spec.params), phase=ph.name, sets=dict(spec.sets), zero=tuple(spec.zero),
                  options=dict(spec.options), t_end=spec.t_end, dt=spec.dt, rtol=base["rtol"],
                  atol=base["atol"], varied=names, subsets=tuple(subsets), plan=mplan, opts=opts)
     _register_model(task, model)
@@ -427,7 +428,10 @@ def plan(model, spec: SweepSpec) -> Plan:
 def _pset_payload(pset) -> dict:
     return {"name": pset.name, "values": dict(pset.values),
             "phase_values": {k: dict(v) for k, v in pset.phase_values.items()},
-            "initial_states": {k: dict(v) for k, v in pset.initial_states.items()},
+            # a mechanism's initial states are assembled from the parameter values (a
+            # function of them): the model's source and the design, both in the key, fix them
+            "initial_states": {k: dict(v) if isinstance(v, Mapping) else "assembled"
+                               for k, v in pset.initial_states.items()},
             "durations": dict(pset.durations)}
 
 
@@ -439,9 +443,12 @@ def _resume_key(model, spec: SweepSpec, task, design: np.ndarray) -> str:
     d = asdict(spec)
     d.pop("sample", None)
     d["axes"] = [[a.name, list(a.values)] for a in spec.axes]
+    pset = task.pset
+    if isinstance(pset, _PsetRef):
+        pset = model.parameter_set(pset.ref)
     payload = {
         "format": _FORMAT, "spec": d, "model": model.source_key(), "kernel": task.compiled.key,
-        "parameter_set": _pset_payload(task.pset), "packages": package_digest(),
+        "parameter_set": _pset_payload(pset), "packages": package_digest(),
         "design": hashlib.sha256(np.ascontiguousarray(design).tobytes()).hexdigest(),
         "design_shape": list(design.shape), "varied": list(task.varied),
         "subsets": [list(s) for s in task.subsets], "reference": hashlib.sha256(
@@ -476,6 +483,24 @@ class _Task:
     subsets: tuple
     plan: object
     opts: dict
+
+
+@dataclass(frozen=True)
+class _PsetRef:
+    """A parameter set that does not pickle (a mechanism's, whose initial states are
+    assembled by functions of the parameter values), sent as the reference it came from."""
+
+    ref: object
+
+
+def _portable(pset, ref):
+    import pickle
+
+    try:
+        pickle.dumps(pset)
+    except Exception:  # local functions, open handles: the worker resolves the reference
+        return _PsetRef(ref)
+    return pset
 
 
 _WORKER_MODELS: dict = {}
@@ -517,6 +542,9 @@ def _chunk(task: _Task, chunk) -> dict:
     rows, subset_idx = chunk
     model = _worker_model(task)
     cm = task.compiled
+    pset = task.pset
+    if isinstance(pset, _PsetRef):
+        pset = model.parameter_set(pset.ref)
     n = len(subset_idx)
     P = np.full((n, cm.n_params), np.nan)
     X0 = np.zeros((n, cm.n_states))
@@ -528,7 +556,7 @@ def _chunk(task: _Task, chunk) -> dict:
         over.update(zip(task.varied, (float(v) for v in rows[i])))
         zero = task.zero + tuple(task.subsets[int(subset_idx[i])])
         try:
-            r = model.prepare(task.phase, task.pset, zero=zero, overrides=over, t_end=task.t_end,
+            r = model.prepare(task.phase, pset, zero=zero, overrides=over, t_end=task.t_end,
                               dt=task.dt, rtol=task.rtol, atol=task.atol, outputs="all",
                               options=task.options)
         except ModelError as err:

@@ -140,3 +140,28 @@ def test_same_table_on_a_dask_scheduler(tmp_path):
     assert a.read_text() == b.read_text()
     rows = _read(b)
     assert any(r["status"] == "-6" for r in rows) and any(r["status"] == "0" for r in rows)
+
+
+def test_mechanism_model_file_sweeps_against_the_lagrangian(tmp_path):
+    """A mechanism's model file sweeps (its initial state assembled per run, its parameter set
+    sent to worker processes by reference): the four-bar's final crank angle after 1 s for
+    three values of g, against the minimal-coordinate Lagrangian of tests/mechanisms, and the
+    same table on two worker processes."""
+    from leg_models.examples import example_path
+    from tests.mechanisms.reference import PHID, OneDofLagrangian, fourbar_bodies
+
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    common = ["sweep", "--model", str(example_path("fourbar")), "--t-end", "1", "--vary",
+              "g=5:10:3", "--rtol", "1e-11", "--atol", "1e-12", "--quiet", "--no-parquet"]
+    assert main(common + ["--out", str(a)]) == 0
+    assert main(common + ["--out", str(b), "--workers", "2", "--backend", "processes",
+                          "--chunk-size", "1"]) == 0
+    assert a.read_text() == b.read_text()
+    rows = _read(a)
+    assert [float(r["g"]) for r in rows] == [5.0, 7.5, 10.0]
+    bodies, _ = fourbar_bodies((0, 0), (0.30, 0.0), 0.10, 0.35, 0.25, 0.5, 1.0, 0.8)
+    for r in rows:
+        assert r["status"] == "0", r["message"]
+        z = OneDofLagrangian(bodies, float(r["g"]), 2.0 - 0.5 * PHID).solve([0.0, 0.0],
+                                                                           np.array([0.0, 1.0]))
+        assert abs(float(r["final.crank_theta"]) - z[-1, 0]) < 1e-10  # measured 1.7e-13-2.1e-13
