@@ -38,6 +38,7 @@ bench: $(WARM)
 	$(PY) -m benchmarks.bench_stiff
 	$(PY) -m benchmarks.bench_compile
 	$(PY) -m benchmarks.bench_executors --out results/bench_executors.json
+	$(PY) -m pip install --quiet -e '.[bench]' || echo "MuJoCo not installed: bench_mujoco will skip"
 	$(PY) -m benchmarks.bench_mujoco
 
 lint: $(STAMP)

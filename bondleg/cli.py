@@ -43,7 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _one_line(err) -> str:
     text = str(err).strip() or type(err).__name__
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    return "; ".join(lines)
+    out = ""
+    for ln in lines:  # "2 problems:" then "- a", "- b" read "2 problems: - a; - b"
+        out += (" " if out.endswith(":") else "; " if out else "") + ln
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -69,10 +69,21 @@ def _message(status, detail, state_names, t_reached):
                 "so do inertias more than 12 orders of magnitude apart (an extreme value)")
     if status == -4:
         name = state_names[detail] if 0 <= detail < len(state_names) else f"#{detail}"
-        return f"{base} (state `{name}`) near t = {t_reached:.9g}."
+        msg = f"{base} (state `{name}`) near t = {t_reached:.9g}."
+        if t_reached == 0.0:  # at the start: the initial state itself
+            msg += (" The right-hand side is not finite at the initial state: check x0 (a "
+                    "closed chain needs an assembled, consistent state, not zeros; give one "
+                    "with --x0 or an initial state of the model).")
+        return msg
     if status in (-2, -3):
         return f"{base} Reached t = {t_reached:.9g}."
     return base
+
+
+def _writeable(a: np.ndarray) -> np.ndarray:
+    """`a`, copied if it is read-only: numba types a read-only array differently, so one
+    would compile the integrators again (about 40 s) for the same call."""
+    return a if a.flags.writeable else a.copy()
 
 
 @dataclass(frozen=True, repr=False)
@@ -375,7 +386,7 @@ class CompiledModel:
 
     # -- argument checks -------------------------------------------------------
     def _vec(self, v, n, what, names):
-        a = np.ascontiguousarray(v, dtype=np.float64)
+        a = _writeable(np.ascontiguousarray(v, dtype=np.float64))
         if a.ndim != 1 or a.shape[0] != n:
             got = f"{a.shape[0]} entries" if a.ndim == 1 else f"shape {a.shape}"
             raise CodegenError(
@@ -401,8 +412,8 @@ class CompiledModel:
                 self._u_none = (np.zeros(1), np.zeros((1, nu)))
             return self._u_none
         if isinstance(u, tuple) and len(u) == 2:
-            ut = np.ascontiguousarray(u[0], dtype=np.float64)
-            uv = np.ascontiguousarray(u[1], dtype=np.float64)
+            ut = _writeable(np.ascontiguousarray(u[0], dtype=np.float64))
+            uv = _writeable(np.ascontiguousarray(u[1], dtype=np.float64))
             if uv.ndim == 1 and nu == 1:
                 uv = uv[:, None].copy()
             if ut.ndim != 1 or ut.shape[0] < 1:
@@ -481,7 +492,7 @@ class CompiledModel:
         return out
 
     def _t_eval(self, t_eval):
-        te = np.ascontiguousarray(t_eval, dtype=np.float64)
+        te = _writeable(np.ascontiguousarray(t_eval, dtype=np.float64))
         if te.ndim != 1 or te.shape[0] < 1:
             raise CodegenError("`t_eval` must be a non-empty 1-dimensional array")
         # fast path: finite ends and positive differences imply every entry is finite
@@ -752,10 +763,10 @@ class CompiledModel:
             raise CodegenError(
                 f"`x0` has {X0.shape[0]} rows and `p` has {P.shape[0]}; give both B rows or "
                 "one of them a single row")
-        X0 = np.ascontiguousarray(np.broadcast_to(X0, (B, self.n_states)))
+        X0 = _writeable(np.ascontiguousarray(np.broadcast_to(X0, (B, self.n_states))))
         if self.n_params == 0:
             P = np.zeros((B, 1))
-        P = np.ascontiguousarray(np.broadcast_to(P, (B, P.shape[1])))
+        P = _writeable(np.ascontiguousarray(np.broadcast_to(P, (B, P.shape[1]))))
         (te, ut, uv, term, dirs, act, rtol, atol, m, max_steps, h_max,
          h_first) = self._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
                                   first_step)

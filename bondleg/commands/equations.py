@@ -36,22 +36,52 @@ def run(args) -> int:
 
 
 def format_system(system, latex: bool = False, outputs: bool = True) -> str:
+    """The text or LaTeX form of a derived system.
+
+    Small models show each entry simplified for reading. Large ones (over 20,000 tree
+    nodes in all, a closed chain's solved loop) show the subexpressions their entries share
+    once, under names (``cse0 = ...``), and the entries in those names, as derived:
+    written out as trees they would run to megabytes and take minutes to simplify.
+    """
     import sympy as sp
+
+    from bondgraph._symbolic import Memo, memo_xreplace, shared_subexpressions, tree_size
 
     lines = []
     n = system.n_states
-    show = _display_form(system)
+    exprs = list(system.M) + list(system.F) + (list(system.outputs.values()) if outputs else [])
+    size = Memo()
+    large = sum(tree_size(e, size) for e in exprs) > 20_000
+    c = "% " if latex else ""
+    lines.append(f"% model {system.name}" if latex else f"model {system.name}")
+    lines.append(c + f"states x = [{', '.join(system.state_names)}]")
+    lines.append(c + f"params p = {dict(system.param_defaults)}")
+    if system.inputs:
+        lines.append(c + f"inputs u = [{', '.join(system.input_names)}]")
+    if system.dependent:
+        lines.append(c + f"dependent (derivative causality): {', '.join(system.dependent)}")
+    if large:
+        taken = {*system.state_names, *(r.name for r in system.rates), *system.input_names,
+                 *system.param_defaults, system.t.name}
+        prefix = "cse"
+        while any(k.startswith(prefix) for k in taken):
+            prefix += "_"
+        mapping, xcache = {}, Memo()
+        lines.append(c + "shared subexpressions (each uses only those before it):")
+        for k, e in enumerate(shared_subexpressions(exprs)):
+            body = e.func(*[memo_xreplace(a, mapping, xcache) for a in e.args])
+            name = sp.Symbol(f"{prefix}{k}", real=True)
+            lines.append(f"{name} = {sp.latex(body)}" if latex else f"  {name} = {sp.sstr(body)}")
+            mapping[e] = name
+
+        def show(e):
+            return memo_xreplace(e, mapping, xcache)
+    else:
+        show = _display_form(system)
 
     def pr(e):
         return sp.latex(show(e)) if latex else sp.sstr(show(e))
 
-    lines.append(f"% model {system.name}" if latex else f"model {system.name}")
-    lines.append(("% " if latex else "") + f"states x = [{', '.join(system.state_names)}]")
-    lines.append(("% " if latex else "") + f"params p = {dict(system.param_defaults)}")
-    if system.inputs:
-        lines.append(("% " if latex else "") + f"inputs u = [{', '.join(system.input_names)}]")
-    if system.dependent:
-        lines.append(("% " if latex else "") + f"dependent (derivative causality): {', '.join(system.dependent)}")
     if latex:
         lines.append(r"M = " + sp.latex(sp.Matrix(system.M).applyfunc(show)))
         lines.append(r"F = " + sp.latex(sp.Matrix(system.F).applyfunc(show)))
@@ -63,7 +93,7 @@ def format_system(system, latex: bool = False, outputs: bool = True) -> str:
             ) or "0"
             lines.append(f"  {lhs} = {pr(system.F[i])}")
     if outputs:
-        lines.append(("% " if latex else "") + "bond outputs:")
+        lines.append(c + "bond outputs:")
         for k, v in system.outputs.items():
             lines.append(f"  {k} = {pr(v)}" if not latex else f"{k} = {pr(v)}")
     return "\n".join(lines)

@@ -171,3 +171,12 @@ def test_injected_model_text_never_runs(tmp_path):
     r = _run(["simulate", "--model", "linkage-leg", "--set",
               "m1=__import__('os').system('touch PWNED')", "--out", "o.csv"], tmp_path)
     assert r.returncode == 2 and not (tmp_path / "PWNED").exists()
+
+
+def test_a_multi_line_error_reads_as_one_line():
+    from bondleg.cli import _one_line
+
+    assert _one_line(ValueError("case.json: 2 problems:\n  - `m1_kg` must be >= 0\n  - b")) == (
+        "case.json: 2 problems: - `m1_kg` must be >= 0; - b")
+    assert _one_line(ValueError("first\nsecond")) == "first; second"
+    assert _one_line(ValueError("")) == "ValueError"

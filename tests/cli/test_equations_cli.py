@@ -84,3 +84,35 @@ def test_console_script_runs():
                          capture_output=True, text=True, check=True).stdout
     data = json.loads(out)
     assert data["states"] == ["v_mass1"] and data["M"] == [["m1 + m2"]]
+
+
+def test_text_form_of_a_closed_chain_names_shared_subexpressions(capsys):
+    """The four-bar's text equations: shared subexpressions once each, small, and equal to the
+    derived M and F (read back here with sympify: the output is our own, trusted)."""
+    import numpy as np
+
+    assert main(["equations", "--model", "fourbar"]) == 0
+    text = capsys.readouterr().out
+    assert "shared subexpressions" in text and len(text) < 100_000, len(text)
+    system = get_model("fourbar")
+    names = {s.name: s for s in [*system.states, *system.params, *system.rates]}
+    lines = text.splitlines()
+    i = lines.index("shared subexpressions (each uses only those before it):") + 1
+    while lines[i].startswith("  cse"):
+        k, v = lines[i].strip().split(" = ", 1)
+        names[k] = sp.sympify(v, locals=dict(names))
+        i += 1
+    assert lines[i] == "M(x, p) xdot = F(x, u, p, t):"
+    rows = lines[i + 1:i + 1 + system.n_states]
+    rng = np.random.default_rng(5)
+    vals = {s: rng.uniform(0.3, 1.2) for s in [*system.states, *system.params]}
+    for r, row in enumerate(rows):
+        lhs, rhs = row.strip().split(" = ", 1)
+        f_text = float(sp.sympify(rhs, locals=dict(names)).xreplace(vals))
+        assert abs(f_text - float(system.F[r].xreplace(vals))) < 1e-12 * (1 + abs(f_text))
+        # each term of the left side is (M[r, j])*rate_j
+        m_text = sp.sympify(lhs, locals=dict(names)).xreplace(vals)
+        m_true = sum(system.M[r, j] * system.rates[j] for j in range(system.n_states)).xreplace(vals)
+        for rate in system.rates:
+            a, b = float(m_text.coeff(rate)), float(sp.expand(m_true).coeff(rate))
+            assert abs(a - b) < 1e-12 * (1 + abs(b))

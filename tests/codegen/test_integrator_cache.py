@@ -116,3 +116,34 @@ def test_altered_integrator_module_is_rewritten(cache_copy, run_python):
     assert path.read_text() == text
     assert got["misses"] == 1  # its numba cache went with the altered text
     np.testing.assert_array_equal(got["xd"], model.rhs(0.3, [0.5, -0.2]))
+
+
+READ_ONLY = textwrap.dedent("""
+    import json
+    import numpy as np
+    import codegen
+    from codegen import integrators
+    m = codegen.load_cached(KEY)
+    x0, p, te = np.array([1.0, 0.0]), m.default_params(), np.linspace(0.0, 1.0, 11)
+    X0, P = x0[None, :].copy(), p[None, :].copy()
+    ro = [a.copy() for a in (x0, p, te, X0, P)]
+    for a in ro:
+        a.flags.writeable = False
+    r1, r2 = m.simulate(x0, te, p), m.simulate(ro[0], ro[2], ro[1])
+    b1, b2 = m.simulate_batch(X0, te, P), m.simulate_batch(ro[3], ro[2], ro[4])
+    print(json.dumps({"sigs": {n: len(integrators.READY[n].signatures)
+                               for n in ("integrate", "integrate_batch")},
+                      "equal": bool(np.array_equal(r1.x, r2.x) and np.array_equal(b1.x, b2.x))}))
+""")
+
+
+def test_read_only_arrays_do_not_compile_the_integrators_again(compiled, run_python):
+    """numba types a read-only array apart from a writeable one; a read-only x0, p or t_eval
+    (a cached array, a broadcast view) once cost a second 40 s compile of the integrators
+    (a new user's first study did it). The same call with read-only inputs uses the one
+    compiled signature."""
+    model = compiled("msd")
+    out = run_python(READ_ONLY.replace("KEY", repr(model.key)))
+    got = json.loads(out.strip().splitlines()[-1])
+    assert got["sigs"] == {"integrate": 1, "integrate_batch": 1}, got
+    assert got["equal"]
