@@ -482,6 +482,10 @@ class Mechanism:
                                     f"the parameter")
                 if key == "J" and val == "slender":
                     out[pname] = self._slender(b)
+                elif (key == "J" and isinstance(val, str) and val.isidentifier()
+                      and val not in base and difflib.get_close_matches(val, ["slender"], 1, 0.7)):
+                    raise self._err(f"{b.path}.inertia", f"unknown name {val!r} (did you mean "
+                                    "\"slender\", a slender bar between the body's two points?)")
                 else:
                     out[pname] = self._parse(val, base, f"{b.path}.{'mass' if key == 'm' else 'inertia'}")
                 base[pname] = sp.Symbol(pname, real=True)

@@ -42,6 +42,15 @@ def test_unknown_field_is_named_with_its_line_and_a_suggestion():
     assert "did you mean 'mass'" in msg
 
 
+def test_misspelt_slender_inertia_is_named_with_a_suggestion():
+    text = BASE.replace('inertia = "slender"', 'inertia = "slendr"', 1)
+    assert text != BASE
+    msg = _error(text)
+    line = _line_of(text, '"slendr"')
+    assert msg.startswith(f"fourbar.toml:{line}: `bodies.")
+    assert "unknown name 'slendr'" in msg and 'did you mean "slender"' in msg
+
+
 def test_unknown_top_level_field():
     msg = _error("sprngs = []\n" + BASE)
     assert msg.startswith("fourbar.toml:1: `sprngs`: unknown field") and "'springs'" in msg
