@@ -291,9 +291,16 @@ def fast_str(expr, cache: Memo | None = None, names: dict | None = None) -> str:
             return f"({r})"
         return r
 
-    r = s(root)
-    cache.pop(root, None)  # its body is not how another expression that names it writes it
-    return r
+    return s(root)
+
+
+def name_shared(exprs, taken) -> list:
+    """``[(subexpression, name)]`` of :func:`shared_subexpressions`, named ``cse0``, ``cse1``,
+    ... in dependency order; the prefix is lengthened while a name in `taken` starts with it."""
+    prefix = "cse"
+    while any(k.startswith(prefix) for k in taken):
+        prefix += "_"
+    return [(e, f"{prefix}{k}") for k, e in enumerate(shared_subexpressions(exprs))]
 
 
 def shared_subexpressions(exprs, *, min_size: int = 12) -> list:

@@ -204,7 +204,7 @@ class DerivedSystem:
             instead of ``sympy.sstr``. Default: only for large models (over 20,000
             tree nodes in all).
         """
-        from ._symbolic import Memo, fast_str, shared_subexpressions, tree_size
+        from ._symbolic import Memo, fast_str, name_shared, tree_size
 
         exprs = list(self.M) + list(self.F) + list(self.outputs.values())
         if fast is None:
@@ -213,14 +213,9 @@ class DerivedSystem:
         subexpressions = []
         if fast:
             pcache, named = Memo(), {}
-            taken = {*self.state_names, *(r.name for r in self.rates), *self.input_names,
-                     *self.param_defaults, self.t.name}
-            prefix = "cse"
-            while any(k.startswith(prefix) for k in taken):
-                prefix += "_"
-            for k, e in enumerate(shared_subexpressions(exprs)):
-                subexpressions.append([f"{prefix}{k}", fast_str(e, pcache, named)])
-                named[e] = f"{prefix}{k}"
+            for e, name in name_shared(exprs, self.names_in_use()):
+                subexpressions.append([name, fast_str(e, pcache, named)])
+                named[e] = name
 
             def pr(e):
                 return fast_str(e, pcache, named)
@@ -243,6 +238,11 @@ class DerivedSystem:
             "units": {k: str(v) for k, v in (getattr(self, "param_units", None) or {}).items() if v},
             "value_references": self.value_references(),
         }
+
+    def names_in_use(self) -> set:
+        """The names of the states, rates, inputs, parameters and ``t``."""
+        return {*self.state_names, *(r.name for r in self.rates), *self.input_names,
+                *self.param_defaults, self.t.name}
 
     @classmethod
     def from_json_dict(cls, d: dict) -> "DerivedSystem":

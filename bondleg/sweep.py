@@ -443,9 +443,7 @@ def _resume_key(model, spec: SweepSpec, task, design: np.ndarray) -> str:
     d = asdict(spec)
     d.pop("sample", None)
     d["axes"] = [[a.name, list(a.values)] for a in spec.axes]
-    pset = task.pset
-    if isinstance(pset, _PsetRef):
-        pset = model.parameter_set(pset.ref)
+    pset = _task_pset(task, model)
     payload = {
         "format": _FORMAT, "spec": d, "model": model.source_key(), "kernel": task.compiled.key,
         "parameter_set": _pset_payload(pset), "packages": package_digest(),
@@ -503,6 +501,11 @@ def _portable(pset, ref):
     return pset
 
 
+def _task_pset(task, model):
+    """The task's parameter set in this process (resolved here when sent by reference)."""
+    return model.parameter_set(task.pset.ref) if isinstance(task.pset, _PsetRef) else task.pset
+
+
 _WORKER_MODELS: dict = {}
 
 
@@ -542,9 +545,7 @@ def _chunk(task: _Task, chunk) -> dict:
     rows, subset_idx = chunk
     model = _worker_model(task)
     cm = task.compiled
-    pset = task.pset
-    if isinstance(pset, _PsetRef):
-        pset = model.parameter_set(pset.ref)
+    pset = _task_pset(task, model)
     n = len(subset_idx)
     P = np.full((n, cm.n_params), np.nan)
     X0 = np.zeros((n, cm.n_states))

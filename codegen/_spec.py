@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["EventSpec"]
+__all__ = ["EventSpec", "dependency_order"]
 
 
 @dataclass(frozen=True)
@@ -26,3 +26,38 @@ class EventSpec:
     expr: object
     terminal: bool = False
     direction: int = 0
+
+
+def dependency_order(deps: dict) -> list:
+    """The keys of `deps` (name -> the names it depends on), each after its dependencies.
+
+    Dependencies that are not keys are ignored (numeric defaults); the order is otherwise
+    that of `deps` and of each name's list, so it is reproducible.
+
+    Raises
+    ------
+    CodegenError
+        On a cycle, naming a parameter on it.
+    """
+    from .errors import CodegenError
+
+    order, done, busy = [], set(), set()
+
+    def visit(name):
+        if name in done:
+            return
+        if name in busy:
+            raise CodegenError(
+                f"derived parameter defaults form a cycle through `{name}`; give one of them "
+                "a numeric default")
+        busy.add(name)
+        for d in deps[name]:
+            if d in deps:
+                visit(d)
+        busy.discard(name)
+        done.add(name)
+        order.append(name)
+
+    for name in deps:
+        visit(name)
+    return order

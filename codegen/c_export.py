@@ -36,6 +36,7 @@ import sympy as sp
 
 from . import _cbuild
 from ._printers import c_expr, c_kernel_body
+from ._spec import dependency_order
 from .errors import CodegenError
 from .generate import GENERATOR_VERSION, normalize_events, plan_all
 
@@ -138,26 +139,9 @@ def derived_default_order(system) -> list:
             raise CodegenError(
                 f"`param_default_exprs` names `{nm}`, which is not a parameter of "
                 f"{system.name!r}; parameters: {', '.join(system.param_names)}")
-    order, done, busy = [], set(), set()
-
-    def visit(nm):
-        if nm in done:
-            return
-        if nm in busy:
-            raise CodegenError(
-                f"derived parameter defaults form a cycle through `{nm}`; give one of them a "
-                "numeric default")
-        busy.add(nm)
-        for s in sorted(sp.sympify(exprs[nm], strict=True).free_symbols, key=str):
-            if s.name in exprs:
-                visit(s.name)
-        busy.discard(nm)
-        done.add(nm)
-        order.append(nm)
-
-    for nm in exprs:
-        visit(nm)
-    return order
+    return dependency_order({nm: [s.name for s in sorted(sp.sympify(e, strict=True).free_symbols,
+                                                         key=str)]
+                             for nm, e in exprs.items()})
 
 
 def _derived_defaults_c(system, R, prefix):

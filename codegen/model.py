@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from . import cache, integrators
+from ._spec import dependency_order
 from .errors import CodegenError
 
 __all__ = ["CompiledModel", "SimulationResult", "BatchResult", "compile_model", "load_cached",
@@ -307,27 +308,7 @@ class CompiledModel:
     def _order_derived(self):
         exprs = self.spec["param_default_exprs"]
         names = self.param_names
-        order, done, busy = [], set(), set()
-
-        def visit(name):
-            if name in done:
-                return
-            if name in busy:
-                raise CodegenError(
-                    f"derived parameter defaults form a cycle through `{name}`; give one of "
-                    "them a numeric default")
-            busy.add(name)
-            for d in exprs[name]["deps"]:
-                dn = names[d]
-                if dn in exprs:
-                    visit(dn)
-            busy.discard(name)
-            done.add(name)
-            order.append(name)
-
-        for name in exprs:
-            visit(name)
-        return order
+        return dependency_order({name: [names[d] for d in exprs[name]["deps"]] for name in exprs})
 
     def default_params(self) -> np.ndarray:
         """Default parameter vector, shape (n_params,), derived defaults evaluated."""

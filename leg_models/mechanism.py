@@ -492,7 +492,7 @@ class Mechanism:
         # check references (in order-independent fashion) and cycles
         known = set(base.values())
         for n, d in out.items():
-            bad = sp.sympify(d).free_symbols - known
+            bad = sp.sympify(d, strict=True).free_symbols - known
             if bad:
                 raise self._err(f"parameters.{n}", f"unknown names {sorted(map(str, bad))}")
         return out
@@ -534,7 +534,7 @@ class Mechanism:
                 raise ModelError(f"mechanism {self.name!r}: parameter {k!r} must be a finite "
                                  f"number, got {v!r}")
             vals[k] = float(v)
-        pending = {k: sp.sympify(d) for k, d in self.param_defaults.items() if k not in vals}
+        pending = {k: sp.sympify(d, strict=True) for k, d in self.param_defaults.items() if k not in vals}
         for _ in range(len(pending) + 1):
             progressed = False
             for k, d in list(pending.items()):
@@ -1364,7 +1364,7 @@ class Mechanism:
     # ------------------------------------------------------------------ the bond graph
     def _geo(self, expr):
         """An arm component as text for planar_body, its parameters renamed ``geo_<name>``."""
-        e = sp.sympify(expr)
+        e = sp.sympify(expr, strict=True)
         ren = {s: sp.Symbol(f"geo_{s.name}", real=True) for s in e.free_symbols}
         return contract_str(e.xreplace(ren)), {f"geo_{s.name}": s.name for s in e.free_symbols}
 
@@ -1394,7 +1394,7 @@ class Mechanism:
             p = self.parameters.get(n)
             unit = p.unit if p else ("m/s^2" if n == "g" else "")
             doc = p.doc if p else ("gravity" if n == "g" else "")
-            g.param(n, float(d) if sp.sympify(d).is_number else d, unit=unit, doc=doc)
+            g.param(n, float(d) if sp.sympify(d, strict=True).is_number else d, unit=unit, doc=doc)
         for u in self.inputs:
             g.input(u)
         rot = {b.name: b.rotates for b in self.bodies}
@@ -1604,7 +1604,7 @@ class Mechanism:
             terms += [(port(j.b, "x"), -nx), (port(j.b, "y"), -ny)]
             if rot.get(b):
                 terms.append((f"{b}.omega", -kin.slide(kj)))
-        terms = [(p, sp.simplify(m) if sp.sympify(m).is_number else m) for p, m in terms]
+        terms = [(p, sp.simplify(m) if sp.sympify(m, strict=True).is_number else m) for p, m in terms]
         terms = [(p, m) for p, m in terms if m != 0]
         if len(terms) == 1 and terms[0][1].is_number:
             g.add(Sf(f"{jn}_normal", 0))
@@ -1613,7 +1613,7 @@ class Mechanism:
         g.add(Zero(f"{jn}_n"), Sf(f"{jn}_normal", 0))
         g.bond(f"{jn}_normal", f"{jn}_n")
         for k, (p, m) in enumerate(terms):
-            moving = bool(sp.sympify(m).free_symbols & set(kin.symbols.values()))
+            moving = bool(sp.sympify(m, strict=True).free_symbols & set(kin.symbols.values()))
             el = (MTF if moving else TF)(f"{jn}_n{k}", m)
             g.add(el)
             g.bond(p, el.name)

@@ -45,7 +45,7 @@ def format_system(system, latex: bool = False, outputs: bool = True) -> str:
     """
     import sympy as sp
 
-    from bondgraph._symbolic import Memo, memo_xreplace, shared_subexpressions, tree_size
+    from bondgraph._symbolic import Memo, memo_xreplace, name_shared, tree_size
 
     lines = []
     n = system.n_states
@@ -61,16 +61,11 @@ def format_system(system, latex: bool = False, outputs: bool = True) -> str:
     if system.dependent:
         lines.append(c + f"dependent (derivative causality): {', '.join(system.dependent)}")
     if large:
-        taken = {*system.state_names, *(r.name for r in system.rates), *system.input_names,
-                 *system.param_defaults, system.t.name}
-        prefix = "cse"
-        while any(k.startswith(prefix) for k in taken):
-            prefix += "_"
         mapping, xcache = {}, Memo()
         lines.append(c + "shared subexpressions (each uses only those before it):")
-        for k, e in enumerate(shared_subexpressions(exprs)):
+        for e, text in name_shared(exprs, system.names_in_use()):
             body = e.func(*[memo_xreplace(a, mapping, xcache) for a in e.args])
-            name = sp.Symbol(f"{prefix}{k}", real=True)
+            name = sp.Symbol(text, real=True)
             lines.append(f"{name} = {sp.latex(body)}" if latex else f"  {name} = {sp.sstr(body)}")
             mapping[e] = name
 
