@@ -25,7 +25,6 @@ committed ``benchmarks/compile_results.json``) and prints a table.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
 import statistics
@@ -322,15 +321,11 @@ def main(argv=None) -> int:
                     help="also rewrite the committed benchmarks/compile_results.json")
     args = ap.parse_args(argv)
     r = bench(args.rounds, args.baseline_rev)
-    from .run import _machine
+    from .run import _machine, write_results
 
     r["machine"] = _machine()
     r["date"] = time.strftime("%Y-%m-%d")
-    text = json.dumps(r, indent=1) + "\n"
-    outs = [Path(args.out)] + ([HERE / "compile_results.json"] if args.update_committed else [])
-    for out in outs:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text)
+    outs = write_results(r, args.out, "compile_results.json", args.update_committed)
     print(format_table(r))
     print(f"results -> {', '.join(map(str, outs))}")
     return 0

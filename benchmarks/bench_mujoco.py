@@ -70,7 +70,6 @@ if __name__ == "__main__":
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -713,15 +712,11 @@ def main(argv=None) -> int:
               "`python -m benchmarks.bench_mujoco` so the batch uses the asked threads",
               file=sys.stderr)
     r = bench(args.rounds, args.threads)
-    from .run import _machine
+    from .run import _machine, write_results
 
     r["machine"] = _machine()
     r["date"] = time.strftime("%Y-%m-%d")
-    text = json.dumps(r, indent=1) + "\n"
-    outs = [Path(args.out)] + ([HERE / "mujoco_results.json"] if args.update_committed else [])
-    for out in outs:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text)
+    outs = write_results(r, args.out, "mujoco_results.json", args.update_committed)
     print(format_table(r))
     print(f"results -> {', '.join(map(str, outs))}")
     return 0 if "error" not in r else 1

@@ -17,7 +17,6 @@ the committed ``benchmarks/sweep_results.json``) and prints a table. Targets: un
 
 from __future__ import annotations
 
-import json
 import statistics
 import sys
 import time
@@ -99,9 +98,9 @@ def main(argv=None) -> int:
     res = {"machine": {"python": platform.python_version(), "cores": __import__("os").cpu_count()},
            "compiled_sweep": t, "rebuild_per_subset": r,
            "ratio": r["extrapolated_762_s"] / t["median_s"]}
-    for out in [Path(args.out)] + ([HERE / "sweep_results.json"] if args.update_committed else []):
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(res, indent=1))
+    from .run import write_results
+
+    write_results(res, args.out, "sweep_results.json", args.update_committed)
     print(f"{'step 1, all 3 cases x 2 phases':<44}{'time':>14}")
     print(f"{'compiled sweep, warm (' + str(t['simulations']) + ' simulations)':<44}{t['median_s']:>12.3f} s")
     print(f"{'rebuild per subset (mean of ' + str(len(r['per_subset'])) + ')':<44}{r['mean_s']:>12.3f} s/subset")

@@ -267,6 +267,17 @@ def format_table(r) -> str:
     return "\n".join(lines)
 
 
+def write_results(r: dict, out, committed: str, update_committed: bool, indent: int = 1) -> list:
+    """Write a benchmark's results as JSON to `out`, and to the committed
+    ``benchmarks/<committed>`` only when asked (``--update-committed``); the paths written."""
+    text = json.dumps(r, indent=indent) + "\n"
+    outs = [Path(out)] + ([HERE / committed] if update_committed else [])
+    for path in outs:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    return outs
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.split("\n")[0])
     ap.add_argument("--model", default="double_pendulum")
@@ -277,11 +288,7 @@ def main(argv=None) -> int:
                     help="also rewrite the committed benchmarks/results.json")
     args = ap.parse_args(argv)
     r = bench(args.model, rounds=args.rounds)
-    text = json.dumps(r, indent=2) + "\n"
-    outs = [Path(args.out)] + ([HERE / "results.json"] if args.update_committed else [])
-    for out in outs:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text)
+    outs = write_results(r, args.out, "results.json", args.update_committed, indent=2)
     print(format_table(r))
     print(f"results -> {', '.join(map(str, outs))}")
     return 0
