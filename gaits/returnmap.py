@@ -1,0 +1,766 @@
+"""The return map of a batched stride function on a Poincare section.
+
+A stride function integrates many strides at once::
+
+    X_next, period, status = stride(X, P)
+
+    X       (B, n_states)   full states ON the section (for example at an apex)
+    P       (B, n_params)   one parameter row per stride
+    X_next  (B, n_states)   the full state at the next crossing of the section
+    period  (B,)            the time between the two crossings
+    status  (B,) int        0 ok; anything else a failed stride (see ``messages``)
+
+The return map works on the *reduced* coordinates ``z``: the states that remain after removing
+
+- the section's own fixed coordinates (``section={"body_vy": 0.0}`` at an apex);
+- ignored, cyclic coordinates (``ignore=("body_x",)``): carried along at their reference
+  value, not part of the map; their advance per stride is reported (the stride length);
+- held quantities (:class:`Hold`): a scalar output ``h(X, P)`` (the energy) kept at a value by
+  solving for one coordinate (``body_vx``) with a safeguarded 1-D Newton iteration. The value
+  is the reference state's own (``h(x_ref, P)`` for every parameter row) unless given; a section
+  that is a relation rather than a fixed coordinate (the compass walker's heel strike
+  ``phi_st + phi_sw = 0``) is a hold with ``value=0``.
+
+So ``P(z) = reduce(stride(assemble(z, P), P))`` with ``assemble`` filling in the fixed,
+ignored and held coordinates.
+
+Jacobian
+--------
+``DP`` is taken by central differences of whole strides, all ``2 n_reduced + 1`` strides (the
+point itself and both neighbours along every coordinate) in ONE call of the stride function.
+The step along coordinate ``j`` is ``h_j = fd_step * max(|z_j|, scale_j)`` with
+``fd_step = stride_tol ** (1/3)`` by default: the central difference's truncation error
+``h^2 |P'''| / 6`` and its rounding error ``stride_tol / h`` are then of the same order,
+``stride_tol^(2/3)`` (1e-8 for strides accurate to 1e-12; 2e-7 at 1e-10). Where one neighbour's
+stride fails or leaves the bounds the one-sided difference is used (noted in the result); where
+both fail the Jacobian fails.
+
+Alternatively ``jacobian(X, P) -> (X_next, Phi, period, status)`` gives the stride together with
+the full-state Jacobian ``Phi = dX_next/dX`` (``(B, n, n)``, saltation included, e.g. from
+variational equations); the reduced ``DP`` is then ``Phi[red, :] @ dX/dz``, with the held
+coordinates' ``ds/dz = -(dh/ds)^-1 dh/dz`` from the implicit-function theorem (central
+differences of the hold functions, no strides).
+
+Picklability: to run on worker processes the stride, the hold functions and the messages must
+pickle (module-level functions, or objects such as a compiled model).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from .errors import LEFT_DOMAIN, OK, STRIDE_FAILED, GaitError
+
+__all__ = ["Hold", "ReturnMap", "Evaluation", "JacobianEvaluation"]
+
+
+@dataclass(frozen=True)
+class Hold:
+    """A scalar quantity held at a value by solving for one state coordinate.
+
+    Parameters
+    ----------
+    name : str
+        The quantity's name (``"energy"``), used in messages and tables.
+    fn : callable (X (B, n_states), P (B, n_params)) -> (B,)
+        The batched output function.
+    solve_for : str
+        The state coordinate eliminated to hold it (``"body_vx"``).
+    value : float, optional
+        The value to hold; None (default): the reference state's own value ``fn(x_ref, P)``,
+        per parameter row.
+    bounds : (float, float), optional
+        Where `solve_for` may go (exclusive). Default: the half-line of the reference value's
+        sign (``(0, inf)`` for a positive forward speed), the whole line for zero. This picks
+        the root of a quantity quadratic in a velocity.
+    tol : float
+        Relative tolerance on the quantity: ``|fn - value| <= tol * max(1, |value|)``.
+    max_iter : int
+        Newton iterations before the point is declared out of the domain.
+    """
+
+    name: str
+    fn: Callable
+    solve_for: str
+    value: float | None = None
+    bounds: tuple | None = None
+    tol: float = 1e-12
+    max_iter: int = 60
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The return map at a batch of points.
+
+    Attributes
+    ----------
+    z, z_next : ndarray, shape (B, n_reduced)
+    X, X_next : ndarray, shape (B, n_states)
+        The assembled start on the section and the stride's end (NaN where not reached).
+    period : ndarray, shape (B,)
+    status : ndarray of int, shape (B,)
+        :data:`gaits.errors.OK`, ``STRIDE_FAILED`` or ``LEFT_DOMAIN``.
+    stride_status : ndarray of int, shape (B,)
+        The stride function's own status (0 where it was not called).
+    messages : tuple of str
+        Empty where ok.
+    """
+
+    z: np.ndarray
+    z_next: np.ndarray
+    X: np.ndarray
+    X_next: np.ndarray
+    period: np.ndarray
+    status: np.ndarray
+    stride_status: np.ndarray
+    messages: tuple
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == OK
+
+    @property
+    def residual(self) -> np.ndarray:
+        """``z_next - z``, shape (B, n_reduced)."""
+        return self.z_next - self.z
+
+
+@dataclass(frozen=True)
+class JacobianEvaluation:
+    """The map and its Jacobian at a batch of points.
+
+    Attributes
+    ----------
+    base : Evaluation
+    jacobian : ndarray, shape (B, n_reduced, n_reduced)
+        ``DP`` (NaN where it could not be formed).
+    ok : ndarray of bool, shape (B,)
+        The base point and the Jacobian are usable.
+    one_sided : ndarray of bool, shape (B,)
+        Some column fell back to a one-sided difference.
+    messages : tuple of str
+    strides : int
+        Strides evaluated.
+    """
+
+    base: Evaluation
+    jacobian: np.ndarray
+    ok: np.ndarray
+    one_sided: np.ndarray
+    messages: tuple
+    strides: int
+
+
+def _as_tuple(names, what) -> tuple:
+    if isinstance(names, str):
+        names = (names,)
+    try:
+        out = tuple(str(n) for n in names)
+    except TypeError:
+        raise GaitError(f"`{what}` must be a sequence of names, got {names!r}") from None
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class ReturnMap:
+    """The return map of `stride` on a section, over the reduced coordinates.
+
+    Parameters
+    ----------
+    stride : callable (X (B, n_states), P (B, n_params)) -> (X_next, period, status)
+        The batched full-state stride function (module docstring).
+    state_names : sequence of str
+    x_ref : array_like, shape (n_states,)
+        The reference state on the section: the default initial guess, the values of the
+        ignored coordinates, and (for holds without a value) the value held.
+    section : mapping str -> float
+        The coordinates the section fixes (``{"body_vy": 0.0}``).
+    ignore : sequence of str
+        Cyclic coordinates carried at their `x_ref` value and left out of the map.
+    hold : Hold or sequence of Hold
+        Quantities held by eliminating one coordinate each.
+    conserved : mapping str -> callable (X, P) -> (B,)
+        Quantities the stride conserves but that are not held: each gives a trivial
+        multiplier 1, named in the results, and Newton takes least-squares steps along the
+        family of fixed points they span.
+    param_names : sequence of str
+        Names of the parameter columns (tables, messages, varied parameters).
+    params : array_like, shape (n_params,), optional
+        The default parameter row (zeros of length 0 when there are no parameters).
+    messages : mapping int -> str or callable int -> str, optional
+        The stride function's status messages.
+    stride_tol : float
+        The relative accuracy of one stride (its integration tolerance): sets the finite
+        difference step and the residual's noise floor.
+    fd_step : float or sequence of float, optional
+        Relative finite-difference step (per reduced coordinate); default
+        ``stride_tol ** (1/3)``.
+    scale : mapping str -> float, optional
+        The size below which a reduced coordinate's step and tolerance stop shrinking
+        (default 1 in the coordinate's units).
+    bounds : mapping str -> (lo, hi), optional
+        The domain of reduced coordinates; Newton steps that leave it are halved, and a point
+        that cannot stay inside is ``LEFT_DOMAIN``.
+    jacobian : callable (X, P) -> (X_next, Phi, period, status), optional
+        The stride with its full-state Jacobian ``dX_next/dX`` (module docstring); used instead
+        of finite differences when given.
+    """
+
+    stride: Callable
+    state_names: tuple
+    x_ref: np.ndarray
+    section: Mapping = field(default_factory=dict)
+    ignore: tuple = ()
+    hold: tuple = ()
+    conserved: Mapping = field(default_factory=dict)
+    param_names: tuple = ()
+    params: np.ndarray | None = None
+    messages: Mapping | Callable | None = None
+    stride_tol: float = 1e-10
+    fd_step: float | Sequence | None = None
+    scale: Mapping = field(default_factory=dict)
+    bounds: Mapping = field(default_factory=dict)
+    jacobian: Callable | None = None
+
+    # ------------------------------------------------------------------ construction checks
+    def __post_init__(self):
+        if not callable(self.stride):
+            raise GaitError(f"`stride` must be callable (X, P) -> (X_next, period, status), "
+                            f"got {type(self.stride).__name__}")
+        names = _as_tuple(self.state_names, "state_names")
+        if not names:
+            raise GaitError("`state_names` is empty: name every state of the stride function")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise GaitError(f"`state_names` repeats {dup}")
+        object.__setattr__(self, "state_names", names)
+        index = {n: i for i, n in enumerate(names)}
+        x_ref = np.array(self.x_ref, dtype=float).reshape(-1)
+        if x_ref.shape != (len(names),):
+            raise GaitError(f"`x_ref` has {x_ref.size} values for {len(names)} states "
+                            f"{list(names)}")
+        section = {str(k): float(v) for k, v in dict(self.section or {}).items()}
+        ignore = _as_tuple(self.ignore, "ignore")
+        holds = (self.hold,) if isinstance(self.hold, Hold) else tuple(self.hold or ())
+        for h in holds:
+            if not isinstance(h, Hold):
+                raise GaitError(f"`hold` must hold gaits.Hold objects, got {type(h).__name__}")
+            if not callable(h.fn):
+                raise GaitError(f"hold `{h.name}`: `fn` must be callable (X, P) -> (B,)")
+        used: dict[str, str] = {}
+        for role, group in (("section", section), ("ignore", ignore),
+                            ("hold", [h.solve_for for h in holds])):
+            for n in group:
+                if n not in index:
+                    raise GaitError(f"`{role}` names `{n}`, which is not a state; the states "
+                                    f"are {list(names)}")
+                if n in used:
+                    raise GaitError(f"state `{n}` is in both `{used[n]}` and `{role}`: each "
+                                    "coordinate is fixed, ignored or held, not two of these")
+                used[n] = role
+        x_ref = x_ref.copy()
+        for n, v in section.items():
+            x_ref[index[n]] = v
+        if not np.all(np.isfinite(x_ref)):
+            bad = [n for n, v in zip(names, x_ref) if not math.isfinite(v)]
+            raise GaitError(f"`x_ref` is not finite at {bad}")
+        reduced = tuple(n for n in names if n not in used)
+        if not reduced:
+            raise GaitError("no coordinates are left for the map: every state is fixed by the "
+                            "section, ignored or held")
+        pnames = _as_tuple(self.param_names, "param_names")
+        if self.params is None:
+            params = np.zeros(len(pnames))
+        else:
+            params = np.array(self.params, dtype=float).reshape(-1)
+        if pnames and params.shape != (len(pnames),):
+            raise GaitError(f"`params` has {params.size} values for {len(pnames)} parameter "
+                            f"names {list(pnames)}")
+        conserved = dict(self.conserved or {})
+        for k, fn in conserved.items():
+            if not callable(fn):
+                raise GaitError(f"conserved quantity `{k}` must be a callable (X, P) -> (B,)")
+        for k in conserved:
+            if k in {h.name for h in holds}:
+                raise GaitError(f"`{k}` is both held and declared conserved: a held quantity "
+                                "is removed from the map and has no multiplier")
+        stol = float(self.stride_tol)
+        if not (0.0 < stol < 1.0):
+            raise GaitError(f"`stride_tol` must be in (0, 1), got {self.stride_tol}")
+        for k in list(self.scale or {}) + list(self.bounds or {}):
+            if k not in reduced:
+                raise GaitError(f"`scale`/`bounds` name `{k}`, which is not a reduced "
+                                f"coordinate; those are {list(reduced)}")
+        scale = np.array([float((self.scale or {}).get(n, 1.0)) for n in reduced])
+        if np.any(~(scale > 0)):
+            raise GaitError("every `scale` must be positive")
+        if self.fd_step is None:
+            rel = np.full(len(reduced), stol ** (1.0 / 3.0))
+        else:
+            rel = np.broadcast_to(np.asarray(self.fd_step, dtype=float),
+                                  (len(reduced),)).copy()
+            if np.any(~(rel > 0)) or np.any(rel >= 0.5):
+                raise GaitError(f"`fd_step` must be in (0, 0.5), got {self.fd_step}")
+        lo = np.full(len(reduced), -np.inf)
+        hi = np.full(len(reduced), np.inf)
+        for k, (a, b) in dict(self.bounds or {}).items():
+            j = reduced.index(k)
+            lo[j], hi[j] = float(a), float(b)
+            if not lo[j] < hi[j]:
+                raise GaitError(f"`bounds` of `{k}`: ({a}, {b}) is empty")
+        object.__setattr__(self, "x_ref", x_ref)
+        object.__setattr__(self, "section", section)
+        object.__setattr__(self, "ignore", ignore)
+        object.__setattr__(self, "hold", holds)
+        object.__setattr__(self, "conserved", conserved)
+        object.__setattr__(self, "param_names", pnames)
+        object.__setattr__(self, "params", params)
+        object.__setattr__(self, "stride_tol", stol)
+        object.__setattr__(self, "_index", index)
+        object.__setattr__(self, "_reduced", reduced)
+        object.__setattr__(self, "_red_idx", np.array([index[n] for n in reduced], dtype=int))
+        object.__setattr__(self, "_ign_idx", np.array([index[n] for n in ignore], dtype=int))
+        object.__setattr__(self, "_hold_idx", np.array([index[h.solve_for] for h in holds],
+                                                       dtype=int))
+        object.__setattr__(self, "_scale", scale)
+        object.__setattr__(self, "_rel", rel)
+        object.__setattr__(self, "_lo", lo)
+        object.__setattr__(self, "_hi", hi)
+
+    # ------------------------------------------------------------------ names and shapes
+    @property
+    def reduced_names(self) -> tuple:
+        """The map's coordinates, in state order."""
+        return self._reduced
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_reduced(self) -> int:
+        return len(self._reduced)
+
+    @property
+    def n_params(self) -> int:
+        return int(self.params.size)
+
+    @property
+    def z_ref(self) -> np.ndarray:
+        """The reference state's reduced coordinates (the default guess)."""
+        return self.x_ref[self._red_idx].copy()
+
+    @property
+    def scale_vector(self) -> np.ndarray:
+        return self._scale.copy()
+
+    @property
+    def lower_bounds(self) -> np.ndarray:
+        return self._lo.copy()
+
+    @property
+    def upper_bounds(self) -> np.ndarray:
+        return self._hi.copy()
+
+    def state_index(self, name: str) -> int:
+        try:
+            return self._index[name]
+        except KeyError:
+            raise GaitError(f"`{name}` is not a state; the states are "
+                            f"{list(self.state_names)}") from None
+
+    def param_index(self, name: str) -> int:
+        if name not in self.param_names:
+            raise GaitError(f"`{name}` is not a parameter; the parameters are "
+                            f"{list(self.param_names)}")
+        return self.param_names.index(name)
+
+    def message(self, code: int) -> str:
+        """The stride function's message for its status `code`."""
+        m = self.messages
+        text = None
+        if callable(m):
+            text = m(int(code))
+        elif m:
+            text = m.get(int(code))
+        return str(text) if text else f"stride status {int(code)}"
+
+    def with_params(self, **values) -> "ReturnMap":
+        """A copy with some default parameters changed (``rmap.with_params(k=15000.0)``)."""
+        p = self.params.copy()
+        for k, v in values.items():
+            p[self.param_index(k)] = float(v)
+        return _replace(self, params=p)
+
+    def with_reference(self, x_ref) -> "ReturnMap":
+        """A copy with another reference state (another held energy, other ignored values)."""
+        return _replace(self, x_ref=np.asarray(x_ref, dtype=float))
+
+    # ------------------------------------------------------------------ batches
+    def param_rows(self, P=None, B: int | None = None) -> np.ndarray:
+        """`P` as a ``(B, n_params)`` array (None: the default row repeated)."""
+        if P is None:
+            P = self.params[None, :]
+        P = np.asarray(P, dtype=float)
+        if P.ndim == 1:
+            P = P[None, :]
+        if P.ndim != 2 or P.shape[1] != self.n_params:
+            raise GaitError(f"parameter rows must have shape (B, {self.n_params}) for "
+                            f"{list(self.param_names)}, got {P.shape}")
+        if B is not None and P.shape[0] != B:
+            if P.shape[0] != 1:
+                raise GaitError(f"{P.shape[0]} parameter rows for {B} points")
+            P = np.repeat(P, B, axis=0)
+        return P
+
+    def guess_rows(self, guess=None, B: int | None = None) -> np.ndarray:
+        """Initial guesses as ``(B, n_reduced)``: full states or reduced ones (None: x_ref)."""
+        if guess is None:
+            Z = self.z_ref[None, :]
+        else:
+            Z = np.asarray(guess, dtype=float)
+            if Z.ndim == 1:
+                Z = Z[None, :]
+            if Z.ndim != 2 or Z.shape[1] not in (self.n_states, self.n_reduced):
+                raise GaitError(f"a guess must have {self.n_reduced} reduced coordinates "
+                                f"{list(self._reduced)} or {self.n_states} states, got shape "
+                                f"{Z.shape}")
+            if Z.shape[1] == self.n_states and self.n_states != self.n_reduced:
+                Z = Z[:, self._red_idx]
+        if B is not None and Z.shape[0] != B:
+            if Z.shape[0] != 1:
+                raise GaitError(f"{Z.shape[0]} guesses for {B} points")
+            Z = np.repeat(Z, B, axis=0)
+        return np.array(Z, dtype=float)
+
+    def held_targets(self, P) -> np.ndarray:
+        """The values held, ``(B, n_holds)``: each hold's `value`, or its value at `x_ref`."""
+        P = self.param_rows(P)
+        out = np.empty((P.shape[0], len(self.hold)))
+        Xr = np.repeat(self.x_ref[None, :], P.shape[0], axis=0)
+        for j, h in enumerate(self.hold):
+            out[:, j] = (float(h.value) if h.value is not None
+                         else np.asarray(h.fn(Xr, P), dtype=float).reshape(-1))
+        return out
+
+    def _hold_bounds(self, j):
+        h = self.hold[j]
+        if h.bounds is not None:
+            return float(h.bounds[0]), float(h.bounds[1])
+        v = self.x_ref[self._hold_idx[j]]
+        return (0.0, math.inf) if v > 0 else (-math.inf, 0.0) if v < 0 else (-math.inf, math.inf)
+
+    def assemble(self, Z, P, targets=None):
+        """Full states on the section from reduced coordinates: ``(X, status, messages)``.
+
+        The fixed coordinates take the section's values, the ignored ones `x_ref`'s, the
+        reduced ones `Z`'s, and each held coordinate is solved so that its quantity takes its
+        target (safeguarded Newton in the coordinate, derivative by central differences). Rows
+        whose hold cannot be met get ``LEFT_DOMAIN``.
+        """
+        Z = np.asarray(Z, dtype=float)
+        B = Z.shape[0]
+        P = self.param_rows(P, B)
+        X = np.repeat(self.x_ref[None, :], B, axis=0)
+        X[:, self._red_idx] = Z
+        status = np.zeros(B, dtype=np.int64)
+        msgs = [""] * B
+        if not self.hold:
+            return X, status, msgs
+        T = self.held_targets(P) if targets is None else np.asarray(targets, dtype=float)
+        sweeps = 1 if len(self.hold) == 1 else 20
+        for _ in range(sweeps):
+            worst = np.zeros(B)
+            for j in range(len(self.hold)):
+                ok = status == OK
+                self._solve_hold(X, P, j, T[:, j], ok, status, msgs)
+            if len(self.hold) == 1:
+                break
+            for j, h in enumerate(self.hold):
+                r = np.asarray(h.fn(X, P), dtype=float).reshape(-1) - T[:, j]
+                worst = np.maximum(worst, np.abs(r) / (h.tol * np.maximum(1.0, np.abs(T[:, j]))))
+            if np.all((worst <= 1.0) | (status != OK)):
+                break
+        return X, status, msgs
+
+    def _solve_hold(self, X, P, j, target, ok, status, msgs):
+        h = self.hold[j]
+        c = self._hold_idx[j]
+        lo, hi = self._hold_bounds(j)
+        rows = np.flatnonzero(ok)
+        if rows.size == 0:
+            return
+        Xs, Ps, tg = X[rows], P[rows], target[rows]
+        s = Xs[:, c].copy()
+        s0 = s.copy()
+        tol = h.tol * np.maximum(1.0, np.abs(tg))
+        done = np.zeros(rows.size, dtype=bool)
+        r = np.full(rows.size, np.nan)
+        for _ in range(h.max_iter):
+            Xs[:, c] = s
+            r = np.asarray(h.fn(Xs, Ps), dtype=float).reshape(-1) - tg
+            done = np.isfinite(r) & (np.abs(r) <= tol)
+            if done.all():
+                break
+            d = 1e-7 * np.maximum(1.0, np.abs(s))
+            Xs[:, c] = s + d
+            rp = np.asarray(h.fn(Xs, Ps), dtype=float).reshape(-1)
+            Xs[:, c] = s - d
+            rm = np.asarray(h.fn(Xs, Ps), dtype=float).reshape(-1)
+            deriv = (rp - rm) / (2.0 * d)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                new = s - r / deriv
+            bad = ~np.isfinite(new)
+            new = np.where(bad, s, new)
+            # stay inside the open interval: go halfway to a bound the step would cross
+            new = np.where(new <= lo, 0.5 * (s + lo) if math.isfinite(lo) else new, new)
+            new = np.where(new >= hi, 0.5 * (s + hi) if math.isfinite(hi) else new, new)
+            s = np.where(done | bad, s, new)
+            if np.all(done | bad):
+                break
+        Xs[:, c] = s
+        X[rows] = Xs
+        for i in np.flatnonzero(~done):
+            g = rows[i]
+            status[g] = LEFT_DOMAIN
+            msgs[g] = (f"cannot hold `{h.name}` at {tg[i]:.10g}: no `{h.solve_for}` in "
+                       f"({lo:g}, {hi:g}) reaches it (Newton from {s0[i]:.6g} ended at "
+                       f"{s[i]:.6g}, off by {r[i]:.3g})")
+
+    def reduce(self, X) -> np.ndarray:
+        """The reduced coordinates of full states, ``(B, n_reduced)``."""
+        return np.asarray(X, dtype=float)[:, self._red_idx]
+
+    def in_bounds(self, Z) -> np.ndarray:
+        """Whether each row of `Z` is inside `bounds`, ``(B,)`` bool."""
+        return np.all((Z > self._lo) & (Z < self._hi), axis=1)
+
+    def _call_stride(self, X, P):
+        out = self.stride(X, P)
+        try:
+            X_next, period, status = out
+        except (TypeError, ValueError):
+            raise GaitError("`stride` must return (X_next, period, status), got "
+                            f"{type(out).__name__}") from None
+        B = X.shape[0]
+        X_next = np.asarray(X_next, dtype=float)
+        period = np.asarray(period, dtype=float).reshape(-1)
+        status = np.asarray(status).reshape(-1)
+        if X_next.shape != X.shape or period.shape != (B,) or status.shape != (B,):
+            raise GaitError(f"`stride` returned X_next {X_next.shape}, period {period.shape}, "
+                            f"status {status.shape} for {B} strides of {X.shape[1]} states: "
+                            f"expected ({B}, {X.shape[1]}), ({B},), ({B},)")
+        return X_next, period, status.astype(np.int64)
+
+    def evaluate(self, Z, P=None) -> Evaluation:
+        """The map at every row of `Z` (shape ``(B, n_reduced)``): one call of the stride."""
+        Z = np.asarray(Z, dtype=float)
+        if Z.ndim == 1:
+            Z = Z[None, :]
+        if Z.ndim != 2 or Z.shape[1] != self.n_reduced:
+            raise GaitError(f"reduced coordinates must have shape (B, {self.n_reduced}) for "
+                            f"{list(self._reduced)}, got {Z.shape}")
+        B = Z.shape[0]
+        P = self.param_rows(P, B)
+        X, status, msgs = self.assemble(Z, P)
+        X_next = np.full_like(X, np.nan)
+        period = np.full(B, np.nan)
+        sstat = np.zeros(B, dtype=np.int64)
+        go = np.flatnonzero(status == OK)
+        if go.size:
+            xn, per, st = self._call_stride(X[go], P[go])
+            X_next[go], period[go], sstat[go] = xn, per, st
+            for k, g in enumerate(go):
+                if st[k] != 0:
+                    status[g] = STRIDE_FAILED
+                    msgs[g] = f"stride failed: {self.message(st[k])} (status {int(st[k])})"
+                elif not (np.all(np.isfinite(xn[k])) and math.isfinite(per[k])):
+                    status[g] = STRIDE_FAILED
+                    msgs[g] = "stride returned a non-finite state or period with status 0"
+        bad = status != OK
+        X_next[bad] = np.nan
+        period[bad] = np.nan
+        return Evaluation(Z, self.reduce(X_next), X, X_next, period, status, sstat, tuple(msgs))
+
+    def fd_steps(self, Z) -> np.ndarray:
+        """The central-difference steps, ``h_j = fd_step * max(|z_j|, scale_j)``, ``(B, n)``."""
+        return self._rel * np.maximum(np.abs(Z), self._scale)
+
+    def evaluate_with_jacobian(self, Z, P=None, *, steps=None,
+                               finite_differences: bool = False) -> JacobianEvaluation:
+        """The map and ``DP`` at every row of `Z`: ``2 n_reduced + 1`` strides per row in one call
+        (or one call of `jacobian` when given and `finite_differences` is false).
+
+        `steps` (``(B, n_reduced)``) overrides the central-difference steps :meth:`fd_steps`.
+        """
+        Z = np.asarray(Z, dtype=float)
+        if Z.ndim == 1:
+            Z = Z[None, :]
+        B, n = Z.shape
+        P = self.param_rows(P, B)
+        if self.jacobian is not None and not finite_differences:
+            return self._analytic_jacobian(Z, P)
+        H = self.fd_steps(Z) if steps is None else np.broadcast_to(
+            np.asarray(steps, dtype=float), Z.shape)
+        blocks = [Z]
+        for sign in (1.0, -1.0):
+            for j in range(n):
+                Zj = Z.copy()
+                Zj[:, j] += sign * H[:, j]
+                blocks.append(Zj)
+        Zall = np.concatenate(blocks)
+        Pall = np.tile(P, (2 * n + 1, 1))
+        # perturbed points outside the bounds are not evaluated (their side is one-sided)
+        inside = self.in_bounds(Zall)
+        inside[:B] = True
+        ev = self.evaluate(Zall[inside], Pall[inside])
+        full_next = np.full((Zall.shape[0], n), np.nan)
+        full_ok = np.zeros(Zall.shape[0], dtype=bool)
+        full_next[inside] = ev.z_next
+        full_ok[inside] = ev.ok
+        base = Evaluation(*(getattr(ev, f)[:B] for f in
+                            ("z", "z_next", "X", "X_next", "period", "status", "stride_status")),
+                          tuple(ev.messages[: B]))
+        J = np.full((B, n, n), np.nan)
+        ok = base.ok.copy()
+        one_sided = np.zeros(B, dtype=bool)
+        msgs = list(base.messages)
+        z0 = base.z_next
+        for j in range(n):
+            sp = slice(B * (1 + j), B * (2 + j))
+            sm = slice(B * (1 + n + j), B * (2 + n + j))
+            okp, okm = full_ok[sp], full_ok[sm]
+            zp, zm = full_next[sp], full_next[sm]
+            h = H[:, j][:, None]
+            both = okp & okm
+            col = np.where(both[:, None], (zp - zm) / (2.0 * h),
+                           np.where(okp[:, None], (zp - z0) / h, (z0 - zm) / h))
+            J[:, :, j] = col
+            one_sided |= ok & (okp ^ okm)
+            none = ok & ~okp & ~okm
+            for i in np.flatnonzero(none):
+                msgs[i] = (f"the Jacobian cannot be formed: both strides {self._reduced[j]} "
+                           f"+/- {H[i, j]:.3g} failed or left the bounds")
+            ok &= ~none
+        J[~ok] = np.nan
+        return JacobianEvaluation(base, J, ok, one_sided, tuple(msgs), int(inside.sum()))
+
+    def _hold_jacobian(self, X, P):
+        """``dX/dz`` at assembled states (B, n_states, n_reduced): identity on the reduced
+        coordinates, ``-(dh/ds)^-1 dh/dz`` on the held ones, zero elsewhere."""
+        B = X.shape[0]
+        n, m = self.n_reduced, len(self.hold)
+        E = np.zeros((B, self.n_states, n))
+        E[:, self._red_idx, np.arange(n)] = 1.0
+        if not m:
+            return E
+        Hz = np.empty((B, m, n))
+        Hs = np.empty((B, m, m))
+
+        def grad(col, out_slice):
+            d = 1e-6 * np.maximum(1.0, np.abs(X[:, col]))
+            Xp, Xm = X.copy(), X.copy()
+            Xp[:, col] += d
+            Xm[:, col] -= d
+            for i, h in enumerate(self.hold):
+                out_slice[:, i] = (np.asarray(h.fn(Xp, P), float).reshape(-1)
+                                   - np.asarray(h.fn(Xm, P), float).reshape(-1)) / (2 * d)
+
+        for j, col in enumerate(self._red_idx):
+            grad(col, Hz[:, :, j])
+        for j, col in enumerate(self._hold_idx):
+            grad(col, Hs[:, :, j])
+        with np.errstate(all="ignore"):
+            dsdz = -np.linalg.solve(Hs, Hz)
+        E[:, self._hold_idx, :] = dsdz
+        return E
+
+    def _analytic_jacobian(self, Z, P) -> JacobianEvaluation:
+        B, n = Z.shape
+        X, status, msgs = self.assemble(Z, P)
+        X_next = np.full_like(X, np.nan)
+        period = np.full(B, np.nan)
+        sstat = np.zeros(B, dtype=np.int64)
+        J = np.full((B, n, n), np.nan)
+        go = np.flatnonzero(status == OK)
+        if go.size:
+            out = self.jacobian(X[go], P[go])
+            try:
+                xn, Phi, per, st = out
+            except (TypeError, ValueError):
+                raise GaitError("`jacobian` must return (X_next, Phi, period, status)") from None
+            xn = np.asarray(xn, float)
+            Phi = np.asarray(Phi, float)
+            per = np.asarray(per, float).reshape(-1)
+            st = np.asarray(st).reshape(-1).astype(np.int64)
+            if xn.shape != X[go].shape or Phi.shape != (go.size, self.n_states, self.n_states):
+                raise GaitError(f"`jacobian` returned X_next {xn.shape} and Phi {Phi.shape} for "
+                                f"{go.size} strides of {self.n_states} states")
+            X_next[go], period[go], sstat[go] = xn, per, st
+            E = self._hold_jacobian(X[go], P[go])
+            DP = np.einsum("bij,bjk->bik", Phi[:, self._red_idx, :], E)
+            J[go] = DP
+            for k, g in enumerate(go):
+                if st[k] != 0:
+                    status[g] = STRIDE_FAILED
+                    msgs[g] = f"stride failed: {self.message(st[k])} (status {int(st[k])})"
+                elif not (np.all(np.isfinite(xn[k])) and np.all(np.isfinite(DP[k]))):
+                    status[g] = STRIDE_FAILED
+                    msgs[g] = "`jacobian` returned non-finite values with status 0"
+        bad = status != OK
+        X_next[bad] = np.nan
+        period[bad] = np.nan
+        J[bad] = np.nan
+        base = Evaluation(Z, self.reduce(X_next), X, X_next, period, status, sstat, tuple(msgs))
+        return JacobianEvaluation(base, J, ~bad, np.zeros(B, dtype=bool), tuple(msgs), B)
+
+    def conserved_gradients(self, Z, P) -> dict:
+        """The gradient of every conserved quantity with respect to the reduced coordinates
+        (through `assemble`, so held coordinates follow), ``name -> (B, n_reduced)``."""
+        if not self.conserved:
+            return {}
+        Z = np.asarray(Z, float)
+        B, n = Z.shape
+        P = self.param_rows(P, B)
+        T = self.held_targets(P) if self.hold else None
+        H = 1e-6 * np.maximum(np.abs(Z), self._scale)
+        out = {k: np.zeros((B, n)) for k in self.conserved}
+        for j in range(n):
+            Zp, Zm = Z.copy(), Z.copy()
+            Zp[:, j] += H[:, j]
+            Zm[:, j] -= H[:, j]
+            Xp = self.assemble(Zp, P, T)[0]
+            Xm = self.assemble(Zm, P, T)[0]
+            for k, fn in self.conserved.items():
+                out[k][:, j] = (np.asarray(fn(Xp, P), float).reshape(-1)
+                                - np.asarray(fn(Xm, P), float).reshape(-1)) / (2 * H[:, j])
+        return out
+
+    def __repr__(self) -> str:
+        parts = [f"reduced={list(self._reduced)}"]
+        if self.section:
+            parts.append(f"section={self.section}")
+        if self.ignore:
+            parts.append(f"ignore={list(self.ignore)}")
+        if self.hold:
+            parts.append("hold=[" + ", ".join(f"{h.name} via {h.solve_for}" for h in self.hold)
+                         + "]")
+        if self.conserved:
+            parts.append(f"conserved={list(self.conserved)}")
+        if self.param_names:
+            parts.append("params={" + ", ".join(f"{k}={v:g}" for k, v in
+                                                zip(self.param_names, self.params)) + "}")
+        return "ReturnMap(" + ", ".join(parts) + ")"
+
+
+def _replace(rmap: ReturnMap, **changes) -> ReturnMap:
+    kw = {f: getattr(rmap, f) for f in ("stride", "state_names", "x_ref", "section", "ignore",
+                                         "hold", "conserved", "param_names", "params",
+                                         "messages", "stride_tol", "fd_step", "scale", "bounds",
+                                         "jacobian")}
+    kw.update(changes)
+    return ReturnMap(**kw)
