@@ -41,7 +41,7 @@ from .errors import (
     STRIDE_FAILED,
     GaitError,
 )
-from .floquet import DEFAULT_MARGIN, Floquet, floquet, format_multiplier
+from .multipliers import DEFAULT_MARGIN, Floquet, floquet, format_multiplier
 from .returnmap import ReturnMap
 
 __all__ = ["NewtonOptions", "FixedPoint", "find_fixed_point", "find_fixed_points"]
@@ -63,7 +63,7 @@ class NewtonOptions:
         ``I - J`` is singular below this smallest singular value; default
         ``10 stride_tol ** (2/3)`` (ten times the finite-difference Jacobian's accuracy).
     margin : float
-        Stability margin (:mod:`gaits.floquet`).
+        Stability margin (:mod:`gaits.multipliers`).
     trivial_tol : float
         How close to 1 a conserved quantity's multiplier must be to be named trivial.
     richardson : bool

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import GaitError
-from .stability_map import StabilityMap
+from .grid import StabilityMap
 
 __all__ = ["plot_stability_map"]
 

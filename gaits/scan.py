@@ -166,14 +166,18 @@ def fixed_points_1d_batch(rmap: ReturnMap, lo, hi, params=None, *, n: int = 64,
                 br_b.append(G[r, i + 1])
                 br_ga.append(g[i])
                 br_gb.append(g[i + 1])
+        noted = False
         for i in range(1, n - 1):
             a, m, b = g[i - 1], g[i], g[i + 1]
-            if (math.isfinite(a) and math.isfinite(m) and math.isfinite(b) and a * m > 0
-                    and m * b > 0 and abs(m) < abs(a) and abs(m) < abs(b)
-                    and abs(m) < 0.5 * max(abs(a - m), abs(b - m))):
+            near = (math.isfinite(a) and math.isfinite(m) and math.isfinite(b) and a * m > 0
+                    and m * b > 0 and abs(m) <= min(abs(a), abs(b))
+                    and abs(m) < max(abs(a), abs(b))
+                    and abs(m) < 0.5 * max(abs(a - m), abs(b - m)))
+            if near and not noted:
                 notes[r].append(f"|P - {name}| has a local minimum {abs(m):.3g} at {name}="
                                 f"{G[r, i]:.6g} without a sign change: a pair of fixed points "
                                 "may lie between the scan points there (refine the scan)")
+            noted = near
         failed = ~np.isfinite(g)
         if failed.any():
             runs, start = [], None

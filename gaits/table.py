@@ -31,12 +31,12 @@ import tempfile
 from pathlib import Path
 from typing import Sequence
 
-from .continuation import Continuation
+from .branch import Continuation
 from .errors import GaitError
-from .floquet import format_multiplier
+from .grid import StabilityMap
+from .multipliers import format_multiplier
 from .newton import FixedPoint
 from .scan import FixedPointSet
-from .stability_map import StabilityMap
 
 __all__ = ["table_columns", "table_rows", "write_table"]
 

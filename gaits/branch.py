@@ -30,7 +30,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import GaitError
-from .floquet import format_multiplier
+from .multipliers import format_multiplier
 from .newton import FixedPoint, NewtonOptions, find_fixed_point
 from .returnmap import ReturnMap
 
@@ -163,10 +163,12 @@ class Continuation:
         return out
 
     def _edge(self, a, b, default):
-        lo, hi = min(a, b), max(a, b)
+        # the event between the two grid values (a grid value sitting on the bifurcation
+        # itself may put the event just outside: a tolerance of 1e-9 of the interval)
+        w = 1e-9 * abs(b - a)
+        lo, hi = min(a, b) - w, max(a, b) + w
         for e in self.events:
-            if lo <= e.value <= hi and e.kind in ("saddle-node", "period-doubling", "fold",
-                                                   "neimark-sacker", "lost"):
+            if lo <= e.value <= hi:
                 return e.value
         return default
 
