@@ -24,6 +24,7 @@ import importlib
 _WHERE = {
     "GaitError": "errors", "OK": "errors", "NO_CONVERGENCE": "errors",
     "STRIDE_FAILED": "errors", "SINGULAR": "errors", "LEFT_DOMAIN": "errors",
+    "NOT_PERIODIC": "errors",
     "STATUS_NAMES": "errors",
     "Hold": "returnmap", "ReturnMap": "returnmap", "Evaluation": "returnmap",
     "JacobianEvaluation": "returnmap",

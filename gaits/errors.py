@@ -15,6 +15,9 @@ Status codes (the ``status`` column of the tables)::
                        neither held nor declared conserved)
     4  LEFT_DOMAIN     an iterate left the domain (a coordinate's bounds, or a held quantity that
                        no value of its coordinate reaches)
+    5  NOT_PERIODIC    a fixed point of the reduced map whose full state does not come back: a
+                       held or section coordinate returns elsewhere (e.g. the forward speed comes
+                       back reversed, the other root of the held energy), so it is no gait
 """
 
 from __future__ import annotations
@@ -22,17 +25,19 @@ from __future__ import annotations
 from bondgraph.errors import BondGraphError
 
 __all__ = ["GaitError", "OK", "NO_CONVERGENCE", "STRIDE_FAILED", "SINGULAR", "LEFT_DOMAIN",
-           "STATUS_NAMES"]
+           "NOT_PERIODIC", "STATUS_NAMES"]
 
 OK = 0
 NO_CONVERGENCE = 1
 STRIDE_FAILED = 2
 SINGULAR = 3
 LEFT_DOMAIN = 4
+NOT_PERIODIC = 5
 
 #: status code -> short name
 STATUS_NAMES = {OK: "ok", NO_CONVERGENCE: "no convergence", STRIDE_FAILED: "stride failed",
-                SINGULAR: "singular Jacobian", LEFT_DOMAIN: "left the domain"}
+                SINGULAR: "singular Jacobian", LEFT_DOMAIN: "left the domain",
+                NOT_PERIODIC: "not periodic"}
 
 
 class GaitError(BondGraphError, ValueError):

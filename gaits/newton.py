@@ -22,7 +22,10 @@ the guess, or at every trial point along the step: the stride's own message is q
 ``SINGULAR`` (``I - J`` has a singular value below ``singular_tol``: a multiplier is 1 within the
 Jacobian's accuracy; with conserved quantities declared, as many singular directions as there are
 conserved quantities are expected and the minimum-norm step along the family of fixed points is
-taken instead), ``LEFT_DOMAIN`` (a held quantity cannot be met, or the bounds cannot be kept).
+taken instead), ``LEFT_DOMAIN`` (a held quantity cannot be met, or the bounds cannot be kept),
+``NOT_PERIODIC`` (converged, but the full state does not come back: for the runner's
+fixed-energy map, a slow high apex whose stance throws the body backwards, ``body_vx`` returning
+reversed, is a fixed point of ``y -> P(y)`` and no gait).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import numpy as np
 from .errors import (
     LEFT_DOMAIN,
     NO_CONVERGENCE,
+    NOT_PERIODIC,
     OK,
     SINGULAR,
     STATUS_NAMES,
@@ -71,6 +75,9 @@ class NewtonOptions:
         more strides) and extrapolate, ``(4 J(h/2) - J(h)) / 3``: error ``O(h^4)`` instead of
         ``O(h^2)`` (module docstring); ``|J(h) - J(h/2)| / 3`` is reported as the Jacobian's
         error estimate. Ignored with an analytic Jacobian.
+    closure_tol : float
+        At a converged point every coordinate that is not ignored (the held and section ones
+        too) must come back to within ``closure_tol * max(1, |x|)``; else ``NOT_PERIODIC``.
     """
 
     xtol: float | None = None
@@ -80,6 +87,7 @@ class NewtonOptions:
     margin: float = DEFAULT_MARGIN
     trivial_tol: float = 1e-4
     richardson: bool = True
+    closure_tol: float = 1e-6
 
     def resolved(self, rmap: ReturnMap) -> "NewtonOptions":
         xtol = self.xtol if self.xtol is not None else max(1e-10, 100.0 * rmap.stride_tol)
@@ -89,7 +97,7 @@ class NewtonOptions:
             raise GaitError(f"Newton options out of range: {self}")
         return NewtonOptions(float(xtol), int(self.max_iter), int(self.max_halvings),
                              float(stol), float(self.margin), float(self.trivial_tol),
-                             bool(self.richardson))
+                             bool(self.richardson), float(self.closure_tol))
 
 
 @dataclass(frozen=True, repr=False, eq=False)
@@ -400,6 +408,20 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
             lam[i] = 1.0
             next_candidate(i)
 
+    # a fixed point of the reduced map must be a periodic orbit: the held and section
+    # coordinates come back too
+    keep = np.array([k for k, nm in enumerate(rmap.state_names) if nm not in rmap.ignore],
+                    dtype=int)
+    for i in np.flatnonzero(status == OK):
+        gap = np.abs(Xn[i, keep] - Xs[i, keep]) / np.maximum(1.0, np.abs(Xs[i, keep]))
+        worst = int(np.argmax(gap))
+        if gap[worst] > opt.closure_tol:
+            c = keep[worst]
+            fail(i, NOT_PERIODIC,
+                 f"a fixed point of the map is no periodic orbit: `{rmap.state_names[c]}` comes "
+                 f"back as {Xn[i, c]:.10g}, not {Xs[i, c]:.10g} (the stride leaves the branch "
+                 "the hold or section assumes); at " + ", ".join(
+                     f"{nm}={v:.10g}" for nm, v in zip(rmap.reduced_names, z[i])))
     # multipliers of the converged points
     conv = np.flatnonzero(status == OK)
     jac_err = np.full(B, np.nan)

@@ -92,7 +92,7 @@ def plot_stability_map(smap: StabilityMap, path=None, *, x: str | None = None,
         mu, stable, ok = mu.T, stable.T, ok.T
         xs, ys = smap.values[0], smap.values[1]
     xs, ys = xs * x_scale, ys * y_scale
-    fig = Figure(figsize=(6.4, 4.8))
+    fig = Figure(figsize=(6.4, 5.2))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     xe, ye = _edges(xs), _edges(ys)
@@ -113,7 +113,9 @@ def plot_stability_map(smap: StabilityMap, path=None, *, x: str | None = None,
     handles = [Patch(facecolor="#d9d9d9", edgecolor="none", label="unstable fixed point"),
                Patch(facecolor="white", edgecolor="0.5", label="no fixed point found"),
                Patch(facecolor="none", edgecolor="k", label="stable region")]
-    ax.legend(handles=handles, loc="best", fontsize=8, framealpha=0.9)
+    # below the axes, so that it never covers a cell
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3,
+              fontsize=8, frameon=False)
     n_st = int(stable.sum())
     ax.set_title(title or f"stable fixed points: {n_st} of {stable.size} cells")
     fig.tight_layout()

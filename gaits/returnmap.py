@@ -459,8 +459,9 @@ class ReturnMap:
 
         The fixed coordinates take the section's values, the ignored ones `x_ref`'s, the
         reduced ones `Z`'s, and each held coordinate is solved so that its quantity takes its
-        target (safeguarded Newton in the coordinate, derivative by central differences). Rows
-        whose hold cannot be met get ``LEFT_DOMAIN``.
+        target (safeguarded Newton in the coordinate, the derivative by a forward difference of
+        relative step 1e-7 taken in the same call of the hold function). Rows whose hold cannot
+        be met get ``LEFT_DOMAIN``.
         """
         Z = np.asarray(Z, dtype=float)
         B = Z.shape[0]
@@ -500,18 +501,20 @@ class ReturnMap:
         tol = h.tol * np.maximum(1.0, np.abs(tg))
         done = np.zeros(rows.size, dtype=bool)
         r = np.full(rows.size, np.nan)
+        m = rows.size
+        X2 = np.concatenate([Xs, Xs])
+        P2 = np.concatenate([Ps, Ps])
         for _ in range(h.max_iter):
-            Xs[:, c] = s
-            r = np.asarray(h.fn(Xs, Ps), dtype=float).reshape(-1) - tg
+            # the quantity and its forward difference in one call: rows [s, s + d]
+            d = 1e-7 * np.maximum(1.0, np.abs(s))
+            X2[:m, c] = s
+            X2[m:, c] = s + d
+            both = np.asarray(h.fn(X2, P2), dtype=float).reshape(-1)
+            r = both[:m] - tg
             done = np.isfinite(r) & (np.abs(r) <= tol)
             if done.all():
                 break
-            d = 1e-7 * np.maximum(1.0, np.abs(s))
-            Xs[:, c] = s + d
-            rp = np.asarray(h.fn(Xs, Ps), dtype=float).reshape(-1)
-            Xs[:, c] = s - d
-            rm = np.asarray(h.fn(Xs, Ps), dtype=float).reshape(-1)
-            deriv = (rp - rm) / (2.0 * d)
+            deriv = (both[m:] - both[:m]) / d
             with np.errstate(divide="ignore", invalid="ignore"):
                 new = s - r / deriv
             bad = ~np.isfinite(new)

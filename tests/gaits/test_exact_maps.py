@@ -15,6 +15,7 @@ import pytest
 from gaits import (
     LEFT_DOMAIN,
     NO_CONVERGENCE,
+    NOT_PERIODIC,
     OK,
     SINGULAR,
     STRIDE_FAILED,
@@ -327,3 +328,15 @@ def test_figure_outline_and_file(tmp_path):
     ax = fig.axes[0]
     assert ax.get_xlabel() == "mu (-)" and ax.get_ylabel() == "T (s)"
     assert math.isclose(ax.get_xlim()[0], -0.2)
+
+
+def test_a_fixed_point_of_the_map_that_is_no_orbit_is_reported():
+    # a held coordinate that comes back on the other root: (x, y) -> (x / 2, -y); the held map
+    # x -> x / 2 has the fixed point x = 0 (y = 0.5 from x^2 + y^2 = 0.25), the orbit flips y
+    def flip(X, P):
+        return X * np.array([0.5, -1.0]), np.ones(X.shape[0]), np.zeros(X.shape[0], int)
+
+    rm = ReturnMap(flip, ("x", "y"), [0.3, 0.4], hold=Hold("E", maps.radius2, "y"),
+                   stride_tol=1e-14)
+    fp = find_fixed_point(rm)
+    assert fp.status == NOT_PERIODIC and "`y` comes back as -0.5" in fp.message, fp

@@ -136,11 +136,14 @@ def test_all_three_fixed_points_at_68_degrees():
     fs = fixed_points_1d(rm, lambda P: P[:, 1] * np.sin(P[:, 4]), E / (80.0 * 9.81), n=40,
                          spacing="sqrt")
     want = ref.fixed_points(rm.params, E)
-    assert len(fs.points) == len(want) == 3, fs
+    assert [w.forward for w in want] == [True, True, False]
+    # the third fixed point of y -> P(y) is thrown back in stance: no gait, and said so
+    assert len(fs.points) == 2, fs
+    assert any("no periodic orbit" in n and "body_vx" in n for n in fs.notes)
     for got, w in zip(fs.points, want):
         assert abs(got.value("body_y") - w.y) < 1e-8
         assert abs(got.multipliers[0].real - w.multiplier) < 1e-6
-    assert [p.stable for p in fs.points] == [True, False, False]
+    assert [p.stable for p in fs.points] == [True, False]
     assert fs.newton_index == 0  # Newton from the default apex finds the stable one
 
 

@@ -3,7 +3,7 @@ own plastic-impact law, ``solve_ivp`` with events, ``scipy.optimize.root``).
 
 The heel-strike section is a relation, ``phi_st + phi_sw = 0``, not a fixed coordinate: it is a
 hold at value 0 that eliminates ``th_sw``; the map runs on ``(th_st, dth_st, dth_sw)``.
-Measured (2026-12): fixed point within 3e-14 rad, multipliers within 2e-9 of the reference's
+Measured (2026-12): fixed point within 2e-13 rad, multipliers within 3e-11 of the reference's
 Richardson Jacobian.
 """
 

@@ -28,7 +28,9 @@ only) is conserved.
 Fixed-energy apex map (Seyfarth et al. 2002)
 --------------------------------------------
 At an apex ``vy = 0``; with ``E`` held fixed, ``vx = sqrt(2 (E/m - g y))`` follows from the apex
-height ``y``, and the map is the scalar ``y -> P(y)``. Its fixed points are found here by a scan
+height ``y``, and the map is the scalar ``y -> P(y)``. (Only the forward root is taken: a
+fixed point of ``P`` whose stance throws the body back, ``vx`` returning negative, is listed with
+``forward = False``; it is no periodic run.) Its fixed points are found here by a scan
 of ``P(y) - y`` and ``brentq``; its slope by Richardson-extrapolated central differences. The
 stable band of ``alpha`` ends where the two fixed points merge (the minimum of ``P(y) - y`` over
 ``y`` reaches zero: a saddle-node) and where the slope at the lower fixed point passes ``-1``
@@ -237,6 +239,7 @@ class FixedPoint:
     multiplier: float
     period: float
     stride_length: float
+    forward: bool = True   # the next apex moves forward too (else: thrown back, no gait)
 
 
 def _domain(p, E):
@@ -262,7 +265,7 @@ def fixed_points(p, E: float | None = None, *, n: int = 48, xtol: float = 1e-14)
                        rtol=4 * np.finfo(float).eps, maxiter=200)
             r = stride((0.0, y, apex_speed(y, E, p), 0.0), p)
             out.append(FixedPoint(y, apex_speed(y, E, p), slope(y, p, E), r.period,
-                                  float(r.state[0])))
+                                  float(r.state[0]), bool(r.state[2] > 0.0)))
     return out
 
 
