@@ -330,9 +330,12 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
                                      "times")
                 return False
 
+    targets = rmap.held_targets(P) if rmap.hold else np.zeros((B, 0))
     while not done.all():
         rows = np.flatnonzero(~done)
-        je = rmap.evaluate_with_jacobian(cand[rows], P[rows])
+        # the held coordinates start from the last accepted iterate's (x_ref's at first)
+        je = rmap.evaluate_with_jacobian(cand[rows], P[rows], targets=targets[rows],
+                                         start=Xs[rows] if rmap.hold else None)
         strides[rows] += per_eval
         s_c = np.maximum(np.abs(cand[rows]), scale)
         Fc = je.base.z_next - cand[rows]
@@ -430,7 +433,9 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
         if central.size:
             zc = z[central]
             half = rmap.evaluate_with_jacobian(zc, P[central], steps=0.5 * rmap.fd_steps(zc),
-                                               finite_differences=True)
+                                               finite_differences=True,
+                                               targets=targets[central],
+                                               start=Xs[central] if rmap.hold else None)
             strides[central] += per_eval
             good = half.ok & ~half.one_sided
             g = central[good]
@@ -438,7 +443,6 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
             jac_err[g] = np.max(np.abs(Jh - Jac[g]), axis=(1, 2)) / 3.0
             Jac[g] = (4.0 * Jh - Jac[g]) / 3.0
     grads = rmap.conserved_gradients(z[conv], P[conv]) if conv.size and n_cons else {}
-    targets = rmap.held_targets(P) if rmap.hold else np.zeros((B, 0))
     out = []
     ci = {int(i): k for k, i in enumerate(conv)}
     ign = [rmap.state_index(nm) for nm in rmap.ignore]

@@ -454,7 +454,7 @@ class ReturnMap:
         v = self.x_ref[self._hold_idx[j]]
         return (0.0, math.inf) if v > 0 else (-math.inf, 0.0) if v < 0 else (-math.inf, math.inf)
 
-    def assemble(self, Z, P, targets=None):
+    def assemble(self, Z, P, targets=None, start=None):
         """Full states on the section from reduced coordinates: ``(X, status, messages)``.
 
         The fixed coordinates take the section's values, the ignored ones `x_ref`'s, the
@@ -462,11 +462,19 @@ class ReturnMap:
         target (safeguarded Newton in the coordinate, the derivative by a forward difference of
         relative step 1e-7 taken in the same call of the hold function). Rows whose hold cannot
         be met get ``LEFT_DOMAIN``.
+
+        `targets` (``(B, n_holds)``) skips recomputing :meth:`held_targets`; `start`
+        (``(B, n_states)``) gives the held coordinates' starting values (default `x_ref`'s;
+        Newton passes its last iterate's, which saves hold iterations).
         """
         Z = np.asarray(Z, dtype=float)
         B = Z.shape[0]
         P = self.param_rows(P, B)
         X = np.repeat(self.x_ref[None, :], B, axis=0)
+        if start is not None and self.hold:
+            S = np.asarray(start, dtype=float)
+            ok = np.all(np.isfinite(S[:, self._hold_idx]), axis=1)
+            X[np.ix_(ok, self._hold_idx)] = S[np.ix_(ok, self._hold_idx)]
         X[:, self._red_idx] = Z
         status = np.zeros(B, dtype=np.int64)
         msgs = [""] * B
@@ -504,27 +512,29 @@ class ReturnMap:
         m = rows.size
         X2 = np.concatenate([Xs, Xs])
         P2 = np.concatenate([Ps, Ps])
-        for _ in range(h.max_iter):
-            # the quantity and its forward difference in one call: rows [s, s + d]
-            d = 1e-7 * np.maximum(1.0, np.abs(s))
-            X2[:m, c] = s
-            X2[m:, c] = s + d
-            both = np.asarray(h.fn(X2, P2), dtype=float).reshape(-1)
-            r = both[:m] - tg
-            done = np.isfinite(r) & (np.abs(r) <= tol)
-            if done.all():
-                break
-            deriv = (both[m:] - both[:m]) / d
-            with np.errstate(divide="ignore", invalid="ignore"):
-                new = s - r / deriv
-            bad = ~np.isfinite(new)
-            new = np.where(bad, s, new)
-            # stay inside the open interval: go halfway to a bound the step would cross
-            new = np.where(new <= lo, 0.5 * (s + lo) if math.isfinite(lo) else new, new)
-            new = np.where(new >= hi, 0.5 * (s + hi) if math.isfinite(hi) else new, new)
-            s = np.where(done | bad, s, new)
-            if np.all(done | bad):
-                break
+        fin_lo, fin_hi = math.isfinite(lo), math.isfinite(hi)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for _ in range(h.max_iter):
+                # the quantity and its forward difference in one call: rows [s, s + d]
+                d = 1e-7 * np.maximum(1.0, np.abs(s))
+                X2[:m, c] = s
+                X2[m:, c] = s + d
+                both = np.asarray(h.fn(X2, P2), dtype=float).reshape(-1)
+                r = both[:m] - tg
+                done = np.abs(r) <= tol  # False for NaN
+                if done.all():
+                    break
+                new = s - r * d / (both[m:] - both[:m])
+                bad = ~np.isfinite(new)
+                # stay inside the open interval: go halfway to a bound the step would cross
+                if fin_lo:
+                    new = np.where(new <= lo, 0.5 * (s + lo), new)
+                if fin_hi:
+                    new = np.where(new >= hi, 0.5 * (s + hi), new)
+                stop = done | bad
+                s = np.where(stop, s, new)
+                if stop.all():
+                    break
         Xs[:, c] = s
         X[rows] = Xs
         for i in np.flatnonzero(~done):
@@ -559,8 +569,11 @@ class ReturnMap:
                             f"expected ({B}, {X.shape[1]}), ({B},), ({B},)")
         return X_next, period, status.astype(np.int64)
 
-    def evaluate(self, Z, P=None) -> Evaluation:
-        """The map at every row of `Z` (shape ``(B, n_reduced)``): one call of the stride."""
+    def evaluate(self, Z, P=None, *, targets=None, start=None) -> Evaluation:
+        """The map at every row of `Z` (shape ``(B, n_reduced)``): one call of the stride.
+
+        `targets` and `start` are passed to :meth:`assemble`.
+        """
         Z = np.asarray(Z, dtype=float)
         if Z.ndim == 1:
             Z = Z[None, :]
@@ -569,7 +582,7 @@ class ReturnMap:
                             f"{list(self._reduced)}, got {Z.shape}")
         B = Z.shape[0]
         P = self.param_rows(P, B)
-        X, status, msgs = self.assemble(Z, P)
+        X, status, msgs = self.assemble(Z, P, targets, start)
         X_next = np.full_like(X, np.nan)
         period = np.full(B, np.nan)
         sstat = np.zeros(B, dtype=np.int64)
@@ -577,13 +590,13 @@ class ReturnMap:
         if go.size:
             xn, per, st = self._call_stride(X[go], P[go])
             X_next[go], period[go], sstat[go] = xn, per, st
-            for k, g in enumerate(go):
-                if st[k] != 0:
-                    status[g] = STRIDE_FAILED
-                    msgs[g] = f"stride failed: {self.message(st[k])} (status {int(st[k])})"
-                elif not (np.all(np.isfinite(xn[k])) and math.isfinite(per[k])):
-                    status[g] = STRIDE_FAILED
-                    msgs[g] = "stride returned a non-finite state or period with status 0"
+            nonfinite = ~(np.all(np.isfinite(xn), axis=1) & np.isfinite(per))
+            for k in np.flatnonzero((st != 0) | nonfinite):
+                g = go[k]
+                status[g] = STRIDE_FAILED
+                msgs[g] = (f"stride failed: {self.message(st[k])} (status {int(st[k])})"
+                           if st[k] != 0 else
+                           "stride returned a non-finite state or period with status 0")
         bad = status != OK
         X_next[bad] = np.nan
         period[bad] = np.nan
@@ -593,12 +606,13 @@ class ReturnMap:
         """The central-difference steps, ``h_j = fd_step * max(|z_j|, scale_j)``, ``(B, n)``."""
         return self._rel * np.maximum(np.abs(Z), self._scale)
 
-    def evaluate_with_jacobian(self, Z, P=None, *, steps=None,
-                               finite_differences: bool = False) -> JacobianEvaluation:
+    def evaluate_with_jacobian(self, Z, P=None, *, steps=None, finite_differences: bool = False,
+                               targets=None, start=None) -> JacobianEvaluation:
         """The map and ``DP`` at every row of `Z`: ``2 n_reduced + 1`` strides per row in one call
         (or one call of `jacobian` when given and `finite_differences` is false).
 
-        `steps` (``(B, n_reduced)``) overrides the central-difference steps :meth:`fd_steps`.
+        `steps` (``(B, n_reduced)``) overrides the central-difference steps :meth:`fd_steps`;
+        `targets` and `start` (per row of `Z`) are passed to :meth:`assemble`.
         """
         Z = np.asarray(Z, dtype=float)
         if Z.ndim == 1:
@@ -606,7 +620,7 @@ class ReturnMap:
         B, n = Z.shape
         P = self.param_rows(P, B)
         if self.jacobian is not None and not finite_differences:
-            return self._analytic_jacobian(Z, P)
+            return self._analytic_jacobian(Z, P, targets, start)
         H = self.fd_steps(Z) if steps is None else np.broadcast_to(
             np.asarray(steps, dtype=float), Z.shape)
         blocks = [Z]
@@ -620,7 +634,10 @@ class ReturnMap:
         # perturbed points outside the bounds are not evaluated (their side is one-sided)
         inside = self.in_bounds(Zall)
         inside[:B] = True
-        ev = self.evaluate(Zall[inside], Pall[inside])
+        k = 2 * n + 1
+        T = None if targets is None else np.tile(np.asarray(targets, float), (k, 1))[inside]
+        S = None if start is None else np.tile(np.asarray(start, float), (k, 1))[inside]
+        ev = self.evaluate(Zall[inside], Pall[inside], targets=T, start=S)
         full_next = np.full((Zall.shape[0], n), np.nan)
         full_ok = np.zeros(Zall.shape[0], dtype=bool)
         full_next[inside] = ev.z_next
@@ -682,9 +699,9 @@ class ReturnMap:
         E[:, self._hold_idx, :] = dsdz
         return E
 
-    def _analytic_jacobian(self, Z, P) -> JacobianEvaluation:
+    def _analytic_jacobian(self, Z, P, targets=None, start=None) -> JacobianEvaluation:
         B, n = Z.shape
-        X, status, msgs = self.assemble(Z, P)
+        X, status, msgs = self.assemble(Z, P, targets, start)
         X_next = np.full_like(X, np.nan)
         period = np.full(B, np.nan)
         sstat = np.zeros(B, dtype=np.int64)
