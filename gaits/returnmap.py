@@ -53,7 +53,9 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from . import jacobians as _jac
 from .errors import LEFT_DOMAIN, OK, STRIDE_FAILED, GaitError
+from .jacobians import Evaluation, JacobianEvaluation
 
 __all__ = ["Hold", "ReturnMap", "Evaluation", "JacobianEvaluation"]
 
@@ -90,69 +92,6 @@ class Hold:
     bounds: tuple | None = None
     tol: float = 1e-12
     max_iter: int = 60
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """The return map at a batch of points.
-
-    Attributes
-    ----------
-    z, z_next : ndarray, shape (B, n_reduced)
-    X, X_next : ndarray, shape (B, n_states)
-        The assembled start on the section and the stride's end (NaN where not reached).
-    period : ndarray, shape (B,)
-    status : ndarray of int, shape (B,)
-        :data:`gaits.errors.OK`, ``STRIDE_FAILED`` or ``LEFT_DOMAIN``.
-    stride_status : ndarray of int, shape (B,)
-        The stride function's own status (0 where it was not called).
-    messages : tuple of str
-        Empty where ok.
-    """
-
-    z: np.ndarray
-    z_next: np.ndarray
-    X: np.ndarray
-    X_next: np.ndarray
-    period: np.ndarray
-    status: np.ndarray
-    stride_status: np.ndarray
-    messages: tuple
-
-    @property
-    def ok(self) -> np.ndarray:
-        return self.status == OK
-
-    @property
-    def residual(self) -> np.ndarray:
-        """``z_next - z``, shape (B, n_reduced)."""
-        return self.z_next - self.z
-
-
-@dataclass(frozen=True)
-class JacobianEvaluation:
-    """The map and its Jacobian at a batch of points.
-
-    Attributes
-    ----------
-    base : Evaluation
-    jacobian : ndarray, shape (B, n_reduced, n_reduced)
-        ``DP`` (NaN where it could not be formed).
-    ok : ndarray of bool, shape (B,)
-        The base point and the Jacobian are usable.
-    one_sided : ndarray of bool, shape (B,)
-        Some column fell back to a one-sided difference.
-    messages : tuple of str
-    strides : int
-        Strides evaluated.
-    """
-
-    base: Evaluation
-    jacobian: np.ndarray
-    ok: np.ndarray
-    one_sided: np.ndarray
-    messages: tuple
-    strides: int
 
 
 def _as_tuple(names, what) -> tuple:
@@ -614,151 +553,14 @@ class ReturnMap:
         `steps` (``(B, n_reduced)``) overrides the central-difference steps :meth:`fd_steps`;
         `targets` and `start` (per row of `Z`) are passed to :meth:`assemble`.
         """
-        Z = np.asarray(Z, dtype=float)
-        if Z.ndim == 1:
-            Z = Z[None, :]
-        B, n = Z.shape
-        P = self.param_rows(P, B)
-        if self.jacobian is not None and not finite_differences:
-            return self._analytic_jacobian(Z, P, targets, start)
-        H = self.fd_steps(Z) if steps is None else np.broadcast_to(
-            np.asarray(steps, dtype=float), Z.shape)
-        blocks = [Z]
-        for sign in (1.0, -1.0):
-            for j in range(n):
-                Zj = Z.copy()
-                Zj[:, j] += sign * H[:, j]
-                blocks.append(Zj)
-        Zall = np.concatenate(blocks)
-        Pall = np.tile(P, (2 * n + 1, 1))
-        # perturbed points outside the bounds are not evaluated (their side is one-sided)
-        inside = self.in_bounds(Zall)
-        inside[:B] = True
-        k = 2 * n + 1
-        T = None if targets is None else np.tile(np.asarray(targets, float), (k, 1))[inside]
-        S = None if start is None else np.tile(np.asarray(start, float), (k, 1))[inside]
-        ev = self.evaluate(Zall[inside], Pall[inside], targets=T, start=S)
-        full_next = np.full((Zall.shape[0], n), np.nan)
-        full_ok = np.zeros(Zall.shape[0], dtype=bool)
-        full_next[inside] = ev.z_next
-        full_ok[inside] = ev.ok
-        base = Evaluation(*(getattr(ev, f)[:B] for f in
-                            ("z", "z_next", "X", "X_next", "period", "status", "stride_status")),
-                          tuple(ev.messages[: B]))
-        J = np.full((B, n, n), np.nan)
-        ok = base.ok.copy()
-        one_sided = np.zeros(B, dtype=bool)
-        msgs = list(base.messages)
-        z0 = base.z_next
-        for j in range(n):
-            sp = slice(B * (1 + j), B * (2 + j))
-            sm = slice(B * (1 + n + j), B * (2 + n + j))
-            okp, okm = full_ok[sp], full_ok[sm]
-            zp, zm = full_next[sp], full_next[sm]
-            h = H[:, j][:, None]
-            both = okp & okm
-            col = np.where(both[:, None], (zp - zm) / (2.0 * h),
-                           np.where(okp[:, None], (zp - z0) / h, (z0 - zm) / h))
-            J[:, :, j] = col
-            one_sided |= ok & (okp ^ okm)
-            none = ok & ~okp & ~okm
-            for i in np.flatnonzero(none):
-                msgs[i] = (f"the Jacobian cannot be formed: both strides {self._reduced[j]} "
-                           f"+/- {H[i, j]:.3g} failed or left the bounds")
-            ok &= ~none
-        J[~ok] = np.nan
-        return JacobianEvaluation(base, J, ok, one_sided, tuple(msgs), int(inside.sum()))
-
-    def _hold_jacobian(self, X, P):
-        """``dX/dz`` at assembled states (B, n_states, n_reduced): identity on the reduced
-        coordinates, ``-(dh/ds)^-1 dh/dz`` on the held ones, zero elsewhere."""
-        B = X.shape[0]
-        n, m = self.n_reduced, len(self.hold)
-        E = np.zeros((B, self.n_states, n))
-        E[:, self._red_idx, np.arange(n)] = 1.0
-        if not m:
-            return E
-        Hz = np.empty((B, m, n))
-        Hs = np.empty((B, m, m))
-
-        def grad(col, out_slice):
-            d = 1e-6 * np.maximum(1.0, np.abs(X[:, col]))
-            Xp, Xm = X.copy(), X.copy()
-            Xp[:, col] += d
-            Xm[:, col] -= d
-            for i, h in enumerate(self.hold):
-                out_slice[:, i] = (np.asarray(h.fn(Xp, P), float).reshape(-1)
-                                   - np.asarray(h.fn(Xm, P), float).reshape(-1)) / (2 * d)
-
-        for j, col in enumerate(self._red_idx):
-            grad(col, Hz[:, :, j])
-        for j, col in enumerate(self._hold_idx):
-            grad(col, Hs[:, :, j])
-        with np.errstate(all="ignore"):
-            dsdz = -np.linalg.solve(Hs, Hz)
-        E[:, self._hold_idx, :] = dsdz
-        return E
-
-    def _analytic_jacobian(self, Z, P, targets=None, start=None) -> JacobianEvaluation:
-        B, n = Z.shape
-        X, status, msgs = self.assemble(Z, P, targets, start)
-        X_next = np.full_like(X, np.nan)
-        period = np.full(B, np.nan)
-        sstat = np.zeros(B, dtype=np.int64)
-        J = np.full((B, n, n), np.nan)
-        go = np.flatnonzero(status == OK)
-        if go.size:
-            out = self.jacobian(X[go], P[go])
-            try:
-                xn, Phi, per, st = out
-            except (TypeError, ValueError):
-                raise GaitError("`jacobian` must return (X_next, Phi, period, status)") from None
-            xn = np.asarray(xn, float)
-            Phi = np.asarray(Phi, float)
-            per = np.asarray(per, float).reshape(-1)
-            st = np.asarray(st).reshape(-1).astype(np.int64)
-            if xn.shape != X[go].shape or Phi.shape != (go.size, self.n_states, self.n_states):
-                raise GaitError(f"`jacobian` returned X_next {xn.shape} and Phi {Phi.shape} for "
-                                f"{go.size} strides of {self.n_states} states")
-            X_next[go], period[go], sstat[go] = xn, per, st
-            E = self._hold_jacobian(X[go], P[go])
-            DP = np.einsum("bij,bjk->bik", Phi[:, self._red_idx, :], E)
-            J[go] = DP
-            for k, g in enumerate(go):
-                if st[k] != 0:
-                    status[g] = STRIDE_FAILED
-                    msgs[g] = f"stride failed: {self.message(st[k])} (status {int(st[k])})"
-                elif not (np.all(np.isfinite(xn[k])) and np.all(np.isfinite(DP[k]))):
-                    status[g] = STRIDE_FAILED
-                    msgs[g] = "`jacobian` returned non-finite values with status 0"
-        bad = status != OK
-        X_next[bad] = np.nan
-        period[bad] = np.nan
-        J[bad] = np.nan
-        base = Evaluation(Z, self.reduce(X_next), X, X_next, period, status, sstat, tuple(msgs))
-        return JacobianEvaluation(base, J, ~bad, np.zeros(B, dtype=bool), tuple(msgs), B)
+        return _jac.evaluate_with_jacobian(self, Z, P, steps=steps,
+                                           finite_differences=finite_differences,
+                                           targets=targets, start=start)
 
     def conserved_gradients(self, Z, P) -> dict:
         """The gradient of every conserved quantity with respect to the reduced coordinates
         (through `assemble`, so held coordinates follow), ``name -> (B, n_reduced)``."""
-        if not self.conserved:
-            return {}
-        Z = np.asarray(Z, float)
-        B, n = Z.shape
-        P = self.param_rows(P, B)
-        T = self.held_targets(P) if self.hold else None
-        H = 1e-6 * np.maximum(np.abs(Z), self._scale)
-        out = {k: np.zeros((B, n)) for k in self.conserved}
-        for j in range(n):
-            Zp, Zm = Z.copy(), Z.copy()
-            Zp[:, j] += H[:, j]
-            Zm[:, j] -= H[:, j]
-            Xp = self.assemble(Zp, P, T)[0]
-            Xm = self.assemble(Zm, P, T)[0]
-            for k, fn in self.conserved.items():
-                out[k][:, j] = (np.asarray(fn(Xp, P), float).reshape(-1)
-                                - np.asarray(fn(Xm, P), float).reshape(-1)) / (2 * H[:, j])
-        return out
+        return _jac.conserved_gradients(self, Z, P)
 
     def __repr__(self) -> str:
         parts = [f"reduced={list(self._reduced)}"]

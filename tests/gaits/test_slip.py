@@ -161,3 +161,22 @@ def test_reference_bands_move_with_stiffness():
     edges = [got[k] for k in sorted(got)]
     assert all(a[0] < b[0] and a[1] < b[1] for a, b in zip(edges, edges[1:]))
     assert all(2.0 < hi - lo < 3.0 for lo, hi in edges)  # a band a few degrees wide
+
+
+def test_table_columns_for_the_runner(tmp_path):
+    import csv
+
+    from gaits import write_table
+
+    rm = slip_map()
+    fp = find_fixed_point(rm)
+    bad = find_fixed_point(rm, guess=[0.9], params=ref.params(K, math.radians(64.0)))
+    path = write_table(tmp_path / "gait.csv", [fp, bad], varied=("k", "alpha"))
+    rows = list(csv.DictReader(path.open()))
+    assert list(rows[0]) == ["k", "alpha", "status", "message", "fp.body_x", "fp.body_y",
+                             "fp.body_vx", "fp.body_vy", "period", "max_multiplier", "stable",
+                             "advance.body_x", "multipliers", "iterations"]
+    assert rows[0]["status"] == "0" and rows[0]["stable"] == "1"
+    assert float(rows[0]["fp.body_y"]) == fp.value("body_y")
+    assert float(rows[0]["alpha"]) == ALPHA
+    assert rows[1]["status"] != "0" and rows[1]["fp.body_y"] == "" and rows[1]["message"]
