@@ -99,28 +99,37 @@ def evaluate_with_jacobian(rmap, Z, P=None, *, steps=None, finite_differences: b
         return analytic_jacobian(rmap, Z, P, targets, start)
     H = rmap.fd_steps(Z) if steps is None else np.broadcast_to(
         np.asarray(steps, dtype=float), Z.shape)
-    blocks = [Z]
-    for sign in (1.0, -1.0):
-        for j in range(n):
-            Zj = Z.copy()
-            Zj[:, j] += sign * H[:, j]
-            blocks.append(Zj)
-    Zall = np.concatenate(blocks)
-    Pall = np.tile(P, (2 * n + 1, 1))
+    k = 2 * n + 1
+    # blocks of B rows: the points, then + h_j e_j for every j, then - h_j e_j
+    Zb = np.repeat(Z[None, :, :], k, axis=0)
+    j = np.arange(n)
+    Zb[1 + j, :, j] += H.T
+    Zb[1 + n + j, :, j] -= H.T
+    Zall = Zb.reshape(k * B, n)
+    Pall = np.tile(P, (k, 1))
+    T = None if targets is None else np.tile(np.asarray(targets, float), (k, 1))
+    S = None if start is None else np.tile(np.asarray(start, float), (k, 1))
     # perturbed points outside the bounds are not evaluated (their side is one-sided)
     inside = rmap.in_bounds(Zall)
     inside[:B] = True
-    k = 2 * n + 1
-    T = None if targets is None else np.tile(np.asarray(targets, float), (k, 1))[inside]
-    S = None if start is None else np.tile(np.asarray(start, float), (k, 1))[inside]
-    ev = rmap.evaluate(Zall[inside], Pall[inside], targets=T, start=S)
-    full_next = np.full((Zall.shape[0], n), np.nan)
-    full_ok = np.zeros(Zall.shape[0], dtype=bool)
-    full_next[inside] = ev.z_next
-    full_ok[inside] = ev.ok
-    base = Evaluation(*(getattr(ev, f)[:B] for f in
-                        ("z", "z_next", "X", "X_next", "period", "status", "stride_status")),
-                      tuple(ev.messages[: B]))
+    if inside.all():
+        ev = rmap.evaluate(Zall, Pall, targets=T, start=S)
+        full_next, full_ok = ev.z_next, ev.ok
+    else:
+        ev = rmap.evaluate(Zall[inside], Pall[inside],
+                           targets=None if T is None else T[inside],
+                           start=None if S is None else S[inside])
+        full_next = np.full((Zall.shape[0], n), np.nan)
+        full_ok = np.zeros(Zall.shape[0], dtype=bool)
+        full_next[inside] = ev.z_next
+        full_ok[inside] = ev.ok
+    base = Evaluation(ev.z[:B], ev.z_next[:B], ev.X[:B], ev.X_next[:B], ev.period[:B],
+                      ev.status[:B], ev.stride_status[:B], tuple(ev.messages[:B]))
+    if full_ok.all():  # every stride ran: plain central differences, no bookkeeping
+        R = full_next.reshape(k, B, n)
+        J = np.transpose((R[1:1 + n] - R[1 + n:]) / (2.0 * H.T)[:, :, None], (1, 2, 0))
+        return JacobianEvaluation(base, J, np.ones(B, dtype=bool), np.zeros(B, dtype=bool),
+                                  base.messages, int(k * B))
     J = np.full((B, n, n), np.nan)
     ok = base.ok.copy()
     one_sided = np.zeros(B, dtype=bool)

@@ -227,6 +227,15 @@ def _step_rows(A, F, singular_tol, n_conserved):
     """Newton steps ``A delta = F`` for stacked rows; minimum-norm over up to `n_conserved`
     singular directions. Returns (delta, singular mask, smallest singular value)."""
     B, n, _ = A.shape
+    if n == 1:  # one coordinate (a fixed-energy apex map): no SVD needed
+        a = A[:, 0, 0]
+        smin = np.abs(a)
+        small = smin <= singular_tol
+        singular = small & (n_conserved < 1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            delta = np.where(small, 0.0, F[:, 0] / a)[:, None]
+        delta[singular] = np.nan
+        return delta, singular, smin
     sv = np.linalg.svd(A, compute_uv=False)
     smin = sv[:, -1]
     n_small = np.sum(sv <= singular_tol, axis=1)

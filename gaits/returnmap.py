@@ -269,6 +269,7 @@ class ReturnMap:
         object.__setattr__(self, "_rel", rel)
         object.__setattr__(self, "_lo", lo)
         object.__setattr__(self, "_hi", hi)
+        object.__setattr__(self, "_unbounded", bool(np.all(np.isinf(lo)) and np.all(np.isinf(hi))))
 
     # ------------------------------------------------------------------ names and shapes
     @property
@@ -412,8 +413,8 @@ class ReturnMap:
         X = np.repeat(self.x_ref[None, :], B, axis=0)
         if start is not None and self.hold:
             S = np.asarray(start, dtype=float)
-            ok = np.all(np.isfinite(S[:, self._hold_idx]), axis=1)
-            X[np.ix_(ok, self._hold_idx)] = S[np.ix_(ok, self._hold_idx)]
+            for c in self._hold_idx:
+                X[:, c] = np.where(np.isnan(S[:, c]), X[:, c], S[:, c])
         X[:, self._red_idx] = Z
         status = np.zeros(B, dtype=np.int64)
         msgs = [""] * B
@@ -488,7 +489,9 @@ class ReturnMap:
         return np.asarray(X, dtype=float)[:, self._red_idx]
 
     def in_bounds(self, Z) -> np.ndarray:
-        """Whether each row of `Z` is inside `bounds`, ``(B,)`` bool."""
+        """Whether each row of `Z` is inside `bounds`, ``(B,)`` bool (NaN is outside)."""
+        if self._unbounded:
+            return ~np.isnan(Z).any(axis=1)
         return np.all((Z > self._lo) & (Z < self._hi), axis=1)
 
     def _call_stride(self, X, P):
