@@ -121,7 +121,8 @@ class FixedPoint:
     jacobian : ndarray, shape (n_reduced, n_reduced)
     floquet : Floquet or None
     iterations, strides : int
-        Newton steps taken and strides evaluated.
+        Newton steps taken, and strides evaluated (``2 n + 1`` per round and point, ``1`` with an
+        analytic Jacobian; neighbours outside the bounds are counted though not run).
     step : float
         The last Newton step (scaled infinity norm).
     residual : float
