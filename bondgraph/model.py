@@ -270,6 +270,15 @@ class ModelSpec:
         chain's drift hold adds its correction this way).
     key : str
         Extra text that identifies this model's content (a file's hash), for caches.
+    energy : mapping or callable () -> mapping, optional
+        The roles of sources in the energy outputs (:mod:`bondgraph.energy`):
+        ``{"potentials": {label: (kind, expression, elements)}, "dissipative":
+        {label: elements}}``, e.g. a body's weight as ``("gravity", "m*g*y",
+        ("body.gravity",))``; the expressions in the derived system's names.
+    geometry : callable (values) -> object with ``scene(run)``, optional
+        What ``bondleg animate`` draws (:mod:`bondgraph.scene`): given the run's
+        parameter values, an object whose ``scene(run)`` gives the bodies, joints,
+        pins, contacts and points at every output time. None: nothing to draw.
     """
 
     name: str
@@ -293,6 +302,8 @@ class ModelSpec:
     tolerances: tuple | None = None
     transform: Callable | None = field(default=None, compare=False, repr=False)
     key: str = ""
+    energy: Any = field(default=None, compare=False, repr=False)
+    geometry: Callable | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         if not self.parameter_sets:

@@ -59,7 +59,10 @@ def _pendulum():
                          "default", initial_states={"default": {"theta": -1.0}},
                          doc="released 0.57 rad from hanging (theta = -pi/2 hangs at rest)")},
                      phases={"default": Phase("default", t_end=5.0)},
-                     units={"omega": "rad/s", "theta": "rad"})
+                     units={"omega": "rad/s", "theta": "rad"},
+                     energy={"potentials": {"gravity": ("gravity", "m*g*l*sin(theta)",
+                                                        ("gravity",))}},
+                     geometry=_geometry("pendulum"))
 
 
 def _two_masses():
@@ -87,7 +90,12 @@ def _double_pendulum():
             doc="released from rest, link 1 at -0.5 rad and link 2 at -0.2 rad from +x")},
         phases={"default": Phase("default", t_end=5.0)},
         outputs={"th1": "link1_theta", "th2": "link2_theta - link1_theta"},
-        plot=("th1", "th2"), units={"th1": "rad", "th2": "rad"})
+        plot=("th1", "th2"), units={"th1": "rad", "th2": "rad"},
+        energy={"potentials": {
+            "link1.gravity": ("gravity", "m1*g*l1/2*sin(link1_theta)", ("link1.gravity",)),
+            "link2.gravity": ("gravity", "m2*g*(l1*sin(link1_theta) + l2/2*sin(link2_theta))",
+                              ("link2.gravity",))}},
+        geometry=_geometry("double-pendulum"))
 
 
 def _slip():
@@ -111,7 +119,9 @@ def _slip():
         events={"liftoff": EventDef(ev["expr"], ev["terminal"], ev["direction"],
                                     "the spring back at its rest length")},
         plot=("x", "y"), units={"x": "m", "y": "m", "body_vx": "m/s", "body_vy": "m/s",
-                                "q_spring": "m"})
+                                "q_spring": "m"},
+        energy={"potentials": {"body.gravity": ("gravity", "m*g*y", ("body.gravity",))}},
+        geometry=_geometry("slip"))
 
 
 def _linkage_leg():
@@ -223,7 +233,33 @@ def spec_from_mechanism(mech, *, key: str = "") -> ModelSpec:
         assemble=lambda x, v, given: mech.complete_state(x, v, given),
         plot=tuple(c.name for c in mech.kinematics.coordinates) + tuple(residuals),
         units=dict(units), tolerances=(1e-8, 1e-10),
-        transform=(lambda system: mech.stabilise(system)) if mech.loops else None)
+        transform=(lambda system: mech.stabilise(system)) if mech.loops else None,
+        energy=lambda: _mechanism_roles(mech), geometry=_mechanism_geometry(mech))
+
+
+def _mechanism_roles(mech):
+    from leg_models.mechanism_energy import energy_roles
+
+    return energy_roles(mech)
+
+
+def _mechanism_geometry(mech):
+    def geometry(values):
+        from leg_models.mechanism_scene import MechanismGeometry
+
+        return MechanismGeometry(mech, values)
+
+    return geometry
+
+
+def _geometry(name):
+    """The geometry of a built-in model (:mod:`leg_models.scenes`), built when asked for."""
+    def geometry(values):
+        from leg_models import scenes
+
+        return scenes.BUILTIN[name](values)
+
+    return geometry
 
 
 def _from_toml(ref: str) -> ModelSpec:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["angles_figure", "step_figure", "run_figure", "save", "guess_unit"]
+__all__ = ["angles_figure", "step_figure", "run_figure", "save", "guess_unit", "point_pairs"]
 
 
 def _figure(nrows=1, ncols=2, size=(10, 3.8)):
@@ -82,7 +82,8 @@ def save(fig, path) -> None:
     fig.savefig(path, dpi=120)
 
 
-_QUANTITY = {"rad": "angle (rad)", "rad/s": "angular rate (rad/s)", "m": "position (m)",
+_QUANTITY = {"rad": "angle (rad)", "rad/s": "angular rate (rad/s)", "deg": "angle (deg)",
+             "deg/s": "angular rate (deg/s)", "m": "position (m)",
              "m/s": "velocity (m/s)", "W": "power (W)", "N": "force (N)", "N m": "torque (N m)",
              "A": "current (A)", "C": "charge (C)"}
 
@@ -104,8 +105,34 @@ def guess_unit(name: str, units: dict) -> str:
     return ""
 
 
-def run_figure(run, spec=None, *, modified: bool = False, columns=None):
-    """A run's states and named outputs over time, one panel per unit (rad, rad/s, m, ...).
+def point_pairs(run, spec=None) -> list:
+    """The declared points of a run: ``[(name, x column, y column), ...]``.
+
+    A point is a pair ``<p>_x``, ``<p>_y`` among the model's named outputs and plot
+    columns (``toe_x, toe_y``; a mechanism file's ``foot_x, foot_y``), when the run
+    has both columns.
+    """
+    declared = list(getattr(spec, "outputs", {}) or {}) + list(getattr(spec, "plot", ()) or ())
+    have = set(run.state_names) | set(run.output_names)
+    out, seen = [], set()
+    for c in declared:
+        if c.endswith("_x"):
+            base = c[:-2]
+            if base not in seen and f"{base}_y" in have and c in have:
+                seen.add(base)
+                out.append((base, c, f"{base}_y"))
+    return out
+
+
+_DEGREES = {"rad": ("deg", np.degrees), "rad/s": ("deg/s", np.degrees)}
+
+
+def run_figure(run, spec=None, *, modified: bool = False, columns=None, paths: bool = True):
+    """A run's states and named outputs over time, one panel per unit, and its point paths.
+
+    Angles are drawn in degrees (deg, deg/s), like the study's figures. With
+    `paths`, every declared point (:func:`point_pairs`) gets a panel of its own:
+    its path, y against x, at equal scale.
 
     Parameters
     ----------
@@ -115,6 +142,7 @@ def run_figure(run, spec=None, *, modified: bool = False, columns=None):
     modified : bool
         Say in the title that parameters or the initial state were changed.
     columns : list of str, optional
+    paths : bool
     """
     units = dict(getattr(spec, "units", {}) or {})
     if columns is None:
@@ -122,7 +150,8 @@ def run_figure(run, spec=None, *, modified: bool = False, columns=None):
     groups: dict = {}
     for c in columns:
         groups.setdefault(guess_unit(c, units), []).append(c)
-    n = len(groups)
+    pairs = point_pairs(run, spec) if paths else []
+    n = len(groups) + len(pairs)
     fig, ax = _figure(1, n, (max(5.0, 4.6 * n), 3.8))
     bounds = []
     if len(run.segments) > 1:
@@ -130,15 +159,33 @@ def run_figure(run, spec=None, *, modified: bool = False, columns=None):
             i = int(np.argmax(run.segment == k))
             bounds.append((run.t[i], run.segments[k]))
     for a, (unit, cols) in zip(ax, groups.items()):
+        shown, conv = _DEGREES.get(unit, (unit, None))
         for c in cols:
-            a.plot(run.t, run.column(c), label=c)
+            y = run.column(c)
+            a.plot(run.t, conv(y) if conv else y, label=c)
         for tb, name in bounds:
             a.axvline(tb, color="0.5", ls="--", lw=0.8)
             a.annotate(f"{name} from here", (tb, 1.0), xycoords=("data", "axes fraction"),
                        fontsize="small", ha="right", va="top", rotation=90)
-        a.set(xlabel="time (s)", ylabel=_QUANTITY.get(unit, f"({unit})" if unit else "value"))
+        label = _QUANTITY.get(shown, f"({shown})" if shown else "value")
+        a.set(xlabel="time (s)", ylabel=label)
         a.grid(True, alpha=0.3)
         a.legend(fontsize="small", loc="best")
+    for a, (name, cx, cy) in zip(ax[len(groups):], pairs):
+        x, y = run.column(cx), run.column(cy)
+        if len(run.segments) > 1:
+            for k, ph in enumerate(run.segments):
+                m = run.segment == k
+                a.plot(x[m], y[m], label=ph, color=f"C{k}")
+            a.legend(fontsize="small", loc="best")
+        else:
+            a.plot(x, y, color="C0")
+        if len(x):
+            a.plot(x[:1], y[:1], "o", color="k", ms=4)
+        ux, uy = guess_unit(cx, units) or "m", guess_unit(cy, units) or "m"
+        a.set(xlabel=f"{cx} ({ux})", ylabel=f"{cy} ({uy})", title=f"path of {name}")
+        a.set_aspect("equal", adjustable="datalim")
+        a.grid(True, alpha=0.3)
     title = f"{run.model}: {run.phase}, parameters {run.parameter_set}"
     if run.zero:
         title += f", zero {', '.join(run.zero)}"

@@ -111,10 +111,61 @@ class Run:
     method: str = "dopri5"
     zero: tuple = ()
     n_steps: int = 0
+    #: what `load_model` takes to load this run's model again (its name or file)
+    model_ref: str = ""
 
     @property
     def success(self) -> bool:
         return self.status >= 0
+
+    def _model(self, model=None):
+        if model is not None:
+            return load_model(model)
+        ref = self.model_ref or self.model
+        return load_model(ref)
+
+    def animate(self, out, *, model=None, trace=(), fps: float = 30.0, speed: float = 1.0,
+                dpi: float = 100.0, at: float | None = None):
+        """Write the mechanism's movie (.mp4, .gif), HTML player (.html) or a still (.png).
+
+        See :func:`bondleg.animate.animate`; `trace` names points to trace
+        (``"foot"``, ``"toe"``, ``"lower.S"``). Returns the path written.
+        """
+        from .animate import animate
+
+        return animate(self, self._model(model), out, trace=trace, fps=fps, speed=speed,
+                       dpi=dpi, at=at)
+
+    def plot(self, columns=None, *, model=None, paths: bool = True):
+        """The run's states and outputs over time (a matplotlib Figure, angles in degrees).
+
+        `columns` default to the model's plot columns; `paths` adds a panel of x
+        against y for every point output pair (``toe_x``, ``toe_y``).
+        """
+        from . import plots
+
+        spec = self._model(model).spec if (model is not None or self.model_ref) else None
+        return plots.run_figure(self, spec, columns=columns, paths=paths)
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame``: ``t``, ``phase`` (name), every state and output column."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ModelError("Run.to_pandas needs pandas (pip install pandas); "
+                             "Run.t, Run.x and Run.y are numpy arrays") from None
+        data = {"t": self.t, "phase": [self.segments[int(k)] for k in self.segment]}
+        for k, n in enumerate(self.state_names):
+            data[n] = self.x[:, k]
+        if self.y is not None:
+            for k, n in enumerate(self.output_names):
+                data[n] = self.y[:, k]
+        return pd.DataFrame(data)
+
+    def _repr_html_(self) -> str:
+        from .notebook import run_html
+
+        return run_html(self)
 
     def column(self, name: str) -> np.ndarray:
         """A state or an output by name."""
@@ -194,10 +245,14 @@ class Model:
         from bondgraph import DerivedSystem, derive
 
         made = self.spec.build()
-        system = made if isinstance(made, DerivedSystem) else derive(self.graph())
+        graph = None if isinstance(made, DerivedSystem) else self.graph()
+        system = made if graph is None else derive(graph)
         if self.spec.transform is not None:
             system = self.spec.transform(system)
-        return with_outputs(system, self.spec.outputs, self.name)
+        system = with_outputs(system, self.spec.outputs, self.name)
+        from .energy import with_energy
+
+        return with_energy(system, graph, self.spec)
 
     def event_specs(self):
         from codegen import EventSpec
@@ -372,9 +427,10 @@ class Model:
         rtol, atol : float, optional
             Default: the model's (see :attr:`ModelSpec.tolerances`).
         method : {"dopri5", "rosenbrock23", ...}
-        outputs : {"named", "all", "bonds", False}
+        outputs : {"named", "all", "bonds", "energy", False}
             Which outputs to compute: the model's named outputs, every output,
-            the named ones and every bond's power, or none.
+            the named ones and every bond's power, the named ones and the energy
+            outputs (``energy_*``, ``power_*``; :mod:`bondgraph.energy`), or none.
         options : dict, optional
             Phase options (e.g. the Linkage Leg's ``{"hip": "closed"}``).
         retry_stiff : bool
@@ -392,8 +448,22 @@ class Model:
                       method=method, max_steps=max_steps, outputs=outputs, options=options,
                       retry_stiff=retry_stiff, initial=initial)
         if isinstance(ph, PhaseSequence):
-            return self._simulate_sequence(ph, x0=x0, t_end=t_end, dt=dt, **common)
-        return self._simulate_phase(ph, x0=x0, t_end=t_end, dt=dt, t0=0.0, x_start=None, **common)
+            run = self._simulate_sequence(ph, x0=x0, t_end=t_end, dt=dt, **common)
+        else:
+            run = self._simulate_phase(ph, x0=x0, t_end=t_end, dt=dt, t0=0.0, x_start=None,
+                                       **common)
+        run.model_ref = self.spec.name if self.spec.source == "built-in" else self.spec.source
+        return run
+
+    def _repr_html_(self) -> str:
+        from .notebook import model_html
+
+        return model_html(self)
+
+    def _repr_latex_(self) -> str:
+        from .notebook import model_latex
+
+        return model_latex(self)
 
     def _output_selection(self, outputs):
         cm = self.compiled()
@@ -406,7 +476,13 @@ class Model:
             return tuple(cm.output_names)
         if outputs == "bonds":
             return named + tuple(k for k in cm.output_names if k.startswith("P_") and k not in named)
-        raise ModelError(f"`outputs` must be 'named', 'all', 'bonds' or False, got {outputs!r}")
+        if outputs == "energy":
+            from .energy import energy_names, require_energy
+
+            require_energy(self)
+            return named + tuple(k for k in energy_names(cm.output_names) if k not in named)
+        raise ModelError(f"`outputs` must be 'named', 'all', 'bonds', 'energy' or False, got "
+                         f"{outputs!r}")
 
     def _events_for(self, ph: Phase, extra_terminal: str | None = None):
         cm = self.compiled()

@@ -422,4 +422,24 @@ def model_spec():
         units={"th1": "rad", "th2": "rad", "toe_x": "m", "toe_y": "m", "loop_gap": "m",
                "hip_x": "m", "hip_y": "m"},
         tolerances=(1e-10, 1e-12),
+        energy={"potentials": GRAVITY}, geometry=_geometry,
     )
+
+
+#: the bodies' weights as gravity potentials m g y of their centres (foot: x3 from O3)
+GRAVITY = {
+    "robot.gravity": ("gravity", "mrobot*g*hip_y", ("robot.gravity",)),
+    "thigh.gravity": ("gravity", "m1*g*(hip_y + a1/2*sin(thigh_theta))", ("thigh.gravity",)),
+    "tibia.gravity": ("gravity", "m2*g*(hip_y + a1*sin(thigh_theta) + a4/2*sin(tibia_theta))",
+                      ("tibia.gravity",)),
+    "foot.gravity": ("gravity", "m3*g*(hip_y + a1*sin(thigh_theta) + a4*sin(tibia_theta) "
+                     "+ (a5 - x3)*sin(foot_theta))", ("foot.gravity",)),
+    "tendon.gravity": ("gravity", "m4*g*(hip_y + a3*sin(thigh_theta) + a8/2*sin(tendon_theta))",
+                       ("tendon.gravity",)),
+}
+
+
+def _geometry(values):
+    from .scenes import LinkageLegGeometry
+
+    return LinkageLegGeometry(values)

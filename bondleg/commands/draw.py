@@ -15,7 +15,8 @@ def register(sub) -> None:
     p = sub.add_parser(
         "draw",
         help="draw a model's bond graph (PNG or SVG)",
-        description="Draw a built-in model's bond graph: elements labelled kind:name, bonds "
+        description="Draw the bond graph of a model (a built-in model, a model file or a Python "
+        "builder): elements labelled kind:name, bonds "
         "with power half-arrows at the head and causal strokes at the end that receives effort.",
     )
     from ._common import add_model_argument

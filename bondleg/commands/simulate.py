@@ -26,6 +26,24 @@ def register(sub) -> None:
         description="Integrate a model's phase with the compiled Dormand-Prince 5(4) integrator "
         "(or the stiff method) and write t, the states and the model's named outputs per row.",
     )
+    add_run_arguments(p)
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--outputs", action="store_true", help="also write every output of the model")
+    g.add_argument("--bonds", action="store_true", help="also write every bond's power P_<bond>")
+    g.add_argument("--energy", action="store_true", help="also write the energy outputs: "
+                   "energy_kinetic, energy_potential, energy_total, energy_rate, power_in, "
+                   "power_dissipated, and power_in_<source>, power_dissipated_<resistor>")
+    p.add_argument("--out", default=None, help="CSV file to write")
+    p.add_argument("--plot", default=None, help="also save a plot (.png, .svg or .pdf)")
+    p.add_argument("--plot-energy", default=None, metavar="FILE",
+                   help="also save the energy balance (.png, .svg or .pdf): the stored energy, "
+                   "its rate against the power in minus the power dissipated, the residual")
+    p.add_argument("--dpi", type=float, default=120.0, help="plot resolution (default 120)")
+    p.set_defaults(func=run)
+
+
+def add_run_arguments(p) -> None:
+    """The flags of one run of a model (shared by simulate and animate)."""
     add_model_argument(p)
     p.add_argument("--phase", default=None, help="the phase to run (default: the model's first; "
                    "`bondleg models --model M` lists them)")
@@ -51,26 +69,13 @@ def register(sub) -> None:
     p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default: the model's)")
     p.add_argument("--atol", type=float, default=None, help="absolute tolerance (default: the model's)")
     p.add_argument("--max-steps", type=int, default=1_000_000)
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--outputs", action="store_true", help="also write every output of the model")
-    g.add_argument("--bonds", action="store_true", help="also write every bond's power P_<bond>")
-    p.add_argument("--out", default=None, help="CSV file to write")
-    p.add_argument("--plot", default=None, help="also save a plot (.png, .svg or .pdf)")
-    p.add_argument("--dpi", type=float, default=120.0, help="plot resolution (default 120)")
-    p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    import numpy as np
-
+def simulate_from_args(args, outputs="named"):
+    """``(model, run, modified)`` of the run the flags describe (checked as simulate does)."""
     from bondgraph.errors import ModelError
     from bondleg.runtime import load_model
 
-    if args.out is None and args.plot is None:
-        raise ModelError("give `--out FILE.csv`, `--plot FILE.png`, or both")
-    out = output_path(args.out, "--out", (".csv", ".txt"))
-    plot = output_path(args.plot, "--plot", PLOT_FORMATS)
-    positive(args.dpi, "--dpi")
     t_end = positive(args.t_end, "--t-end")
     dt = positive(args.dt, "--dt")
     rtol = positive(args.rtol, "--rtol")
@@ -85,14 +90,40 @@ def run(args) -> int:
             raise ModelError("`--hip` and `--option hip=...` disagree; give one")
         options["hip"] = args.hip
     model = load_model(args.model)
-    spec = model.spec
-    phase = spec.phase(args.phase)
+    phase = model.spec.phase(args.phase)
     if dt is not None and t_end is not None and dt > t_end:
         raise ModelError(f"`--dt {dt:g}` is longer than `--t-end {t_end:g}`")
     res = model.simulate(phase.name, args.params, zero=args.zero, overrides=sets, x0=x0,
                          t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=args.method,
                          max_steps=args.max_steps, options=options or None, initial=args.initial,
-                         outputs="all" if args.outputs else ("bonds" if args.bonds else "named"))
+                         outputs=outputs)
+    modified = bool(sets or x0 or res.zero or options or args.initial)
+    return model, res, modified
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from bondgraph.errors import ModelError
+
+    if args.out is None and args.plot is None and args.plot_energy is None:
+        raise ModelError("give `--out FILE.csv`, `--plot FILE.png`, `--plot-energy FILE.png`, "
+                         "or several")
+    out = output_path(args.out, "--out", (".csv", ".txt"))
+    plot = output_path(args.plot, "--plot", PLOT_FORMATS)
+    plot_energy = output_path(args.plot_energy, "--plot-energy", PLOT_FORMATS)
+    positive(args.dpi, "--dpi")
+    kind = "all" if args.outputs else "bonds" if args.bonds else (
+        "energy" if args.energy else "named")
+    outputs = kind
+    if plot_energy is not None and kind in ("named", "bonds"):
+        outputs = "energy" if kind == "named" else "all"
+    model, res, modified = simulate_from_args(args, outputs)
+    spec = model.spec
+    csv_names = tuple(res.output_names)
+    if outputs != kind:  # computed for the energy plot: the CSV keeps what was asked for
+        csv_names = tuple(k for k in res.output_names if k in spec.outputs
+                          or (kind == "bonds" and k.startswith("P_")))
     cols = ["t"]
     data = [res.t[:, None]]
     if len(res.segments) > 1:
@@ -100,9 +131,9 @@ def run(args) -> int:
         data.append(res.segment[:, None].astype(float))
     cols += list(res.state_names)
     data.append(res.x)
-    if res.y is not None and len(res.output_names):
-        cols += list(res.output_names)
-        data.append(res.y)
+    if res.y is not None and len(csv_names):
+        cols += list(csv_names)
+        data.append(res.y[:, [res.output_names.index(k) for k in csv_names]])
     table = np.hstack(data) if len(res.t) else np.zeros((0, len(cols)))
     where = f" -> {out}" if out else ""
     if out is not None:
@@ -121,7 +152,6 @@ def run(args) -> int:
     if plot is not None:
         from bondleg import plots
 
-        modified = bool(sets or x0 or res.zero or options or args.initial)
         fig = plots.run_figure(res, spec, modified=modified)
         try:
             fig.savefig(plot, dpi=args.dpi)
@@ -130,6 +160,18 @@ def run(args) -> int:
                   file=sys.stderr)
             return 1
         print(f"plot -> {plot}")
+    if plot_energy is not None:
+        from bondleg.energy import balance, energy_figure
+
+        b = balance(res)
+        try:
+            energy_figure(res).savefig(plot_energy, dpi=args.dpi)
+        except OSError as err:
+            print(f"bondleg simulate: error: cannot write `--plot-energy {plot_energy}`: "
+                  f"{err.strerror}", file=sys.stderr)
+            return 1
+        print(f"energy balance: worst residual {b['worst']:.3g} W = {b['relative']:.2g} of the "
+              f"peak power {b['peak']:.4g} W; energy plot -> {plot_energy}")
     if not res.success:
         print(f"bondleg simulate: error: the integration failed: {res.message}", file=sys.stderr)
         return 1
