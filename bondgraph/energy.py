@@ -14,7 +14,8 @@ outputs compiled beside ``e_``/``f_``/``P_`` of every bond)::
     power_in              sum of power_in_<source>
     power_in_<source>     the power out of each other source (Se, Sf) into the graph
     power_dissipated      sum of power_dissipated_<element>
-    power_dissipated_<R>  the power into each resistor (and each source declared dissipative)
+    power_dissipated_<R>  the power into each resistor, and into each group of sources declared
+                          dissipative (a damper between two points, by its label)
 
 Names use ``_`` (not ``.``): an output name is an identifier everywhere it goes (the
 safe parser, the CSV header read back by others, the generated C and the FMU's
@@ -187,8 +188,8 @@ def energy_outputs(fg, system, roles=None) -> dict:
                 p_in[el.name] = -sign * P
             elif role[0] == "potential":
                 rate += sign * P  # the potential rises by the power the source takes back
-            else:
-                p_diss[el.name] = sign * P
+            else:  # a dissipative group (a damper between points): one output per group
+                p_diss[role[1]] = p_diss.get(role[1], sp.S(0)) + sign * P
     for _label, (kind, expr, _elements) in roles["potentials"].items():
         if kind == "gravity":
             gravity += expr

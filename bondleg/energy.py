@@ -87,7 +87,8 @@ def balance(run) -> dict:
         ``rate`` (the stored energy's rate, W), ``net`` (power in minus power
         dissipated, W), ``residual`` (their difference, shape (n,)), ``worst``
         (its largest magnitude), ``peak`` (the largest of |rate|, |power in|,
-        |power dissipated|), ``relative`` (worst / peak), ``drift`` (largest
+        |power dissipated| and |d energy_kinetic / dt|, the power a conservative model
+        trades between its stores), ``relative`` (worst / peak), ``drift`` (largest
         ``|E(t) - E(t0) - int net dt|`` within each phase, J, by the trapezoid
         rule on the output grid) and ``energy_scale`` (largest |energy_total|).
     """
@@ -101,8 +102,14 @@ def balance(run) -> dict:
                          "outputs='energy' (bondleg simulate --energy)") from None
     net = p_in - p_out
     res = rate - net
+    kin = run.column("energy_kinetic")
+    flow = np.zeros_like(kin)  # the kinetic energy's rate: the power a conservative model trades
+    for k in np.unique(run.segment):
+        i = np.flatnonzero(run.segment == k)
+        if len(i) > 2:
+            flow[i] = np.gradient(kin[i], run.t[i])
     peak = float(max(np.max(np.abs(rate), initial=0.0), np.max(np.abs(p_in), initial=0.0),
-                     np.max(np.abs(p_out), initial=0.0)))
+                     np.max(np.abs(p_out), initial=0.0), np.max(np.abs(flow), initial=0.0)))
     worst = float(np.max(np.abs(res), initial=0.0))
     drift = 0.0
     for k in np.unique(run.segment):
@@ -145,8 +152,8 @@ def energy_figure(run, title: str | None = None):
     floor = max(b["peak"], 1e-300) * 1e-18
     ax[2].semilogy(t, np.maximum(res, floor), color="C3")
     ax[2].set(xlabel="time (s)", ylabel="|dE/dt - (P_in - P_diss)| (W)",
-              title=f"residual: worst {b['worst']:.2e} W = {b['relative']:.1e} of peak "
-                    f"{b['peak']:.3g} W")
+              title=f"residual: worst {b['worst']:.2e} W\n= {b['relative']:.1e} of the peak "
+                    f"power {b['peak']:.3g} W")
     for a in ax:
         a.grid(True, alpha=0.3)
     ax[0].legend(fontsize="small")

@@ -74,7 +74,7 @@ class MechanismGeometry:
             links.append(Link(b.name, xy, closed))
         masses = {b.name: points[f"{b.name}.{next(iter(b.points))}"] for b in mech.bodies
                   if len(b.points) == 1}
-        for p, xy in mech.ground.items():
+        for p in mech.ground:
             points[f"ground.{p}"] = np.broadcast_to(nk.point("ground", p, q[0] if n else
                                                              np.zeros(len(kin.coordinates))),
                                                     (n, 2)).copy()
