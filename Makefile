@@ -11,8 +11,9 @@ venv: $(WARM)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	@echo "make: installing bondleg and its dev extras into $(VENV) (pip shows its progress)"
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install -e '.[dev]'
 	touch $(STAMP)
 
 # the integrators and built-in kernels, compiled once into the user's kernel cache; the tests
@@ -21,11 +22,12 @@ $(WARM): $(STAMP)
 	$(VENV)/bin/bondleg warmup
 	touch $(WARM)
 
+# one line per test file with its time as it finishes (tests/conftest.py), the 20 slowest at the end
 test: $(STAMP)
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -p no:cacheprovider --durations=20 -m "not slow"
 
 test-slow: $(STAMP)
-	$(PY) -m pytest -q -m slow
+	$(PY) -m pytest -q -p no:cacheprovider --durations=20 -m slow
 
 demo: $(WARM)
 	$(VENV)/bin/bondleg demo

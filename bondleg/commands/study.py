@@ -27,6 +27,8 @@ def register(sub) -> None:
                    help="step 2 on every bond (default) or only the bonds of one-port elements")
     p.add_argument("--no-reduced", action="store_true", help="skip compiling the reduced graphs")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity re-checks")
+    p.add_argument("--html", action="store_true", help="also write report.html: the study as one "
+                   "self-contained web page (tables, claims, every figure inline, equivalents)")
     p.add_argument("--quiet", action="store_true", help="no progress bars or status lines")
     p.set_defaults(func=run)
 
@@ -51,7 +53,7 @@ def run(args) -> int:
     cfg = StudyConfig(cases=_list(args.cases), phases=_list(args.phases), out=args.out, r=args.r,
                       stages=args.stages, signed=args.signed, analyse=args.analyse,
                       reduced=not args.no_reduced, sensitivity=not args.no_sensitivity,
-                      focus=args.focus)
+                      focus=args.focus, html=args.html)
     cfg.check()
     output_dir(args.out, "--out")
     s = run_study(cfg, progress=Progress(enabled=not args.quiet))
@@ -59,7 +61,8 @@ def run(args) -> int:
     holds = sum(1 for c in s["claims"] if c["holds"] is True)
     evaluated = sum(1 for c in s["claims"] if c["holds"] is not None)
     print(f"study written to {os.path.abspath(args.out)}/ "
-          f"(table4.md, claims.md, equivalents.md, study.json, {len(s['figures'])} figures)")
+          f"(table4.md, claims.md, equivalents.md, study.json, {len(s['figures'])} figures"
+          f"{', report.html' if args.html else ''})")
     parts = s["parts"]
     reuse = (f"; reused {len(parts['reused'])} finished parts, computed {len(parts['computed'])}"
              if parts["reused"] else "")

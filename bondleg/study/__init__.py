@@ -43,6 +43,7 @@ def _base_key(cfg: StudyConfig) -> dict:
 
     d = dataclasses.asdict(cfg)
     d.pop("out")
+    d.pop("html")  # how the report is written, not what is computed
     d.pop("cases")  # each part carries its own case's values
     return {"config": d, "model": leg.leg_model().source_key(), "versions": _versions(),
             "study": 4}
@@ -184,6 +185,10 @@ def run_study(cfg: StudyConfig, progress: Progress | None = None) -> dict:
     summary["parts"] = {"reused": parts.reused, "computed": parts.computed,
                         "rejected": parts.rejected}
     report.write(summary, out, cfg, [c.label for c in cases])
+    if cfg.html:
+        from .html import write_html
+
+        write_html(summary, out, cfg, [c.label for c in cases])
     return summary
 
 

@@ -68,6 +68,8 @@ class StudyConfig:
     focus : str or None
         The case the figures, reduced graphs and sensitivity use (default: case 3
         when studied, else the first case).
+    html : bool
+        Also write ``report.html``, the study as one self-contained web page.
     """
 
     cases: tuple = ("1", "2", "3")
@@ -83,6 +85,7 @@ class StudyConfig:
     sensitivity: bool = True
     analyse: str = "all"
     focus: str | None = None
+    html: bool = False
 
     def check(self) -> None:
         """Clear errors for a configuration that cannot run (before anything is computed)."""

@@ -9,15 +9,40 @@ from bondleg.study import validate_summary
 
 FILES = ["table4.csv", "table4.md", "ranking_stance_case3.csv", "equivalents.md", "claims.md",
          "study.json", "fig4_step.png", "fig6_stance_levels.png", "fig9_stance_level6_graph.png",
-         "fig11_slip.png"]
+         "fig11_slip.png", "report.html"]
 
 
 @pytest.fixture(scope="module")
 def study_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
     assert main(["study", "--cases", "3", "--phases", "stance", "--out", str(out), "--quiet",
-                 "--no-sensitivity"]) == 0
+                 "--no-sensitivity", "--html"]) == 0
     return out
+
+
+def test_report_html_in_a_browser(study_dir):
+    """report.html in headless Chromium: no console error, every image drawn with a size,
+    the claims table with its ten rows, nothing fetched from elsewhere."""
+    from tests import browser
+
+    html = (study_dir / "report.html").read_text(encoding="utf-8")
+    assert "http://" not in html and "https://" not in html  # self-contained
+    data = json.loads((study_dir / "study.json").read_text())
+    with browser.page(study_dir / "report.html") as (pg, errors):
+        imgs = pg.eval_on_selector_all(
+            "img", "els => els.map(e => [e.complete, e.naturalWidth, e.naturalHeight, "
+            "e.getBoundingClientRect().width, e.getBoundingClientRect().height])")
+        rows = pg.eval_on_selector_all("#claims tbody tr", "els => els.map(e => e.innerText)")
+        text = pg.inner_text("body")
+        pg.screenshot(path=str(study_dir / "report_screenshot.png"), full_page=False)
+    assert errors == []
+    assert len(imgs) == len(data["figures"]) >= 4
+    for complete, nw, nh, w, h in imgs:
+        assert complete and nw > 100 and nh > 100 and w > 0 and h > 0
+    assert len(rows) == 10
+    for c, row in zip(data["claims"], rows):
+        assert row.startswith(str(c["id"]))
+    assert "Table 4" in text and "Equivalent mechanisms" in text
 
 
 def test_every_file_written(study_dir):
