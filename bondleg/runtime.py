@@ -238,7 +238,11 @@ class Model:
         if self._system is None:
             import codegen
 
-            self._system = codegen.get_or_derive(f"model:{self.source_key()}", self._derive)
+            from .announce import delayed_notice
+
+            with delayed_notice(f"deriving the equations of model {self.name!r} (first use; "
+                                "cached afterwards)"):
+                self._system = codegen.get_or_derive(f"model:{self.source_key()}", self._derive)
         return self._system
 
     def _derive(self):
@@ -276,7 +280,11 @@ class Model:
             if cm is not None:
                 self._compiled = cm
                 return cm
-        cm = codegen.compile_model(self.system(), events=self.event_specs())
+        from .announce import compile_notice
+
+        system = self.system()
+        with compile_notice(self.name, system):
+            cm = codegen.compile_model(system, events=self.event_specs())
         try:
             from codegen.cache import _atomic_write
 

@@ -48,6 +48,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -450,7 +451,13 @@ class Mechanism:
         try:
             return parse_expression(raw, names, what=what)
         except ModelError as err:
-            raise self._err(path, str(err)) from None
+            hint = ""
+            if isinstance(raw, str) and re.fullmatch(
+                    r"\s*[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?\s*[A-Za-z][A-Za-z0-9^*/ .]*", raw):
+                hint = ("; values are plain numbers in SI units (kg, m, s, N, rad): write "
+                        f"{raw.split()[0] if raw.split() else raw} without the unit (a parameter "
+                        "may declare its unit: `{ value = 0.6, unit = \"kg\" }`)")
+            raise self._err(path, str(err) + hint) from None
 
     def _param_names(self) -> dict:
         """The names of a parameter expression: the parameters only."""
@@ -1390,10 +1397,16 @@ class Mechanism:
         choice = self.coordinate_choice
         ind = set(choice.independent)
         g = BondGraph(self.name, doc=self.description)
+        derived = {}  # the parameters the mechanism makes for its bodies, with their units
+        for b in self.bodies:
+            derived[f"{b.name}_m"] = ("kg", f"mass of body {b.name!r}")
+            derived[f"{b.name}_J"] = ("kg m^2", f"rotational inertia of body {b.name!r} about "
+                                      "its centre of mass")
+        derived["g"] = ("m/s^2", "gravity")
         for n, d in self.param_defaults.items():
             p = self.parameters.get(n)
-            unit = p.unit if p else ("m/s^2" if n == "g" else "")
-            doc = p.doc if p else ("gravity" if n == "g" else "")
+            unit = p.unit if p else derived.get(n, ("", ""))[0]
+            doc = p.doc if p else derived.get(n, ("", ""))[1]
             g.param(n, float(d) if sp.sympify(d, strict=True).is_number else d, unit=unit, doc=doc)
         for u in self.inputs:
             g.input(u)

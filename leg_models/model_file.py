@@ -428,10 +428,29 @@ def _kind(v) -> str:
     if isinstance(v, str):
         return f"the string {v[:40]!r}"
     if isinstance(v, list):
-        return "an array"
+        shown = ", ".join(repr(x) if not isinstance(x, (list, dict)) else "..." for x in v[:4])
+        more = ", ..." if len(v) > 4 else ""
+        return f"an array of {len(v)} value{'' if len(v) == 1 else 's'} [{shown}{more}]"
     if isinstance(v, dict):
         return "a table"
     return type(v).__name__
+
+
+def _inline_table_hint(text: str, line: int | None) -> str:
+    """The rule when an inline table ``{ ... }`` is left open at the end of a line."""
+    if line is None:
+        return ""
+    lines = text.splitlines()
+    for k in range(max(line - 2, 0), min(line, len(lines))):
+        src = lines[k].split("#", 1)[0]
+        depth = 0
+        for ch in src:
+            depth += {"{": 1, "}": -1}.get(ch, 0)
+        if depth > 0:
+            return (f"; line {k + 1} opens an inline table {{ ... }} that it does not close: in "
+                    "TOML an inline table must be written on one line (or use a [section] "
+                    "table, e.g. [bodies.NAME] with one key per line)")
+    return ""
 
 
 def parse_model_text(text: str, source: str = "<model>") -> Mechanism:
@@ -441,7 +460,8 @@ def parse_model_text(text: str, source: str = "<model>") -> Mechanism:
     except tomllib.TOMLDecodeError as err:
         m = re.search(r"line (\d+)", str(err))
         line = f"{m.group(1)}:" if m else ""
-        raise ModelError(f"{source}:{line} TOML syntax error: {err}") from None
+        hint = _inline_table_hint(text, int(m.group(1)) if m else None)
+        raise ModelError(f"{source}:{line} TOML syntax error: {err}{hint}") from None
     return _Reader(source, line_map(text)).mechanism(doc)
 
 

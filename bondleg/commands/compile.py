@@ -67,7 +67,8 @@ def run(args) -> int:
 
         files = export_c(system, out, name=args.name, events=events,
                          with_integrator=args.with_integrator, build=args.with_integrator,
-                         cc=args.cc, x0=x0, named_outputs=named)
+                         cc=args.cc, x0=x0, named_outputs=named,
+                         tolerances=_tolerances(model) if args.with_integrator else None)
         print(f"wrote {files['source']} and {files['header']}")
         if args.with_integrator:
             exe = files["executable"]
@@ -89,3 +90,10 @@ def run(args) -> int:
     path.write_text(body)
     print(f"wrote {path}")
     return 0
+
+
+def _tolerances(model) -> tuple:
+    """The model's default ``(rtol, atol)``: the ones ``bondleg simulate`` uses without flags."""
+    from bondleg import runtime
+
+    return tuple(model.spec.tolerances or (runtime._DEFAULT_RTOL, runtime._DEFAULT_ATOL))

@@ -17,7 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_all"]
+__all__ = ["write_all", "FIGURE_DPI", "GRAPH_DPI", "MIN_TEXT_PX"]
+
+#: resolution of the plots, and of the bond-graph drawings: the Linkage Leg's graph has 100
+#: elements in 7-point labels, which at 110 dpi were 11 px high (readable only zoomed in)
+FIGURE_DPI = 110
+GRAPH_DPI = 220
+#: the smallest text height (px) a saved figure should have
+MIN_TEXT_PX = 13
 
 
 def _fig(ncols, size):
@@ -58,11 +65,16 @@ def step_figure(step, title: str):
 
 def levels_figure(traj: dict, phase: str, case: str, num: int, window_note: str = ""):
     fig, ax = _fig(2, (12, 4.4))
-    for lv, d in sorted(traj.items(), key=lambda kv: int(kv[0])):
+    # the full leg last, bold, black and on top: levels 1-5 lie within a few degrees of it and
+    # would hide it otherwise; the levels thin and slightly transparent
+    order = sorted(traj.items(), key=lambda kv: (kv[0] == "0", int(kv[0])))
+    for lv, d in order:
         removed = d.get("removed") or []
         lab = "no simplification" if lv == "0" else f"level {lv}: removes {', '.join(removed)}"
-        ax[0].plot(d["t"], d["th1_deg"], label=lab, lw=2 if lv == "0" else 1)
-        ax[1].plot(d["t"], d["th2_deg"], label=lab, lw=2 if lv == "0" else 1)
+        style = (dict(color="k", lw=2.8, zorder=10) if lv == "0" else
+                 dict(color=f"C{int(lv) - 1}", lw=1.1, alpha=0.85, zorder=3))
+        ax[0].plot(d["t"], d["th1_deg"], label=lab, **style)
+        ax[1].plot(d["t"], d["th2_deg"], label=lab, **style)
     ax[0].set(xlabel="time (s)", ylabel="hip angle th1 (deg)")
     ax[1].set(xlabel="time (s)", ylabel="knee angle th2 (deg)")
     ax[0].legend(fontsize="x-small", loc="best")
@@ -135,8 +147,8 @@ def write_all(s: dict, out: Path, cfg, focus) -> list:
 
     made = []
 
-    def save(fig, name):
-        fig.savefig(out / name, dpi=110)
+    def save(fig, name, dpi=FIGURE_DPI):
+        fig.savefig(out / name, dpi=dpi)
         made.append(name)
 
     step = leg.simulate_step(focus.pset)
@@ -165,7 +177,7 @@ def write_all(s: dict, out: Path, cfg, focus) -> list:
         fig = draw_bond_graph(LL.build(), grey=grey, highlight=list(PROTECTED), causality=False,
                               title=f"{phase} level {level}, {focus.label}: kept bonds black, reduced "
                                     f"grey, never cut framed red (cf. Fig. {num})")
-        save(fig, name)
+        save(fig, name, dpi=GRAPH_DPI)
     dp = s["equivalents"].get("double_pendulum", {}).get(f"{focus.label}_level4")
     if dp:
         save(dp_figure(dp, focus.label), "fig10_double_pendulum.png")

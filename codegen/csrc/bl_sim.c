@@ -12,7 +12,8 @@
  *   --u-table FILE       piecewise-linear inputs: rows "t u_1 ... u_m" (commas or blanks;
  *                        '#' starts a comment), held constant outside the table
  *   --outputs            also write the outputs y (every bond's effort, flow and power)
- *   --rtol R --atol A    tolerances (default 1e-6 and 1e-9)
+ *   --rtol R --atol A    tolerances (default: the model's, those of `bondleg simulate`;
+ *                        1e-6 and 1e-9 for a model that declares none)
  *   --max-steps N        cap on accepted steps (default 1000000)
  *   --no-events          switch every compiled event off
  *   --event NAME=SPEC    SPEC: comma-separated on, off, terminal, continue, down, up, both
@@ -360,12 +361,26 @@ static double *read_table(Opts *o, long *n_rows)
 
 int bl_sim_main(const bl_model *m, int argc, char **argv)
 {
+    return bl_sim_main_tol(m, BL_SIM_DEFAULT_RTOL, BL_SIM_DEFAULT_ATOL, argc, argv);
+}
+
+/* the model's own events, without the closed loops' singularity indicators (singular_<k>) */
+static int own_events(const bl_model *m)
+{
+    int k, c = 0;
+    for (k = 0; k < m->n_events; ++k)
+        if (strncmp(m->event_names[k], "singular_", 9) != 0) ++c;
+    return c;
+}
+
+int bl_sim_main_tol(const bl_model *m, double rtol, double atol, int argc, char **argv)
+{
     Opts o;
     memset(&o, 0, sizeof o);
     o.m = m;
     o.prog = argc > 0 ? argv[0] : "sim";
-    o.rtol = 1e-6;
-    o.atol = 1e-9;
+    o.rtol = rtol;
+    o.atol = atol;
     o.max_steps = 1000000;
     int n = m->n_states, np_ = m->n_params, ne = m->n_events > 0 ? m->n_events : 1;
     int nu = m->n_inputs > 0 ? m->n_inputs : 1, ny = m->n_outputs > 0 ? m->n_outputs : 1;
@@ -394,8 +409,12 @@ int bl_sim_main(const bl_model *m, int argc, char **argv)
                    "[--x0 NAME=VALUE] [--u NAME=VALUE] [--u-table FILE] [--outputs] "
                    "[--rtol R] [--atol A] [--max-steps N] [--no-events] [--event NAME=SPEC] "
                    "[--file FILE]\nmodel %s: %d states, %d parameters, %d inputs, %d outputs, "
-                   "%d events\n", o.prog, m->name, n, np_, m->n_inputs, m->n_outputs,
-                   m->n_events);
+                   "%d events", o.prog, m->name, n, np_, m->n_inputs, m->n_outputs,
+                   own_events(m));
+            if (m->n_events > own_events(m))
+                printf(" (and %d singularity indicators of its closed loops, always on)",
+                       m->n_events - own_events(m));
+            printf("\ndefault tolerances: --rtol %g --atol %g\n", o.rtol, o.atol);
             return 0;
         }
         if (strncmp(arg, "--", 2) != 0)

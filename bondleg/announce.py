@@ -1,0 +1,86 @@
+"""Saying on stderr what takes time: a model's first derivation and its kernels' compile.
+
+Every compile expected to take over 2 s is announced before it starts, with an
+estimate from the size of its equations (the number of distinct nodes of M, F and
+the outputs, at about 3 ms each on this project's 2-core reference machine; much more for
+the largest models, which the notice says), and
+its time is reported when it ends. Work that was not expected to be long but
+still runs after 2 s (a derivation) is announced then.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import threading
+import time
+
+__all__ = ["delayed_notice", "compile_notice", "estimate_compile_s", "ANNOUNCE_AFTER_S"]
+
+#: announce work that takes (or is expected to take) longer than this
+ANNOUNCE_AFTER_S = 2.0
+#: seconds per distinct expression node, and a fixed part (fit to fourbar, the Linkage Leg)
+_PER_NODE_S, _FIXED_S = 3.0e-3, 0.3
+#: above this estimate the compile time grows faster than the size (Jansen's leg, 3100 nodes:
+#: estimated 9.7 s, measured 170-300 s under load)
+_LARGE_S = 8.0
+
+
+def _say(text: str) -> None:
+    print(f"bondleg: {text}", file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def delayed_notice(what: str, after: float = ANNOUNCE_AFTER_S):
+    """Say `what` on stderr if the block is still running after `after` s, and when it ends."""
+    t0 = time.perf_counter()
+    said = threading.Event()
+
+    def tell():
+        said.set()
+        _say(f"{what} ...")
+
+    timer = threading.Timer(after, tell)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+        if said.is_set():
+            _say(f"done in {time.perf_counter() - t0:.1f} s")
+
+
+def _dag_size(exprs) -> int:
+    seen, stack = set(), list(exprs)
+    while stack:
+        e = stack.pop()
+        if id(e) in seen:
+            continue
+        seen.add(id(e))
+        stack.extend(getattr(e, "args", ()))
+    return len(seen)
+
+
+def estimate_compile_s(system) -> float:
+    """Expected seconds to compile a system's kernels (from the size of its equations)."""
+    exprs = list(system.M) + list(system.F) + list(system.outputs.values())
+    return _FIXED_S + _PER_NODE_S * _dag_size(exprs)
+
+
+@contextlib.contextmanager
+def compile_notice(name: str, system):
+    """Announce a kernel compile expected over 2 s (with the estimate); report its time."""
+    est = estimate_compile_s(system)
+    t0 = time.perf_counter()
+    if est > ANNOUNCE_AFTER_S:
+        large = (f"; a model this large (its loops solved symbolically) can take minutes"
+                 if est > _LARGE_S else "")
+        _say(f"compiling the kernels of model {name!r} ({len(system.states)} states, "
+             f"{len(system.outputs)} outputs): about {est:.0f} s on 2 cores{large} (cached "
+             "afterwards)")
+        yield
+        _say(f"compiled {name!r} in {time.perf_counter() - t0:.1f} s")
+        return
+    with delayed_notice(f"compiling the kernels of model {name!r} (first use; cached afterwards)"):
+        yield

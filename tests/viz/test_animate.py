@@ -1,0 +1,156 @@
+"""bondleg animate: every shipped mechanism drawn from its geometry, the formats, the refusals.
+
+The drawn positions are checked against the model's own outputs computed by the compiled
+kernels from the equations (the toe of the Linkage Leg, Jansen's foot), and the player is
+opened in a real browser.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from bondgraph.errors import ModelError
+from bondleg.animate import frame_rows, scene_of, trace_points
+from bondleg.cli import main
+from bondleg.runtime import load_model
+
+#: every shipped model with geometry and a short run of it
+SHIPPED = [
+    ("linkage-leg", dict(phase="step", params=3)),
+    ("linkage-leg-file", dict(params="stance", initial="stance", t_end=0.15)),
+    ("fourbar", dict(t_end=1.0)),
+    ("slider-crank", dict(t_end=0.5)),
+    ("double-pendulum", dict(t_end=1.0)),
+    ("pendulum", dict(t_end=1.0)),
+    ("slip", dict()),
+]
+
+
+@pytest.mark.parametrize("name, kw", SHIPPED, ids=[s[0] for s in SHIPPED])
+def test_every_shipped_model_draws_a_frame(name, kw, tmp_path):
+    model = load_model(name)
+    run = model.simulate(**kw)
+    scene = scene_of(run, model)
+    n = len(run.t)
+    for lk in scene.links:
+        assert lk.xy.shape[0] == n and lk.xy.shape[2] == 2 and np.all(np.isfinite(lk.xy))
+    assert scene.links or scene.masses
+    x0, x1, y0, y1 = scene.bounds()
+    assert x1 > x0 and y1 > y0
+    out = tmp_path / f"{name}.png"
+    run.animate(out, trace=[next(iter(scene.points))])
+    img = np.asarray(Image.open(out).convert("L"), dtype=float)
+    assert img.shape[0] > 300 and img.std() > 10  # something is drawn
+
+
+def test_linkage_leg_scene_puts_the_toe_where_the_equations_do():
+    model = load_model("linkage-leg")
+    run = model.simulate("step", params=3)
+    scene = scene_of(run, model)
+    toe = np.stack([run.column("toe_x"), run.column("toe_y")], axis=-1)
+    assert np.max(np.abs(scene.points["toe"] - toe)) < 1e-12
+    # the parallelogram closes: O5 through the tendon equals O5 through the foot
+    tendon = next(lk for lk in scene.links if lk.name == "tendon").xy[:, 1]
+    foot = next(lk for lk in scene.links if lk.name == "foot").xy[:, 0]
+    assert np.max(np.abs(tendon - foot)) < 1e-8
+    st = np.array([p == "stance" for p in scene.phase])
+    assert st.any() and (~st).any()
+    c = scene.contacts[0]
+    assert np.array_equal(c.active, st)
+    # in stance the anchor is where the toe touched down (q_ground = toe - anchor)
+    td = int(np.argmax(st))
+    assert np.allclose(c.anchor[st], c.anchor[td], atol=1e-12)
+    assert abs(c.anchor[td, 1]) < 1e-9 and scene.ground_y == 0.0
+
+
+def test_jansen_foot_trace_is_its_point_output():
+    model = load_model("jansen")
+    run = model.simulate(t_end=0.5, dt=0.01)
+    scene = scene_of(run, model)
+    tr = trace_points(run, scene, ["foot", "lower.S"])
+    foot = np.stack([run.column("foot_x"), run.column("foot_y")], axis=-1)
+    assert np.max(np.abs(tr["foot"] - foot)) < 1e-12
+    assert np.max(np.abs(tr["lower.S"] - foot)) < 1e-9  # numeric kinematics vs the kernel
+    assert {lk.name for lk in scene.links if lk.closed} == {"upper", "lower"}  # the triangles
+    assert len(scene.pins) == 3  # Z and Y (twice: bar_c and the upper triangle)
+
+
+def test_gif_and_html_player(tmp_path):
+    assert main(["animate", "--model", "fourbar", "--t-end", "0.5", "--out",
+                 str(tmp_path / "f.gif"), "--fps", "10", "--trace", "coupler.C"]) == 0
+    gif = Image.open(tmp_path / "f.gif")
+    assert gif.n_frames >= 5
+    assert main(["animate", "--model", "linkage-leg", "--phase", "step", "--out",
+                 str(tmp_path / "step.html"), "--trace", "toe,hip"]) == 0
+    text = (tmp_path / "step.html").read_text()
+    assert "http" not in text.replace("http-equiv", "")
+    data = json.loads(re.search(r'<script id="scene" type="application/json">(.*?)</script>',
+                                text, re.S).group(1))
+    assert set(data["traces"]) == {"toe", "hip"} and set(data["phase"]) == {"swing", "stance"}
+    assert len(data["t"]) == len(data["links"][0]["xy"]) > 20
+
+
+def test_html_player_runs_in_a_browser(tmp_path):
+    from tests import browser
+
+    assert main(["animate", "--model", "jansen", "--t-end", "1", "--dt", "0.01", "--out",
+                 str(tmp_path / "j.html"), "--trace", "foot"]) == 0
+    with browser.page(tmp_path / "j.html") as (pg, errors):
+        pg.wait_for_timeout(600)
+        drawn = pg.evaluate("""() => { const c = document.getElementById('cv');
+            const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+            let n = 0; for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++; return n; }""")
+        info = pg.inner_text("#info")
+        pg.click("#play")  # pause
+        top = int(pg.get_attribute("#slider", "max"))
+        pg.fill("#slider", str(top // 2))
+        pg.dispatch_event("#slider", "input")
+        info_mid = pg.inner_text("#info")
+    assert errors == []
+    assert drawn > 2000  # the bars, joints and the trace are on the canvas
+    assert top == 30  # 1 s at 30 frames per second: 31 frames
+    assert info.startswith("t = ") and info_mid.startswith("t = 0.50")
+
+
+def test_models_without_geometry_are_refused(capsys):
+    assert main(["animate", "--model", "msd", "--out", "x.gif"]) == 2
+    err = capsys.readouterr().err
+    assert "msd" in err and "no geometry" in err and "bodies" in err
+    model = load_model("msd")
+    run = model.simulate(t_end=0.1)
+    with pytest.raises(ModelError, match="no geometry"):
+        run.animate("x.html")
+
+
+def test_bad_trace_and_format(tmp_path, capsys):
+    assert main(["animate", "--model", "fourbar", "--t-end", "0.2", "--out",
+                 str(tmp_path / "f.png"), "--trace", "coupler.Q"]) == 2
+    assert "did you mean coupler.C" in capsys.readouterr().err
+    assert main(["animate", "--model", "fourbar", "--out", str(tmp_path / "f.avi")]) == 2
+    assert "unknown file type" in capsys.readouterr().err
+
+
+def test_mp4_without_ffmpeg_writes_a_gif(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    if shutil.which("ffmpeg"):
+        assert main(["animate", "--model", "pendulum", "--t-end", "0.3", "--fps", "10",
+                     "--out", str(tmp_path / "p.mp4")]) == 0
+        assert (tmp_path / "p.mp4").stat().st_size > 1000
+        monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert main(["animate", "--model", "pendulum", "--t-end", "0.3", "--fps", "10", "--out",
+                 str(tmp_path / "q.mp4")]) == 0
+    assert "ffmpeg is not installed" in capsys.readouterr().err
+    assert Image.open(tmp_path / "q.gif").n_frames >= 3
+
+
+def test_frame_rows():
+    t = np.linspace(0, 2, 2001)
+    rows = frame_rows(t, fps=30, speed=1)
+    assert len(rows) == 61 and rows[0] == 0 and rows[-1] == 2000
+    assert len(frame_rows(t, fps=30, speed=0.1)) == 600  # at most MAX_FRAMES
