@@ -74,7 +74,7 @@ def compile_notice(name: str, system):
     est = estimate_compile_s(system)
     t0 = time.perf_counter()
     if est > ANNOUNCE_AFTER_S:
-        large = (f"; a model this large (its loops solved symbolically) can take minutes"
+        large = ("; a model this large (its loops solved symbolically) can take minutes"
                  if est > _LARGE_S else "")
         _say(f"compiling the kernels of model {name!r} ({len(system.states)} states, "
              f"{len(system.outputs)} outputs): about {est:.0f} s on 2 cores{large} (cached "

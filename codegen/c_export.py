@@ -454,7 +454,7 @@ def export_c(system, outdir, name: str | None = None, *, events=None,
             f"{c_comment(system.name)}. Options: see bl_sim.c. */\n"
             f'#include "{prefix}.h"\n#include "bl_sim.h"\n\n'
             + ("" if tolerances is None else
-               f"\n/* the model's default tolerances (those of `bondleg simulate`) */\n")
+               "\n/* the model's default tolerances (those of `bondleg simulate`) */\n")
             + (f"int main(int argc, char **argv) {{ return bl_sim_main(&{prefix}_model, argc, argv); }}\n"
                if tolerances is None else
                f"int main(int argc, char **argv) {{ return bl_sim_main_tol(&{prefix}_model, "
