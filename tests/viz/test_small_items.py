@@ -100,7 +100,7 @@ crank = { mass = 0.5, inertia = "slender", points = { A = [0, 0], B = [0.10, 0] 
     (BASE.replace("mass = 0.5", 'mass = "0.6 kg"'),
      ["t.toml:5:", "`bodies.crank.mass`", "SI units", "write 0.6 without the unit"]),
     (BASE.replace('inertia = "slender", ', 'inertia = "slender",\n          '),
-     ["t.toml:6:", "line 5 opens an inline table", "must be written on one line", "[bodies.NAME]"]),
+     ["t.toml:5:", "line 5 opens an inline table", "must be written on one line", "[bodies.NAME]"]),
 ])
 def test_model_file_messages(tmp_path, capsys, text, words):
     path = tmp_path / "t.toml"
