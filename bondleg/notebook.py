@@ -22,14 +22,17 @@ MAX_LATEX = 6000
 def figure_png(fig, dpi: float = 80) -> str:
     """A matplotlib figure as a ``data:image/png;base64`` URI."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
 def figure_svg(fig) -> str:
     """A matplotlib figure as inline SVG text (without the XML header)."""
+    import matplotlib
+
     buf = io.StringIO()
-    fig.savefig(buf, format="svg")
+    with matplotlib.rc_context({"svg.hashsalt": "bondleg"}):  # the same ids on every run
+        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
     text = buf.getvalue()
     return text[text.find("<svg"):]
 
