@@ -110,3 +110,19 @@ def test_model_file_messages(tmp_path, capsys, text, words):
     assert err.count("\n") == 1, err
     for w in words:
         assert w in err, (w, err)
+
+
+def test_joint_reaction_force_of_a_released_bar(tmp_path):
+    """A slender bar pinned at one end, released horizontal from rest: the pin pushes up with
+    m g / 4 (the textbook result: the centre falls with 3 g / 4) and not sideways."""
+    from bondleg.runtime import load_model
+
+    path = tmp_path / "bar.toml"
+    path.write_text('name = "bar"\nground = { A = [0, 0] }\n'
+                    'joints = [{ a = "ground.A", b = "bar.A" }]\n[bodies]\n'
+                    'bar = { mass = 2.0, inertia = "slender", points = { A = [0, 0], '
+                    'B = [0.5, 0] } }\n[initial.default]\nbar_theta = 0.0\nbar_omega = 0.0\n')
+    run = load_model(str(path)).simulate(t_end=0.01, outputs="all")
+    m, g = 2.0, run.values["g"]
+    assert abs(run.column("e_A_pin_y")[0] - m * g / 4) < 1e-12
+    assert abs(run.column("e_A_pin_x")[0]) < 1e-12
