@@ -1,11 +1,11 @@
 """Saying on stderr what takes time: a model's first derivation and its kernels' compile.
 
-Every compile expected to take over 2 s is announced before it starts, with an
-estimate from the size of its equations (the number of distinct nodes of M, F and
+Every compile still running after 2 s is announced then, with an estimate of its
+whole time from the size of its equations (the number of distinct nodes of M, F and
 the outputs, at about 3 ms each on this project's 2-core reference machine; much more for
 the largest models, which the notice says), and
-its time is reported when it ends. Work that was not expected to be long but
-still runs after 2 s (a derivation) is announced then.
+its time is reported when it ends; a derivation still running after 2 s likewise. A
+compile that finds its kernels in the cache, or is quick, says nothing.
 """
 
 from __future__ import annotations
@@ -31,8 +31,10 @@ def _say(text: str) -> None:
 
 
 @contextlib.contextmanager
-def delayed_notice(what: str, after: float = ANNOUNCE_AFTER_S):
-    """Say `what` on stderr if the block is still running after `after` s, and when it ends."""
+def delayed_notice(what: str, after: float | None = None):
+    """Say `what` on stderr if the block is still running after `after` s (default
+    :data:`ANNOUNCE_AFTER_S`), and when it ends."""
+    after = ANNOUNCE_AFTER_S if after is None else after
     t0 = time.perf_counter()
     said = threading.Event()
 
@@ -70,17 +72,15 @@ def estimate_compile_s(system) -> float:
 
 @contextlib.contextmanager
 def compile_notice(name: str, system):
-    """Announce a kernel compile expected over 2 s (with the estimate); report its time."""
+    """Announce a kernel compile still running after 2 s, with the estimate; report its time.
+
+    Announced late rather than up front: a compile that finds its kernels in the cache (or
+    is quick) says nothing.
+    """
     est = estimate_compile_s(system)
-    t0 = time.perf_counter()
-    if est > ANNOUNCE_AFTER_S:
-        large = ("; a model this large (its loops solved symbolically) can take minutes"
-                 if est > _LARGE_S else "")
-        _say(f"compiling the kernels of model {name!r} ({len(system.states)} states, "
-             f"{len(system.outputs)} outputs): about {est:.0f} s on 2 cores{large} (cached "
-             "afterwards)")
-        yield
-        _say(f"compiled {name!r} in {time.perf_counter() - t0:.1f} s")
-        return
-    with delayed_notice(f"compiling the kernels of model {name!r} (first use; cached afterwards)"):
+    large = ("; a model this large (its loops solved symbolically) can take minutes"
+             if est > _LARGE_S else "")
+    with delayed_notice(f"compiling the kernels of model {name!r} ({len(system.states)} states, "
+                        f"{len(system.outputs)} outputs): about {est:.0f} s in all on 2 "
+                        f"cores{large} (cached afterwards)"):
         yield

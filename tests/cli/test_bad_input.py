@@ -70,7 +70,7 @@ CASES = [
      "the directory 'missing' does not exist"),
     (["simulate", "--model", "linkage-leg", "--plot", "o.xyz"], 2, "unknown file type '.xyz'"),
     (["simulate", "--model", "linkage-leg", "--plot", "o.png", "--dpi", "-5"], 2, "`--dpi -5.0`"),
-    (["simulate", "--model", "linkage-leg"], 2, "give `--out FILE.csv`, `--plot FILE.png`, or both"),
+    (["simulate", "--model", "linkage-leg"], 2, "give `--out FILE.csv`, `--plot FILE.png`, `--plot-energy FILE.png`, or several"),
     (["simulate", "--model", "msd", "--zero", "m", "--out", "o.csv"], 2,
      "declares no removable elements"),
     (["simulate", "--model", "msd", "--phase", "stance", "--out", "o.csv"], 2, "no phase 'stance'"),
@@ -87,7 +87,8 @@ CASES = [
 def test_bad_command_line(argv, code, text, tmp_path):
     r = _run(argv, tmp_path)
     assert r.returncode == code, (r.returncode, r.stderr)
-    lines = r.stderr.strip().splitlines()
+    # progress notes ("bondleg: compiling ..." on a first use over 2 s) are not the error
+    lines = [ln for ln in r.stderr.strip().splitlines() if not ln.startswith("bondleg: ")]
     assert len(lines) == 1, r.stderr
     assert lines[0].startswith(f"bondleg {argv[0]}: error: ") and text in lines[0], lines[0]
     assert "Traceback" not in r.stderr
@@ -122,7 +123,7 @@ def test_bad_parameter_file(edit, text, tmp_path):
     r = _run(["simulate", "--model", "linkage-leg", "--phase", "swing", "--params", path,
               "--out", "o.csv"], tmp_path)
     assert r.returncode == 2, (r.returncode, r.stderr)
-    lines = r.stderr.strip().splitlines()
+    lines = [ln for ln in r.stderr.strip().splitlines() if not ln.startswith("bondleg: ")]
     assert len(lines) == 1 and text in lines[0], r.stderr
     assert "Traceback" not in r.stderr
 

@@ -54,7 +54,8 @@ def _check(rc, err: str, cwd: Path, allowed):
     assert rc in (0, 1, 2), (rc, err)
     assert "Traceback" not in err and "internal error" not in err, err
     if rc != 0:
-        lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+        lines = [ln for ln in err.strip().splitlines()
+                 if ln.strip() and not ln.startswith("bondleg: ")]  # not the progress notes
         assert lines and lines[-1].startswith("bondleg simulate: error: "), err
         assert len(lines) <= 2, err  # one line (a failed run also printed its summary to stdout)
     assert not (cwd / "PWNED").exists()

@@ -144,5 +144,7 @@ def test_bad_model_files(text, message, tmp_path, capsys, monkeypatch):
     p.write_text(text)
     assert main(["simulate", "--model", str(p), "--t-end", "0.1", "--out", "o.csv"]) == 2
     err = capsys.readouterr().err
+    # progress notes ("bondleg: compiling ...", when a compile takes over 2 s) are not the error
+    err = "".join(ln for ln in err.splitlines(True) if not ln.startswith("bondleg: "))
     assert message in err and str(p) in err and err.count("\n") == 1, err
     assert not (tmp_path / "PWNED").exists() and not (tmp_path / "o.csv").exists()

@@ -68,6 +68,7 @@ def test_linkage_leg_scene_puts_the_toe_where_the_equations_do():
     assert abs(c.anchor[td, 1]) < 1e-9 and scene.ground_y == 0.0
 
 
+@pytest.mark.slow  # compiling Jansen's kernels takes 2-3 min
 def test_jansen_foot_trace_is_its_point_output():
     model = load_model("jansen")
     run = model.simulate(t_end=0.5, dt=0.01)
@@ -78,6 +79,29 @@ def test_jansen_foot_trace_is_its_point_output():
     assert np.max(np.abs(tr["lower.S"] - foot)) < 1e-9  # numeric kinematics vs the kernel
     assert {lk.name for lk in scene.links if lk.closed} == {"upper", "lower"}  # the triangles
     assert len(scene.pins) == 3  # Z and Y (twice: bar_c and the upper triangle)
+
+
+def test_a_plate_is_drawn_as_its_polygon(tmp_path):
+    """A triangular plate pinned at a corner: a closed polygon through its three points, the
+    pin at the ground point, every point where the kinematics put it."""
+    path = tmp_path / "plate.toml"
+    path.write_text('name = "plate"\nground = { A = [0, 0] }\n'
+                    'joints = [{ a = "ground.A", b = "plate.A" }]\n[bodies]\n'
+                    'plate = { mass = 1.0, inertia = 0.01, com = [0.1, 0.05], points = '
+                    '{ A = [0, 0], B = [0.3, 0], C = [0.0, 0.15] } }\n'
+                    '[initial.default]\nplate_theta = 0.3\nplate_omega = 0.0\n')
+    model = load_model(str(path))
+    run = model.simulate(t_end=0.5)
+    scene = scene_of(run, model)
+    (plate,) = scene.links
+    assert plate.closed and plate.xy.shape == (len(run.t), 3, 2)
+    th = run.column("plate_theta")
+    B = 0.3 * np.stack([np.cos(th), np.sin(th)], axis=-1)
+    C = 0.15 * np.stack([-np.sin(th), np.cos(th)], axis=-1)
+    assert np.max(np.abs(scene.points["plate.B"] - B)) < 1e-12
+    assert np.max(np.abs(scene.points["C"] - C)) < 1e-12
+    assert np.allclose(scene.pins, [[0.0, 0.0]])
+    run.animate(tmp_path / "plate.png", trace=["C"])
 
 
 def test_gif_and_html_player(tmp_path):
@@ -98,8 +122,8 @@ def test_gif_and_html_player(tmp_path):
 def test_html_player_runs_in_a_browser(tmp_path):
     from tests import browser
 
-    assert main(["animate", "--model", "jansen", "--t-end", "1", "--dt", "0.01", "--out",
-                 str(tmp_path / "j.html"), "--trace", "foot"]) == 0
+    assert main(["animate", "--model", "fourbar", "--t-end", "1", "--dt", "0.01", "--out",
+                 str(tmp_path / "j.html"), "--trace", "coupler.C"]) == 0
     with browser.page(tmp_path / "j.html") as (pg, errors):
         pg.wait_for_timeout(600)
         drawn = pg.evaluate("""() => { const c = document.getElementById('cv');

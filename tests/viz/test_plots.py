@@ -59,18 +59,20 @@ def test_rich_display_of_models_and_runs():
     assert "data:image/png;base64," in rh and "status" in rh
 
 
-def test_compile_notice_says_the_estimate(capsys):
-    from bondleg.announce import compile_notice, estimate_compile_s
+def test_compile_notice_says_the_estimate(capsys, monkeypatch):
+    import time
+
+    from bondleg import announce
 
     system = load_model("linkage-leg").system()
-    est = estimate_compile_s(system)
+    est = announce.estimate_compile_s(system)
     assert 2.0 < est < 20.0  # measured 5 s on 2 cores
-    with compile_notice("linkage-leg", system):
-        pass
+    monkeypatch.setattr(announce, "ANNOUNCE_AFTER_S", 0.05)
+    with announce.compile_notice("linkage-leg", system):
+        time.sleep(0.3)  # a compile still running after the delay: announced, then timed
     err = capsys.readouterr().err
-    assert f"about {est:.0f} s" in err and "compiled 'linkage-leg' in" in err
-    small = load_model("pendulum").system()
-    assert estimate_compile_s(small) < 2.0
-    with compile_notice("pendulum", small):
-        pass
+    assert f"about {est:.0f} s in all" in err and "done in 0.3 s" in err
+    with announce.compile_notice("linkage-leg", system):
+        pass  # a quick one (a cache hit) says nothing
     assert capsys.readouterr().err == ""
+    assert announce.estimate_compile_s(load_model("pendulum").system()) < 2.0
