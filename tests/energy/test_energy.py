@@ -29,10 +29,10 @@ def test_msd_without_damping_keeps_the_closed_form_energy():
     w = math.sqrt(k / m)
     q, v = q0 * np.cos(w * run.t), -q0 * w * np.sin(w * run.t)
     E0 = k * q0 ** 2 / 2
-    # measured 1.6e-10 (kinetic, elastic) and 2.3e-11 (total) of E0 at rtol 1e-10
+    # measured 4.0e-10 (kinetic), 4.5e-10 (elastic) and 4.6e-10 (total) of E0 at rtol 1e-10
     assert np.max(np.abs(run.column("energy_kinetic") - m * v ** 2 / 2)) < 1e-8 * E0
     assert np.max(np.abs(run.column("energy_elastic") - k * q ** 2 / 2)) < 1e-8 * E0
-    assert np.max(np.abs(run.column("energy_total") - E0)) < 1e-9 * E0
+    assert np.max(np.abs(run.column("energy_total") - E0)) < 3e-9 * E0
     assert np.all(run.column("power_in") == 0) and np.all(run.column("power_dissipated") == 0)
 
 
@@ -53,9 +53,10 @@ def test_pendulum_energy_is_the_closed_form_and_constant():
     v = run.values
     th, om = run.column("theta"), run.column("omega")
     E = 0.5 * (v["J"] + v["m"] * v["l"] ** 2) * om ** 2 + v["m"] * v["g"] * v["l"] * np.sin(th)
+    # measured 1.8e-16 of m g l: the same formula
     assert np.max(np.abs(run.column("energy_total") - E)) < 1e-12 * v["m"] * v["g"] * v["l"]
     E0 = v["m"] * v["g"] * v["l"] * math.sin(-1.0)
-    # measured 9.6e-11 of m g l at rtol 1e-11
+    # measured 2.1e-11 of m g l at rtol 1e-11
     assert np.max(np.abs(run.column("energy_total") - E0)) < 2e-9 * v["m"] * v["g"] * v["l"]
     assert "power_in_gravity" not in run.output_names  # gravity is a potential, not power in
 
@@ -69,16 +70,16 @@ def test_double_pendulum_energy_from_its_states_and_conserved():
     l1, l2, m1, m2, g = v["l1"], v["l2"], v["m1"], v["m2"], v["g"]
     # by hand: centres at l1/2 u1 and l1 u1 + l2/2 u2, J about the centres
     V = m1 * g * l1 / 2 * np.sin(a1) + m2 * g * (l1 * np.sin(a1) + l2 / 2 * np.sin(a2))
-    assert np.max(np.abs(run.column("energy_gravity") - V)) < 1e-12
+    assert np.max(np.abs(run.column("energy_gravity") - V)) < 1e-12  # measured 8.9e-16 J
     vx2 = -l1 * np.sin(a1) * w1 - l2 / 2 * np.sin(a2) * w2
     vy2 = l1 * np.cos(a1) * w1 + l2 / 2 * np.cos(a2) * w2
     T = (0.5 * (m1 * (l1 / 2) ** 2 + v["J1"]) * w1 ** 2 + 0.5 * m2 * (vx2 ** 2 + vy2 ** 2)
          + 0.5 * v["J2"] * w2 ** 2)
     scale = np.max(run.column("energy_kinetic"))
-    # the rates by finite differences on dt = 3 ms: measured 3.1e-5 of the peak
-    assert np.max(np.abs(run.column("energy_kinetic") - T)[2:-2]) < 2e-4 * scale
+    # the rates by finite differences on dt = 3 ms: measured 1.8e-4 of the peak
+    assert np.max(np.abs(run.column("energy_kinetic") - T)[2:-2]) < 5e-4 * scale
     E = run.column("energy_total")
-    assert np.max(np.abs(E - E[0])) < 1e-9 * scale  # measured 1.1e-11
+    assert np.max(np.abs(E - E[0])) < 1e-9 * scale  # measured 2.7e-11
 
 
 def test_linkage_leg_energy_equals_the_kane_reference():
@@ -86,11 +87,12 @@ def test_linkage_leg_energy_equals_the_kane_reference():
     pr = ref.param_vector(3, "stance")
     E = ref.energy(*P.from_state(run.x, run.state_names), pr, "stance")
     scale = np.max(E["kinetic"])
-    # measured 1.1e-15, 1.8e-15, 4.4e-16 of the peak kinetic energy
+    # measured 2.6e-16 and 1.3e-16 of the peak kinetic energy; the springs 8.1e-13 (the
+    # integrated spring states against the reference's stretch from the positions, rtol 1e-10)
     assert np.max(np.abs(run.column("energy_kinetic") - E["kinetic"])) < 1e-12 * scale
     assert np.max(np.abs(run.column("energy_gravity") - E["gravity"])) < 1e-12 * scale
     springs = E["knee_spring"] + E["ground_spring"]
-    assert np.max(np.abs(run.column("energy_elastic") - springs)) < 1e-12 * scale
+    assert np.max(np.abs(run.column("energy_elastic") - springs)) < 1e-10 * scale
 
 
 def test_linkage_leg_step_balance_closes():

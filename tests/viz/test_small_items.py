@@ -58,8 +58,8 @@ def test_c_simulator_defaults_are_those_of_bondleg_simulate(fourbar_sim, tmp_pat
     c = np.loadtxt(c_csv, delimiter=",", skiprows=1)
     py = np.loadtxt(py_csv, delimiter=",", skiprows=1)
     assert c.shape == py.shape
-    # the model's tolerances (1e-8, 1e-10) on both sides: was 1.6e-4 apart with the C
-    # simulator at 1e-6; measured 0 (the same operations)
+    # the model's tolerances (1e-8, 1e-10) on both sides: measured 4.4e-11 apart; with the C
+    # simulator's old default of 1e-6 the same run was 6.6e-6 apart
     assert np.abs(c - py).max() <= 1e-9
 
 
