@@ -43,6 +43,10 @@ __all__ = [
     "Phase",
     "PhaseSequence",
     "Transition",
+    "Mode",
+    "Guard",
+    "LinearReset",
+    "Hybrid",
     "ModelSpec",
 ]
 
@@ -222,6 +226,241 @@ class PhaseSequence:
 
 
 @dataclass(frozen=True)
+class Mode:
+    """One mode of a :class:`Hybrid` phase: parameter values and the events active in it.
+
+    Every mode runs the same compiled kernels; modes differ only through parameters
+    (a contact-engaged flag, a leg-held flag), so switching never recompiles.
+
+    Attributes
+    ----------
+    name : str
+    params : mapping of str -> float
+        Parameter values the mode sets (applied on entering it, after the reset).
+    events : mapping of str -> mapping
+        Events active in the mode besides its guards, each ``{"terminal": bool,
+        "direction": -1|0|1}`` (missing keys keep the event's defaults); a guard
+        listed here takes its ``direction`` from here. A terminal event that
+        guards no transition ends the run (status ``EVENT``, e.g. a fall).
+    final : bool
+        The mode needs no outgoing transition: the run stays in it until the end.
+    doc : str
+    """
+
+    name: str
+    params: Mapping[str, float] = field(default_factory=dict)
+    events: Mapping[str, Mapping] = field(default_factory=dict)
+    final: bool = False
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class LinearReset:
+    """A reset by a small linear solve ``A(x, p) z = b(x, p)`` (e.g. a plastic impact).
+
+    ``A`` and ``b`` are expressions of the state, parameters and ``t`` just
+    before the event; ``z`` is solved in compiled code (LU with partial
+    pivoting; a pivot below 1e-12 times the largest entry is status
+    ``SINGULAR_IMPACT``). Unknowns that are state names become the new state;
+    the others are auxiliary (impulses, multipliers).
+
+    Attributes
+    ----------
+    unknowns : tuple of str
+        ``z``, in order: state names or new auxiliary names.
+    A : tuple of tuple of str
+        ``len(unknowns) x len(unknowns)`` expressions.
+    b : tuple of str
+        ``len(unknowns)`` expressions.
+    nonnegative : tuple of str
+        Unknowns that must come out >= 0 (an impulse must push); a negative one
+        ends the run with status ``IMPULSE_SIGN`` naming it.
+    doc : str
+    """
+
+    unknowns: tuple
+    A: tuple
+    b: tuple
+    nonnegative: tuple = ()
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Guard:
+    """A transition of a :class:`Hybrid` phase: on `event` in `source`, reset, go to `target`.
+
+    Attributes
+    ----------
+    source, event, target : str
+        The event must be terminal there (it is made so in `source`).
+    reset : mapping of str -> str or float
+        State or parameter name -> expression of the state, parameters and ``t``
+        just before the event (and the model's outputs that need no rates). All
+        are evaluated first, then applied together.
+    solve : LinearReset, optional
+        Further new values from a linear solve (evaluated at the same point).
+    name : str
+        Default ``"<source>-><target>"``.
+    doc : str
+    """
+
+    source: str
+    event: str
+    target: str
+    reset: Mapping[str, Any] = field(default_factory=dict)
+    solve: LinearReset | None = None
+    name: str = ""
+    doc: str = ""
+
+    @property
+    def label(self) -> str:
+        return self.name or f"{self.source}->{self.target}"
+
+
+@dataclass(frozen=True)
+class Hybrid:
+    """A hybrid phase: modes, the transitions between them (a directed graph, cycles allowed).
+
+    Run by one compiled driver with no Python between modes (see docs/hybrid.md).
+
+    Attributes
+    ----------
+    name : str
+    modes : tuple of Mode
+    transitions : tuple of Guard
+    initial_mode : str, optional
+        Default: the first mode.
+    t_max : float
+        Default duration (s): the longest a run lasts.
+    section : str, optional
+        The default section event for ``strides`` (a Poincare section, e.g. apex).
+    doc : str
+    x0 : str
+        The parameter set's initial state the run starts from.
+    dt : float, optional
+        Default output step.
+    """
+
+    name: str
+    modes: tuple
+    transitions: tuple = ()
+    initial_mode: str | None = None
+    t_max: float = 10.0
+    section: str | None = None
+    doc: str = ""
+    x0: str = "default"
+    dt: float | None = None
+
+    def __post_init__(self):
+        where = f"hybrid phase {self.name!r}"
+        problems = []
+        names = [m.name for m in self.modes]
+        if not names:
+            raise ModelError(f"{where}: give at least one mode")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            problems.append(f"mode name(s) {dup} given twice")
+        if self.initial_mode is not None and self.initial_mode not in names:
+            problems.append(f"initial mode {self.initial_mode!r} is not a mode; modes: "
+                            f"{', '.join(names)}")
+        seen = set()
+        for tr in self.transitions:
+            for role, m in (("source", tr.source), ("target", tr.target)):
+                if m not in names:
+                    problems.append(f"transition {tr.label!r}: {role} {m!r} is not a mode; "
+                                    f"modes: {', '.join(names)}")
+            if (tr.source, tr.event) in seen:
+                problems.append(f"two transitions leave mode {tr.source!r} on event "
+                                f"{tr.event!r}; give each (mode, event) one transition")
+            seen.add((tr.source, tr.event))
+        labels = [tr.label for tr in self.transitions]
+        dup = sorted({n for n in labels if labels.count(n) > 1})
+        if dup:
+            problems.append(f"transition name(s) {dup} given twice; name them (Guard.name)")
+        for m in self.modes:
+            if not m.final and not any(tr.source == m.name for tr in self.transitions):
+                problems.append(f"mode {m.name!r} has no outgoing transition; add one or "
+                                "declare it final (Mode(..., final=True))")
+        if not (isinstance(self.t_max, (int, float)) and math.isfinite(self.t_max)
+                and self.t_max > 0):
+            problems.append(f"`t_max` must be a positive number of seconds, got {self.t_max!r}")
+        _raise(where, problems)
+
+    @property
+    def mode_names(self) -> tuple:
+        return tuple(m.name for m in self.modes)
+
+    @property
+    def first_mode(self) -> str:
+        return self.initial_mode or self.modes[0].name
+
+    def check(self, *, states, params, events, outputs=()) -> None:
+        """Check every name against a model; one ModelError listing every problem.
+
+        Parameters
+        ----------
+        states, params, events, outputs : collection of str
+        """
+        where = f"hybrid phase {self.name!r}"
+        states, params, events = set(states), set(params), set(events)
+        problems = []
+        if self.section is not None and self.section not in events:
+            problems.append(f"section {self.section!r} is not an event of the model; events: "
+                            f"{', '.join(sorted(events)) or '(none)'}")
+        for m in self.modes:
+            bad = [e for e in m.events if e not in events]
+            if bad:
+                problems.append(f"mode {m.name!r} uses unknown event(s) {bad}")
+            bad = [k for k in m.params if k not in params]
+            if bad:
+                problems.append(f"mode {m.name!r} sets unknown parameter(s) {bad}")
+        modes = {m.name: m for m in self.modes}
+        for tr in self.transitions:
+            w = f"transition {tr.label!r}"
+            if tr.event not in events:
+                problems.append(f"{w}: guard event {tr.event!r} is not an event of the model; "
+                                f"events: {', '.join(sorted(events)) or '(none)'}")
+            for k in tr.reset:
+                if k not in states and k not in params:
+                    problems.append(f"{w} resets {k!r}, which is neither a state nor a "
+                                    "parameter")
+                elif k in params and tr.target in modes and k in modes[tr.target].params:
+                    problems.append(f"{w} resets parameter {k!r}, which its target mode "
+                                    f"{tr.target!r} sets to a constant: the reset would be lost")
+            ls = tr.solve
+            if ls is None:
+                continue
+            m = len(ls.unknowns)
+            if m == 0 or len(set(ls.unknowns)) != m:
+                problems.append(f"{w}: the linear reset needs distinct unknowns, got "
+                                f"{list(ls.unknowns)}")
+            if len(ls.A) != m or any(len(row) != m for row in ls.A):
+                problems.append(f"{w}: the linear reset's `A` must be {m} x {m} (one row and "
+                                "column per unknown)")
+            if len(ls.b) != m:
+                problems.append(f"{w}: the linear reset's `b` must have {m} entries")
+            for z in ls.unknowns:
+                if z in params:
+                    problems.append(f"{w}: unknown {z!r} of the linear reset is a parameter")
+                if z in tr.reset:
+                    problems.append(f"{w}: {z!r} is both reset and solved for")
+                if z not in states and (z in events or z in outputs):
+                    problems.append(f"{w}: auxiliary unknown {z!r} clashes with a model name")
+            bad = [z for z in ls.nonnegative if z not in ls.unknowns]
+            if bad:
+                problems.append(f"{w}: `nonnegative` names {bad}, which are not unknowns")
+        _raise(where, problems)
+
+
+def _raise(where: str, problems: list) -> None:
+    if len(problems) == 1:
+        raise ModelError(f"{where}: {problems[0]}")
+    if problems:
+        raise ModelError(f"{where}: {len(problems)} problems:\n"
+                         + "\n".join(f"  - {p}" for p in problems))
+
+
+@dataclass(frozen=True)
 class ModelSpec:
     """A model: its bond graph and everything a run needs besides the equations.
 
@@ -239,7 +478,7 @@ class ModelSpec:
     default_parameter_set : str or None
     load_parameter_set : callable (path) -> ParameterSet, optional
         Reads a parameter file of this model's own format (the Linkage Leg's JSON).
-    phases : mapping of str -> Phase or PhaseSequence
+    phases : mapping of str -> Phase, PhaseSequence or Hybrid
         At least one; the first is the default unless `default_phase` says.
     default_phase : str or None
     events : mapping of str -> EventDef
@@ -301,7 +540,17 @@ class ModelSpec:
         if not self.phases:
             object.__setattr__(self, "phases", {"default": Phase("default")})
         for ph in self.phases.values():
-            if isinstance(ph, PhaseSequence):
+            if isinstance(ph, Hybrid):
+                used = {tr.event for tr in ph.transitions}
+                used |= {e for m in ph.modes for e in m.events}
+                if ph.section is not None:
+                    used.add(ph.section)
+                bad = sorted(e for e in used if e not in self.events)
+                if bad:
+                    raise ModelError(
+                        f"model {self.name!r}: hybrid phase {ph.name!r} uses unknown event(s) "
+                        f"{bad}; events: {sorted(self.events) or '(none)'}")
+            elif isinstance(ph, PhaseSequence):
                 for sub in ph.phases:
                     if sub not in self.phases or isinstance(self.phases[sub], PhaseSequence):
                         raise ModelError(

@@ -27,7 +27,7 @@ from numba import carray, prange, types
 from numba.extending import intrinsic
 
 __all__ = ["kernel", "leaf_kernel", "inline_kernel", "parallel_kernel", "prange", "carray",
-           "call_kernel", "kernel_cfunc", "cache_path_of", "no_loop_vectorize", "c_rhs_callback", "c_rhs_u_callback",
+           "call_kernel", "call_reset", "kernel_cfunc", "reset_cfunc", "cache_path_of", "no_loop_vectorize", "c_rhs_callback", "c_rhs_u_callback",
            "C_KERNEL_SIG", "NUMBA_VERSION", "np"]
 
 NUMBA_VERSION = numba.__version__
@@ -74,6 +74,8 @@ _F8P = types.CPointer(types.float64)
 
 #: ``int kernel(double t, const double *x, const double *u, const double *p, double *out)``
 C_KERNEL_SIG = types.int32(types.float64, _F8P, _F8P, _F8P, _F8P)
+#: ``int reset(long k, double t, const double *x, const double *u, const double *p, double *out)``
+C_RESET_SIG = types.int32(types.int64, types.float64, _F8P, _F8P, _F8P, _F8P)
 #: ``void rhs(double t, const double *x, const double *p, double *xdot)``
 C_RHS_SIG = types.void(types.float64, _F8P, _F8P, _F8P)
 #: ``int rhs_u(double t, const double *x, const double *u, const double *p, double *xdot)``
@@ -114,6 +116,36 @@ def call_kernel(typingctx, addr, t, x, u, p, out):
     return sig, codegen
 
 
+@intrinsic
+def call_reset(typingctx, addr, k, t, x, u, p, out):
+    """``reset(k, t, x, u, p, out)`` through the C function address ``addr`` (int64).
+
+    The reset kernel of a hybrid model (:data:`C_RESET_SIG`): reset number ``k``
+    at ``(t, x, u, p)``, the new state and parameters into ``out``. Returns its
+    int status as int64; the same rules as :func:`call_kernel`.
+    """
+    if not (isinstance(addr, types.Integer) and isinstance(k, types.Integer)
+            and isinstance(t, (types.Float, types.Integer))
+            and all(_f8_array(a) for a in (x, u, p, out))):
+        return None
+    sig = types.int64(types.int64, types.int64, types.float64, x, u, p, out)
+
+    def codegen(context, builder, signature, args):
+        address, kv, tv = args[0], args[1], args[2]
+        dbl = ir.DoubleType()
+        dp = dbl.as_pointer()
+        fnty = ir.FunctionType(ir.IntType(32), [ir.IntType(64), dbl, dp, dp, dp, dp])
+        fptr = builder.inttoptr(address, fnty.as_pointer())
+        ptrs = []
+        for ty, value in zip(signature.args[3:], args[3:]):
+            ary = context.make_array(ty)(context, builder, value)
+            ptrs.append(builder.bitcast(ary.data, dp))
+        res = builder.call(fptr, [kv, tv, *ptrs])
+        return builder.sext(res, ir.IntType(64))
+
+    return sig, codegen
+
+
 def kernel_cfunc(fn):
     """Compile ``fn`` (a module-level Python function) as a cached C kernel of :data:`C_KERNEL_SIG`."""
     return numba.cfunc(C_KERNEL_SIG, nopython=True, cache=True, error_model="numpy")(fn)
@@ -144,6 +176,11 @@ def cache_path_of(py_func):
         return FunctionCache(py_func)._cache_path
     except Exception:  # noqa: BLE001 - an uncacheable function or another numba layout
         return None
+
+
+def reset_cfunc(fn):
+    """Compile ``fn`` as a cached C reset kernel of :data:`C_RESET_SIG`."""
+    return numba.cfunc(C_RESET_SIG, nopython=True, cache=True, error_model="numpy")(fn)
 
 
 def c_rhs_callback(fn):

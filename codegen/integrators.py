@@ -1,8 +1,10 @@
 """The model-independent integrators: written into the kernel cache, compiled once, loaded.
 
-The numba source lives in ``codegen/_integrators.py``. :func:`module` copies
-its text to ``<cache>/integrators/bl_integrators_<h>.py``, where ``h`` hashes
-the text and the library versions, and imports it from there: numba's disk
+The numba source lives in ``codegen/_integrators_core.py``, ``_integrators_steps.py``
+and ``_integrators.py`` (:data:`SOURCE_PARTS`); :func:`source` joins them into one
+module text (dropping their imports of each other) and :func:`module` copies that text to ``<cache>/integrators/bl_integrators_<h>.py``, where ``h`` hashes
+the text, the calling convention and status table it imports (:mod:`codegen._abi`,
+:mod:`codegen.status`, whose numbers numba compiles in) and the library versions, and imports it from there: numba's disk
 cache then sits beside it, in the user's own cache directory, and the package
 directory (site-packages may be read-only) is never written. Every model calls
 the same compiled code; a model only adds its kernels (see
@@ -43,7 +45,11 @@ ENTRY_POINTS = ("integrate", "integrate_batch", "rhs_many", "outputs_many")
 COMPILE_SECONDS = {"integrate": "30-60 s", "integrate_batch": "30-60 s", "rhs_many": "1-2 s",
                    "outputs_many": "1-2 s"}
 
-_SOURCE_FILE = Path(__file__).with_name("_integrators.py")
+#: the files of the integrator source, in the order they are joined
+SOURCE_PARTS = ("_integrators_core.py", "_integrators_steps.py", "_integrators.py")
+#: modules the integrator source imports constants from (part of its content hash)
+_CONSTANT_MODULES = ("_abi.py", "status.py")
+_HERE = Path(__file__).parent
 _STATE: dict = {}  # "module", "path", "source"
 #: name -> dispatcher already compiled (or loaded) in this process
 READY: dict = {}
@@ -53,15 +59,30 @@ def source() -> str:
     """The text of the integrator module."""
     text = _STATE.get("source")
     if text is None:
-        text = _SOURCE_FILE.read_text(encoding="utf-8")
+        text = "\n\n".join(_joinable((_HERE / name).read_text(encoding="utf-8"))
+                             for name in SOURCE_PARTS)
         _STATE["source"] = text
     return text
+
+
+def _joinable(text: str) -> str:
+    """``text`` without its imports from the other parts (they share one module when joined)."""
+    import ast
+
+    parts = {f"codegen.{name[:-3]}" for name in SOURCE_PARTS}
+    lines = text.split("\n")
+    for node in reversed(ast.parse(text).body):
+        if isinstance(node, ast.ImportFrom) and node.module in parts:
+            del lines[node.lineno - 1:node.end_lineno]
+    return "\n".join(lines)
 
 
 def _digest() -> str:
     from ._versions import versions
 
     h = hashlib.sha256(source().encode())
+    for name in _CONSTANT_MODULES:
+        h.update((_HERE / name).read_bytes())
     h.update(repr(sorted(versions().items())).encode())
     return h.hexdigest()[:20]
 
@@ -150,31 +171,12 @@ def entry(name: str, args: tuple):
         _say_compiling(name, _STATE["path"])
 
     def build():
-        if name in ("integrate", "integrate_batch") and not is_cached(name):
-            # the vectorised build for larger n first, with LLVM's loop vectorizer on
-            # (see _integrators.VEC_MIN_STATES); the call below then links it
-            mod.integrate_core_vec.compile(_core_signature(name, args))
         with no_loop_vectorize():
             return disp.compile(sig)
 
     cache.guard_numba(build, _STATE["path"], f"the integrator `{name}`", disp.py_func)
     READY[name] = disp
     return disp
-
-
-def _core_signature(name: str, args: tuple) -> tuple:
-    """numba types of integrate_core's arguments for a call of ``name`` with ``args``."""
-    import numba
-    import numpy as np
-
-    args = list(args)
-    if name == "integrate_batch":  # one run's rows
-        for i in (1, 2, 16, 17, 18, 19, 20, 21, 22):
-            args[i] = args[i][0]
-    work = (np.empty((1, 1)), np.empty((1, 1, 1)), np.empty((1, 1), dtype=np.complex128),
-            np.empty(1, dtype=np.complex128), np.empty((1, 1)), np.empty(1, dtype=np.int64),
-            np.empty(1), np.empty(1))
-    return tuple(numba.typeof(a) for a in (*args, *work))
 
 
 def warmup(entries=ENTRY_POINTS, log=None) -> dict:

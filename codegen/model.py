@@ -23,32 +23,27 @@ from __future__ import annotations
 import math
 import re
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from . import cache, integrators
+from . import _abi, _run, cache, integrators
+from . import status as _status
 from ._spec import dependency_order
 from .errors import CodegenError
+from .results import BatchResult, SimulationResult, _message
+from .status import Status
 
 __all__ = ["CompiledModel", "SimulationResult", "BatchResult", "compile_model", "load_cached",
            "MESSAGES", "METHODS"]
 
-#: Integrator status -> message (like scipy's ``ivp.MESSAGES``).
-MESSAGES = {
-    0: "The solver successfully reached the end of `t_eval`.",
-    1: "A termination event occurred.",
-    -1: "Singular mass matrix",
-    -2: "Step size collapsed: the required step is below 10 ulp of t.",
-    -3: "Too many steps: `max_steps` reached.",
-    -4: "Non-finite state or derivative",
-    -6: "Singular configuration",
-}
+#: Integrator status -> message (like scipy's ``ivp.MESSAGES``): the one table of
+#: :mod:`codegen.status`.
+MESSAGES = _status.MESSAGES
 
 #: Status of a run stopped where a closed chain loses rank (a property of the model, not of
 #: the integration method: retrying with another method meets it again).
-STATUS_SINGULAR_CONFIGURATION = -6
+STATUS_SINGULAR_CONFIGURATION = Status.SINGULAR_CONFIGURATION
 
 #: Method name -> integer code of the compiled integrator.
 METHODS = {"dopri5": 0, "rk45": 0, "RK45": 0, "rosenbrock23": 1, "ros23": 1, "radau5": 2,
@@ -56,151 +51,13 @@ METHODS = {"dopri5": 0, "rk45": 0, "RK45": 0, "rosenbrock23": 1, "ros23": 1, "ra
 
 _READY = integrators.READY  # entry point name -> compiled dispatcher (this process)
 
-_N_INFO = 8
 _EPS = float(np.finfo(float).eps)
-
-
-def _message(status, detail, state_names, t_reached):
-    base = MESSAGES.get(int(status), f"unknown status {status}")
-    if status == -1:
-        name = state_names[detail] if 0 <= detail < len(state_names) else f"#{detail}"
-        return (f"{base}: the pivot of the row of state `{name}` (index {detail}) is below "
-                f"1e-12 times the largest diagonal entry at t = {t_reached:.9g}; a parameter "
-                "that zeroes that row's inertia (mass, inductance, ...) makes M singular, and "
-                "so do inertias more than 12 orders of magnitude apart (an extreme value)")
-    if status == -4:
-        name = state_names[detail] if 0 <= detail < len(state_names) else f"#{detail}"
-        msg = f"{base} (state `{name}`) near t = {t_reached:.9g}."
-        if t_reached == 0.0:  # at the start: the initial state itself
-            msg += (" The right-hand side is not finite at the initial state: check x0 (a "
-                    "closed chain needs an assembled, consistent state, not zeros; give one "
-                    "with --x0 or an initial state of the model).")
-        return msg
-    if status in (-2, -3):
-        return f"{base} Reached t = {t_reached:.9g}."
-    return base
 
 
 def _writeable(a: np.ndarray) -> np.ndarray:
     """`a`, copied if it is read-only: numba types a read-only array differently, so one
     would compile the integrators again (about 40 s) for the same call."""
     return a if a.flags.writeable else a.copy()
-
-
-@dataclass(frozen=True, repr=False)
-class SimulationResult:
-    """One simulation.
-
-    Attributes
-    ----------
-    t : ndarray, shape (n_out,)
-        The ``t_eval`` points reached (all of them on success).
-    x : ndarray, shape (n_out, n_states)
-    y : ndarray, shape (n_out, n_outputs) or None
-        Outputs, when asked for.
-    status : int
-        See :data:`MESSAGES`; 0 success, 1 terminal event, negative: failure.
-    message : str
-    t_events : dict of str -> ndarray
-        Event times per event name.
-    x_events : dict of str -> ndarray, shape (k, n_states)
-    n_rhs, n_steps, n_rejected, n_jac : int
-        RHS evaluations, accepted steps, rejected steps, Jacobians.
-    t_reached : float
-        Where the integration stopped.
-    state_names, output_names : tuple of str
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    y: np.ndarray | None
-    status: int
-    message: str
-    t_events: dict
-    x_events: dict
-    n_rhs: int
-    n_steps: int
-    n_rejected: int
-    n_jac: int
-    t_reached: float
-    state_names: tuple = ()
-    output_names: tuple = ()
-    status_detail: int = 0
-
-    @property
-    def success(self) -> bool:
-        """True when the run reached the end of ``t_eval`` or a terminal event."""
-        return self.status >= 0
-
-    def __repr__(self) -> str:
-        ev = {k: len(v) for k, v in self.t_events.items()}
-        return (f"SimulationResult(status={self.status}, message={self.message!r}, "
-                f"n_out={len(self.t)}, t_reached={self.t_reached:.6g}, n_rhs={self.n_rhs}, "
-                f"n_steps={self.n_steps}, events={ev})")
-
-
-@dataclass(frozen=True, repr=False)
-class BatchResult:
-    """B simulations on one ``t_eval`` grid.
-
-    Rows of a failed run beyond ``n_out[b]`` are NaN padding; use
-    :meth:`run` for run ``b`` with the padding cut off.
-
-    Attributes
-    ----------
-    t : ndarray, shape (n_t,)
-    x : ndarray, shape (B, n_t, n_states)
-    y : ndarray, shape (B, n_t, n_outputs) or None
-    status : ndarray of int, shape (B,)
-    n_out : ndarray of int, shape (B,)
-    n_rhs, n_steps, n_rejected : ndarray of int, shape (B,)
-    t_events : list of dict of str -> ndarray
-        Per run, event times per event name.
-    x_events : list of dict of str -> ndarray
-    messages : tuple of str
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    y: np.ndarray | None
-    status: np.ndarray
-    status_detail: np.ndarray
-    n_out: np.ndarray
-    n_rhs: np.ndarray
-    n_steps: np.ndarray
-    n_rejected: np.ndarray
-    n_jac: np.ndarray
-    t_reached: np.ndarray
-    t_events: list
-    x_events: list
-    messages: tuple
-    state_names: tuple = ()
-    output_names: tuple = ()
-
-    @property
-    def success(self) -> np.ndarray:
-        """Per run, whether it succeeded (status >= 0)."""
-        return self.status >= 0
-
-    def run(self, b: int) -> SimulationResult:
-        """Run ``b`` as a :class:`SimulationResult`."""
-        k = int(self.n_out[b])
-        return SimulationResult(
-            t=self.t[:k], x=self.x[b, :k], y=None if self.y is None else self.y[b, :k],
-            status=int(self.status[b]), message=self.messages[b],
-            t_events=self.t_events[b], x_events=self.x_events[b], n_rhs=int(self.n_rhs[b]),
-            n_steps=int(self.n_steps[b]), n_rejected=int(self.n_rejected[b]),
-            n_jac=int(self.n_jac[b]), t_reached=float(self.t_reached[b]),
-            state_names=self.state_names, output_names=self.output_names,
-            status_detail=int(self.status_detail[b]))
-
-    def __len__(self) -> int:
-        return self.x.shape[0]
-
-    def __repr__(self) -> str:
-        ok = int(np.sum(self.status >= 0))
-        return (f"BatchResult(B={len(self)}, n_t={len(self.t)}, succeeded={ok}, "
-                f"failed={len(self) - ok}, n_rhs_total={int(np.sum(self.n_rhs))})")
 
 
 class CompiledModel:
@@ -256,10 +113,11 @@ class CompiledModel:
         self._cfuncs = {}  # "rhs_c" / "outputs_c" / "events_c" -> numba cfunc
         self._event_defaults = {}  # events None (True) / False -> (terminal, direction, active)
         self._u_none = None  # the input table of u = None
+        self._plain = {}  # the one-mode tables of the default event settings
         self._no_events = None  # the `active` array of events=False
-        # [rhs, outputs, events, autonomous]: C addresses of the kernels (0: not compiled yet)
-        self._kern = np.zeros(4, dtype=np.int64)
-        self._kern[3] = int(bool(spec["autonomous"]))
+        # C addresses of the kernels by codegen._abi's K_* slots (0: not compiled yet)
+        self._kern = np.zeros(_abi.N_KERN, dtype=np.int64)
+        self._kern[_abi.K_AUTONOMOUS] = int(bool(spec["autonomous"]))
 
     # -- pickling ------------------------------------------------------------
     def __reduce__(self):
@@ -566,8 +424,9 @@ class CompiledModel:
         if bad.size:
             r = int(bad[0])
             i = int(status[r]) - 1
-            stop = self._singular_stop(-1, None, 0, 0, float(T[r]), i)
-            raise CodegenError(stop[1] if stop else _message(-1, i, self.state_names, float(T[r])))
+            stop = self._singular_stop(Status.SINGULAR_MASS_MATRIX, None, float(T[r]), i)
+            raise CodegenError(stop[1] if stop else _message(Status.SINGULAR_MASS_MATRIX, i,
+                                                             self.state_names, float(T[r])))
 
     # -- simulation ------------------------------------------------------------
     def _prepare(self, t_eval, u, events, rtol, atol, method, max_steps, max_step, first_step):
@@ -624,85 +483,94 @@ class CompiledModel:
         (te, ut, uv, term, dirs, act, rtol, atol, m, max_steps, h_max,
          h_first) = self._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
                                   first_step)
-        n_t = te.shape[0]
-        n = self.n_states
-        out_x = np.empty((n_t, n))
-        out_y = np.empty((n_t, self.n_outputs if outputs else 0))
-        max_events = max(int(max_events), 1)
-        ev_t = np.empty(max_events)
-        ev_k = np.empty(max_events, dtype=np.int64)
-        ev_x = np.empty((max_events, n))
-        info = np.zeros(_N_INFO, dtype=np.int64)
-        finfo = np.zeros(2)
         want_y = bool(outputs) and self.n_outputs > 0
-        args = (self._kern_for(want_y, act is not self._no_events and bool(act.any())), x0, pv,
-                te, ut, uv, rtol, atol, h_max,
-                h_first, max_steps, m, term, dirs, act, want_y, out_x, out_y, ev_t, ev_k, ev_x,
-                info, finfo)
-        (_READY.get("integrate") or integrators.entry("integrate", args))(*args)
-        return self._result(te, out_x, out_y if outputs else None, ev_t, ev_k, ev_x, info,
-                            finfo, max_events)
+        max_events = max(int(max_events), 1)
+        r = _run.execute(self._kern_for(want_y, act is not self._no_events and bool(act.any())),
+                         x0, pv, te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
+                         self._tables(term, dirs, act, pv.shape[0]), want_y=want_y,
+                         n_outputs=self.n_outputs, max_events=max_events)
+        return self._result(te, r, bool(outputs), max_events)
 
-    def _event_dicts(self, ev_t, ev_k, ev_x, n_events, max_events):
-        k = min(int(n_events), max_events)
-        if n_events > max_events:
-            warnings.warn(f"{n_events} events occurred; only the first {max_events} are "
-                          "recorded (raise `max_events`)", stacklevel=4)
-        if k == 0:  # the common case: no event, no masks
-            n = ev_x.shape[1]
-            return ({name: np.empty(0) for name in self.event_names},
-                    {name: np.empty((0, n)) for name in self.event_names})
-        td, xd = {}, {}
-        for j, name in enumerate(self._all_events):
-            if j in self._singular:
-                continue  # reported by the status, not as an event of the model
-            sel = ev_k[:k] == j
-            td[name] = ev_t[:k][sel].copy()
-            xd[name] = ev_x[:k][sel].copy()
-        return td, xd
+    def _tables(self, term, dirs, act, n_p):
+        """The one-mode tables of a plain run (kept for the default event settings)."""
+        got = self._plain.get(id(act))
+        if got is not None and got[0] is act and got[1].mode_p.shape[1] == n_p:
+            return got[1]
+        tables = _run.plain_tables(term, dirs, act, n_p)
+        if any(act is v[2] for v in self._event_defaults.values()):
+            self._plain[id(act)] = (act, tables)
+        return tables
 
-    def _singular_stop(self, status, ev_k, nev, max_events, t_reached, detail=0):
+    def _singular_stop(self, status, last_event, t_reached, detail=0):
         """``(-6, message)`` when a closed chain's singularity ended the run, else None.
 
         Either its event (the scaled loop determinant crossed zero between two steps) or
         its guard in the kernels (the determinant came within GUARD_TOL of zero, which
         a kernel reports as ``1 + n_states + k``).
         """
-        if status == -1 and detail >= self.n_states and self._guards:
+        sc = Status.SINGULAR_CONFIGURATION
+        if status == Status.SINGULAR_MASS_MATRIX and detail >= self.n_states and self._guards:
             k = detail - self.n_states
             if 0 <= k < len(self._guards):
-                return -6, (f"{MESSAGES[-6]}: {self._guards[k]} lost rank at t = "
+                return sc, (f"{MESSAGES[sc]}: {self._guards[k]} lost rank at t = "
                             f"{t_reached:.9g} (its determinant reached zero): the mechanism "
                             "reached a singular configuration, such as a four-bar folding "
                             "flat, where the model does not determine its motion; the run "
                             "stops there")
-        if status != 1 or not self._singular or nev < 1 or nev > max_events:
+        if status != Status.EVENT or not self._singular or last_event is None:
             return None
-        k = int(ev_k[nev - 1])
+        k = int(last_event)
         if k not in self._singular:
             return None
-        return -6, (f"{MESSAGES[-6]}: {self._singular[k]} lost rank at t = {t_reached:.9g} (its "
+        return sc, (f"{MESSAGES[sc]}: {self._singular[k]} lost rank at t = {t_reached:.9g} (its "
                     "determinant crossed zero): the mechanism reached a singular configuration, "
                     "such as a four-bar folding flat, where the model does not determine its "
                     "motion; the run stops there")
 
-    def _result(self, te, out_x, out_y, ev_t, ev_k, ev_x, info, finfo, max_events):
-        status, detail, nrhs, nsteps, nout, nev, nrej, njac = info[:8].tolist()
-        td, xd = self._event_dicts(ev_t, ev_k, ev_x, nev, max_events)
-        stop = self._singular_stop(status, ev_k, nev, max_events, float(finfo[0]), detail)
-        message = (_message(status, detail, self.state_names, float(finfo[0])) if stop is None
-                   else stop[1])
+    def _last_event(self, elog, nev, max_events):
+        return None if nev < 1 or nev > max_events else int(elog[nev - 1, 1])
+
+    def _decode(self, info, finfo, elog, max_events, tables=None, hybrid=None):
+        """``(status, message, t_events, x_events)`` of one run's info and event log."""
+        status, detail = int(info[_abi.I_STATUS]), int(info[_abi.I_DETAIL])
+        nev = int(info[_abi.I_NEVENTS])
+        t_reached = float(finfo[_abi.FI_T])
+        if nev > max_events:
+            warnings.warn(f"{nev} events occurred; only the first {max_events} are "
+                          "recorded (raise `max_events`)", stacklevel=4)
+        td, xd = _run.event_dicts(self.event_names, self._all_events, self._singular, elog, nev,
+                                  max_events, self.n_states)
+        stop = self._singular_stop(status, self._last_event(elog, nev, max_events), t_reached,
+                                   detail)
         if stop is not None:
-            status = stop[0]
+            return int(stop[0]), stop[1], td, xd
+        if hybrid is not None:
+            message = hybrid.message(info, t_reached)
+        else:
+            message = _message(status, detail, self.state_names, t_reached)
+        return status, message, td, xd
+
+    def _result(self, te, r, outputs, max_events, hybrid=None):
+        info, finfo = r["info"], r["finfo"]
+        status, message, td, xd = self._decode(info, finfo, r["elog"], max_events, hybrid=hybrid)
+        nout = int(info[_abi.I_NOUT])
+        out_x, out_y = r["out_x"], r["out_y"] if outputs else None
         # out_x and out_y are this call's own buffers: keep them whole when they are full
         full = nout == out_x.shape[0]
+        extra = {}
+        if hybrid is not None:
+            extra = hybrid.run_fields(r)
         return SimulationResult(
             t=te[:nout].copy(), x=out_x if full else out_x[:nout].copy(),
             y=None if out_y is None else (out_y if full else out_y[:nout].copy()), status=status,
-            message=message,
-            t_events=td, x_events=xd, n_rhs=nrhs, n_steps=nsteps, n_rejected=nrej, n_jac=njac,
-            t_reached=float(finfo[0]), state_names=self.state_names,
-            output_names=self.output_names if out_y is not None else (), status_detail=detail)
+            message=message, t_events=td, x_events=xd, n_rhs=int(info[_abi.I_NRHS]),
+            n_steps=int(info[_abi.I_NSTEPS]), n_rejected=int(info[_abi.I_NREJECT]),
+            n_jac=int(info[_abi.I_NJAC]), t_reached=float(finfo[_abi.FI_T]),
+            state_names=self.state_names,
+            output_names=self.output_names if out_y is not None else (),
+            status_detail=int(info[_abi.I_DETAIL]),
+            mode=r["out_m"][:nout].copy(), x_final=r["xf"].copy(),
+            final_mode=int(info[_abi.I_MODE]), **extra)
 
     def simulate_batch(self, x0, t_eval, p=None, u=None, *, events=None, outputs=False,
                        rtol=1e-6, atol=1e-9, method="dopri5", max_steps=1_000_000,
@@ -725,6 +593,46 @@ class CompiledModel:
             A failing run (singular M, blow-up, step limit) has its status; the
             other runs are unaffected.
         """
+        X0, P = self._batch_rows(x0, p)
+        (te, ut, uv, term, dirs, act, rtol, atol, m, max_steps, h_max,
+         h_first) = self._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
+                                  first_step)
+        max_events = max(int(max_events), 1)
+        want_y = bool(outputs) and self.n_outputs > 0
+        r = _run.execute(self._kern_for(want_y, act is not self._no_events and bool(act.any())),
+                         X0, P, te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
+                         self._tables(term, dirs, act, P.shape[1]), want_y=want_y,
+                         n_outputs=self.n_outputs, max_events=max_events, batch=True)
+        return self._batch_result(te, r, bool(outputs), max_events)
+
+    def _batch_result(self, te, r, outputs, max_events, hybrid=None):
+        info, finfo, elog = r["info"], r["finfo"], r["elog"]
+        out_x, out_y = r["out_x"], r["out_y"]
+        tds, xds, msgs = [], [], []
+        for b in range(info.shape[0]):
+            status, message, td, xd = self._decode(info[b], finfo[b], elog[b], max_events,
+                                                   hybrid=hybrid)
+            info[b, _abi.I_STATUS] = status
+            tds.append(td)
+            xds.append(xd)
+            msgs.append(message)
+            k = int(info[b, _abi.I_NOUT])
+            out_x[b, k:] = np.nan
+            if outputs:
+                out_y[b, k:] = np.nan
+        return BatchResult(
+            t=te.copy(), x=out_x, y=out_y if outputs else None,
+            status=info[:, _abi.I_STATUS].copy(), status_detail=info[:, _abi.I_DETAIL].copy(),
+            n_out=info[:, _abi.I_NOUT].copy(), n_rhs=info[:, _abi.I_NRHS].copy(),
+            n_steps=info[:, _abi.I_NSTEPS].copy(), n_rejected=info[:, _abi.I_NREJECT].copy(),
+            n_jac=info[:, _abi.I_NJAC].copy(), t_reached=finfo[:, _abi.FI_T].copy(),
+            t_events=tds, x_events=xds, messages=tuple(msgs), state_names=self.state_names,
+            output_names=self.output_names if outputs else (), mode=r["out_m"],
+            x_final=r["xf"], final_mode=info[:, _abi.I_MODE].copy(),
+            n_transitions=info[:, _abi.I_NTRANS].copy())
+
+    def _batch_rows(self, x0, p):
+        """``(X0 (B, n_states), P (B, n_p))``: checked, broadcast, C-contiguous, writeable."""
         X0 = np.asarray(x0, dtype=np.float64)
         P = self.default_params() if p is None else np.asarray(p, dtype=np.float64)
         if X0.ndim == 1:
@@ -748,48 +656,42 @@ class CompiledModel:
         if self.n_params == 0:
             P = np.zeros((B, 1))
         P = _writeable(np.ascontiguousarray(np.broadcast_to(P, (B, P.shape[1]))))
-        (te, ut, uv, term, dirs, act, rtol, atol, m, max_steps, h_max,
-         h_first) = self._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
-                                  first_step)
-        n_t, n = te.shape[0], self.n_states
-        out_x = np.full((B, n_t, n), np.nan)
-        out_y = np.full((B, n_t, self.n_outputs if outputs else 0), np.nan)
-        max_events = max(int(max_events), 1)
-        ev_t = np.empty((B, max_events))
-        ev_k = np.empty((B, max_events), dtype=np.int64)
-        ev_x = np.empty((B, max_events, n))
-        info = np.zeros((B, _N_INFO), dtype=np.int64)
-        finfo = np.zeros((B, 2))
-        want_y = bool(outputs) and self.n_outputs > 0
-        args = (self._kern_for(want_y, act is not self._no_events and bool(act.any())), X0, P,
-                te, ut, uv, rtol, atol, h_max,
-                h_first, max_steps, m, term, dirs, act, want_y, out_x, out_y, ev_t, ev_k, ev_x,
-                info, finfo)
-        (_READY.get("integrate_batch") or integrators.entry("integrate_batch", args))(*args)
-        tds, xds, msgs = [], [], []
-        for b in range(B):
-            td, xd = self._event_dicts(ev_t[b], ev_k[b], ev_x[b], info[b, 5], max_events)
-            tds.append(td)
-            xds.append(xd)
-            stop = self._singular_stop(int(info[b, 0]), ev_k[b], int(info[b, 5]), max_events,
-                                       float(finfo[b, 0]), int(info[b, 1]))
-            if stop is not None:
-                info[b, 0] = stop[0]
-                msgs.append(stop[1])
-            else:
-                msgs.append(_message(int(info[b, 0]), int(info[b, 1]), self.state_names,
-                                     float(finfo[b, 0])))
-            k = int(info[b, 4])
-            out_x[b, k:] = np.nan
-            if outputs:
-                out_y[b, k:] = np.nan
-        return BatchResult(
-            t=te.copy(), x=out_x, y=out_y if outputs else None, status=info[:, 0].copy(),
-            status_detail=info[:, 1].copy(), n_out=info[:, 4].copy(), n_rhs=info[:, 2].copy(),
-            n_steps=info[:, 3].copy(), n_rejected=info[:, 6].copy(), n_jac=info[:, 7].copy(),
-            t_reached=finfo[:, 0].copy(), t_events=tds, x_events=xds, messages=tuple(msgs),
-            state_names=self.state_names,
-            output_names=self.output_names if outputs else ())
+        return X0, P
+
+    def strides(self, X0, P=None, section=None, n=1, *, hybrid=None, t_max=10.0, u=None,
+                rtol=1e-6, atol=1e-9, method="dopri5", max_steps=1_000_000, max_step=None,
+                first_step=None, zeno_dt=0.0, max_zeno=10):
+        """B runs in parallel to their `n`-th crossing of the event `section`; no dense output.
+
+        Parameters
+        ----------
+        X0 : array_like, shape (B, n_states) or (n_states,)
+        P : array_like, shape (B, n_params) or (n_params,), optional
+        section : str
+            The section event (a crossing exactly at the start time does not count).
+        n : int
+        hybrid : CompiledHybrid, optional
+            Run its modes (default: this model as one mode, its events as compiled).
+        t_max : float
+            The longest a run lasts (default 10 s; a hybrid's own t_max when given).
+        u, rtol, atol, method, max_steps, max_step, first_step
+            As in :meth:`simulate`.
+
+        Returns
+        -------
+        StridesResult
+        """
+        if hybrid is not None:
+            return hybrid.strides(X0, P, n=n, section=section, t_max=t_max, u=u, rtol=rtol,
+                                  atol=atol, method=method, max_steps=max_steps,
+                                  max_step=max_step, first_step=first_step, zeno_dt=zeno_dt,
+                                  max_zeno=max_zeno)
+        from .hybrid import _strides_batch
+
+        return _strides_batch(self, None, X0, P, n=n, section=section, t_max=t_max, u=u,
+                              rtol=rtol, atol=atol, method=method, max_steps=max_steps,
+                              max_step=max_step, first_step=first_step, max_events=16,
+                              zeno_dt=zeno_dt, max_zeno=max_zeno)
 
     # -- C ABI -----------------------------------------------------------------
     @property

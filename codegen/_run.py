@@ -1,0 +1,182 @@
+"""Calling the compiled driver: the mode tables, the argument arrays, and reading them back.
+
+One driver runs every model (:mod:`codegen._integrators`): a plain run is a
+hybrid run with one final mode and no transitions. :class:`Tables` is the mode
+graph as the driver reads it (:mod:`codegen._abi`); :func:`execute` allocates
+the outputs, calls ``integrate`` or ``integrate_batch`` with the arguments
+named by :func:`codegen._abi.integrate_args`, and returns the raw arrays, which
+:func:`event_dicts`, :func:`transitions` and :func:`status_message` read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _abi as A
+from . import integrators
+from .results import TransitionRecord, _message
+from .status import Status
+
+__all__ = ["Tables", "plain_tables", "execute", "event_dicts", "transitions", "status_message"]
+
+_READY = integrators.READY
+
+
+@dataclass(frozen=True, eq=False)
+class Tables:
+    """The modes and transitions of a run, as the driver reads them.
+
+    Attributes
+    ----------
+    ev_cfg : ndarray of int64, shape (n_modes, 3, n_events)
+        Per mode, the terminal flags, directions and active flags of every compiled event.
+    modes : ndarray of int64, shape (n_modes, N_MODE)
+    mode_p : ndarray, shape (n_modes, n_p)
+        The parameter values each mode sets (NaN: not set).
+    trans : ndarray of int64, shape (n_transitions, N_TRANS)
+    mode0 : int
+    reset : int
+        The reset kernel's address (0: none).
+    reset_work : int
+        Work entries of the reset kernel's buffer beyond n + n_p.
+    mode_names, trans_names : tuple of str
+    """
+
+    ev_cfg: np.ndarray
+    modes: np.ndarray
+    mode_p: np.ndarray
+    trans: np.ndarray
+    mode0: int = 0
+    reset: int = 0
+    reset_work: int = 0
+    mode_names: tuple = ("default",)
+    trans_names: tuple = ()
+
+
+def plain_tables(term, dirs, act, n_p: int) -> Tables:
+    """One final mode with the given event settings, no transitions."""
+    ev = np.ascontiguousarray(np.stack([term, dirs, act])[None, :, :], dtype=np.int64)
+    return Tables(ev_cfg=ev, modes=np.ones((1, A.N_MODE), dtype=np.int64),
+                  mode_p=np.full((1, n_p), np.nan), trans=np.zeros((0, A.N_TRANS), dtype=np.int64))
+
+
+def execute(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_first, tables,
+            *, want_y, n_outputs, dense=True, section=-1, strides=0, max_events=10_000,
+            max_transitions=1000, max_sections=1000, zeno_dt=0.0, max_zeno=10, batch=False):
+    """Run the driver once (``x0``, ``p`` 1-d) or as a batch (2-d, ``batch=True``).
+
+    Returns
+    -------
+    dict
+        The argument arrays by their :data:`codegen._abi.INTEGRATE_ARGS` names, filled.
+    """
+    n = x0.shape[-1]
+    n_t = te.shape[0]
+    lead = (x0.shape[0],) if batch else ()
+    rows = n_t if dense else 1
+    fopt = np.empty(A.N_FOPT)
+    fopt[A.F_RTOL] = rtol
+    fopt[A.F_H_MAX] = h_max
+    fopt[A.F_H_FIRST] = h_first
+    fopt[A.F_ZENO_DT] = zeno_dt
+    iopt = np.empty(A.N_IOPT, dtype=np.int64)
+    iopt[A.O_METHOD] = method
+    iopt[A.O_MAX_STEPS] = max_steps
+    iopt[A.O_WANT_Y] = int(want_y)
+    iopt[A.O_DENSE] = int(dense)
+    iopt[A.O_MODE0] = tables.mode0
+    iopt[A.O_SECTION] = section
+    iopt[A.O_STRIDES] = strides
+    iopt[A.O_MAX_ZENO] = max_zeno
+    iopt[A.O_RESET_WORK] = tables.reset_work
+    if tables.reset:
+        kern = kern.copy()
+        kern[A.K_RESET] = tables.reset
+    nan_pad = batch  # a batch's rows past a failure are NaN, as the callers expect
+    out_x = np.full((*lead, rows, n), np.nan) if nan_pad else np.empty((rows, n))
+    out_y = (np.full((*lead, rows, n_outputs if want_y else 0), np.nan) if nan_pad
+             else np.empty((rows, n_outputs if want_y else 0)))
+    args = dict(
+        kern=kern, x0=x0, p=p, t_eval=te, ut=ut, uv=uv, atol=atol, fopt=fopt, iopt=iopt,
+        ev_cfg=tables.ev_cfg, modes=tables.modes, mode_p=tables.mode_p, trans=tables.trans,
+        out_x=out_x, out_y=out_y, out_m=np.zeros((*lead, rows), dtype=np.int64),
+        elog=np.empty((*lead, max(int(max_events), 1), 2 + n)),
+        tlog=np.empty((*lead, max(int(max_transitions), 1), 2 + 2 * n)),
+        slog=np.full((*lead, max(int(max_sections), 1), 1 + n), np.nan),
+        info=np.zeros((*lead, A.N_INFO), dtype=np.int64), finfo=np.zeros((*lead, A.N_FINFO)),
+        xf=np.empty((*lead, n)))
+    name = "integrate_batch" if batch else "integrate"
+    call = A.integrate_args(**args)
+    (_READY.get(name) or integrators.entry(name, call))(*call)
+    return args
+
+
+def event_dicts(event_names, all_events, singular, elog, n_events, max_events, n):
+    """``(t_events, x_events)``: per event name (the singularity indicators left out)."""
+    k = min(int(n_events), max_events)
+    if k == 0:  # the common case: no event, no masks
+        return ({name: np.empty(0) for name in event_names},
+                {name: np.empty((0, n)) for name in event_names})
+    idx = elog[:k, 1]
+    td, xd = {}, {}
+    for j, name in enumerate(all_events):
+        if j in singular:
+            continue  # reported by the status, not as an event of the model
+        sel = idx == j
+        td[name] = elog[:k, 0][sel].copy()
+        xd[name] = elog[:k, 2:][sel].copy()
+    return td, xd
+
+
+def transitions(tables, hybrid_events, tlog, n_trans, n) -> tuple:
+    """The transition log as :class:`TransitionRecord` s."""
+    out = []
+    for r in tlog[:min(int(n_trans), tlog.shape[0])]:
+        j = int(r[1])
+        src, ev, dst = (int(v) for v in tables.trans[j, :3])
+        out.append(TransitionRecord(
+            t=float(r[0]), name=tables.trans_names[j], event=hybrid_events[ev],
+            source=tables.mode_names[src], target=tables.mode_names[dst],
+            x_before=r[2:2 + n].copy(), x_after=r[2 + n:2 + 2 * n].copy()))
+    return tuple(out)
+
+
+def status_message(status, detail, detail2, t_reached, state_names, tables, event_names,
+                   section_name=None, strides=0, n_sections=0, reset_checks=()):
+    """The message of a driver status that :mod:`codegen.model` does not explain itself."""
+    st = int(status)
+    head = Status(st) if st in Status._value2member_map_ else None
+    if head is Status.ZENO:
+        tr = tables.trans_names[detail] if 0 <= detail < len(tables.trans_names) else f"#{detail}"
+        src, ev, dst = (int(v) for v in tables.trans[detail, :3])
+        return (f"Zeno behaviour: transition {tr!r} ({tables.mode_names[src]} --{event_names[ev]}--> "
+                f"{tables.mode_names[dst]}) and the ones before it fired without time advancing "
+                f"(within a few ulp) at t = {t_reached:.9g}: a guard re-triggers at once after "
+                "its reset, or the events accumulate; the run stops there")
+    if head is Status.NO_WAY_OUT:
+        name = tables.mode_names[detail] if 0 <= detail < len(tables.mode_names) else f"#{detail}"
+        return (f"No way out: the run entered mode {name!r} at t = {t_reached:.9g}, which has "
+                "no outgoing transition and is not declared final")
+    if head in (Status.SINGULAR_IMPACT, Status.IMPULSE_SIGN):
+        tr = tables.trans_names[detail] if 0 <= detail < len(tables.trans_names) else f"#{detail}"
+        if head is Status.SINGULAR_IMPACT:
+            return (f"Singular impact matrix: the linear solve of the reset of transition {tr!r} "
+                    f"met a zero pivot at t = {t_reached:.9g}")
+        checks = reset_checks[detail] if detail < len(reset_checks) else ()
+        what = checks[detail2] if 0 <= detail2 < len(checks) else f"sign check {detail2}"
+        return (f"Impulse of the wrong sign: the reset of transition {tr!r} at t = "
+                f"{t_reached:.9g} gives {what}, which must not be negative (an impulse that "
+                "pulls instead of pushes): the contact would not hold")
+    if head is Status.STRIDES:
+        return (f"The run reached its {strides}{_ordinal(strides)} crossing of the section "
+                f"{section_name!r} at t = {t_reached:.9g}.")
+    if head is Status.STRIDES_INCOMPLETE:
+        return (f"Too few section crossings: the run reached t_end = {t_reached:.9g} after "
+                f"{n_sections} of the {strides} crossings of {section_name!r} asked for")
+    return _message(st, detail, state_names, t_reached)
+
+
+def _ordinal(k: int) -> str:
+    return "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
