@@ -117,20 +117,11 @@ for rtol, atol in ((3e-4, 1e-6), (1e-8, 1e-10)):
     assert r.status == 0, r.message
     kernel = None
     if hasattr(cm, "_kern_for"):
-        from codegen import integrators
-        (te_, ut, uv, term, dirs, act, rt, at, m, ms, hm, hf) = cm._prepare(
-            te, None, False, rtol, atol, "dopri5", 1_000_000, None, None)
-        n = cm.n_states
-        ox, oy = np.empty((len(te_), n)), np.empty((len(te_), 0))
-        et, ek, ex = np.empty(1), np.empty(1, dtype=np.int64), np.empty((1, n))
-        info, finfo = np.zeros(8, dtype=np.int64), np.zeros(2)
-        x0a = np.asarray(x0, dtype=float)
         # the same kernel simulate() picks: with the always-on singularity watch of the
         # four-bar (an event function per step), so the ratio is the wrapper alone
-        kern = cm._kern_for(False, bool(act.any()))
-        args = (kern, x0a, p, te_, ut, uv, rt, at, hm, hf, ms, m, term, dirs, act, False, ox,
-                oy, et, ek, ex, info, finfo)
-        fn = integrators.entry("integrate", args)
+        prepared = cm.prepare_run(te, p, events=False, rtol=rtol, atol=atol)
+        prepared.x0[:] = x0
+        fn, args = prepared.fn, prepared.args
         kernel = lambda: fn(*args)
     rows = {"simulate": [], "integrator_call": [], "simulate_phase": []}
     phase_call = lambda: leg.simulate_phase(3, "swing", rtol=rtol, atol=atol)

@@ -170,15 +170,11 @@ def bench(model_name="double_pendulum", rounds=7, t_end=10.0, n_rhs_loop=2_000_0
     Pb = np.tile(p, (batch, 1))
 
     # the integrator kernel alone, with the arguments simulate() prepares
-    prep = model._prepare(t_eval, None, None, rtol, atol, "dopri5", 10_000_000, None, None)
-    (te_, ut, uv, term, dirs, act, rtol_, atol_, meth, max_steps, h_max, h_first) = prep
-    ox, oy = np.empty((len(t_eval), n)), np.empty((len(t_eval), 0))
-    et, ek, ex = np.empty(1), np.empty(1, dtype=np.int64), np.empty((1, n))
-    info, finfo = np.zeros(8, dtype=np.int64), np.zeros(2)
+    prepared = model.prepare_run(t_eval, p=p, rtol=rtol, atol=atol, max_steps=10_000_000)
+    prepared.x0[:] = x0
 
     def kernel_sim():
-        K.integrate(kern, x0, p, te_, ut, uv, rtol_, atol_, h_max, h_first, max_steps, meth,
-                    term, dirs, act, False, ox, oy, et, ek, ex, info, finfo)
+        prepared.fn(*prepared.args)
 
     kernel_sim()
     rows = {k: [] for k in ("rhs_numba_loop", "rhs_c_loop", "rhs_numba_from_python",

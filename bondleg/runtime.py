@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from bondgraph.errors import ModelError
+from codegen.status import Status, should_retry
 from bondgraph.model import ModelSpec, Phase, PhaseSequence
 
 __all__ = ["Model", "Run", "load_model", "MAX_OUTPUT_VALUES", "package_digest"]
@@ -517,7 +518,7 @@ class Model:
         """The compiled run (and the method that gave it), retried once with the stiff method."""
         r = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
                         atol=atol, method=method, max_steps=max_steps)
-        if not r.success and retry_stiff and method == "dopri5" and r.status != -6:
+        if retry_stiff and method == "dopri5" and should_retry(r.status):
             r2 = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
                              atol=atol, method="rosenbrock23", max_steps=max_steps)
             if r2.success:
@@ -556,7 +557,7 @@ class Model:
             if tr is None or not r.success:
                 break
             if tr.event not in r.t_events:
-                r = _replace(r, status=-10, message=(
+                r = _replace(r, status=int(Status.MISSING_EVENT), message=(
                     f"phase {name!r} ended at t = {r.t_end:.6g} s without the event "
                     f"{tr.event!r} that starts {seq.phases[k + 1]!r}"))
                 runs[-1] = r

@@ -180,3 +180,61 @@ def status_message(status, detail, detail2, t_reached, state_names, tables, even
 
 def _ordinal(k: int) -> str:
     return "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+
+
+class PreparedRun:
+    """Repeated runs of one model on one grid with every argument checked and allocated once.
+
+    Made by :meth:`codegen.CompiledModel.prepare_run`. :meth:`run_into` copies
+    ``x0`` and ``p`` into its own buffers and calls the compiled driver: no
+    checks, no allocation, the results in the arrays below (overwritten by the
+    next call). For tight loops and controllers.
+
+    Attributes
+    ----------
+    fn : numba dispatcher
+        The compiled ``integrate``; ``fn(*args)`` runs with the buffers as they are.
+    args : tuple
+        Its arguments by :data:`codegen._abi.INTEGRATE_ARGS` (``named`` by name).
+    x0, p : ndarray
+        The input buffers (shape (n_states,), (n_p,)).
+    t_eval : ndarray, shape (n_t,)
+    x : ndarray, shape (n_t, n_states)
+        The states (rows past ``n_out`` are stale).
+    y : ndarray, shape (n_t, n_outputs)
+    info, finfo : ndarray
+        Status and counters by the ``I_*`` / ``FI_*`` slots of :mod:`codegen._abi`.
+    """
+
+    def __init__(self, model, named: dict):
+        self.model = model
+        self.named = named
+        self.args = A.integrate_args(**named)
+        self.fn = _READY.get("integrate") or integrators.entry("integrate", self.args)
+        self.x0, self.p = named["x0"], named["p"]
+        self.t_eval, self.x, self.y = named["t_eval"], named["out_x"], named["out_y"]
+        self.info, self.finfo = named["info"], named["finfo"]
+
+    def run_into(self, x0=None, p=None) -> int:
+        """Run from ``x0`` with ``p`` (None: the buffers' current values); returns the status.
+
+        ``x0`` and ``p`` must have the model's shapes (they are copied, not checked).
+        """
+        if x0 is not None:
+            self.x0[:] = x0
+        if p is not None:
+            self.p[:] = p
+        self.fn(*self.args)
+        return int(self.info[A.I_STATUS])
+
+    @property
+    def n_out(self) -> int:
+        """Rows of ``x`` written by the last run."""
+        return int(self.info[A.I_NOUT])
+
+    def result(self):
+        """The last run as a :class:`codegen.SimulationResult` (copies)."""
+        n = self.named
+        r = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in n.items()}
+        return self.model._result(self.t_eval, r, r["out_y"].shape[1] > 0,
+                                  r["elog"].shape[0])

@@ -631,6 +631,38 @@ class CompiledModel:
             x_final=r["xf"], final_mode=info[:, _abi.I_MODE].copy(),
             n_transitions=info[:, _abi.I_NTRANS].copy())
 
+    def prepare_run(self, t_eval, p=None, u=None, *, events=None, outputs=False, rtol=1e-6,
+                    atol=1e-9, method="dopri5", max_steps=1_000_000, max_step=None,
+                    first_step=None, max_events=100):
+        """A :class:`codegen._run.PreparedRun`: repeated runs with checks and buffers made once.
+
+        Arguments as in :meth:`simulate` (without ``x0``); ``run.run_into(x0, p)``
+        then costs the integrator and a few microseconds.
+        """
+        pv = self._p(p).copy()
+        (te, ut, uv, term, dirs, act, rtol, atol, m, max_steps, h_max,
+         h_first) = self._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
+                                  first_step)
+        want_y = bool(outputs) and self.n_outputs > 0
+        n, n_t = self.n_states, te.shape[0]
+        tables = self._tables(term, dirs, act, pv.shape[0])
+        fopt = np.array([rtol, h_max, h_first, 0.0])
+        iopt = np.zeros(_abi.N_IOPT, dtype=np.int64)
+        iopt[_abi.O_METHOD], iopt[_abi.O_MAX_STEPS] = m, max_steps
+        iopt[_abi.O_WANT_Y], iopt[_abi.O_DENSE], iopt[_abi.O_SECTION] = int(want_y), 1, -1
+        iopt[_abi.O_MAX_ZENO] = 10
+        named = dict(
+            kern=self._kern_for(want_y, act is not self._no_events and bool(act.any())).copy(),
+            x0=np.zeros(n), p=pv, t_eval=te.copy(), ut=ut, uv=uv, atol=atol, fopt=fopt,
+            iopt=iopt, ev_cfg=tables.ev_cfg, modes=tables.modes, mode_p=tables.mode_p,
+            trans=tables.trans, out_x=np.zeros((n_t, n)),
+            out_y=np.zeros((n_t, self.n_outputs if want_y else 0)),
+            out_m=np.zeros(n_t, dtype=np.int64), elog=np.zeros((max(int(max_events), 1), 2 + n)),
+            tlog=np.zeros((1, 2 + 2 * n)), slog=np.zeros((1, 1 + n)),
+            info=np.zeros(_abi.N_INFO, dtype=np.int64), finfo=np.zeros(_abi.N_FINFO),
+            xf=np.zeros(n))
+        return _run.PreparedRun(self, named)
+
     def _batch_rows(self, x0, p):
         """``(X0 (B, n_states), P (B, n_p))``: checked, broadcast, C-contiguous, writeable."""
         X0 = np.asarray(x0, dtype=np.float64)

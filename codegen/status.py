@@ -39,7 +39,8 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["Status", "MESSAGES", "message", "should_retry", "is_success", "RETRYABLE"]
+__all__ = ["Status", "MESSAGES", "message", "should_retry", "retry_mask", "is_success",
+           "RETRYABLE"]
 
 
 class Status(IntEnum):
@@ -106,6 +107,13 @@ def should_retry(status) -> bool:
         the failures that belong to the model or its parameters.
     """
     return int(status) in RETRYABLE
+
+
+def retry_mask(statuses):
+    """:func:`should_retry` of every entry of an integer array (a boolean array)."""
+    import numpy as np
+
+    return np.isin(np.asarray(statuses), np.array(sorted(int(s) for s in RETRYABLE)))
 
 
 def is_success(status) -> bool:

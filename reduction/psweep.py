@@ -35,13 +35,15 @@ import numpy as np
 from bondgraph.graph import sanitize
 
 from .errors import ReductionError
+from codegen.status import Status, retry_mask
+
 from .sweep import STATUS_NONFINITE_TEST
 
 __all__ = ["MetricPlan", "simulate_metrics", "run_parameter_sweep", "ParameterSweepResult",
            "STATUS_INVALID", "METRIC_KEYS"]
 
 #: Status of a run whose parameters or initial state failed the model's checks (not simulated).
-STATUS_INVALID = -6
+STATUS_INVALID = Status.INVALID_PARAMETERS
 
 #: the per-run arrays :func:`simulate_metrics` returns
 METRIC_KEYS = ("status", "n_out", "t_end", "n_rhs", "retried", "final", "event_first",
@@ -247,7 +249,7 @@ def simulate_metrics(model, plan: MetricPlan, P, X0, t_eval, *, u=None, events=N
     methods = [method] * n
     retried = np.zeros(n, dtype=bool)
     n_sims = n
-    failed = np.nonzero(r["status"] < 0)[0]
+    failed = np.nonzero(retry_mask(r["status"]))[0]
     if failed.size and retry_method is not None and retry_method != method:
         r2, m2 = _one_pass(model, plan, X0[failed], te, P[failed], u, events, retry_method, opts,
                            batch_size)

@@ -49,14 +49,14 @@ import numpy as np
 
 from bondgraph.graph import sanitize
 
+from codegen.status import Status, retry_mask
+
 from .errors import ReductionError
 
 __all__ = ["run_sweep", "SweepResult", "STATUS_NONFINITE_TEST"]
 
-#: Status of a run stopped where a closed chain loses rank (codegen's status -6).
-STATUS_SINGULAR_CONFIGURATION = -6
 #: Status of a run that the integrator reported fine but whose test quantities are not finite.
-STATUS_NONFINITE_TEST = -5
+STATUS_NONFINITE_TEST = Status.NONFINITE_TEST
 
 _UNIT_SCALES = {"deg": 180.0 / math.pi}
 
@@ -365,9 +365,9 @@ def _sweep_chunk(task: _SweepTask, P: np.ndarray) -> dict:
     methods = [task.method] * n
     retried = np.zeros(n, dtype=bool)
     n_sims = n
-    # a singular configuration belongs to the model (a closed chain folding flat): another
-    # method would meet it again, so it is not retried
-    failed = np.nonzero((status < 0) & (status != STATUS_SINGULAR_CONFIGURATION))[0]
+    # codegen.status.should_retry: a singular configuration belongs to the model (a closed
+    # chain folding flat), another method would meet it again, so it is not retried
+    failed = np.nonzero(retry_mask(status))[0]
     rm = task.retry_method
     if failed.size and rm is not None and rm != task.method:
         Y2, st2, no2, tr2, m2 = _sweep_pass(task, P[failed], rm)
