@@ -34,8 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from bondgraph.errors import ModelError
-from codegen.status import Status, should_retry
 from bondgraph.model import ModelSpec, Phase, PhaseSequence
+from codegen.status import Status, should_retry
 
 __all__ = ["Model", "Run", "load_model", "MAX_OUTPUT_VALUES", "package_digest"]
 

@@ -33,10 +33,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bondgraph.graph import sanitize
-
-from .errors import ReductionError
 from codegen.status import Status, retry_mask
 
+from .errors import ReductionError
 from .sweep import STATUS_NONFINITE_TEST
 
 __all__ = ["MetricPlan", "simulate_metrics", "run_parameter_sweep", "ParameterSweepResult",

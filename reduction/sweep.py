@@ -48,7 +48,6 @@ from typing import Callable
 import numpy as np
 
 from bondgraph.graph import sanitize
-
 from codegen.status import Status, retry_mask
 
 from .errors import ReductionError
