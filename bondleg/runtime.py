@@ -28,19 +28,17 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from bondgraph.errors import ModelError
-from bondgraph.model import ModelSpec, Phase, PhaseSequence
+from bondgraph.model import Hybrid, ModelSpec, Phase, PhaseSequence
 from codegen.status import Status, should_retry
 
-__all__ = ["Model", "Run", "load_model", "MAX_OUTPUT_VALUES", "package_digest"]
+from .runs import MAX_OUTPUT_VALUES, Run, _join, _replace, grid
 
-#: Largest output a run may ask for: grid points x (states + outputs) values (~400 MB).
-MAX_OUTPUT_VALUES = 50_000_000
+__all__ = ["Model", "Run", "load_model", "MAX_OUTPUT_VALUES", "package_digest", "grid"]
 
 _DEFAULT_RTOL, _DEFAULT_ATOL = 1e-6, 1e-9
 _PACKAGES = ("bondgraph", "codegen", "leg_models", "bondleg", "reduction")
@@ -64,75 +62,6 @@ def package_digest() -> str:
                     h.update(path.read_bytes())
         _DIGEST["d"] = h.hexdigest()
     return _DIGEST["d"]
-
-
-@dataclass(slots=True, repr=False)
-class Run:
-    """One simulation of a model's phase (or phase sequence).
-
-    Attributes
-    ----------
-    model, phase, parameter_set : str
-    t : ndarray, shape (n,)
-    x : ndarray, shape (n, n_states)
-    y : ndarray, shape (n, n_outputs) or None
-        The outputs asked for, named in `output_names`.
-    status : int
-        0 end reached, 1 a terminal event ended it, negative: failure (see `message`).
-    message : str
-    t_events, x_events : dict
-        Event times and states per event name.
-    values : dict
-        The parameter values used (the last phase's, for a sequence).
-    segment : ndarray of int, shape (n,)
-        Index of the phase each row belongs to (0 for a single phase).
-    segments : tuple of str
-        The phases, in order.
-    t_end : float
-        Where the run stopped.
-    """
-
-    model: str
-    phase: str
-    parameter_set: str
-    t: np.ndarray
-    x: np.ndarray
-    y: np.ndarray | None
-    state_names: tuple
-    output_names: tuple
-    status: int
-    message: str
-    t_events: dict
-    x_events: dict
-    values: dict
-    segment: np.ndarray
-    segments: tuple
-    t_end: float
-    n_rhs: int = 0
-    method: str = "dopri5"
-    zero: tuple = ()
-    n_steps: int = 0
-
-    @property
-    def success(self) -> bool:
-        return self.status >= 0
-
-    def column(self, name: str) -> np.ndarray:
-        """A state or an output by name."""
-        if name in self.state_names:
-            return self.x[:, self.state_names.index(name)]
-        if self.y is not None and name in self.output_names:
-            return self.y[:, self.output_names.index(name)]
-        known = list(self.state_names) + list(self.output_names)
-        import difflib
-
-        close = difflib.get_close_matches(name, known, n=3)
-        hint = f" (did you mean {', '.join(close)}?)" if close else ""
-        raise ModelError(f"run of {self.model!r}: no state or output {name!r}{hint}")
-
-    def __repr__(self) -> str:
-        return (f"Run({self.model}, {self.phase}, {self.parameter_set}, n={len(self.t)}, "
-                f"t_end={self.t_end:.6g}, status={self.status}: {self.message})")
 
 
 class Model:
@@ -261,7 +190,7 @@ class Model:
         cm = self.compiled()
         values = {}
         where = f"parameter set {pset.name!r}" + (f" ({pset.source})" if pset.source != "built-in" else "")
-        for src, vals in ((where, pset.values), (f"phase {ph.name!r}", ph.params),
+        for src, vals in ((where, pset.values), (f"phase {ph.name!r}", getattr(ph, "params", {})),
                           (f"{where} for phase {ph.name!r}", pset.phase_values.get(ph.name, {}))):
             unknown = [k for k in vals if k not in cm.param_index]
             if unknown:
@@ -295,6 +224,10 @@ class Model:
                 raise ModelError(f"parameter `{k}`: {v!r} is not a number") from err
         full = dict(zip(cm.param_names, cm.params(**values)))
         spec.check_values({k: full[k] for k in full}, where=f"phase {ph.name!r}, {where}")
+        for mode in getattr(ph, "modes", ()):  # a hybrid phase: every mode's values too
+            if mode.params:
+                spec.check_values({**full, **{k: float(v) for k, v in mode.params.items()}},
+                                  where=f"phase {ph.name!r}, mode {mode.name!r}, {where}")
         return values
 
     def initial_state(self, phase=None, params=None, *, x0=None, values=None,
@@ -349,7 +282,8 @@ class Model:
     # ------------------------------------------------------------------ simulation
     def simulate(self, phase=None, params=None, *, zero=(), overrides=None, x0=None,
                  t_end=None, dt=None, rtol=None, atol=None, method="dopri5", max_steps=1_000_000,
-                 outputs="named", options=None, retry_stiff=True, initial=None) -> Run:
+                 outputs="named", options=None, retry_stiff=True, initial=None, strides=0,
+                 section=None) -> Run:
         """Simulate a phase (or a phase sequence) of the model.
 
         Parameters
@@ -380,6 +314,11 @@ class Model:
             Phase options (e.g. the Linkage Leg's ``{"hip": "closed"}``).
         retry_stiff : bool
             Retry a failed explicit run once with the stiff method.
+        strides : int
+            A hybrid phase only: end at this many crossings of its section (0: run
+            to ``t_end``).
+        section : str, optional
+            A hybrid phase only: the section event (default: the phase's).
 
         Returns
         -------
@@ -392,6 +331,12 @@ class Model:
         common = dict(params=params, zero=zero, overrides=overrides, rtol=rtol, atol=atol,
                       method=method, max_steps=max_steps, outputs=outputs, options=options,
                       retry_stiff=retry_stiff, initial=initial)
+        if isinstance(ph, Hybrid):
+            return self._simulate_hybrid(ph, x0=x0, t_end=t_end, dt=dt, strides=strides,
+                                         section=section, **common)
+        if strides or section is not None:
+            raise ModelError(f"`strides` and `section` count section crossings of a hybrid "
+                             f"phase; phase {ph.name!r} of {self.name!r} is not hybrid")
         if isinstance(ph, PhaseSequence):
             return self._simulate_sequence(ph, x0=x0, t_end=t_end, dt=dt, **common)
         return self._simulate_phase(ph, x0=x0, t_end=t_end, dt=dt, t0=0.0, x_start=None, **common)
@@ -541,6 +486,63 @@ class Model:
                    segments=(ph.name,), t_end=r.t_reached, n_rhs=r.n_rhs, method=used, zero=zero,
                    n_steps=r.n_steps)
 
+    def hybrid(self, phase):
+        """The compiled hybrid phase `phase` (its reset kernel from the cache when there)."""
+        from codegen.hybrid import compile_hybrid, load_hybrid
+
+        ph = self.spec.phase(phase)
+        if not isinstance(ph, Hybrid):
+            raise ModelError(f"phase {ph.name!r} of {self.name!r} is not a hybrid phase")
+        cm = self.compiled()
+        got = load_hybrid(cm, ph)
+        return got if got is not None else compile_hybrid(cm, ph, self.system())
+
+    def _simulate_hybrid(self, hy: Hybrid, *, params, zero, overrides, x0, t_end, dt, rtol,
+                         atol, method, max_steps, outputs, options, retry_stiff, initial,
+                         strides, section):
+        if options:
+            raise ModelError(f"hybrid phase {hy.name!r} offers no options; got {sorted(options)}")
+        cm = self.compiled()
+        ch = self.hybrid(hy.name)
+        pset = self.parameter_set(params)
+        zero = _names(zero)
+        values = self.values(hy.name, pset, zero=zero, overrides=overrides)
+        p = cm.params(**values)
+        x_init = self.initial_state(hy.name, pset, x0=x0, values=values, initial=initial)
+        duration = float(hy.t_max if t_end is None else t_end)
+        if not (math.isfinite(duration) and duration > 0):
+            raise ModelError(f"`t_end` must be a positive finite number of seconds, got {duration!r}")
+        step = float(dt if dt is not None else (hy.dt or duration / 1000))
+        if not (math.isfinite(step) and step > 0):
+            raise ModelError(f"`dt` must be a positive finite number of seconds, got {step!r}")
+        want = self._output_selection(outputs)
+        te = grid(0.0, duration, step, n_values=cm.n_states + len(want))
+        sec = hy.section if section is None else section
+        if strides and sec is None:
+            raise ModelError(f"hybrid phase {hy.name!r} names no section; give `section` "
+                             "(--section EVENT) to count strides")
+
+        def run(m):
+            return ch.simulate(x_init, te, p, outputs=bool(want), strides=int(strides or 0),
+                               section=sec, rtol=rtol, atol=atol, method=m, max_steps=max_steps)
+
+        r, used = run(method), method
+        if retry_stiff and method == "dopri5" and should_retry(r.status):
+            r2 = run("rosenbrock23")
+            if r2.success:
+                r, used = r2, "rosenbrock23"
+        y = None
+        if want:
+            y = r.y[:, [cm.output_names.index(k) for k in want]]
+        return Run(model=self.name, phase=hy.name, parameter_set=pset.name, t=r.t, x=r.x, y=y,
+                   state_names=cm.state_names, output_names=want, status=r.status,
+                   message=r.message, t_events={k: v for k, v in r.t_events.items() if len(v)},
+                   x_events={k: v for k, v in r.x_events.items() if len(v)},
+                   values=dict(zip(cm.param_names, p)), segment=np.asarray(r.mode, dtype=int),
+                   segments=ch.mode_names, t_end=r.t_reached, n_rhs=r.n_rhs, method=used,
+                   zero=zero, n_steps=r.n_steps, transitions=r.transitions,
+                   t_sections=r.t_sections, x_sections=r.x_sections)
+
     def _simulate_sequence(self, seq: PhaseSequence, *, x0, t_end, dt, **common):
         cm = self.compiled()
         runs, t0, x_start = [], 0.0, None
@@ -568,44 +570,6 @@ class Model:
                 xe[cm.state_index[s]] = float(v)
             x_start = xe
         return _join(seq.name, runs)
-
-
-def grid(t0: float, t1: float, dt: float, *, n_values: int = 1) -> np.ndarray:
-    """Output times on the global grid ``k dt`` from `t0` to `t1`, with `t0` and `t1` included.
-
-    A phase that starts between grid points (after an event) starts at `t0`
-    and continues on ``k dt``, so the rows of consecutive phases share one grid.
-
-    Raises
-    ------
-    ModelError
-        If the grid times `n_values` values per row would exceed :data:`MAX_OUTPUT_VALUES`.
-    """
-    rows = (t1 - t0) / dt + 3  # a float first: t1/dt can overflow an integer
-    if not math.isfinite(rows) or rows * max(n_values, 1) > MAX_OUTPUT_VALUES:
-        gib = rows * max(n_values, 1) * 8 / 2**30
-        raise ModelError(
-            f"the output would have {rows:,.0f} rows x {n_values} values ({gib:.3g} GiB); the "
-            f"limit is {MAX_OUTPUT_VALUES:,} values: raise `dt` or shorten `t_end`")
-    k0 = math.ceil(t0 / dt - 1e-9)
-    k1 = math.floor(t1 / dt + 1e-9)
-    n = max(k1 - k0 + 1, 0) + 2
-    if n * max(n_values, 1) > MAX_OUTPUT_VALUES:
-        gib = n * max(n_values, 1) * 8 / 2**30
-        raise ModelError(
-            f"the output would have {n:,} rows x {n_values} values ({gib:.3g} GiB); the limit is "
-            f"{MAX_OUTPUT_VALUES:,} values: raise `dt` or shorten `t_end`")
-    te = np.arange(k0, k1 + 1) * dt
-    eps = 1e-12 * max(1.0, abs(t1))
-    if not te.size or te[0] > t0 + eps:
-        te = np.concatenate([[t0], te])
-    else:
-        te[0] = t0
-    if te[-1] < t1 - eps:
-        te = np.append(te, t1)
-    if len(te) < 2:
-        te = np.array([t0, t1])
-    return te
 
 
 def _callable_id(fn) -> str:
@@ -664,38 +628,6 @@ def _names(zero) -> tuple:
     if isinstance(zero, str):
         zero = zero.split(",")
     return tuple(z.strip() for z in zero if str(z).strip())
-
-
-def _replace(run: Run, **kw) -> Run:
-    from dataclasses import replace
-
-    return replace(run, **kw)
-
-
-def _join(name: str, runs: list) -> Run:
-    first, last = runs[0], runs[-1]
-    keep = []
-    for k, r in enumerate(runs):
-        if k == 0:
-            keep.append(np.arange(len(r.t)))
-        else:  # the first row repeats the previous phase's event state at the same time
-            keep.append(np.arange(1, len(r.t)) if len(r.t) > 1 else np.arange(0))
-    t = np.concatenate([r.t[i] for r, i in zip(runs, keep)])
-    x = np.concatenate([r.x[i] for r, i in zip(runs, keep)])
-    y = None if first.y is None else np.concatenate([r.y[i] for r, i in zip(runs, keep)])
-    seg = np.concatenate([np.full(len(i), k, dtype=int) for k, i in enumerate(keep)])
-    t_events, x_events = {}, {}
-    for r in runs:
-        for k, v in r.t_events.items():
-            t_events[k] = np.concatenate([t_events.get(k, np.zeros(0)), v])
-            x_events[k] = np.concatenate([x_events.get(k, np.zeros((0, x.shape[1]))), r.x_events[k]])
-    msg = "; ".join(f"{r.phase}: {r.message}" for r in runs)
-    return Run(model=first.model, phase=name, parameter_set=first.parameter_set, t=t, x=x, y=y,
-               state_names=first.state_names, output_names=first.output_names,
-               status=last.status, message=msg, t_events=t_events, x_events=x_events,
-               values=last.values, segment=seg, segments=tuple(r.phase for r in runs),
-               t_end=last.t_end, n_rhs=sum(r.n_rhs for r in runs), method=last.method,
-               zero=first.zero, n_steps=sum(r.n_steps for r in runs))
 
 
 def with_outputs(system, outputs: dict, model_name: str = ""):

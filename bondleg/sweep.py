@@ -354,8 +354,11 @@ def plan(model, spec: SweepSpec) -> Plan:
 
     model = load_model(model)
     ph = model.spec.phase(spec.phase)
-    from bondgraph.model import PhaseSequence
+    from bondgraph.model import Hybrid, PhaseSequence
 
+    if isinstance(ph, Hybrid):
+        raise ModelError(f"`--phase {ph.name}` is a hybrid phase; `bondleg sweep` runs plain "
+                         "phases (sweep hybrid runs with CompiledModel.strides or `bondleg gait`)")
     if isinstance(ph, PhaseSequence):
         raise ModelError(f"`--phase {ph.name}` is a phase sequence; a sweep runs one phase at a "
                          f"time: sweep {' and '.join(repr(p) for p in ph.phases)} separately")

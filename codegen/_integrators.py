@@ -127,6 +127,7 @@ from codegen._abi import (
 from codegen._integrators_core import (
     dense_eval,
     dense_eval_inline,
+    event_at,
     f_at,
     first_nonfinite,
     interp_u,
@@ -219,7 +220,7 @@ def initial_step(kern, method, t, tf, h_first, h_max, rtol, atol, y, f, p, ut, u
 
 @leaf_kernel
 def segment(kern, t, p, t_eval, ut, uv, atol, rtol, h_max, h_first, max_steps, method, want_y,
-             dense, mode, t_run0, section, strides, ev_term, ev_dir, ev_act, out_x, out_y, out_m,
+             dense, mode, t_run0, section, strides, watch, ev_term, ev_dir, ev_act, out_x, out_y, out_m,
              elog, slog, work, mwork, cwork, cvec, ework, iwork, rres, u, ss, cnt):
     """Integrate in one mode from (t, work[W_Y]) until t_eval[-1], a terminal event or the
     last stride; returns ``(status, detail, t reached, the terminal event or -1)``.
@@ -248,6 +249,8 @@ def segment(kern, t, p, t_eval, ut, uv, atol, rtol, h_max, h_first, max_steps, m
     g_new = ework[1]
     g_tmp = ework[2]
     ev_root = ework[3]
+    g_mid = ework[4]
+    disarmed = ework[5]
     ev_order = iwork[0:n_ev]
     piv = iwork[n_ev:n_ev + n]
     piv_c = iwork[n_ev + n:n_ev + 2 * n]
@@ -275,6 +278,14 @@ def segment(kern, t, p, t_eval, ut, uv, atol, rtol, h_max, h_first, max_steps, m
         st = call_kernel(kern[K_EVENTS], t, y, u, p, g_old)
         if st != 0:
             return ST_SINGULAR, st - 1, t, -1
+    # a hybrid run's directional event that starts on the side it does not fire from (a
+    # touchdown height right after lift-off) may cross twice within one step, out and back:
+    # until it is on its firing side, the interpolant's midpoint is checked too
+    for k in range(n_events_k):
+        disarmed[k] = 0.0
+        if watch and ev_act[k] != 0 and ((ev_dir[k] < 0 and g_old[k] < 0.0)
+                                         or (ev_dir[k] > 0 and g_old[k] > 0.0)):
+            disarmed[k] = 1.0
     h_abs, st = initial_step(kern, method, t, tf, h_first, h_max, rtol, atol, y, f, p, ut, uv,
                              hint, u, work, cnt)
     if st != 0:
@@ -315,6 +326,7 @@ def segment(kern, t, p, t_eval, ut, uv, atol, rtol, h_max, h_first, max_steps, m
             if st != 0:
                 return ST_SINGULAR, st - 1, t, -1
             n_found = 0
+            have_mid = False
             for k in range(n_events_k):
                 if ev_act[k] == 0:
                     continue
@@ -328,13 +340,34 @@ def segment(kern, t, p, t_eval, ut, uv, atol, rtol, h_max, h_first, max_steps, m
                     ev_root[k] = locate_root(kern, method, t, h, y, s0, s1, s2, s3, s4, s5, s6,
                                              k, t, t_new, g_old[k], g_new[k], p, ut, uv, hint,
                                              u, yq, g_tmp)
-                    # insertion by time
-                    j = n_found
-                    while j > 0 and ev_root[ev_order[j - 1]] > ev_root[k]:
-                        ev_order[j] = ev_order[j - 1]
-                        j -= 1
-                    ev_order[j] = k
-                    n_found += 1
+                elif disarmed[k] != 0.0:
+                    if (ev_dir[k] < 0 and g_new[k] > 0.0) or (ev_dir[k] > 0 and g_new[k] < 0.0):
+                        disarmed[k] = 0.0  # on its firing side now: the ends tell
+                        continue
+                    tm = t + 0.5 * h
+                    if not have_mid:
+                        st = event_at(kern, method, t, h, y, s0, s1, s2, s3, s4, s5, s6, tm, p,
+                                      ut, uv, hint, u, yq, g_mid)
+                        if st != 0:
+                            return ST_SINGULAR, st - 1, t, -1
+                        have_mid = True
+                    gm = g_mid[k]
+                    if not ((ev_dir[k] < 0 and gm > 0.0) or (ev_dir[k] > 0 and gm < 0.0)):
+                        continue
+                    # out and back within the step: the crossing that fires is in its second half
+                    disarmed[k] = 0.0
+                    ev_root[k] = locate_root(kern, method, t, h, y, s0, s1, s2, s3, s4, s5, s6,
+                                             k, tm, t_new, gm, g_new[k], p, ut, uv, hint, u, yq,
+                                             g_tmp)
+                else:
+                    continue
+                # insertion by time
+                j = n_found
+                while j > 0 and ev_root[ev_order[j - 1]] > ev_root[k]:
+                    ev_order[j] = ev_order[j - 1]
+                    j -= 1
+                ev_order[j] = k
+                n_found += 1
             for j in range(n_found):
                 k = ev_order[j]
                 te = ev_root[k]
@@ -476,7 +509,7 @@ def _drive(kern, x0, p, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p,
                     break
             status, detail, t, k = segment(
                 kern, t, pw, t_eval, ut, uv, atol, rtol, h_max, h_first, max_steps, method,
-                want_y, dense, mode, t0, section, strides, ev_cfg[mode, EV_TERMINAL],
+                want_y, dense, mode, t0, section, strides, n_trans > 0, ev_cfg[mode, EV_TERMINAL],
                 ev_cfg[mode, EV_DIRECTION], ev_cfg[mode, EV_ACTIVE], out_x, out_y, out_m, elog,
                 slog, work, mwork, cwork, cvec, ework, iwork, rres, u, ss, cnt)
             if status != ST_EVENT:
@@ -582,7 +615,7 @@ def integrate(kern, x0, p, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode
     mwork = np.empty((3, n, n))
     cwork = np.empty((n, n), dtype=np.complex128)
     cvec = np.empty(n, dtype=np.complex128)
-    ework = np.zeros((4, n_ev))
+    ework = np.zeros((6, n_ev))
     iwork = np.zeros(n_ev + 2 * n + 1, dtype=np.int64)
     rres = np.zeros(4)
     u = np.zeros(max(uv.shape[1], 1))

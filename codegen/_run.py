@@ -107,6 +107,12 @@ def execute(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_fir
         slog=np.full((*lead, max(int(max_sections), 1), 1 + n), np.nan),
         info=np.zeros((*lead, A.N_INFO), dtype=np.int64), finfo=np.zeros((*lead, A.N_FINFO)),
         xf=np.empty((*lead, n)))
+    if batch and x0.shape[0] == 1:
+        # one row: the single-run entry on row views (no parallel region to start)
+        one = {k: (v[0] if k in A.BATCH_ARGS else v) for k, v in args.items()}
+        call = A.integrate_args(**one)
+        (_READY.get("integrate") or integrators.entry("integrate", call))(*call)
+        return args
     name = "integrate_batch" if batch else "integrate"
     call = A.integrate_args(**args)
     (_READY.get(name) or integrators.entry(name, call))(*call)

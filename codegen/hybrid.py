@@ -333,14 +333,15 @@ def _strides_batch(cm, hy, X0, P, *, n, section, t_max, u, rtol, atol, method, m
                      section=sec, strides=n, max_events=max_events, max_transitions=1,
                      max_sections=n, zeno_dt=zeno_dt, max_zeno=max_zeno, batch=True)
     info, finfo, slog = r["info"], r["finfo"], r["slog"]
-    msgs = []
-    for b in range(B):
-        if decoder is None:
-            decoder = _Decoder(None, tables, section, n, model=cm)
-        status, message, _td, _xd = cm._decode(info[b], finfo[b], r["elog"][b],
-                                                max_events, hybrid=decoder)
+    if decoder is None:
+        decoder = _Decoder(None, tables, section, n, model=cm)
+    done = f"The run reached its {n}{_run._ordinal(n)} crossing of the section {section!r}."
+    msgs = [done] * B
+    for b in np.nonzero(info[:, _abi.I_STATUS] != Status.STRIDES)[0]:  # only the failures
+        status, message, _td, _xd = cm._decode(info[b], finfo[b], r["elog"][b], max_events,
+                                                hybrid=decoder, warn=False)
         info[b, _abi.I_STATUS] = status
-        msgs.append(message)
+        msgs[b] = message
     status = info[:, _abi.I_STATUS].copy()
     ok = status == Status.STRIDES
     x = np.where(ok[:, None], slog[:, n - 1, 1:], np.nan)

@@ -530,12 +530,12 @@ class CompiledModel:
     def _last_event(self, elog, nev, max_events):
         return None if nev < 1 or nev > max_events else int(elog[nev - 1, 1])
 
-    def _decode(self, info, finfo, elog, max_events, tables=None, hybrid=None):
+    def _decode(self, info, finfo, elog, max_events, hybrid=None, warn=True):
         """``(status, message, t_events, x_events)`` of one run's info and event log."""
         status, detail = int(info[_abi.I_STATUS]), int(info[_abi.I_DETAIL])
         nev = int(info[_abi.I_NEVENTS])
         t_reached = float(finfo[_abi.FI_T])
-        if nev > max_events:
+        if warn and nev > max_events:
             warnings.warn(f"{nev} events occurred; only the first {max_events} are "
                           "recorded (raise `max_events`)", stacklevel=4)
         td, xd = _run.event_dicts(self.event_names, self._all_events, self._singular, elog, nev,

@@ -23,14 +23,19 @@ def run(args) -> int:
             print(f"{name:<{width}}  {desc}")
         print("\n`bondleg models --model NAME` describes one (phases, parameter sets, ...).")
         return 0
-    from bondgraph.model import PhaseSequence
+    from bondgraph.model import Hybrid, PhaseSequence
 
     spec = resolve_spec(args.model)
     print(f"{spec.name}: {spec.description}")
     print(f"  source: {spec.source}")
     print("  phases:")
     for name, ph in spec.phases.items():
-        if isinstance(ph, PhaseSequence):
+        if isinstance(ph, Hybrid):
+            arrows = ", ".join(f"{t.source} -{t.event}-> {t.target}" for t in ph.transitions)
+            sec = f"; section {ph.section}" if ph.section else ""
+            print(f"    {name} (hybrid, {ph.t_max:g} s): modes {', '.join(ph.mode_names)}; "
+                  f"{arrows or 'no transitions'}{sec}" + (f" ({ph.doc})" if ph.doc else ""))
+        elif isinstance(ph, PhaseSequence):
             print(f"    {name}: {' -> '.join(ph.phases)} ({ph.doc})" if ph.doc else
                   f"    {name}: {' -> '.join(ph.phases)}")
         else:

@@ -4,7 +4,9 @@ Any model (built-in, model file, Python builder) and any of its phases, with
 the same meaning of every flag for every model. The CSV has a header row and
 one row per output time: ``t``, ``phase`` (for a phase sequence), every state,
 the model's named outputs, and with ``--outputs`` every output (``--bonds``:
-every bond's power ``P_<bond>``). Rows are at ``t = k dt``.
+every bond's power ``P_<bond>``). Rows are at ``t = k dt``. For a hybrid phase,
+``phase`` is the index of the mode of each row (the order of the phase's modes),
+and ``--strides N`` ends the run at the N-th crossing of its section.
 
 Exit status: 0 success, 1 the integration failed (the message says why) or a
 file could not be written, 2 bad input.
@@ -51,6 +53,11 @@ def register(sub) -> None:
     p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default: the model's)")
     p.add_argument("--atol", type=float, default=None, help="absolute tolerance (default: the model's)")
     p.add_argument("--max-steps", type=int, default=1_000_000)
+    p.add_argument("--strides", type=int, default=0, metavar="N",
+                   help="a hybrid phase: end at the N-th crossing of its section (e.g. apex)")
+    p.add_argument("--section", default=None, metavar="EVENT",
+                   help="a hybrid phase: the section event --strides counts (default: the "
+                   "phase's)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--outputs", action="store_true", help="also write every output of the model")
     g.add_argument("--bonds", action="store_true", help="also write every bond's power P_<bond>")
@@ -84,18 +91,28 @@ def run(args) -> int:
         if options.get("hip", args.hip) != args.hip:
             raise ModelError("`--hip` and `--option hip=...` disagree; give one")
         options["hip"] = args.hip
+    if args.strides < 0:
+        raise ModelError(f"`--strides {args.strides}`: must be at least 0")
     model = load_model(args.model)
     spec = model.spec
     phase = spec.phase(args.phase)
+    from bondgraph.model import Hybrid
+
+    hybrid = isinstance(phase, Hybrid)
+    if (args.strides or args.section is not None) and not hybrid:
+        raise ModelError(f"`--strides`/`--section` count section crossings of a hybrid phase; "
+                         f"phase {phase.name!r} of {model.name!r} is not hybrid"
+                         + _hybrid_hint(spec))
     if dt is not None and t_end is not None and dt > t_end:
         raise ModelError(f"`--dt {dt:g}` is longer than `--t-end {t_end:g}`")
     res = model.simulate(phase.name, args.params, zero=args.zero, overrides=sets, x0=x0,
                          t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=args.method,
                          max_steps=args.max_steps, options=options or None, initial=args.initial,
-                         outputs="all" if args.outputs else ("bonds" if args.bonds else "named"))
+                         outputs="all" if args.outputs else ("bonds" if args.bonds else "named"),
+                         **({"strides": args.strides, "section": args.section} if hybrid else {}))
     cols = ["t"]
     data = [res.t[:, None]]
-    if len(res.segments) > 1:
+    if len(res.segments) > 1 or hybrid:
         cols.append("phase")
         data.append(res.segment[:, None].astype(float))
     cols += list(res.state_names)
@@ -118,6 +135,10 @@ def run(args) -> int:
     ev = "; ".join(f"{k} at {', '.join(f'{t:.6g}' for t in v[:3])} s" for k, v in res.t_events.items())
     print(f"{desc}: {res.message}{' (' + ev + ')' if ev else ''} {len(res.t)} rows{where} "
           f"({res.n_steps} steps, {res.n_rhs} rhs evaluations, {res.method})")
+    if hybrid:
+        n_sec = 0 if res.t_sections is None else len(res.t_sections)
+        print(f"modes {', '.join(f'{k}: {m}' for k, m in enumerate(res.segments))}; "
+              f"{len(res.transitions)} transitions, {n_sec} section crossings")
     if plot is not None:
         from bondleg import plots
 
@@ -134,3 +155,10 @@ def run(args) -> int:
         print(f"bondleg simulate: error: the integration failed: {res.message}", file=sys.stderr)
         return 1
     return 0
+
+
+def _hybrid_hint(spec) -> str:
+    from bondgraph.model import Hybrid
+
+    names = [n for n, ph in spec.phases.items() if isinstance(ph, Hybrid)]
+    return f"; its hybrid phases: {', '.join(names)}" if names else ""
