@@ -18,7 +18,6 @@ import math
 import sympy as sp
 
 from bondgraph.model import Guard, Hybrid, LinearReset, Mode
-
 from tests.codegen.systems import make_system
 
 

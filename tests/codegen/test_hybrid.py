@@ -17,10 +17,9 @@ from bondgraph.model import Guard, Hybrid, LinearReset, Mode
 from codegen import _abi, compile_model
 from codegen.hybrid import compile_hybrid
 from codegen.status import Status
-from tests.reference import slip_reference as ref
-
 from tests.codegen import hybrid_models as H
 from tests.codegen import systems as S
+from tests.reference import slip_reference as ref
 
 
 @pytest.fixture(scope="module")
@@ -51,8 +50,9 @@ def ball():
 def test_bouncer_against_closed_form(bouncer):
     """Apex heights, contact times and restitution of the Kelvin-Voigt contact.
 
-    Measured at rtol 1e-10, atol 1e-12: apex heights to 3e-11 m, contact times to 2e-12 s,
-    restitution to 4e-11; asserted at 1e-8.
+    Measured at rtol 1e-10, atol 1e-12: apex heights to 5.9e-11 m, contact times to 3.5e-13 s,
+    exit speeds to 2.9e-10 m/s (restitution 0.74), release heights to 5.9e-13 m; asserted at
+    1e-8 (1e-10 for the release height).
     """
     cm, hy = bouncer
     m, g, k, c = 1.0, 9.81, 1.0e4, 20.0
@@ -155,7 +155,8 @@ def test_bouncer_modes_equal_mode_by_mode(bouncer):
 def test_slip_apex_states_against_scipy(slip):
     """Five apex states against the independent solve_ivp runner (DOP853, 1e-12).
 
-    Measured at rtol 1e-12, atol 1e-12: 1.6e-11 m in height, 2e-11 m/s in speed, 4e-11 m in x.
+    Measured at rtol 1e-12, atol 1e-12: 4.7e-13 m in height, 8.6e-12 m/s in speed, 3.1e-12 m
+    in x, 1.2e-12 s in the apex times; asserted at 1e-8.
     """
     cm, hy = slip
     p = cm.params(alpha=1.19, k=20000.0)
@@ -174,8 +175,8 @@ def test_slip_apex_states_against_scipy(slip):
 def test_slip_energy_over_100_strides(slip):
     """The energy at each of 100 apexes stays at its initial value to the tolerance.
 
-    Measured: max |E - E0| / E0 = 1.6e-10 at rtol 1e-10, atol 1e-12 (drifting linearly with the
-    strides, 2e-12 per stride); asserted at 1e-8.
+    Measured at rtol 1e-10, atol 1e-12: max |E - E0| / E0 = 2.3e-9 after 100 strides (1.1e-10
+    after 10: the error of each stride adds up); asserted at 100 rtol = 1e-8.
     """
     cm, hy = slip
     p = cm.params(alpha=1.18)
@@ -303,7 +304,7 @@ def rod():
 def test_rod_impact_against_closed_form(rod):
     """The end of a falling, spinning rod strikes and sticks: velocities after the impact.
 
-    Measured: 2e-16 against the angular-momentum closed form; asserted at 1e-12.
+    Measured: 8.9e-16 against the angular-momentum closed form; asserted at 1e-12.
     """
     cm, hy = rod
     x0 = [0.0, 1.0, 0.5, 0.3, -1.0, 0.8]
@@ -320,7 +321,8 @@ def test_rod_impact_against_closed_form(rod):
     end_v = (vxp + 0.5 * math.sin(th) * wp, vyp - 0.5 * math.cos(th) * wp)
     assert np.allclose(end_v, 0.0, atol=1e-12)
     # kinetic energy is lost, never gained
-    ke = lambda v: 0.5 * 2.0 * (v[0] ** 2 + v[1] ** 2) + 0.5 * (2.0 / 12) * v[2] ** 2
+    def ke(v):
+        return 0.5 * 2.0 * (v[0] ** 2 + v[1] ** 2) + 0.5 * (2.0 / 12) * v[2] ** 2
     assert ke(tr.x_after[3:]) < ke(tr.x_before[3:])
 
 
