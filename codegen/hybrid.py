@@ -57,21 +57,20 @@ def compile_hybrid(model, hybrid, system=None):
                  events=model.event_names, outputs=model.output_names)
     from . import _reset_gen as G
 
-    mod = None
-    key = None
+    mod = key = body = None
     if G.has_resets(hybrid):
         key = G.reset_key(model.key, hybrid)
         got = cache.load_existing(key)
         if got is not None:
-            mod = got[0]
+            mod, body = got
         else:
             if system is None:
                 raise CodegenError(
                     f"hybrid phase {hybrid.name!r}: its reset kernel is not in the cache; pass "
                     "the model's derived system to compile_hybrid(model, hybrid, system)")
-            mod, _hit, _body = cache.load_module(key, lambda: G.generate_reset_module(
+            mod, _hit, body = cache.load_module(key, lambda: G.generate_reset_module(
                 system, hybrid, key))
-    return CompiledHybrid(model, hybrid, mod, key, G.reset_work(hybrid))
+    return CompiledHybrid(model, hybrid, mod, key, G.reset_work(hybrid), body)
 
 
 def load_hybrid(model, hybrid):
@@ -94,8 +93,9 @@ class CompiledHybrid:
         The default section event.
     """
 
-    def __init__(self, model, hybrid, reset_module, reset_key, reset_work):
+    def __init__(self, model, hybrid, reset_module, reset_key, reset_work, reset_source=None):
         self.model = model
+        self._reset_source = reset_source
         self.hybrid = hybrid
         self._reset_mod = reset_module
         self.reset_key = reset_key
@@ -114,7 +114,7 @@ class CompiledHybrid:
                 f"{list(self.mode_names)}, transitions={list(self.transition_names)})")
 
     def __reduce__(self):
-        return (_restore, (self.model, self.hybrid))
+        return (_restore, (self.model, self.hybrid, self.reset_key, self._reset_source))
 
     # ------------------------------------------------------------------ tables
     def _reset_address(self) -> int:
@@ -384,5 +384,8 @@ class _Decoder:
                 "t_sections": r["slog"][:k, 0].copy(), "x_sections": r["slog"][:k, 1:].copy()}
 
 
-def _restore(model, hybrid):
+def _restore(model, hybrid, key, source):
+    """A pickled CompiledHybrid in another process: its reset module from its source."""
+    if key is not None and source is not None:
+        cache.load_source(key, source)
     return compile_hybrid(model, hybrid)

@@ -351,3 +351,23 @@ def test_singular_impact_matrix_is_a_status(ball):
     r = hy.simulate([1.0, 0.0], np.linspace(0, 1, 11))
     assert r.status == Status.SINGULAR_IMPACT
     assert "transition 'a->b'" in r.message
+
+
+def test_compiled_hybrid_pickles_to_a_fresh_process(slip, tmp_path):
+    """A worker process restores it from its sources (no sympy, no system): the same bits."""
+    import json
+    import pickle
+    import subprocess
+    import sys
+
+    cm, hy = slip
+    blob = tmp_path / "hy.pkl"
+    blob.write_bytes(pickle.dumps(hy))
+    here = hy.strides([0.0, 1.0, 5.0, 0.0], cm.params(alpha=1.18), n=2)
+    code = ("import json, pickle, sys; hy = pickle.load(open(sys.argv[1], 'rb')); "
+            "r = hy.strides([0.0, 1.0, 5.0, 0.0], hy.model.params(alpha=1.18), n=2); "
+            "print(json.dumps(r.x[0].tolist())); print('sympy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code, str(blob)], capture_output=True, text=True,
+                         check=True).stdout.split("\n")
+    assert json.loads(out[0]) == here.x[0].tolist()
+    assert out[1] == "False"
