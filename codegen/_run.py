@@ -19,7 +19,8 @@ from . import integrators
 from .results import TransitionRecord, _message
 from .status import Status
 
-__all__ = ["Tables", "plain_tables", "execute", "event_dicts", "transitions", "status_message"]
+__all__ = ["Tables", "plain_tables", "build_args", "execute", "event_dicts", "transitions",
+           "status_message", "PreparedRun"]
 
 _READY = integrators.READY
 
@@ -62,15 +63,12 @@ def plain_tables(term, dirs, act, n_p: int) -> Tables:
                   mode_p=np.full((1, n_p), np.nan), trans=np.zeros((0, A.N_TRANS), dtype=np.int64))
 
 
-def execute(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_first, tables,
-            *, want_y, n_outputs, dense=True, section=-1, strides=0, max_events=10_000,
-            max_transitions=1000, max_sections=1000, zeno_dt=0.0, max_zeno=10, batch=False):
-    """Run the driver once (``x0``, ``p`` 1-d) or as a batch (2-d, ``batch=True``).
+def build_args(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_first, tables,
+               *, want_y, n_outputs, dense=True, section=-1, strides=0, max_events=10_000,
+               max_transitions=1000, max_sections=1000, zeno_dt=0.0, max_zeno=10, batch=False):
+    """The driver's arguments by name (:data:`codegen._abi.INTEGRATE_ARGS`), outputs allocated.
 
-    Returns
-    -------
-    dict
-        The argument arrays by their :data:`codegen._abi.INTEGRATE_ARGS` names, filled.
+    ``x0`` and ``p`` are 1-d for one run, 2-d (B rows) with ``batch=True``.
     """
     n = x0.shape[-1]
     n_t = te.shape[0]
@@ -94,11 +92,12 @@ def execute(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_fir
     if tables.reset:
         kern = kern.copy()
         kern[A.K_RESET] = tables.reset
-    nan_pad = batch  # a batch's rows past a failure are NaN, as the callers expect
-    out_x = np.full((*lead, rows, n), np.nan) if nan_pad else np.empty((rows, n))
-    out_y = (np.full((*lead, rows, n_outputs if want_y else 0), np.nan) if nan_pad
-             else np.empty((rows, n_outputs if want_y else 0)))
-    args = dict(
+    ny = n_outputs if want_y else 0
+    if batch:  # a batch's rows past a failure are NaN, as the callers expect
+        out_x, out_y = np.full((*lead, rows, n), np.nan), np.full((*lead, rows, ny), np.nan)
+    else:
+        out_x, out_y = np.empty((rows, n)), np.empty((rows, ny))
+    return dict(
         kern=kern, x0=x0, p=p, t_eval=te, ut=ut, uv=uv, atol=atol, fopt=fopt, iopt=iopt,
         ev_cfg=tables.ev_cfg, modes=tables.modes, mode_p=tables.mode_p, trans=tables.trans,
         out_x=out_x, out_y=out_y, out_m=np.zeros((*lead, rows), dtype=np.int64),
@@ -107,7 +106,15 @@ def execute(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_fir
         slog=np.full((*lead, max(int(max_sections), 1), 1 + n), np.nan),
         info=np.zeros((*lead, A.N_INFO), dtype=np.int64), finfo=np.zeros((*lead, A.N_FINFO)),
         xf=np.empty((*lead, n)))
-    if batch and x0.shape[0] == 1:
+
+
+def execute(*a, batch=False, **kw):
+    """Run the driver once (``x0``, ``p`` 1-d) or as a batch (2-d, ``batch=True``).
+
+    Arguments as :func:`build_args`. Returns the argument arrays by name, filled.
+    """
+    args = build_args(*a, batch=batch, **kw)
+    if batch and args["x0"].shape[0] == 1:
         # one row: the single-run entry on row views (no parallel region to start)
         one = {k: (v[0] if k in A.BATCH_ARGS else v) for k, v in args.items()}
         call = A.integrate_args(**one)
@@ -212,9 +219,10 @@ class PreparedRun:
         Status and counters by the ``I_*`` / ``FI_*`` slots of :mod:`codegen._abi`.
     """
 
-    def __init__(self, model, named: dict):
+    def __init__(self, model, named: dict, hybrid=None):
         self.model = model
         self.named = named
+        self._hybrid = hybrid
         self.args = A.integrate_args(**named)
         self.fn = _READY.get("integrate") or integrators.entry("integrate", self.args)
         self.x0, self.p = named["x0"], named["p"]
@@ -243,4 +251,4 @@ class PreparedRun:
         n = self.named
         r = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in n.items()}
         return self.model._result(self.t_eval, r, r["out_y"].shape[1] > 0,
-                                  r["elog"].shape[0])
+                                  r["elog"].shape[0], hybrid=self._hybrid)

@@ -253,6 +253,32 @@ class CompiledHybrid:
         return cm._result(te, r, bool(outputs), max(int(max_events), 1),
                           hybrid=self._decoder(tables, section, strides))
 
+    def prepare_run(self, t_eval, p=None, u=None, *, strides=0, section=None, dense=True,
+                    outputs=False, rtol=1e-6, atol=1e-9, method="dopri5", max_steps=1_000_000,
+                    max_step=None, first_step=None, max_events=100, max_transitions=100,
+                    zeno_dt=0.0, max_zeno=10):
+        """A :class:`codegen._run.PreparedRun` of this hybrid phase (checks and buffers once).
+
+        ``run.run_into(x0, p)`` then costs the compiled run and a few microseconds;
+        ``dense=False`` skips the output grid (the final state is ``run.named["xf"]``, the
+        section crossings ``run.named["slog"]``).
+        """
+        cm = self.model
+        section = self.section if section is None else section
+        pv = cm._p(p).copy()
+        (te, ut, uv, _t, _d, _a, rtol, atol, m, max_steps, h_max,
+         h_first) = self._common(t_eval, u, rtol, atol, method, max_steps, max_step, first_step)
+        strides = _strides(strides, section)
+        tables = self.tables(section)
+        want_y = bool(outputs) and cm.n_outputs > 0 and dense
+        named = _run.build_args(
+            cm._kern_for(want_y, True).copy(), np.zeros(cm.n_states), pv, te.copy(), ut, uv,
+            atol, rtol, m, max_steps, h_max, h_first, tables, want_y=want_y,
+            n_outputs=cm.n_outputs, dense=dense, section=self._section_index(section),
+            strides=strides, max_events=max_events, max_transitions=max_transitions,
+            max_sections=max(strides, 1), zeno_dt=zeno_dt, max_zeno=max_zeno)
+        return _run.PreparedRun(cm, named, hybrid=self._decoder(tables, section, strides))
+
     def strides(self, X0, P=None, *, n=1, section=None, t_max=None, u=None, rtol=1e-6,
                 atol=1e-9, method="dopri5", max_steps=1_000_000, max_step=None,
                 first_step=None, max_events=16, zeno_dt=0.0, max_zeno=10) -> StridesResult:

@@ -29,6 +29,7 @@ import numpy as np
 
 from . import _abi, _run, cache, integrators
 from . import status as _status
+from ._checks import METHODS, ArgumentChecks, _writeable
 from ._spec import dependency_order
 from .errors import CodegenError
 from .results import BatchResult, SimulationResult, _message
@@ -45,22 +46,11 @@ MESSAGES = _status.MESSAGES
 #: the integration method: retrying with another method meets it again).
 STATUS_SINGULAR_CONFIGURATION = Status.SINGULAR_CONFIGURATION
 
-#: Method name -> integer code of the compiled integrator.
-METHODS = {"dopri5": 0, "rk45": 0, "RK45": 0, "rosenbrock23": 1, "ros23": 1, "radau5": 2,
-           "radau": 2, "Radau": 2, "stiff": 2}
-
 _READY = integrators.READY  # entry point name -> compiled dispatcher (this process)
 
-_EPS = float(np.finfo(float).eps)
 
 
-def _writeable(a: np.ndarray) -> np.ndarray:
-    """`a`, copied if it is read-only: numba types a read-only array differently, so one
-    would compile the integrators again (about 40 s) for the same call."""
-    return a if a.flags.writeable else a.copy()
-
-
-class CompiledModel:
+class CompiledModel(ArgumentChecks):
     """A derived system compiled to numba kernels and integrators.
 
     Built by :func:`compile_model`; pickles by its generated source, so it can
@@ -223,155 +213,6 @@ class CompiledModel:
                 f"{'them' if len(missing) > 1 else 'it'}: model.params({missing[0]}=...)")
         return np.array(values, dtype=np.float64)
 
-    # -- argument checks -------------------------------------------------------
-    def _vec(self, v, n, what, names):
-        a = _writeable(np.ascontiguousarray(v, dtype=np.float64))
-        if a.ndim != 1 or a.shape[0] != n:
-            got = f"{a.shape[0]} entries" if a.ndim == 1 else f"shape {a.shape}"
-            raise CodegenError(
-                f"`{what}` has {got}; the model has {n} {what_plural(what)} "
-                f"({', '.join(names)})")
-        return a
-
-    def _p(self, p):
-        if p is None:
-            return self.default_params()
-        if isinstance(p, dict):
-            return self.params(**p)
-        a = self._vec(p, self.n_params, "p", self.param_names)
-        if self.n_params == 0:
-            a = np.zeros(1)
-        return a
-
-    def _u_table(self, u, t0=0.0):
-        """``u`` as (times, values): None (zeros), a vector (constant), or a (times, values) pair."""
-        nu = self.n_inputs
-        if u is None:
-            if self._u_none is None:  # shared between calls (read only by the integrators)
-                self._u_none = (np.zeros(1), np.zeros((1, nu)))
-            return self._u_none
-        if isinstance(u, tuple) and len(u) == 2:
-            ut = _writeable(np.ascontiguousarray(u[0], dtype=np.float64))
-            uv = _writeable(np.ascontiguousarray(u[1], dtype=np.float64))
-            if uv.ndim == 1 and nu == 1:
-                uv = uv[:, None].copy()
-            if ut.ndim != 1 or ut.shape[0] < 1:
-                raise CodegenError("`u` times must be a non-empty 1-d array")
-            if uv.shape != (ut.shape[0], nu):
-                raise CodegenError(
-                    f"`u` values have shape {uv.shape}; expected ({ut.shape[0]}, {nu}) for "
-                    f"{ut.shape[0]} times and the inputs ({', '.join(self.input_names)})")
-            if np.any(np.diff(ut) < 0):
-                raise CodegenError("`u` times must be non-decreasing")
-            if not (np.all(np.isfinite(ut)) and np.all(np.isfinite(uv))):
-                raise CodegenError("`u` table contains non-finite values")
-            return ut, uv
-        if isinstance(u, dict):
-            unknown = [k for k in u if k not in self.input_names]
-            if unknown:
-                raise CodegenError(
-                    f"unknown input {', '.join(f'`{k}`' for k in unknown)}; inputs: "
-                    f"{', '.join(self.input_names) or '(none)'}")
-            row = np.array([float(u.get(k, 0.0)) for k in self.input_names])
-            return np.zeros(1), row[None, :].copy()
-        row = self._vec(u, nu, "u", self.input_names)
-        return np.zeros(1), row[None, :].copy()
-
-    def _events(self, events):
-        if events is None or events is False:
-            # the compile-time settings, all on or all off: read-only arrays made once
-            got = self._event_defaults.get(events is None)
-            if got is not None:
-                return got
-        ne = len(self._all_events)
-        term = np.array(self.spec["event_terminal"], dtype=np.int64).reshape(ne)
-        dirs = np.array(self.spec["event_direction"], dtype=np.int64).reshape(ne)
-        act = np.ones(ne, dtype=np.int64)
-        if events is False:
-            act[:] = 0
-        elif events:
-            if not isinstance(events, dict):
-                raise CodegenError(
-                    "`events` must be a dict {name: {'terminal': bool, 'direction': -1|0|1, "
-                    "'active': bool}}, or False to switch all events off")
-            act[:] = 0
-            for name, opts in events.items():
-                if name not in self._all_events:
-                    raise CodegenError(
-                        f"unknown event `{name}`; events compiled into {self.name!r}: "
-                        f"{', '.join(self.event_names) or '(none)'}; events are given at "
-                        "compile time: compile_model(system, events={...})")
-                k = self._all_events.index(name)
-                opts = {} if opts is True or opts is None else dict(opts)
-                bad = set(opts) - {"terminal", "direction", "active"}
-                if bad:
-                    raise CodegenError(
-                        f"event `{name}`: unknown option(s) {sorted(bad)}; use terminal, "
-                        "direction, active")
-                if "terminal" in opts:
-                    term[k] = int(bool(opts["terminal"]))
-                if "direction" in opts:
-                    if opts["direction"] not in (-1, 0, 1):
-                        raise CodegenError(
-                            f"event `{name}`: `direction` is {opts['direction']!r}; use -1, 0, +1")
-                    dirs[k] = int(opts["direction"])
-                act[k] = int(bool(opts.get("active", True)))
-        named = set(events) if isinstance(events, dict) else set()
-        for k in self._singular:  # a closed chain's singularity is watched unless named off
-            if self._all_events[k] not in named:
-                act[k] = 1
-                term[k] = 1
-        out = (np.ascontiguousarray(term), np.ascontiguousarray(dirs), np.ascontiguousarray(act))
-        if events is None or events is False:
-            # shared between calls: the integrators only read them (and must get writeable
-            # arrays: numba types a read-only array differently, which would compile again)
-            self._event_defaults[events is None] = out
-            if events is False and not out[2].any():  # nothing to watch: no events kernel
-                self._no_events = out[2]
-        return out
-
-    def _t_eval(self, t_eval):
-        te = _writeable(np.ascontiguousarray(t_eval, dtype=np.float64))
-        if te.ndim != 1 or te.shape[0] < 1:
-            raise CodegenError("`t_eval` must be a non-empty 1-dimensional array")
-        # fast path: finite ends and positive differences imply every entry is finite
-        if (te.shape[0] > 1 and math.isfinite(te[0]) and math.isfinite(te[-1])
-                and np.diff(te).min() > 0):
-            return te
-        if not np.all(np.isfinite(te)):
-            raise CodegenError("`t_eval` contains non-finite values")
-        if te.shape[0] > 1 and np.any(np.diff(te) <= 0):
-            i = int(np.argmax(np.diff(te) <= 0))
-            raise CodegenError(
-                f"`t_eval` must be strictly increasing; t_eval[{i}] = {te[i]} >= "
-                f"t_eval[{i + 1}] = {te[i + 1]}")
-        return te
-
-    def _tols(self, rtol, atol):
-        rtol = float(rtol)
-        if not (rtol > 0 and math.isfinite(rtol)):
-            raise CodegenError(f"`rtol` must be positive; got {rtol}")
-        if rtol < 100 * _EPS:
-            warnings.warn(f"`rtol` = {rtol} is below 100 eps; using 100 eps", stacklevel=3)
-            rtol = 100 * _EPS
-        if isinstance(atol, float) and atol >= 0:
-            return rtol, np.full(self.n_states, atol)
-        a = np.asarray(atol, dtype=np.float64)
-        if a.ndim == 0:
-            a = np.full(self.n_states, float(a))
-        a = self._vec(a, self.n_states, "atol", self.state_names)
-        if np.any(a < 0):
-            raise CodegenError("`atol` must be non-negative")
-        return rtol, a
-
-    def _method(self, method):
-        m = METHODS.get(method) if isinstance(method, str) else None
-        if m is None:
-            raise CodegenError(
-                f"unknown `method` {method!r}; use 'dopri5' (explicit, non-stiff), 'radau5' "
-                "(implicit, order 5, stiff) or 'rosenbrock23' (implicit, order 2, stiff)")
-        return m
-
     # -- kernels ---------------------------------------------------------------
     def rhs(self, t, x, p=None, u=None) -> np.ndarray:
         """``xdot`` at ``(t, x)``; ``x`` shape (n_states,) or (k, n_states).
@@ -488,7 +329,8 @@ class CompiledModel:
         r = _run.execute(self._kern_for(want_y, act is not self._no_events and bool(act.any())),
                          x0, pv, te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
                          self._tables(term, dirs, act, pv.shape[0]), want_y=want_y,
-                         n_outputs=self.n_outputs, max_events=max_events)
+                         n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
+                         max_sections=1)
         return self._result(te, r, bool(outputs), max_events)
 
     def _tables(self, term, dirs, act, n_p):
@@ -602,7 +444,8 @@ class CompiledModel:
         r = _run.execute(self._kern_for(want_y, act is not self._no_events and bool(act.any())),
                          X0, P, te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
                          self._tables(term, dirs, act, P.shape[1]), want_y=want_y,
-                         n_outputs=self.n_outputs, max_events=max_events, batch=True)
+                         n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
+                         max_sections=1, batch=True)
         return self._batch_result(te, r, bool(outputs), max_events)
 
     def _batch_result(self, te, r, outputs, max_events, hybrid=None):
@@ -644,23 +487,12 @@ class CompiledModel:
          h_first) = self._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
                                   first_step)
         want_y = bool(outputs) and self.n_outputs > 0
-        n, n_t = self.n_states, te.shape[0]
-        tables = self._tables(term, dirs, act, pv.shape[0])
-        fopt = np.array([rtol, h_max, h_first, 0.0])
-        iopt = np.zeros(_abi.N_IOPT, dtype=np.int64)
-        iopt[_abi.O_METHOD], iopt[_abi.O_MAX_STEPS] = m, max_steps
-        iopt[_abi.O_WANT_Y], iopt[_abi.O_DENSE], iopt[_abi.O_SECTION] = int(want_y), 1, -1
-        iopt[_abi.O_MAX_ZENO] = 10
-        named = dict(
-            kern=self._kern_for(want_y, act is not self._no_events and bool(act.any())).copy(),
-            x0=np.zeros(n), p=pv, t_eval=te.copy(), ut=ut, uv=uv, atol=atol, fopt=fopt,
-            iopt=iopt, ev_cfg=tables.ev_cfg, modes=tables.modes, mode_p=tables.mode_p,
-            trans=tables.trans, out_x=np.zeros((n_t, n)),
-            out_y=np.zeros((n_t, self.n_outputs if want_y else 0)),
-            out_m=np.zeros(n_t, dtype=np.int64), elog=np.zeros((max(int(max_events), 1), 2 + n)),
-            tlog=np.zeros((1, 2 + 2 * n)), slog=np.zeros((1, 1 + n)),
-            info=np.zeros(_abi.N_INFO, dtype=np.int64), finfo=np.zeros(_abi.N_FINFO),
-            xf=np.zeros(n))
+        named = _run.build_args(
+            self._kern_for(want_y, act is not self._no_events and bool(act.any())).copy(),
+            np.zeros(self.n_states), pv, te.copy(), ut, uv, atol, rtol, m, max_steps, h_max,
+            h_first, self._tables(term, dirs, act, pv.shape[0]), want_y=want_y,
+            n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
+            max_sections=1)
         return _run.PreparedRun(self, named)
 
     def _batch_rows(self, x0, p):
@@ -725,6 +557,22 @@ class CompiledModel:
                               max_step=max_step, first_step=first_step, max_events=16,
                               zeno_dt=zeno_dt, max_zeno=max_zeno)
 
+    def kernel_addresses(self) -> dict:
+        """The C function addresses of the model's kernels (compiled on first use).
+
+        Returns
+        -------
+        dict
+            ``{"rhs", "outputs", "events"} -> int``, each a C function
+            ``int f(double t, const double *x, const double *u, const double *p, double *out)``
+            returning 0, or 1 + i when the mass-matrix pivot of state i is singular;
+            ``"kern"``: the int64 array the integrators take (:mod:`codegen._abi`).
+            Valid while this process runs (see docs/calling.md).
+        """
+        k = self._kern_for(True, True)
+        return {"rhs": int(k[_abi.K_RHS]), "outputs": int(k[_abi.K_OUTPUTS]),
+                "events": int(k[_abi.K_EVENTS]), "kern": k.copy()}
+
     # -- C ABI -----------------------------------------------------------------
     @property
     def c_rhs(self):
@@ -746,11 +594,6 @@ class CompiledModel:
         """numba cfunc ``int rhs_u(double t, const double *x, const double *u,
         const double *p, double *xdot)``, returning 0 or 1 + the singular state's index."""
         return self._cfunc("rhs_c")
-
-
-def what_plural(what):
-    return {"x0": "states", "x": "states", "atol": "states", "p": "parameters",
-            "u": "inputs"}.get(what, "entries")
 
 
 def _restore(key, source):
