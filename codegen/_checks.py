@@ -150,8 +150,13 @@ class ArgumentChecks:
         if te.ndim != 1 or te.shape[0] < 1:
             raise CodegenError("`t_eval` must be a non-empty 1-dimensional array")
         # fast path: finite ends and positive differences imply every entry is finite
-        if (te.shape[0] > 1 and math.isfinite(te[0]) and math.isfinite(te[-1])
-                and np.diff(te).min() > 0):
+        n = te.shape[0]
+        if n == 2:
+            a, b = float(te[0]), float(te[1])
+            if math.isfinite(a) and math.isfinite(b) and b > a:
+                return te
+        elif (n > 2 and math.isfinite(te[0]) and math.isfinite(te[-1])
+                and (te[1:] > te[:-1]).all()):
             return te
         if not np.all(np.isfinite(te)):
             raise CodegenError("`t_eval` contains non-finite values")

@@ -65,21 +65,34 @@ def plain_tables(term, dirs, act, n_p: int) -> Tables:
 
 def build_args(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_first, tables,
                *, want_y, n_outputs, dense=True, section=-1, strides=0, max_events=10_000,
-               max_transitions=1000, max_sections=1000, zeno_dt=0.0, max_zeno=10, batch=False):
+               max_transitions=1000, max_sections=1000, zeno_dt=0.0, max_zeno=10, batch=False,
+               scratch=None):
     """The driver's arguments by name (:data:`codegen._abi.INTEGRATE_ARGS`), outputs allocated.
 
-    ``x0`` and ``p`` are 1-d for one run, 2-d (B rows) with ``batch=True``.
+    ``x0`` and ``p`` are 1-d for one run, 2-d (B rows) with ``batch=True``. ``scratch``
+    (a dict, one per thread) keeps the event log, options and counters of one-run calls
+    between calls: their results are copied out, and a fresh 10,000-row log per call costs
+    more than a short run (a large allocation is a fresh mapping of pages).
     """
     n = x0.shape[-1]
     n_t = te.shape[0]
     lead = (x0.shape[0],) if batch else ()
     rows = n_t if dense else 1
-    fopt = np.empty(A.N_FOPT)
+    if scratch is not None and not batch:
+        fopt = scratch.get("fopt")
+        if fopt is None:
+            fopt = scratch["fopt"] = np.empty(A.N_FOPT)
+            scratch["iopt"] = np.empty(A.N_IOPT, dtype=np.int64)
+            scratch["info"] = np.zeros(A.N_INFO, dtype=np.int64)
+            scratch["finfo"] = np.zeros(A.N_FINFO)
+        iopt = scratch["iopt"]
+    else:
+        fopt = np.empty(A.N_FOPT)
+        iopt = np.empty(A.N_IOPT, dtype=np.int64)
     fopt[A.F_RTOL] = rtol
     fopt[A.F_H_MAX] = h_max
     fopt[A.F_H_FIRST] = h_first
     fopt[A.F_ZENO_DT] = zeno_dt
-    iopt = np.empty(A.N_IOPT, dtype=np.int64)
     iopt[A.O_METHOD] = method
     iopt[A.O_MAX_STEPS] = max_steps
     iopt[A.O_WANT_Y] = int(want_y)
@@ -97,15 +110,34 @@ def build_args(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_
         out_x, out_y = np.full((*lead, rows, n), np.nan), np.full((*lead, rows, ny), np.nan)
     else:
         out_x, out_y = np.empty((rows, n)), np.empty((rows, ny))
+    ne, nt, ns = max(int(max_events), 1), max(int(max_transitions), 1), max(int(max_sections), 1)
+    if scratch is not None and not batch:
+        elog, tlog, slog = (_buffer(scratch, "elog", (ne, 2 + n)),
+                            _buffer(scratch, "tlog", (nt, 2 + 2 * n)),
+                            _buffer(scratch, "slog", (ns, 1 + n)))
+        slog.fill(np.nan)
+        info, finfo, xf = scratch["info"], scratch["finfo"], _buffer(scratch, "xf", (n,))
+        out_m = _buffer(scratch, "out_m", (rows,), np.int64)
+    else:
+        elog = np.empty((*lead, ne, 2 + n))
+        tlog = np.empty((*lead, nt, 2 + 2 * n))
+        slog = np.full((*lead, ns, 1 + n), np.nan)
+        info, finfo = np.zeros((*lead, A.N_INFO), dtype=np.int64), np.zeros((*lead, A.N_FINFO))
+        xf = np.empty((*lead, n))
+        out_m = np.zeros((*lead, rows), dtype=np.int64)
     return dict(
         kern=kern, x0=x0, p=p, t_eval=te, ut=ut, uv=uv, atol=atol, fopt=fopt, iopt=iopt,
         ev_cfg=tables.ev_cfg, modes=tables.modes, mode_p=tables.mode_p, trans=tables.trans,
-        out_x=out_x, out_y=out_y, out_m=np.zeros((*lead, rows), dtype=np.int64),
-        elog=np.empty((*lead, max(int(max_events), 1), 2 + n)),
-        tlog=np.empty((*lead, max(int(max_transitions), 1), 2 + 2 * n)),
-        slog=np.full((*lead, max(int(max_sections), 1), 1 + n), np.nan),
-        info=np.zeros((*lead, A.N_INFO), dtype=np.int64), finfo=np.zeros((*lead, A.N_FINFO)),
-        xf=np.empty((*lead, n)))
+        out_x=out_x, out_y=out_y, out_m=out_m, elog=elog, tlog=tlog, slog=slog, info=info,
+        finfo=finfo, xf=xf)
+
+
+def _buffer(scratch, name, shape, dtype=np.float64):
+    """A buffer of `scratch` with this shape (made again when the shape changes)."""
+    b = scratch.get(name)
+    if b is None or b.shape != shape:
+        b = scratch[name] = np.empty(shape, dtype=dtype)
+    return b
 
 
 def execute(*a, batch=False, **kw):
@@ -121,7 +153,7 @@ def execute(*a, batch=False, **kw):
         (_READY.get("integrate") or integrators.entry("integrate", call))(*call)
         return args
     name = "integrate_batch" if batch else "integrate"
-    call = A.integrate_args(**args)
+    call = tuple(args.values())  # build_args makes them in INTEGRATE_ARGS order
     (_READY.get(name) or integrators.entry(name, call))(*call)
     return args
 

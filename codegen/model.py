@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import re
+import threading
 import warnings
 from pathlib import Path
 
@@ -104,6 +105,7 @@ class CompiledModel(ArgumentChecks):
         self._event_defaults = {}  # events None (True) / False -> (terminal, direction, active)
         self._u_none = None  # the input table of u = None
         self._plain = {}  # the one-mode tables of the default event settings
+        self._checked = {}  # the checked options of repeated calls (see _prepare)
         self._no_events = None  # the `active` array of events=False
         # C addresses of the kernels by codegen._abi's K_* slots (0: not compiled yet)
         self._kern = np.zeros(_abi.N_KERN, dtype=np.int64)
@@ -272,6 +274,14 @@ class CompiledModel(ArgumentChecks):
     # -- simulation ------------------------------------------------------------
     def _prepare(self, t_eval, u, events, rtol, atol, method, max_steps, max_step, first_step):
         te = self._t_eval(t_eval)
+        key = None
+        if u is None and (events is None or events is False) and type(rtol) is float \
+                and type(atol) is float and type(method) is str:
+            # the options of a repeated call, checked once (they are plain values: hashable)
+            key = (events is None, rtol, atol, method, max_steps, max_step, first_step)
+            hit = self._checked.get(key)
+            if hit is not None:
+                return (te, *hit)
         ut, uv = self._u_table(u)
         term, dirs, act = self._events(events)
         rtol, atol = self._tols(rtol, atol)
@@ -283,7 +293,12 @@ class CompiledModel(ArgumentChecks):
         if not h_max > 0:
             raise CodegenError(f"`max_step` must be positive; got {max_step}")
         h_first = 0.0 if first_step is None else float(first_step)
-        return te, ut, uv, term, dirs, act, rtol, atol, m, max_steps, h_max, h_first
+        rest = (ut, uv, term, dirs, act, rtol, atol, m, max_steps, h_max, h_first)
+        if key is not None:
+            if len(self._checked) > 64:
+                self._checked.clear()
+            self._checked[key] = rest  # the integrators only read these arrays
+        return (te, *rest)
 
     def simulate(self, x0, t_eval, p=None, u=None, *, events=None, outputs=False, rtol=1e-6,
                  atol=1e-9, method="dopri5", max_steps=1_000_000, max_step=None,
@@ -326,12 +341,40 @@ class CompiledModel(ArgumentChecks):
                                   first_step)
         want_y = bool(outputs) and self.n_outputs > 0
         max_events = max(int(max_events), 1)
-        r = _run.execute(self._kern_for(want_y, act is not self._no_events and bool(act.any())),
-                         x0, pv, te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
-                         self._tables(term, dirs, act, pv.shape[0]), want_y=want_y,
-                         n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
-                         max_sections=1)
-        return self._result(te, r, bool(outputs), max_events)
+        scratch = self._scratch()
+        # the arguments of a repeated call: everything but x0, p, t_eval and the outputs is
+        # the same as last time (the options' arrays, the logs, the counters)
+        key = (id(act), id(atol), m, rtol, max_steps, h_max, h_first, want_y, max_events,
+               id(ut), id(uv), pv.shape[0])
+        tmpl = scratch.get("template")
+        if tmpl is None or tmpl[0] != key or tmpl[1] is not act or tmpl[2] is not atol:
+            named = _run.build_args(
+                self._kern_for(want_y, act is not self._no_events and bool(act.any())), x0, pv,
+                te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
+                self._tables(term, dirs, act, pv.shape[0]), want_y=want_y,
+                n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
+                max_sections=1, scratch=scratch)
+            tmpl = scratch["template"] = (key, act, atol, named)
+        named = dict(tmpl[3])
+        n_t = te.shape[0]
+        named["x0"], named["p"], named["t_eval"] = x0, pv, te
+        named["out_x"] = np.empty((n_t, self.n_states))
+        named["out_y"] = np.empty((n_t, self.n_outputs if want_y else 0))
+        if named["out_m"].shape[0] != n_t:
+            named["out_m"] = scratch["out_m"] = np.empty(n_t, dtype=np.int64)
+        call = tuple(named.values())
+        (_READY.get("integrate") or integrators.entry("integrate", call))(*call)
+        return self._result(te, named, bool(outputs), max_events)
+
+    def _scratch(self) -> dict:
+        """This thread's reusable buffers of one-run calls (see codegen._run.build_args)."""
+        local = self.__dict__.get("_local")
+        if local is None:
+            local = self.__dict__["_local"] = threading.local()
+        d = getattr(local, "d", None)
+        if d is None:
+            d = local.d = {}
+        return d
 
     def _tables(self, term, dirs, act, n_p):
         """The one-mode tables of a plain run (kept for the default event settings)."""
@@ -372,20 +415,22 @@ class CompiledModel(ArgumentChecks):
     def _last_event(self, elog, nev, max_events):
         return None if nev < 1 or nev > max_events else int(elog[nev - 1, 1])
 
-    def _decode(self, info, finfo, elog, max_events, hybrid=None, warn=True):
+    def _decode(self, info, finfo, elog, max_events, hybrid=None, warn=True, iv=None):
         """``(status, message, t_events, x_events)`` of one run's info and event log."""
-        status, detail = int(info[_abi.I_STATUS]), int(info[_abi.I_DETAIL])
-        nev = int(info[_abi.I_NEVENTS])
+        if iv is None:
+            iv = info.tolist()
+        status, detail, nev = iv[_abi.I_STATUS], iv[_abi.I_DETAIL], iv[_abi.I_NEVENTS]
         t_reached = float(finfo[_abi.FI_T])
         if warn and nev > max_events:
             warnings.warn(f"{nev} events occurred; only the first {max_events} are "
                           "recorded (raise `max_events`)", stacklevel=4)
         td, xd = _run.event_dicts(self.event_names, self._all_events, self._singular, elog, nev,
                                   max_events, self.n_states)
-        stop = self._singular_stop(status, self._last_event(elog, nev, max_events), t_reached,
-                                   detail)
-        if stop is not None:
-            return int(stop[0]), stop[1], td, xd
+        if status != 0:
+            stop = self._singular_stop(status, self._last_event(elog, nev, max_events),
+                                       t_reached, detail)
+            if stop is not None:
+                return int(stop[0]), stop[1], td, xd
         if hybrid is not None:
             message = hybrid.message(info, t_reached)
         else:
@@ -394,8 +439,10 @@ class CompiledModel(ArgumentChecks):
 
     def _result(self, te, r, outputs, max_events, hybrid=None):
         info, finfo = r["info"], r["finfo"]
-        status, message, td, xd = self._decode(info, finfo, r["elog"], max_events, hybrid=hybrid)
-        nout = int(info[_abi.I_NOUT])
+        iv = info.tolist()
+        status, message, td, xd = self._decode(info, finfo, r["elog"], max_events,
+                                               hybrid=hybrid, iv=iv)
+        nout = iv[_abi.I_NOUT]
         out_x, out_y = r["out_x"], r["out_y"] if outputs else None
         # out_x and out_y are this call's own buffers: keep them whole when they are full
         full = nout == out_x.shape[0]
@@ -403,16 +450,13 @@ class CompiledModel(ArgumentChecks):
         if hybrid is not None:
             extra = hybrid.run_fields(r)
         return SimulationResult(
-            t=te[:nout].copy(), x=out_x if full else out_x[:nout].copy(),
-            y=None if out_y is None else (out_y if full else out_y[:nout].copy()), status=status,
-            message=message, t_events=td, x_events=xd, n_rhs=int(info[_abi.I_NRHS]),
-            n_steps=int(info[_abi.I_NSTEPS]), n_rejected=int(info[_abi.I_NREJECT]),
-            n_jac=int(info[_abi.I_NJAC]), t_reached=float(finfo[_abi.FI_T]),
-            state_names=self.state_names,
-            output_names=self.output_names if out_y is not None else (),
-            status_detail=int(info[_abi.I_DETAIL]),
-            mode=r["out_m"][:nout].copy(), x_final=r["xf"].copy(),
-            final_mode=int(info[_abi.I_MODE]), **extra)
+            te[:nout].copy(), out_x if full else out_x[:nout].copy(),
+            None if out_y is None else (out_y if full else out_y[:nout].copy()), status,
+            message, td, xd, iv[_abi.I_NRHS], iv[_abi.I_NSTEPS], iv[_abi.I_NREJECT],
+            iv[_abi.I_NJAC], float(finfo[_abi.FI_T]), self.state_names,
+            self.output_names if out_y is not None else (), iv[_abi.I_DETAIL],
+            r["out_m"][:nout].copy(), x_final=r["xf"].copy(), final_mode=iv[_abi.I_MODE],
+            **extra)
 
     def simulate_batch(self, x0, t_eval, p=None, u=None, *, events=None, outputs=False,
                        rtol=1e-6, atol=1e-9, method="dopri5", max_steps=1_000_000,

@@ -39,7 +39,7 @@ def _message(status, detail, state_names, t_reached):
     return base
 
 
-@dataclass(frozen=True, repr=False)
+@dataclass(slots=True, repr=False)
 class SimulationResult:
     """One simulation.
 

@@ -72,3 +72,12 @@ def test_kernels_from_c_by_address(ball):
     # a zero mass makes M singular: the kernel returns 1 + the state's index
     p0 = ball.params(m=0.0)
     assert rhs(0.0, *(v.ctypes.data_as(D) for v in (x, u, p0, xdot))) == 2
+
+
+def test_build_args_are_in_the_abi_order(ball):
+    """execute() calls the driver with build_args' values in order: it must be the ABI's."""
+    from codegen import _run
+
+    run = ball.prepare_run(np.linspace(0, 1, 3))
+    assert tuple(run.named) == _abi.INTEGRATE_ARGS
+    assert run.args == tuple(run.named.values())
