@@ -9,8 +9,8 @@ from names.
 
 One driver serves every run. A plain run is a hybrid run with one mode and no
 transitions. The arguments of ``integrate`` (``integrate_batch`` takes the
-same with a leading batch axis on ``x0``, ``p`` and every output), in order,
-are :data:`INTEGRATE_ARGS`:
+same with a leading batch axis on ``x0``, ``p`` and every output, then the
+row range ``lo, hi`` it runs), in order, are :data:`INTEGRATE_ARGS`:
 
 =========  ======================  ===========================================================
 name       dtype, shape            meaning

@@ -167,7 +167,7 @@ from codegen._integrators_steps import (
     radau_step,
     rb_step,
 )
-from codegen._jit import call_kernel, call_reset, kernel, leaf_kernel, parallel_kernel, prange
+from codegen._jit import call_kernel, call_reset, kernel, leaf_kernel
 
 
 @leaf_kernel
@@ -628,13 +628,18 @@ def integrate(kern, x0, p, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode
           rres, u, ss, cnt, pw, rbuf)
 
 
-@parallel_kernel
+@kernel
 def integrate_batch(kern, X0, P, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p, trans,
-                    out_x, out_y, out_m, elog, tlog, slog, info, finfo, xf):
-    """integrate() for every row b of X0 and P (and of the outputs), in parallel; one bad run
-    stops only itself."""
-    B = X0.shape[0]
-    for b in prange(B):
+                    out_x, out_y, out_m, elog, tlog, slog, info, finfo, xf, lo, hi):
+    """integrate() for the rows lo..hi-1 of X0 and P (and of the outputs); one bad run stops
+    only itself.
+
+    Compiled without the GIL: the caller runs row ranges on several threads at once
+    (:func:`codegen._run.execute`). A serial loop around the compiled :func:`integrate`
+    compiles in about a second, where numba's parallel loop took as long again as the
+    integrators (measured: 43 s of a 131 s warm-up under load).
+    """
+    for b in range(lo, hi):
         integrate(kern, X0[b], P[b], t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p,
                   trans, out_x[b], out_y[b], out_m[b], elog[b], tlog[b], slog[b], info[b],
                   finfo[b], xf[b])

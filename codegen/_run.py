@@ -10,6 +10,8 @@ named by :func:`codegen._abi.integrate_args`, and returns the raw arrays, which
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -152,10 +154,47 @@ def execute(*a, batch=False, **kw):
         call = A.integrate_args(**one)
         (_READY.get("integrate") or integrators.entry("integrate", call))(*call)
         return args
-    name = "integrate_batch" if batch else "integrate"
     call = tuple(args.values())  # build_args makes them in INTEGRATE_ARGS order
-    (_READY.get(name) or integrators.entry(name, call))(*call)
+    if not batch:
+        (_READY.get("integrate") or integrators.entry("integrate", call))(*call)
+        return args
+    B = args["x0"].shape[0]
+    fn = _READY.get("integrate_batch") or integrators.entry("integrate_batch", (*call, 0, B))
+    threads = min(batch_threads(), B)
+    if threads <= 1:
+        fn(*call, 0, B)
+        return args
+    # row ranges on a pool of threads (the compiled loop releases the GIL); more ranges than
+    # threads, so that runs of unequal cost balance
+    n_chunks = min(B, 8 * threads)
+    edges = np.linspace(0, B, n_chunks + 1).astype(np.int64)
+    futures = [_pool(threads).submit(fn, *call, int(a), int(b))
+               for a, b in zip(edges[:-1], edges[1:]) if b > a]
+    for f in futures:
+        f.result()
     return args
+
+
+_POOL: dict = {}
+
+
+def batch_threads() -> int:
+    """Threads of a batch: ``$BONDLEG_THREADS``, else the CPUs this process may use."""
+    env = os.environ.get("BONDLEG_THREADS", "")
+    if env.strip().isdigit() and int(env) > 0:
+        return int(env)
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except (AttributeError, OSError):
+        return max(os.cpu_count() or 1, 1)
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    pool = _POOL.get(threads)
+    if pool is None:
+        pool = _POOL[threads] = ThreadPoolExecutor(max_workers=threads,
+                                                   thread_name_prefix="bondleg-batch")
+    return pool
 
 
 def event_dicts(event_names, all_events, singular, elog, n_events, max_events, n):

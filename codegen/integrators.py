@@ -13,7 +13,7 @@ the same compiled code; a model only adds its kernels (see
 Entry points (numba dispatchers of that module)::
 
     integrate        one run (Dormand-Prince 5(4), Rosenbrock 2(3), Radau IIA 5)
-    integrate_batch  B runs in parallel (prange)
+    integrate_batch  rows lo..hi of B runs (the caller runs row ranges on threads)
     rhs_many         xdot at many points
     outputs_many     outputs at many points
 
@@ -40,9 +40,9 @@ __all__ = ["module", "entry", "is_cached", "warmup", "source", "ENTRY_POINTS",
 ENTRY_POINTS = ("integrate", "integrate_batch", "rhs_many", "outputs_many")
 
 #: Rough one-time compile cost of each entry point on 2 cores, for the first-run message
-#: (measured 2026-12-15: integrate 30-56 s, integrate_batch 35-60 s, the others 0.5-2 s,
-#: the range being the load of the machine).
-COMPILE_SECONDS = {"integrate": "30-60 s", "integrate_batch": "30-60 s", "rhs_many": "1-2 s",
+#: (measured 2026-12-21 under a load of 4-5 on 2 cores: integrate 77 s wall, 30-35 s of CPU;
+#: integrate_batch, a serial loop around the compiled integrate, 1-9 s; the others 1 s).
+COMPILE_SECONDS = {"integrate": "20-60 s", "integrate_batch": "1-10 s", "rhs_many": "1-2 s",
                    "outputs_many": "1-2 s"}
 
 #: the files of the integrator source, in the order they are joined
@@ -134,7 +134,7 @@ def is_cached(name: str) -> bool:
 
 def _say_compiling(name: str, path: Path) -> None:
     what = {"integrate": "the integrators (Dormand-Prince 5(4), Rosenbrock 2(3), Radau IIA 5)",
-            "integrate_batch": "the parallel batch integrator",
+            "integrate_batch": "the batch integrator",
             "rhs_many": "the rhs evaluator", "outputs_many": "the outputs evaluator"}[name]
     if _STATE.get("quiet"):
         return

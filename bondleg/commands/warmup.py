@@ -23,13 +23,17 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    import sys
     import time
 
     from codegen import cache, integrators
 
+    def say(line):  # progress on stderr, the summary on stdout
+        print(line, file=sys.stderr, flush=True)
+
     t0 = time.perf_counter()
-    print(f"kernel cache: {cache.cache_dir()}")
-    integrators.warmup(log=lambda line: print(f"  integrators, {line}", flush=True))
+    say(f"kernel cache: {cache.cache_dir()}")
+    integrators.warmup(log=lambda line: say(f"  integrators, {line}"))
     if not args.no_models:
         from bondleg.models import get_model, list_models
         from codegen import compile_model
@@ -39,6 +43,6 @@ def run(args) -> int:
             model = compile_model(get_model(name))
             model.warm()
             how = "loaded" if model.cache_hit else "compiled"
-            print(f"  model {name}: {how} in {time.perf_counter() - t1:.1f} s", flush=True)
+            say(f"  model {name}: {how} in {time.perf_counter() - t1:.1f} s")
     print(f"warm-up done in {time.perf_counter() - t0:.1f} s")
     return 0

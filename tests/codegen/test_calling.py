@@ -76,7 +76,6 @@ def test_kernels_from_c_by_address(ball):
 
 def test_build_args_are_in_the_abi_order(ball):
     """execute() calls the driver with build_args' values in order: it must be the ABI's."""
-    from codegen import _run
 
     run = ball.prepare_run(np.linspace(0, 1, 3))
     assert tuple(run.named) == _abi.INTEGRATE_ARGS

@@ -110,7 +110,8 @@ def test_altered_integrator_module_is_rewritten(cache_copy, run_python):
     root, model = cache_copy
     (path,) = (root / "integrators").glob("bl_integrators_*.py")
     text = path.read_text()
-    path.write_text(text.replace("ST_EVENT = 1", "ST_EVENT = 7"))
+    assert "SAFETY = 0.9" in text
+    path.write_text(text.replace("SAFETY = 0.9", "SAFETY = 0.8"))
     got, err = probe(run_python, root, model.key)
     assert "differs from the installed source; rewriting it" in err, err
     assert path.read_text() == text
@@ -125,7 +126,7 @@ READ_ONLY = textwrap.dedent("""
     from codegen import integrators
     m = codegen.load_cached(KEY)
     x0, p, te = np.array([1.0, 0.0]), m.default_params(), np.linspace(0.0, 1.0, 11)
-    X0, P = x0[None, :].copy(), p[None, :].copy()
+    X0, P = np.stack([x0, x0]), np.stack([p, p])
     ro = [a.copy() for a in (x0, p, te, X0, P)]
     for a in ro:
         a.flags.writeable = False
