@@ -27,7 +27,7 @@ _WHERE = {
     **{n: "graph" for n in ("BondGraph", "FrozenGraph", "T", "sanitize")},
     "DerivedSystem": "system", "StateInfo": "system",
     **{n: "model" for n in ("ModelSpec", "ParameterSet", "Phase", "PhaseSequence", "Transition",
-                            "EventDef", "Bound")},
+                            "EventDef", "Bound", "Hybrid", "Mode", "Guard", "LinearReset")},
 }
 
 __all__ = [
@@ -37,6 +37,7 @@ __all__ = [
     "BondGraphError", "ModelError", "ValidationError", "CausalityError", "CausalityConflict",
     "AmbiguousCausality", "DerivationError",
     "ModelSpec", "ParameterSet", "Phase", "PhaseSequence", "Transition", "EventDef", "Bound",
+    "Hybrid", "Mode", "Guard", "LinearReset",
 ]
 
 

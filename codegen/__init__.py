@@ -14,6 +14,8 @@ export_c(system, outdir, name=None, events=None, with_integrator=False) -> dict 
 export_fmu(system, outdir, events=None, name=None) -> FmuExport (FMI 2.0, ME and CS)
 get_or_derive(key, derive_fn) -> DerivedSystem
 warmup() -> compile the model-independent integrators ahead of time
+compile_hybrid(model, hybrid, system) -> CompiledHybrid   (modes, guards, resets; strides)
+CompiledModel.strides / prepare_run / kernel_addresses; Status (codegen.status)
 
 Names are imported on first use (PEP 562): ``import codegen`` imports neither
 sympy nor numba, and loading a cached model (:func:`load_cached`) imports numba
@@ -26,7 +28,8 @@ import importlib
 
 __all__ = ["compile_model", "load_cached", "CompiledModel", "SimulationResult", "BatchResult",
            "EventSpec", "export_c", "export_fmu", "FmuExport", "get_or_derive", "warmup",
-           "CodegenError", "CodegenCacheWarning", "MESSAGES", "METHODS"]
+           "CodegenError", "CodegenCacheWarning", "MESSAGES", "METHODS", "Status",
+           "compile_hybrid", "CompiledHybrid", "StridesResult", "TransitionRecord"]
 
 _WHERE = {
     "compile_model": "model", "load_cached": "model", "CompiledModel": "model",
@@ -34,7 +37,8 @@ _WHERE = {
     "METHODS": "model", "EventSpec": "_spec", "export_c": "c_export",
     "export_fmu": "fmu", "FmuExport": "fmu",
     "get_or_derive": "cache", "warmup": "integrators", "CodegenError": "errors",
-    "CodegenCacheWarning": "errors",
+    "CodegenCacheWarning": "errors", "Status": "status", "compile_hybrid": "hybrid",
+    "CompiledHybrid": "hybrid", "StridesResult": "results", "TransitionRecord": "results",
 }
 
 

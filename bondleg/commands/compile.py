@@ -48,6 +48,16 @@ def run(args) -> int:
     if args.cc is not None and not (args.emit == "fmu" or args.with_integrator):
         raise CodegenError("`--cc` is used only by `--emit fmu` and `--with-integrator`")
     model = load_model(args.model)
+    from bondgraph.model import Hybrid
+
+    ph = model.spec.phase(None)
+    if isinstance(ph, Hybrid) and (args.with_integrator or args.emit == "fmu"):
+        what = "`--with-integrator`" if args.with_integrator else "`--emit fmu`"
+        raise CodegenError(
+            f"{what}: the default phase {ph.name!r} of {model.name!r} is hybrid (modes "
+            f"{', '.join(ph.mode_names)}), and the C simulator and the FMU run a model's "
+            "equations without modes, guards or resets; run it with `bondleg simulate`, or "
+            "export only the kernels (`--emit c` without `--with-integrator`)")
     system = model.system()
     events = model.event_specs() or None
     x0 = model.initial_state()  # the default phase's, as `bondleg simulate` starts

@@ -74,3 +74,14 @@ def test_cli_strides(tmp_path, capsys, monkeypatch):
                  "--out", str(out)])
     assert code == 2
     assert "not hybrid" in capsys.readouterr().err
+
+
+def test_c_simulator_and_fmu_refuse_a_hybrid_default_phase(tmp_path, capsys, monkeypatch):
+    import bondleg.runtime as rt
+
+    monkeypatch.setattr(rt, "load_model", lambda ref_: rt.Model(slip_spec()))
+    for extra in (["--emit", "c", "--with-integrator"], ["--emit", "fmu"]):
+        code = main(["compile", "--model", "slip-test", *extra, "--out", str(tmp_path / "c")])
+        assert code == 2
+        err = capsys.readouterr().err
+        assert "default phase 'run' of 'slip-test' is hybrid" in err, err
