@@ -8,7 +8,7 @@ Measured in one process (medians of interleaved rounds):
   spring-mass runner of tests/codegen/hybrid_models.py at k = 20 kN/m, alpha = 1.19 rad,
   rtol 1e-8): the compiled run through a prepared call (``CompiledHybrid.prepare_run``,
   ``run_into``), through ``CompiledHybrid.strides`` with one row, and per run in a batch of
-  1024 (``strides``, numba prange on the machine's cores); the baseline is the independent
+  1024 (``strides``, on a thread per core); the baseline is the independent
   scipy runner (tests/reference/slip_reference.py) at the same tolerance, as a ratio. Target:
   one stride under 20 us.
 - **per-call overhead** (issue 20; double pendulum, t_end 0.01): ``CompiledModel.simulate``,

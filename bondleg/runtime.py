@@ -396,6 +396,10 @@ class Model:
         if isinstance(ph, PhaseSequence):
             raise ModelError(f"{ph.name!r} is a phase sequence; prepare one of its phases: "
                              f"{', '.join(ph.phases)}")
+        if isinstance(ph, Hybrid):
+            raise ModelError(f"{ph.name!r} is a hybrid phase; run it with simulate(), or get "
+                             f"its compiled form with model.hybrid({ph.name!r}) (strides, "
+                             "prepare_run)")
         tol = self.spec.tolerances or (_DEFAULT_RTOL, _DEFAULT_ATOL)
         rtol = tol[0] if rtol is None else float(rtol)
         atol = tol[1] if atol is None else float(atol)

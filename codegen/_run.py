@@ -190,10 +190,12 @@ def batch_threads() -> int:
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
-    pool = _POOL.get(threads)
+    """The batch threads of this process (a forked child makes its own: threads do not fork)."""
+    key = (os.getpid(), threads)
+    pool = _POOL.get(key)
     if pool is None:
-        pool = _POOL[threads] = ThreadPoolExecutor(max_workers=threads,
-                                                   thread_name_prefix="bondleg-batch")
+        pool = _POOL[key] = ThreadPoolExecutor(max_workers=threads,
+                                               thread_name_prefix="bondleg-batch")
     return pool
 
 

@@ -282,7 +282,7 @@ class CompiledHybrid:
     def strides(self, X0, P=None, *, n=1, section=None, t_max=None, u=None, rtol=1e-6,
                 atol=1e-9, method="dopri5", max_steps=1_000_000, max_step=None,
                 first_step=None, max_events=16, zeno_dt=0.0, max_zeno=10) -> StridesResult:
-        """B runs in parallel to their `n`-th section crossing; no dense output.
+        """B runs (on the CPUs' threads) to their `n`-th section crossing; no dense output.
 
         The primitive of return maps and gait sweeps: per run, the state and time
         of every crossing up to the `n`-th, the status and the final state, in

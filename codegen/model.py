@@ -461,7 +461,7 @@ class CompiledModel(ArgumentChecks):
     def simulate_batch(self, x0, t_eval, p=None, u=None, *, events=None, outputs=False,
                        rtol=1e-6, atol=1e-9, method="dopri5", max_steps=1_000_000,
                        max_step=None, first_step=None, max_events=1000) -> BatchResult:
-        """B simulations in parallel (numba ``prange``), one per row of ``p`` and ``x0``.
+        """B simulations in parallel (threads over a compiled loop), one per row of ``p`` and ``x0``.
 
         Parameters
         ----------
@@ -569,7 +569,7 @@ class CompiledModel(ArgumentChecks):
     def strides(self, X0, P=None, section=None, n=1, *, hybrid=None, t_max=10.0, u=None,
                 rtol=1e-6, atol=1e-9, method="dopri5", max_steps=1_000_000, max_step=None,
                 first_step=None, zeno_dt=0.0, max_zeno=10):
-        """B runs in parallel to their `n`-th crossing of the event `section`; no dense output.
+        """B runs (on the CPUs' threads) to their `n`-th crossing of `section`; no dense output.
 
         Parameters
         ----------
