@@ -51,7 +51,9 @@ def test_sample_with_invalid_points_recorded(tmp_path):
                  "--range", "k=2:6", "--out", str(out), "--quiet"]) == 0
     rows = _read(out)
     bad = [r for r in rows if float(r["m"]) < 0]
-    assert bad and all(r["status"] == "-6" and "`m`" in r["message"] and "must be >= 0"
+    # an invalid parameter point is status -7 (Status.INVALID_PARAMETERS), not the -6 of a
+    # closed chain at a singular configuration
+    assert bad and all(r["status"] == "-7" and "`m`" in r["message"] and "must be >= 0"
                        in r["message"] for r in bad)
     good = [r for r in rows if float(r["m"]) > 0.05]
     assert all(r["status"] == "0" for r in good)
@@ -139,7 +141,7 @@ def test_same_table_on_a_dask_scheduler(tmp_path):
         assert main(common + ["--out", str(b), "--scheduler", address, "--chunk-size", "5"]) == 0
     assert a.read_text() == b.read_text()
     rows = _read(b)
-    assert any(r["status"] == "-6" for r in rows) and any(r["status"] == "0" for r in rows)
+    assert any(r["status"] == "-7" for r in rows) and any(r["status"] == "0" for r in rows)
 
 
 def test_mechanism_model_file_sweeps_against_the_lagrangian(tmp_path):
