@@ -25,16 +25,14 @@ import hashlib
 import json
 import pprint
 
-import sympy as sp
-
 from bondgraph.errors import ModelError
-from bondgraph.expressions import parse_expression
 
 from . import _abi
-from . import _symbolic as sym
-from ._printers import py_expr
 from ._versions import GENERATOR_VERSION, versions
 from .errors import CodegenError
+
+# sympy, the parser and the printers are imported by the functions that generate code: a
+# cached reset kernel loads (reset_key, reset_work) without them
 
 __all__ = ["reset_key", "generate_reset_module", "reset_work"]
 
@@ -80,6 +78,10 @@ def _names(system):
 
 def _parse(text, system, ns, what):
     """An expression of the state, parameters, inputs, rate-free outputs and t before the event."""
+    import sympy as sp
+
+    from bondgraph.expressions import parse_expression
+
     rates = set(system.rates)
     local = dict(ns)
     for name in system.outputs:
@@ -108,6 +110,11 @@ def generate_reset_module(system, hybrid, key: str) -> str:
     bondgraph.errors.ModelError
         On an expression that does not parse or names something unknown.
     """
+    import sympy as sp
+
+    from . import _symbolic as sym
+    from ._printers import py_expr
+
     R = sym.rename(system)
     ns = _names(system)
     n, n_p = system.n_states, max(system.n_params, 1)
