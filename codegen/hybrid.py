@@ -368,17 +368,16 @@ def _strides_batch(cm, hy, X0, P, *, n, section, t_max, u, rtol, atol, method, m
                                                 hybrid=decoder, warn=False)
         info[b, _abi.I_STATUS] = status
         msgs[b] = message
-    status = info[:, _abi.I_STATUS].copy()
+    # every array below is this call's own (fresh per call): views, no copies
+    status = info[:, _abi.I_STATUS]
     ok = status == Status.STRIDES
-    x = np.where(ok[:, None], slog[:, n - 1, 1:], np.nan)
-    t = np.where(ok, slog[:, n - 1, 0], np.nan)
+    last = slog[:, n - 1]
+    x = np.where(ok[:, None], last[:, 1:], np.nan)
+    t = np.where(ok, last[:, 0], np.nan)
     return StridesResult(
-        x=x, t=t, status=status, messages=tuple(msgs), t_sections=slog[:, :, 0].copy(),
-        x_sections=slog[:, :, 1:].copy(), n_sections=info[:, _abi.I_NSECTION].copy(),
-        x_final=r["xf"], t_final=finfo[:, _abi.FI_T].copy(),
-        final_mode=info[:, _abi.I_MODE].copy(), n_rhs=info[:, _abi.I_NRHS].copy(),
-        n_steps=info[:, _abi.I_NSTEPS].copy(), n_transitions=info[:, _abi.I_NTRANS].copy(),
-        state_names=cm.state_names)
+        x, t, status, tuple(msgs), slog[:, :, 0], slog[:, :, 1:], info[:, _abi.I_NSECTION],
+        r["xf"], finfo[:, _abi.FI_T], info[:, _abi.I_MODE], info[:, _abi.I_NRHS],
+        info[:, _abi.I_NSTEPS], info[:, _abi.I_NTRANS], cm.state_names)
 
 
 class _Decoder:

@@ -210,7 +210,7 @@ class TransitionRecord:
     x_after: np.ndarray = field(repr=False)
 
 
-@dataclass(frozen=True, repr=False)
+@dataclass(slots=True, repr=False)
 class StridesResult:
     """B runs to their n-th section crossing (:meth:`CompiledModel.strides`).
 
