@@ -25,8 +25,11 @@ one line on stderr says so and roughly how long it takes; ``bondleg warmup``
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import signal
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -170,13 +173,48 @@ def entry(name: str, args: tuple):
     if not is_cached(name):
         _say_compiling(name, _STATE["path"])
 
-    def build():
-        with no_loop_vectorize():
-            return disp.compile(sig)
+    with _ctrl_c_kept() as interrupted:
+        def build():
+            try:
+                with no_loop_vectorize():
+                    return disp.compile(sig)
+            finally:
+                if interrupted:  # before guard_numba mistakes the aftermath for a bad cache
+                    raise KeyboardInterrupt
 
-    cache.guard_numba(build, _STATE["path"], f"the integrator `{name}`", disp.py_func)
+        cache.guard_numba(build, _STATE["path"], f"the integrator `{name}`", disp.py_func)
     READY[name] = disp
     return disp
+
+
+@contextlib.contextmanager
+def _ctrl_c_kept():
+    """A Ctrl-C during numba's compilation is kept and raised again when the compiler returns.
+
+    llvmlite calls back into Python through ctypes while it compiles; a KeyboardInterrupt
+    raised inside such a callback is printed and dropped by ctypes ("Exception ignored on
+    calling ctypes callback function"), and numba then fails with a RuntimeError from its
+    cache code, which looked like an unreadable cache (its files were deleted and everything
+    compiled again, and the interrupt was lost). Yields a list that is non-empty once SIGINT
+    arrived. Only in the main thread, and only over Python's own default handler.
+    """
+    hit: list = []
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield hit
+        return
+
+    def handler(signum, frame):
+        hit.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield hit
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if hit:
+        raise KeyboardInterrupt
 
 
 def warmup(entries=ENTRY_POINTS, log=None) -> dict:

@@ -148,3 +148,29 @@ def test_read_only_arrays_do_not_compile_the_integrators_again(compiled, run_pyt
     got = json.loads(out.strip().splitlines()[-1])
     assert got["sigs"] == {"integrate": 1, "integrate_batch": 1}, got
     assert got["equal"]
+
+
+def test_ctrl_c_inside_a_compiler_callback_is_kept():
+    """llvmlite calls back into Python through ctypes while numba compiles; ctypes prints and
+    drops a KeyboardInterrupt raised there. The integrators' compile keeps it and raises it
+    when the compiler returns (a study interrupted while compiling the batch integrator ran
+    to the end with status 0, its integrator cache deleted as if unreadable)."""
+    import ctypes
+    import signal
+
+    from codegen.integrators import _ctrl_c_kept
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        cb = ctypes.CFUNCTYPE(None)(lambda: signal.raise_signal(signal.SIGINT))
+        cb()  # dropped by ctypes: nothing reaches the caller
+        with pytest.raises(KeyboardInterrupt):
+            with _ctrl_c_kept() as hit:
+                cb()
+                assert hit == [signal.SIGINT]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        with _ctrl_c_kept() as hit:  # no interrupt: nothing raised
+            pass
+        assert hit == []
+    finally:
+        signal.signal(signal.SIGINT, old)
