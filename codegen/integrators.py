@@ -1,8 +1,10 @@
 """The model-independent integrators: written into the kernel cache, compiled once, loaded.
 
-The numba source lives in ``codegen/_integrators.py``. :func:`module` copies
-its text to ``<cache>/integrators/bl_integrators_<h>.py``, where ``h`` hashes
-the text and the library versions, and imports it from there: numba's disk
+The numba source lives in ``codegen/_integrators_core.py``, ``_integrators_steps.py``
+and ``_integrators.py`` (:data:`SOURCE_PARTS`); :func:`source` joins them into one
+module text (dropping their imports of each other) and :func:`module` copies that text to ``<cache>/integrators/bl_integrators_<h>.py``, where ``h`` hashes
+the text, the calling convention and status table it imports (:mod:`codegen._abi`,
+:mod:`codegen.status`, whose numbers numba compiles in) and the library versions, and imports it from there: numba's disk
 cache then sits beside it, in the user's own cache directory, and the package
 directory (site-packages may be read-only) is never written. Every model calls
 the same compiled code; a model only adds its kernels (see
@@ -11,7 +13,7 @@ the same compiled code; a model only adds its kernels (see
 Entry points (numba dispatchers of that module)::
 
     integrate        one run (Dormand-Prince 5(4), Rosenbrock 2(3), Radau IIA 5)
-    integrate_batch  B runs in parallel (prange)
+    integrate_batch  rows lo..hi of B runs (the caller runs row ranges on threads)
     rhs_many         xdot at many points
     outputs_many     outputs at many points
 
@@ -23,8 +25,11 @@ one line on stderr says so and roughly how long it takes; ``bondleg warmup``
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import signal
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -38,12 +43,16 @@ __all__ = ["module", "entry", "is_cached", "warmup", "source", "ENTRY_POINTS",
 ENTRY_POINTS = ("integrate", "integrate_batch", "rhs_many", "outputs_many")
 
 #: Rough one-time compile cost of each entry point on 2 cores, for the first-run message
-#: (measured 2026-12-15: integrate 30-56 s, integrate_batch 35-60 s, the others 0.5-2 s,
-#: the range being the load of the machine).
-COMPILE_SECONDS = {"integrate": "30-60 s", "integrate_batch": "30-60 s", "rhs_many": "1-2 s",
+#: (measured 2026-12-21 under a load of 4-5 on 2 cores: integrate 77 s wall, 30-35 s of CPU;
+#: integrate_batch, a serial loop around the compiled integrate, 1-9 s; the others 1 s).
+COMPILE_SECONDS = {"integrate": "20-60 s", "integrate_batch": "1-10 s", "rhs_many": "1-2 s",
                    "outputs_many": "1-2 s"}
 
-_SOURCE_FILE = Path(__file__).with_name("_integrators.py")
+#: the files of the integrator source, in the order they are joined
+SOURCE_PARTS = ("_integrators_core.py", "_integrators_steps.py", "_integrators.py")
+#: modules the integrator source imports constants from (part of its content hash)
+_CONSTANT_MODULES = ("_abi.py", "status.py")
+_HERE = Path(__file__).parent
 _STATE: dict = {}  # "module", "path", "source"
 #: name -> dispatcher already compiled (or loaded) in this process
 READY: dict = {}
@@ -53,15 +62,30 @@ def source() -> str:
     """The text of the integrator module."""
     text = _STATE.get("source")
     if text is None:
-        text = _SOURCE_FILE.read_text(encoding="utf-8")
+        text = "\n\n".join(_joinable((_HERE / name).read_text(encoding="utf-8"))
+                             for name in SOURCE_PARTS)
         _STATE["source"] = text
     return text
+
+
+def _joinable(text: str) -> str:
+    """``text`` without its imports from the other parts (they share one module when joined)."""
+    import ast
+
+    parts = {f"codegen.{name[:-3]}" for name in SOURCE_PARTS}
+    lines = text.split("\n")
+    for node in reversed(ast.parse(text).body):
+        if isinstance(node, ast.ImportFrom) and node.module in parts:
+            del lines[node.lineno - 1:node.end_lineno]
+    return "\n".join(lines)
 
 
 def _digest() -> str:
     from ._versions import versions
 
     h = hashlib.sha256(source().encode())
+    for name in _CONSTANT_MODULES:
+        h.update((_HERE / name).read_bytes())
     h.update(repr(sorted(versions().items())).encode())
     return h.hexdigest()[:20]
 
@@ -113,7 +137,7 @@ def is_cached(name: str) -> bool:
 
 def _say_compiling(name: str, path: Path) -> None:
     what = {"integrate": "the integrators (Dormand-Prince 5(4), Rosenbrock 2(3), Radau IIA 5)",
-            "integrate_batch": "the parallel batch integrator",
+            "integrate_batch": "the batch integrator",
             "rhs_many": "the rhs evaluator", "outputs_many": "the outputs evaluator"}[name]
     if _STATE.get("quiet"):
         return
@@ -149,32 +173,48 @@ def entry(name: str, args: tuple):
     if not is_cached(name):
         _say_compiling(name, _STATE["path"])
 
-    def build():
-        if name in ("integrate", "integrate_batch") and not is_cached(name):
-            # the vectorised build for larger n first, with LLVM's loop vectorizer on
-            # (see _integrators.VEC_MIN_STATES); the call below then links it
-            mod.integrate_core_vec.compile(_core_signature(name, args))
-        with no_loop_vectorize():
-            return disp.compile(sig)
+    with _ctrl_c_kept() as interrupted:
+        def build():
+            try:
+                with no_loop_vectorize():
+                    return disp.compile(sig)
+            finally:
+                if interrupted:  # before guard_numba mistakes the aftermath for a bad cache
+                    raise KeyboardInterrupt
 
-    cache.guard_numba(build, _STATE["path"], f"the integrator `{name}`", disp.py_func)
+        cache.guard_numba(build, _STATE["path"], f"the integrator `{name}`", disp.py_func)
     READY[name] = disp
     return disp
 
 
-def _core_signature(name: str, args: tuple) -> tuple:
-    """numba types of integrate_core's arguments for a call of ``name`` with ``args``."""
-    import numba
-    import numpy as np
+@contextlib.contextmanager
+def _ctrl_c_kept():
+    """A Ctrl-C during numba's compilation is kept and raised again when the compiler returns.
 
-    args = list(args)
-    if name == "integrate_batch":  # one run's rows
-        for i in (1, 2, 16, 17, 18, 19, 20, 21, 22):
-            args[i] = args[i][0]
-    work = (np.empty((1, 1)), np.empty((1, 1, 1)), np.empty((1, 1), dtype=np.complex128),
-            np.empty(1, dtype=np.complex128), np.empty((1, 1)), np.empty(1, dtype=np.int64),
-            np.empty(1), np.empty(1))
-    return tuple(numba.typeof(a) for a in (*args, *work))
+    llvmlite calls back into Python through ctypes while it compiles; a KeyboardInterrupt
+    raised inside such a callback is printed and dropped by ctypes ("Exception ignored on
+    calling ctypes callback function"), and numba then fails with a RuntimeError from its
+    cache code, which looked like an unreadable cache (its files were deleted and everything
+    compiled again, and the interrupt was lost). Yields a list that is non-empty once SIGINT
+    arrived. Only in the main thread, and only over Python's own default handler.
+    """
+    hit: list = []
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield hit
+        return
+
+    def handler(signum, frame):
+        hit.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield hit
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if hit:
+        raise KeyboardInterrupt
 
 
 def warmup(entries=ENTRY_POINTS, log=None) -> dict:

@@ -110,7 +110,8 @@ def test_altered_integrator_module_is_rewritten(cache_copy, run_python):
     root, model = cache_copy
     (path,) = (root / "integrators").glob("bl_integrators_*.py")
     text = path.read_text()
-    path.write_text(text.replace("ST_EVENT = 1", "ST_EVENT = 7"))
+    assert "SAFETY = 0.9" in text
+    path.write_text(text.replace("SAFETY = 0.9", "SAFETY = 0.8"))
     got, err = probe(run_python, root, model.key)
     assert "differs from the installed source; rewriting it" in err, err
     assert path.read_text() == text
@@ -125,7 +126,7 @@ READ_ONLY = textwrap.dedent("""
     from codegen import integrators
     m = codegen.load_cached(KEY)
     x0, p, te = np.array([1.0, 0.0]), m.default_params(), np.linspace(0.0, 1.0, 11)
-    X0, P = x0[None, :].copy(), p[None, :].copy()
+    X0, P = np.stack([x0, x0]), np.stack([p, p])
     ro = [a.copy() for a in (x0, p, te, X0, P)]
     for a in ro:
         a.flags.writeable = False
@@ -147,3 +148,29 @@ def test_read_only_arrays_do_not_compile_the_integrators_again(compiled, run_pyt
     got = json.loads(out.strip().splitlines()[-1])
     assert got["sigs"] == {"integrate": 1, "integrate_batch": 1}, got
     assert got["equal"]
+
+
+def test_ctrl_c_inside_a_compiler_callback_is_kept():
+    """llvmlite calls back into Python through ctypes while numba compiles; ctypes prints and
+    drops a KeyboardInterrupt raised there. The integrators' compile keeps it and raises it
+    when the compiler returns (a study interrupted while compiling the batch integrator ran
+    to the end with status 0, its integrator cache deleted as if unreadable)."""
+    import ctypes
+    import signal
+
+    from codegen.integrators import _ctrl_c_kept
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        cb = ctypes.CFUNCTYPE(None)(lambda: signal.raise_signal(signal.SIGINT))
+        cb()  # dropped by ctypes: nothing reaches the caller
+        with pytest.raises(KeyboardInterrupt):
+            with _ctrl_c_kept() as hit:
+                cb()
+                assert hit == [signal.SIGINT]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        with _ctrl_c_kept() as hit:  # no interrupt: nothing raised
+            pass
+        assert hit == []
+    finally:
+        signal.signal(signal.SIGINT, old)
