@@ -57,16 +57,43 @@ def main(argv: list[str] | None = None) -> int:
     2 bad input (a model, file, parameter or option that is wrong, with what to do);
     130 interrupted (Ctrl-C). ``BONDLEG_DEBUG=1`` shows the traceback of an internal error.
     """
+    from codegen import interrupt
+
+    interrupt.install()  # Ctrl-C at every moment, compiles included (codegen.interrupt)
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # between two commands' own handlers (e.g. while printing)
+        return _interrupted("bondleg")
+    finally:
+        interrupt.uninstall()
+
+
+def _interrupted(cmd: str) -> int:
+    """One line, exit status 130; a helper thread left running ends with the process."""
+    import os
+
+    from codegen import interrupt
+
+    print(f"{cmd}: interrupted", file=sys.stderr, flush=True)
+    if interrupt.abandoned():
+        # a compile or a compiled run cannot be stopped from outside: end the process here
+        # instead of waiting for it at interpreter exit (nothing it writes is half-written)
+        sys.stdout.flush()
+        os._exit(130)
+    return 130
+
+
+def _main(argv):
     import os
 
     from bondgraph.errors import BondGraphError
+    from codegen import interrupt
 
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
     except KeyboardInterrupt:
-        print("bondleg: interrupted", file=sys.stderr)
-        return 130
+        return _interrupted("bondleg")
     except SystemExit as err:  # --help, or a malformed command line (already reported)
         return int(err.code or 0) if not isinstance(err.code, str) else 2
     if not getattr(args, "func", None):
@@ -83,7 +110,10 @@ def main(argv: list[str] | None = None) -> int:
     from codegen.errors import CodegenCacheError
 
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        if interrupt.interrupted():  # a Ctrl-C whose KeyboardInterrupt was swallowed on the way
+            return _interrupted(cmd)
+        return code
     except CodegenCacheError as err:  # the machine's set-up, not the input
         print(f"{cmd}: error: {_one_line(err)}", file=sys.stderr)
         return 1
@@ -91,8 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{cmd}: error: {_one_line(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"{cmd}: interrupted", file=sys.stderr)
-        return 130
+        return _interrupted(cmd)
     except BrokenPipeError:  # e.g. `bondleg equations ... | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0

@@ -514,12 +514,17 @@ class Model:
     @staticmethod
     def _integrate(cm, p, u, x_init, te, events, want, rtol, atol, method, max_steps,
                    retry_stiff):
-        """The compiled run (and the method that gave it), retried once with the stiff method."""
-        r = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
-                        atol=atol, method=method, max_steps=max_steps)
+        """The compiled run (and the method that gave it), retried once with the stiff method.
+
+        Each run goes through :func:`codegen.interrupt.call`: Ctrl-C stops it at once.
+        """
+        from codegen.interrupt import call
+
+        r = call(cm.simulate, x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
+                 atol=atol, method=method, max_steps=max_steps)
         if not r.success and retry_stiff and method == "dopri5" and r.status != -6:
-            r2 = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
-                             atol=atol, method="rosenbrock23", max_steps=max_steps)
+            r2 = call(cm.simulate, x_init, te, p, u=u, events=events, outputs=bool(want),
+                      rtol=rtol, atol=atol, method="rosenbrock23", max_steps=max_steps)
             if r2.success:
                 return r2, "rosenbrock23"
         return r, method

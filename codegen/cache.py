@@ -229,8 +229,10 @@ def guard_numba(build, module_file: Path, what: str, py_func=None):
     :class:`CodegenCacheWarning` and calls ``build()`` again, which compiles
     afresh. Other errors propagate.
     """
+    from . import interrupt
+
     try:
-        return build()
+        return interrupt.call(build)  # Ctrl-C stops the wait at once (see codegen.interrupt)
     except Exception as err:  # noqa: BLE001 - filtered by where it was raised
         if not _from_numba_cache(err):
             raise
@@ -245,7 +247,7 @@ def guard_numba(build, module_file: Path, what: str, py_func=None):
             except FileNotFoundError:
                 pass
         STATS["numba_rebuilt"] += 1
-        return build()
+        return interrupt.call(build)
 
 
 # -- kernel modules --------------------------------------------------------------------------

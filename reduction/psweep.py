@@ -149,7 +149,9 @@ def _batch(model, X0: np.ndarray, te, P: np.ndarray, **kw):
         x = np.array(X0[0])
     else:
         x = np.asfortranarray(X0)
-    br = model.simulate_batch(x, te, P, **kw)
+    from codegen.interrupt import call
+
+    br = call(model.simulate_batch, x, te, P, **kw)  # Ctrl-C stops it at once
     if not single:
         return br
     from types import SimpleNamespace

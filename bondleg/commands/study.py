@@ -54,7 +54,11 @@ def run(args) -> int:
                       focus=args.focus)
     cfg.check()
     output_dir(args.out, "--out")
-    s = run_study(cfg, progress=Progress(enabled=not args.quiet))
+    prog = Progress(enabled=not args.quiet)
+    try:
+        s = run_study(cfg, progress=prog)
+    finally:
+        prog.close()
     t = s["timings"]
     holds = sum(1 for c in s["claims"] if c["holds"] is True)
     evaluated = sum(1 for c in s["claims"] if c["holds"] is not None)

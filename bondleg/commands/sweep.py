@@ -135,9 +135,12 @@ def run(args) -> int:
             bar["f"] = prog.bar(f"sweep {model.name}", total)
         bar["f"](done, total)
 
-    with make_executor(args.workers, args.scheduler, backend=args.backend) as ex:
-        res = S.run(model, spec, out=out, executor=ex, chunk_size=args.chunk_size,
-                    resume=not args.fresh, progress=progress)
+    try:
+        with make_executor(args.workers, args.scheduler, backend=args.backend) as ex:
+            res = S.run(model, spec, out=out, executor=ex, chunk_size=args.chunk_size,
+                        resume=not args.fresh, progress=progress)
+    finally:
+        prog.close()
     try:
         files = S.write_table(res.columns, out, parquet=False if args.no_parquet else None)
     except OSError as err:

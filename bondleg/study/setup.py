@@ -288,6 +288,7 @@ class Progress:
 
         bar = tqdm(total=total, desc=label, file=self.stream, leave=True, unit="run",
                    dynamic_ncols=True)
+        self._bars[id(bar)] = bar
 
         def update(done, n):
             if n != bar.total:
@@ -295,8 +296,14 @@ class Progress:
             bar.update(done - bar.n)
             if done >= n:
                 bar.close()
+                self._bars.pop(id(bar), None)
 
         return update
+
+    def close(self) -> None:
+        """Close the bars still open (e.g. on Ctrl-C), so a message after them starts a line."""
+        while self._bars:
+            self._bars.popitem()[1].close()
 
     def note(self, text: str) -> None:
         if self.enabled:

@@ -146,21 +146,85 @@ def test_file_parameters_take_effect(tmp_path):
     assert float(rows[-1].split(",")[0]) == pytest.approx(0.05)
 
 
-def test_ctrl_c_is_a_clean_stop(tmp_path):
-    """SIGINT during a long run ends with one line and status 130."""
+def _interrupt_when(argv, cwd, marker, env_extra=None, wait=0.5):
+    """Start bondleg, send SIGINT `wait` s after `marker` appears on its stderr.
+
+    Returns (exit status, stderr, seconds from the signal to the exit).
+    """
+    import queue
     import signal
+    import threading
     import time
 
     env = dict(os.environ)
-    proc = subprocess.Popen([*EXE, "study", "--cases", "1,2,3", "--out", "s", "--quiet"],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
-    time.sleep(4.0)
+    env.update(env_extra or {})
+    proc = subprocess.Popen([*EXE, *argv], cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env)
+    lines: queue.Queue = queue.Queue()
+    chunks = []
+
+    def read():  # stderr in pieces (a progress bar writes \r, not \n)
+        while True:
+            b = proc.stderr.read1(4096)
+            if not b:
+                lines.put(None)
+                return
+            chunks.append(b)
+            lines.put(b"".join(chunks))
+
+    threading.Thread(target=read, daemon=True).start()
+    deadline = time.monotonic() + 280
+    seen = b""
+    while marker.encode() not in seen:
+        try:
+            got = lines.get(timeout=max(deadline - time.monotonic(), 0.1))
+        except queue.Empty:
+            proc.kill()
+            raise AssertionError(f"no {marker!r} on stderr in time: {seen[-500:]!r}") from None
+        if got is None:
+            proc.wait()
+            raise AssertionError(f"ended (status {proc.returncode}) before {marker!r}: "
+                                 f"{b''.join(chunks)[-800:]!r}")
+        seen = got
+    time.sleep(wait)
+    t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err  # a whole 3-case study takes far longer than 4 s
-    assert err.strip().splitlines()[-1] == "bondleg study: interrupted"
-    assert "Traceback" not in err
+    proc.wait(timeout=60)
+    took = time.monotonic() - t0
+    proc.stdout.read()
+    time.sleep(0.1)
+    return proc.returncode, b"".join(chunks).decode(errors="replace"), took
+
+
+def test_ctrl_c_during_the_first_compile(tmp_path):
+    """SIGINT while numba compiles the integrators for the first time (a fresh cache):
+    status 130 at once (the compile ran on to the end before), one line, no half-written
+    cache entry, no output file."""
+    cache = tmp_path / "cache"
+    rc, err, took = _interrupt_when(
+        ["simulate", "--model", "msd", "--t-end", "1", "--out", "o.csv"], tmp_path,
+        "compiling the integrators", {"BONDLEG_CACHE_DIR": str(cache)})
+    assert rc == 130, err
+    assert err.strip().splitlines()[-1] == "bondleg simulate: interrupted", err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert took < 10, took  # not the 30-60 s the compile takes
+    assert not (tmp_path / "o.csv").exists()
+    left = [p.name for p in cache.rglob("*") if "tmp" in p.name]
+    assert not left, left
+    # numba wrote no index of the integrators: the next run compiles them whole
+    assert not list((cache / "integrators").rglob("*.nbi")), list(cache.rglob("*.nb?"))
+
+
+def test_ctrl_c_during_a_run(tmp_path):
+    """SIGINT while a sweep runs (after its first chunk): status 130, one line, no table."""
+    argv = ["sweep", "--model", "msd", "--vary", "k=1:9:200000", "--t-end", "10",
+            "--chunk-size", "500", "--out", "t.csv", "--no-parquet"]
+    rc, err, took = _interrupt_when(argv, tmp_path, "sweep msd:", wait=0.3)
+    assert rc == 130, err
+    assert err.strip().splitlines()[-1] == "bondleg sweep: interrupted", err[-500:]
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert took < 10, took
+    assert not (tmp_path / "t.csv").exists()
 
 
 def test_injected_model_text_never_runs(tmp_path):
