@@ -777,5 +777,7 @@ def save_figure(fig, path, dpi: float | None = None, arg: str = "path") -> Path:
         # about 150 dpi, fewer for very large drawings (at most ~6000 px a side)
         dpi = min(150.0, 6000.0 / max(fig.get_figwidth(), fig.get_figheight()))
     with matplotlib.rc_context({"svg.fonttype": "none"}):
-        fig.savefig(path, dpi=dpi, format=ext[1:], facecolor="white")
+        from .plots import save_figure
+
+        save_figure(fig, path, dpi=dpi, format=ext[1:], facecolor="white")
     return path

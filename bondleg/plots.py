@@ -79,7 +79,20 @@ def save(fig, path) -> None:
     path = str(path)
     if not path.lower().endswith((".png", ".svg", ".pdf")):
         raise ModelError(f"`--plot {path}`: the file must end in .png, .svg or .pdf")
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
+
+
+def save_figure(fig, path, **kw) -> None:
+    """``fig.savefig`` through a temporary file renamed over `path` on success
+    (:func:`bondgraph.files.atomic_path`); the format is the extension's."""
+    from pathlib import Path
+
+    from bondgraph.files import atomic_path
+
+    path = Path(path)
+    kw.setdefault("format", path.suffix.lstrip(".").lower() or "png")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, **kw)
 
 
 _QUANTITY = {"rad": "angle (rad)", "rad/s": "angular rate (rad/s)", "m": "position (m)",

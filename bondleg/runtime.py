@@ -223,9 +223,9 @@ class Model:
                 return cm
         cm = codegen.compile_model(self.system(), events=self.event_specs())
         try:
-            from codegen.cache import _atomic_write
+            from codegen.cache import write_private
 
-            _atomic_write(idx, json.dumps({"kernel": cm.key, "model": self.name}).encode())
+            write_private(idx, json.dumps({"kernel": cm.key, "model": self.name}).encode())
         except OSError:
             pass  # an unwritable index only costs a derivation next time
         self._compiled = cm

@@ -612,54 +612,6 @@ class SweepOutcome:
                 f"failed, {self.n_resumed} resumed, {self.executor}, {self.wall_time:.3g} s)")
 
 
-def _parts_dir(out: Path) -> Path:
-    return out.with_name(out.name + ".parts")
-
-
-def _load_parts(pdir: Path, key: str, n_runs: int) -> dict:
-    """Stored chunks of this key: ``{(a, b): metrics}`` (others are removed)."""
-    found = {}
-    if not pdir.is_dir():
-        return found
-    kfile = pdir / "key.txt"
-    try:
-        same = kfile.read_text().strip() == key
-    except OSError:
-        same = False
-    if not same:
-        import shutil
-
-        shutil.rmtree(pdir, ignore_errors=True)
-        return found
-    for f in sorted(pdir.glob("rows_*.npz")):
-        try:
-            a, b = (int(x) for x in f.stem.split("_")[1:3])
-            with np.load(f, allow_pickle=False) as z:
-                if str(z["key"]) != key or not 0 <= a < b <= n_runs:
-                    continue
-                m = {k: z[k] for k in z.files if k not in ("key", "messages", "methods")}
-                m["messages"] = [str(s) for s in z["messages"]]
-                m["methods"] = [str(s) for s in z["methods"]]
-                m["n_simulations"] = int(m["n_simulations"])
-                if len(m["status"]) != b - a or len(m["messages"]) != b - a:
-                    continue
-            found[(a, b)] = m
-        except (OSError, ValueError, KeyError, IndexError):
-            continue  # unreadable: computed again
-    return found
-
-
-def _store_part(pdir: Path, key: str, a: int, b: int, m: dict) -> None:
-    arrays = {k: v for k, v in m.items() if isinstance(v, np.ndarray)}
-    arrays["messages"] = np.array(m["messages"], dtype=str)
-    arrays["methods"] = np.array(m["methods"], dtype=str)
-    arrays["n_simulations"] = np.array(m["n_simulations"])
-    arrays["key"] = np.array(key)
-    tmp = pdir / f".rows_{a}_{b}.tmp.npz"
-    np.savez(tmp, **arrays)
-    os.replace(tmp, pdir / f"rows_{a}_{b}.npz")
-
-
 def run(model, spec: SweepSpec, *, out=None, executor=None, chunk_size: int | None = None,
         resume: bool = True, progress=None) -> SweepOutcome:
     """Plan and run a sweep; with `out`, store finished chunks beside it to resume.
@@ -679,8 +631,19 @@ def run(model, spec: SweepSpec, *, out=None, executor=None, chunk_size: int | No
         Reuse finished chunks stored under the same resume key.
     progress : callable (done, total), optional
     """
+    if out is not None:
+        from .sweep_parts import lock
+
+        with lock(out):
+            return _run(model, spec, out, executor, chunk_size, resume, progress)
+    return _run(model, spec, out, executor, chunk_size, resume, progress)
+
+
+def _run(model, spec, out, executor, chunk_size, resume, progress) -> SweepOutcome:
     from reduction.executors import InProcessExecutor, chunk_ranges, chunk_size_for
     from reduction.psweep import STATUS_INVALID, merge_metrics, metric_columns
+
+    from .sweep_parts import load_parts, parts_dir, store_part
 
     t0 = time.perf_counter()
     p = plan(model, spec)
@@ -691,14 +654,17 @@ def run(model, spec: SweepSpec, *, out=None, executor=None, chunk_size: int | No
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise ModelError(f"`--chunk-size {chunk_size}`: must be at least 1")
-    pdir = _parts_dir(Path(out)) if out is not None else None
-    stored = _load_parts(pdir, p.key, n) if (pdir is not None and resume) else {}
+    pdir = parts_dir(out) if out is not None else None
+    stored = load_parts(pdir, p.key, n) if (pdir is not None and resume) else {}
     covered = np.zeros(n, dtype=bool)
     for a, b in stored:
         covered[a:b] = True
     if pdir is not None:
-        pdir.mkdir(parents=True, exist_ok=True)
-        (pdir / "key.txt").write_text(p.key + "\n")
+        from bondgraph.files import atomic_write
+
+        if not resume:  # --fresh: no part of an earlier run stays
+            load_parts(pdir, "", n)
+        atomic_write(pdir / "key.txt", p.key + "\n", fsync=True)
     todo = []
     for a, b in chunk_ranges(n, chunk_size):
         if covered[a:b].all():
@@ -721,7 +687,7 @@ def run(model, spec: SweepSpec, *, out=None, executor=None, chunk_size: int | No
     def finished(i, m):
         a, b = todo[i]
         if pdir is not None:
-            _store_part(pdir, p.key, a, b, m)
+            store_part(pdir, p.key, a, b, m)
         done["n"] += b - a
         if progress is not None:
             progress(done["n"], n)
@@ -771,14 +737,14 @@ def write_table(columns: dict, out, *, parquet: bool | None = None) -> list:
     out = Path(out)
     names = list(columns)
     n = len(next(iter(columns.values()))) if columns else 0
-    tmp = out.with_name(f".{out.name}.tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as fh:
+    from bondgraph.files import atomic_output, atomic_path
+
+    with atomic_output(out, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)
         cols = [columns[k] for k in names]
         for i in range(n):
             w.writerow([_cell(c[i]) for c in cols])
-    os.replace(tmp, out)
     written = [out]
     if parquet is not False:
         try:
@@ -792,7 +758,8 @@ def write_table(columns: dict, out, *, parquet: bool | None = None) -> list:
         table = pa.table({k: (list(v) if np.asarray(v).dtype == object else np.asarray(v))
                           for k, v in columns.items()})
         pq_path = out.with_suffix(".parquet")
-        pq.write_table(table, pq_path)
+        with atomic_path(pq_path) as tmp:
+            pq.write_table(table, str(tmp))
         written.append(pq_path)
     return written
 

@@ -34,6 +34,8 @@ from pathlib import Path
 
 import sympy as sp
 
+from bondgraph.files import atomic_write
+
 from . import _cbuild
 from ._printers import c_expr, c_kernel_body
 from ._spec import dependency_order
@@ -461,7 +463,7 @@ def export_c(system, outdir, name: str | None = None, *, events=None,
     for fname, text in texts.items():
         p = out / fname
         try:
-            p.write_text(text)
+            atomic_write(p, text)
         except OSError as err:
             raise CodegenError(f"cannot write `{p}`: {err}") from err
         written.append(p)

@@ -41,11 +41,13 @@ import tempfile
 import warnings
 from pathlib import Path
 
+from bondgraph.files import atomic_write
+
 from .errors import CodegenCacheError, CodegenCacheWarning, CodegenError
 
 __all__ = ["cache_dir", "get_or_derive", "load_module", "load_existing", "load_source",
            "write_module", "module_path", "guard_numba", "numba_cache_files", "STATS",
-           "SUBDIRS"]
+           "SUBDIRS", "write_private"]
 
 #: Counters for this process: ``generated`` (modules written), ``loaded`` (modules
 #: imported from disk), ``derived`` (derive_fn calls), ``derived_hits``,
@@ -168,17 +170,10 @@ def _mkdir_private(path: Path) -> None:
         os.makedirs(path, mode=0o700, exist_ok=True)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
+def write_private(path: Path, data: bytes) -> None:
+    """Write a cache file atomically (:func:`bondgraph.files.atomic_write`), mode 0600."""
     _mkdir_private(path.parent)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, data, perm=0o600)
 
 
 # -- numba's cache files -------------------------------------------------------------------
@@ -277,7 +272,7 @@ def _unwrap(text: str, key: str):
 def write_module(key: str, body: str) -> Path:
     """Write a generated module body under its key (atomically); returns its path."""
     path = module_path(key)
-    _atomic_write(path, _wrap(key, body).encode())
+    write_private(path, _wrap(key, body).encode())
     STATS["generated"] += 1
     return path
 
@@ -377,7 +372,7 @@ def load_source(key: str, body: str):
         except (OSError, UnicodeDecodeError):
             ok = False
     if not ok:
-        _atomic_write(path, _wrap(key, body).encode())
+        write_private(path, _wrap(key, body).encode())
     mod = _import(key, path)
     _MODULES[key] = (mod, body)
     return mod
@@ -425,5 +420,5 @@ def get_or_derive(key: str, derive_fn):
             return system
     system = derive_fn()
     STATS["derived"] += 1
-    _atomic_write(path, pickle.dumps(system, protocol=pickle.HIGHEST_PROTOCOL))
+    write_private(path, pickle.dumps(system, protocol=pickle.HIGHEST_PROTOCOL))
     return system

@@ -39,9 +39,7 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import platform as _platform
-import shutil
 import sys
 import tempfile
 import time as _time
@@ -49,6 +47,8 @@ import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+
+from bondgraph.files import atomic_write
 
 from . import _cbuild
 from .c_export import c_comment, c_string, check_outdir, csrc_files, model_c_sources
@@ -453,8 +453,7 @@ const bl_fmu_info bl_fmu = {{ &{ident}_model, {c_string(guid)}, param_tunable, s
         try:
             out.mkdir(parents=True, exist_ok=True)
             dest = out / f"{ident}.fmu"
-            shutil.copyfile(fmu_tmp, dest.with_suffix(".fmu.part"))
-            os.replace(dest.with_suffix(".fmu.part"), dest)
+            atomic_write(dest, fmu_tmp.read_bytes())
         except OSError as err:
             raise CodegenError(f"cannot write the FMU into `{outdir}`: {err}") from err
     vr = dict(system.value_references())

@@ -91,7 +91,7 @@ def module():
             # its numba cache belongs to the altered text
             for f in cache.numba_cache_files(path):
                 f.unlink(missing_ok=True)
-        cache._atomic_write(path, text.encode("utf-8"))
+        cache.write_private(path, text.encode("utf-8"))
     mod = cache.import_file(f"bondleg_integrators_{_digest()}", path)
     _STATE["module"] = mod
     _STATE["path"] = path

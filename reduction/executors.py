@@ -293,9 +293,9 @@ class ProcessExecutor(Executor):
         token = hashlib.sha256(blob).hexdigest()
         path = os.path.join(self._tmp, f"shared_{token[:32]}.pkl")
         if not os.path.exists(path):
-            with open(path + ".tmp", "wb") as fh:
-                fh.write(blob)
-            os.replace(path + ".tmp", path)
+            from bondgraph.files import atomic_write
+
+            atomic_write(path, blob, perm=0o600)
         while True:
             todo = [i for i in range(len(chunks)) if not tr.finished[i]]
             if not todo:

@@ -86,6 +86,8 @@ def run(args) -> int:
     body = generate_module(system, evs, model_key(system, evs))
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{c_identifier(args.name or system.name)}_kernels.py"
-    path.write_text(body)
+    from bondgraph.files import atomic_write
+
+    atomic_write(path, body)
     print(f"wrote {path}")
     return 0

@@ -104,13 +104,18 @@ def run(args) -> int:
         cols += list(res.output_names)
         data.append(res.y)
     table = np.hstack(data) if len(res.t) else np.zeros((0, len(cols)))
-    where = f" -> {out}" if out else ""
-    if out is not None:
+    # a failed run writes nothing: an old file stays as it was (no partial output)
+    where = f" -> {out}" if out and res.success else ""
+    if out is not None and res.success:
+        from bondgraph.files import atomic_output
+
         try:
-            np.savetxt(out, table, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+            with atomic_output(out, "w") as fh:
+                np.savetxt(fh, table, delimiter=",", header=",".join(cols), comments="",
+                           fmt="%.17g")
         except OSError as err:
-            print(f"bondleg simulate: error: cannot write `--out {out}`: {err.strerror}",
-                  file=sys.stderr)
+            print(f"bondleg simulate: error: cannot write `--out {out}`: "
+                  f"{err.strerror or err}", file=sys.stderr)
             return 1
     desc = f"{model.name}, phase {res.phase}, parameters {res.parameter_set}"
     if res.zero:
@@ -118,19 +123,22 @@ def run(args) -> int:
     ev = "; ".join(f"{k} at {', '.join(f'{t:.6g}' for t in v[:3])} s" for k, v in res.t_events.items())
     print(f"{desc}: {res.message}{' (' + ev + ')' if ev else ''} {len(res.t)} rows{where} "
           f"({res.n_steps} steps, {res.n_rhs} rhs evaluations, {res.method})")
+    if not res.success:
+        kept = [f"`{f}`" for f in (out, plot) if f is not None and f.exists()]
+        note = f" ({' and '.join(kept)} left as they were)" if kept else ""
+        print(f"bondleg simulate: error: the integration failed: {res.message}; nothing "
+              f"written{note}", file=sys.stderr)
+        return 1
     if plot is not None:
         from bondleg import plots
 
         modified = bool(sets or x0 or res.zero or options or args.initial)
         fig = plots.run_figure(res, spec, modified=modified)
         try:
-            fig.savefig(plot, dpi=args.dpi)
+            plots.save_figure(fig, plot, dpi=args.dpi)
         except OSError as err:
-            print(f"bondleg simulate: error: cannot write `--plot {plot}`: {err.strerror}",
-                  file=sys.stderr)
+            print(f"bondleg simulate: error: cannot write `--plot {plot}`: "
+                  f"{err.strerror or err}", file=sys.stderr)
             return 1
         print(f"plot -> {plot}")
-    if not res.success:
-        print(f"bondleg simulate: error: the integration failed: {res.message}", file=sys.stderr)
-        return 1
     return 0

@@ -135,19 +135,23 @@ def run(args) -> int:
             bar["f"] = prog.bar(f"sweep {model.name}", total)
         bar["f"](done, total)
 
-    try:
-        with make_executor(args.workers, args.scheduler, backend=args.backend) as ex:
-            res = S.run(model, spec, out=out, executor=ex, chunk_size=args.chunk_size,
-                        resume=not args.fresh, progress=progress)
-    finally:
-        prog.close()
-    try:
-        files = S.write_table(res.columns, out, parquet=False if args.no_parquet else None)
-    except OSError as err:
-        import sys
+    from bondleg.sweep_parts import lock
 
-        print(f"bondleg sweep: error: cannot write `--out {out}`: {err.strerror}", file=sys.stderr)
-        return 1
+    with lock(out):  # a second sweep on the same --out is refused, not tangled with this one
+        try:
+            with make_executor(args.workers, args.scheduler, backend=args.backend) as ex:
+                res = S.run(model, spec, out=out, executor=ex, chunk_size=args.chunk_size,
+                            resume=not args.fresh, progress=progress)
+        finally:
+            prog.close()
+        try:
+            files = S.write_table(res.columns, out, parquet=False if args.no_parquet else None)
+        except OSError as err:
+            import sys
+
+            print(f"bondleg sweep: error: cannot write `--out {out}`: {err.strerror or err} "
+                  "(the table was left as it was)", file=sys.stderr)
+            return 1
     rate = res.n_simulations / res.wall_time if res.wall_time > 0 else float("nan")
     resumed = f", {res.n_resumed} resumed from {out}.parts" if res.n_resumed else ""
     print(f"{model.name}, phase {res.plan.phase}: {res.n_runs} runs ({res.n_invalid} with invalid "

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bondgraph.files import atomic_output, atomic_write
+
 from .core import CLAIM_IDS, DEFAULT_RANGES, RobustnessConfig, draw, evaluate_set, load_ranges
 
 __all__ = ["RobustnessConfig", "run_robustness", "load_ranges", "draw", "evaluate_set",
@@ -83,9 +85,8 @@ def run_robustness(cfg: RobustnessConfig, out, *, ranges=None, executor=None, pr
     def finished(j, res):
         i = todo[j]
         sets[i] = res[0]
-        tmp = pdir / f".set_{i}.tmp"
-        tmp.write_text(json.dumps({"key": keys[i], "value": res[0]}))
-        tmp.replace(pdir / f"set_{i}.json")
+        atomic_write(pdir / f"set_{i}.json", json.dumps({"key": keys[i], "value": res[0]}),
+                     fsync=True)
         done["n"] += 1
         if progress is not None:
             progress(done["n"], cfg.n)
@@ -103,7 +104,7 @@ def run_robustness(cfg: RobustnessConfig, out, *, ranges=None, executor=None, pr
         "X": X[good], "margins3": [margins3[i] for i in good], "names": rng.names,
         "seed": cfg.seed, "ranges": rng.source, "phases": cfg.phases, "wall": wall,
         "executor": ex.describe()})
-    with open(out / "robustness_sets.csv", "w", newline="", encoding="utf-8") as fh:
+    with atomic_output(out / "robustness_sets.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["set", *rng.names, "ok", *(f"holds_{c}" for c in CLAIM_IDS),
                     *(f"margin_{c}" for c in CLAIM_IDS), "table4_case1", "table4_case2",
@@ -115,7 +116,7 @@ def run_robustness(cfg: RobustnessConfig, out, *, ranges=None, executor=None, pr
                         *("" if m.get(str(c)) is None else repr(m[str(c)]) for c in CLAIM_IDS),
                         *(int(bool(pc.get(c))) for c in ("case1", "case2", "case3")),
                         s.get("error", "")])
-    (out / "robustness.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
+    atomic_write(out / "robustness.json", json.dumps(result, indent=1, default=float) + "\n")
     result["files"] = [str(f) for f in files] + [str(out / "robustness_sets.csv"),
                                                  str(out / "robustness.json")]
     return result

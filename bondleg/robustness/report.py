@@ -28,6 +28,9 @@ import math
 
 import numpy as np
 
+from bondgraph.files import atomic_write
+from bondleg.plots import save_figure
+
 __all__ = ["wilson", "analyse", "write_report"]
 
 
@@ -197,7 +200,7 @@ def write_report(result: dict, out, meta: dict) -> list:
         a2.set_axis_off()
     fig.tight_layout()
     p = out / "robustness.png"
-    fig.savefig(p, dpi=110)
+    save_figure(fig, p, dpi=110)
     plt.close(fig)
     files.append(p)
     # ---- figure: the Table 4 region on the two parameters that decide claim 3 most
@@ -215,7 +218,7 @@ def write_report(result: dict, out, meta: dict) -> list:
         ax.set_title("Where the paper's Table 4 swing pattern appears")
         fig.tight_layout()
         p = out / "table4_region.png"
-        fig.savefig(p, dpi=110)
+        save_figure(fig, p, dpi=110)
         plt.close(fig)
         files.append(p)
     # ---- markdown
@@ -282,6 +285,6 @@ def write_report(result: dict, out, meta: dict) -> list:
           "`table4_region.png` (the claim-3 margin over its two deciding parameters). Per set: "
           "`robustness_sets.csv`."]
     p = out / "robustness.md"
-    p.write_text("\n".join(L) + "\n", encoding="utf-8")
+    atomic_write(p, "\n".join(L) + "\n")
     files.append(p)
     return files

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bondleg.plots import save_figure
+
 __all__ = ["write_all"]
 
 
@@ -136,7 +138,7 @@ def write_all(s: dict, out: Path, cfg, focus) -> list:
     made = []
 
     def save(fig, name):
-        fig.savefig(out / name, dpi=110)
+        save_figure(fig, out / name, dpi=110)
         made.append(name)
 
     step = leg.simulate_step(focus.pset)

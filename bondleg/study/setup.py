@@ -16,9 +16,7 @@ import dataclasses
 import hashlib
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from bondgraph.errors import ModelError
+from bondgraph.files import atomic_write
 
 __all__ = ["StudyConfig", "Case", "resolve_cases", "Parts", "Progress", "STUDY_VERSION",
            "ANALYSED_LEVELS", "TEST_STATES", "atomic_write", "json_default"]
@@ -158,29 +157,6 @@ def focus_case(cfg: StudyConfig, cases: list):
 
 
 # ------------------------------------------------------------------------------ files
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def atomic_write(path: Path, text: str) -> None:
-    """Write `text` to `path` through a temporary file in the same directory."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        # mkstemp makes the file 0600; a report is an ordinary file, so give it the mode
-        # open() would (0666 less the umask)
-        os.fchmod(fd, 0o666 & ~_umask())
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def json_default(o):
     if isinstance(o, np.floating):
         return float(o)
