@@ -18,11 +18,14 @@ own cache files (``*.nbi``, ``*.nbc``) that fail to load are deleted and
 compiled again, with the same warning (:func:`guard_numba`).
 
 Trust. Whoever can write the cache can make this process run code (modules are
-imported, numba's files and ``systems/*.pkl`` are pickles). So the directory
-must belong to the user and must not be writable by group or others: it is
-created with mode 0700, and an existing one owned by someone else or writable
-by others is refused with a :class:`~codegen.errors.CodegenError` that names it
-and the fix. A cache directory that cannot be used (missing and not creatable,
+imported, numba's ``__pycache__`` files and ``systems/*.pkl`` are pickles,
+``index/`` names the kernel a model runs). So the cache is trusted only as a
+whole: the directory and every folder and file in it must belong to the user
+and must not be writable by group or others, and none may be a symbolic link.
+It is created with mode 0700 (files 0600); once per process, before anything
+in it is read, the whole tree is checked, and a cache that fails is refused
+with a :class:`~codegen.errors.CodegenCacheError` naming the first offending
+path and the fix (``chmod -R go-w``, or remove it: it is only a cache). A cache directory that cannot be used (missing and not creatable,
 not writable, or a file where it or one of its subdirectories should be) is
 replaced, for this process, by a private temporary one, with a warning.
 """
@@ -30,6 +33,7 @@ replaced, for this process, by a private temporary one, with a warning.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import hashlib
 import importlib.util
 import os
@@ -55,7 +59,7 @@ __all__ = ["cache_dir", "get_or_derive", "load_module", "load_existing", "load_s
 STATS = {"generated": 0, "loaded": 0, "derived": 0, "derived_hits": 0, "numba_rebuilt": 0}
 
 #: Subdirectories of the cache directory.
-SUBDIRS = ("kernels", "integrators", "systems")
+SUBDIRS = ("kernels", "integrators", "systems", "index")
 
 _MODULES: dict = {}  # key -> (imported module, body text), for this process
 _RESOLVED: dict = {}  # configured root (str) -> the directory in use
@@ -80,13 +84,64 @@ def _check_secure(path: Path, st) -> None:
             "BONDLEG_CACHE_DIR to a directory of your own (for example ~/.cache/bondleg), "
             f"or remove `{path}`")
     if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-        who = " and ".join(w for w, bit in (("group", stat.S_IWGRP), ("others", stat.S_IWOTH))
-                           if st.st_mode & bit)
         raise CodegenCacheError(
-            f"the kernel cache directory `{path}` is writable by {who} (mode "
+            f"the kernel cache directory `{path}` is writable by {_who(st)} (mode "
             f"{stat.S_IMODE(st.st_mode):04o}); whoever can write it can run code in your "
             f"processes. Fix: `chmod 700 {path}`, or set BONDLEG_CACHE_DIR to a private "
             "directory")
+
+
+def _who(st) -> str:
+    return " and ".join(w for w, bit in (("group", stat.S_IWGRP), ("others", stat.S_IWOTH))
+                        if st.st_mode & bit)
+
+
+def _check_tree(root: Path) -> None:
+    """Trust the cache only as a whole: every folder and file under `root` is the user's
+    and writable by nobody else, and none is a symbolic link.
+
+    Kernel modules are imported, numba's ``__pycache__`` files and ``systems/*.pkl``
+    are pickles, ``index/`` says which kernel a model runs: one file that someone
+    else can write is enough to run their code here.
+    """
+    if os.name == "nt":  # pragma: no cover - no POSIX owner/mode bits
+        return
+    uid = os.getuid()
+    fix = (f"Fix: `chmod -R go-w {root}` (and make it yours: `chown -R $(id -u) {root}`), "
+           f"or remove `{root}` (it is only a cache), or set BONDLEG_CACHE_DIR to a private "
+           "directory")
+    stack = [root]
+    while stack:
+        folder = stack.pop()
+        try:
+            entries = list(os.scandir(folder))
+        except OSError as err:
+            raise CodegenCacheError(
+                f"the kernel cache `{root}` cannot be checked: `{folder}` cannot be read "
+                f"({err.strerror or err}). {fix}") from None
+        for e in entries:
+            try:
+                st = e.stat(follow_symlinks=False)
+            except FileNotFoundError:  # removed meanwhile (another process cleaning up)
+                continue
+            path = Path(e.path)
+            if stat.S_ISLNK(st.st_mode):
+                raise CodegenCacheError(
+                    f"`{path}` in the kernel cache `{root}` is a symbolic link; the cache is "
+                    f"trusted only when everything in it is your own file. Remove `{path}`. "
+                    f"{fix}")
+            if st.st_uid != uid:
+                raise CodegenCacheError(
+                    f"`{path}` in the kernel cache `{root}` belongs to user id {st.st_uid}, not "
+                    f"to you (uid {uid}); whoever can write it can run code in your processes. "
+                    f"{fix}")
+            if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+                raise CodegenCacheError(
+                    f"`{path}` in the kernel cache `{root}` is writable by {_who(st)} (mode "
+                    f"{stat.S_IMODE(st.st_mode):04o}); whoever can write it can run code in "
+                    f"your processes. {fix}")
+            if stat.S_ISDIR(st.st_mode):
+                stack.append(path)
 
 
 def _usable(path: Path) -> str | None:
@@ -140,6 +195,7 @@ def _resolve(root: Path) -> Path:
                 break
     if reason is not None:
         return _fallback(root, reason)
+    _check_tree(root)
     return root
 
 
@@ -153,7 +209,8 @@ def cache_dir() -> Path:
     Raises
     ------
     CodegenError
-        If the directory belongs to another user or is writable by group or others.
+        If the directory, or any folder or file in it, belongs to another user, is
+        writable by group or others, or is a symbolic link (:func:`_check_tree`).
     """
     root = _configured_root()
     key = str(root)
@@ -162,6 +219,21 @@ def cache_dir() -> Path:
         got = _resolve(root)
         _RESOLVED[key] = got
     return got
+
+
+@contextlib.contextmanager
+def private_umask():
+    """umask 077 while the cache is written by others' code (numba's cache files, Python's
+    ``__pycache__``): with a umask of 002 they would come out group-writable, and the
+    next process would refuse the cache (:func:`_check_tree`)."""
+    if os.name == "nt":  # pragma: no cover
+        yield
+        return
+    old = os.umask(0o077)
+    try:
+        yield
+    finally:
+        os.umask(old)
 
 
 def _mkdir_private(path: Path) -> None:
@@ -226,8 +298,13 @@ def guard_numba(build, module_file: Path, what: str, py_func=None):
     """
     from . import interrupt
 
+    def private_build():
+        with private_umask():  # numba writes its cache files
+            return build()
+
     try:
-        return interrupt.call(build)  # Ctrl-C stops the wait at once (see codegen.interrupt)
+        # Ctrl-C stops the wait at once (see codegen.interrupt)
+        return interrupt.call(private_build)
     except Exception as err:  # noqa: BLE001 - filtered by where it was raised
         if not _from_numba_cache(err):
             raise
@@ -242,7 +319,7 @@ def guard_numba(build, module_file: Path, what: str, py_func=None):
             except FileNotFoundError:
                 pass
         STATS["numba_rebuilt"] += 1
-        return interrupt.call(build)
+        return interrupt.call(private_build)
 
 
 # -- kernel modules --------------------------------------------------------------------------
@@ -283,7 +360,8 @@ def import_file(name: str, path: Path):
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
     try:
-        spec.loader.exec_module(mod)
+        with private_umask():  # its __pycache__ is part of the cache
+            spec.loader.exec_module(mod)
     except BaseException:
         sys.modules.pop(name, None)
         raise

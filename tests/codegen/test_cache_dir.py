@@ -168,3 +168,99 @@ def test_cli_refuses_an_open_cache_with_one_line(tmp_path):
     assert f"`{root}` is writable by group and others" in lines[0]
     assert f"chmod 700 {root}" in lines[0]
     assert not (tmp_path / "o.csv").exists()
+
+
+class _Payload:
+    """Unpickling this runs `touch PWNED` (what an attacker would plant)."""
+
+    def __reduce__(self):
+        return (os.system, ("touch PWNED",))
+
+
+def _planted_cache(tmp_path):
+    """A cache with pickles planted where numba and the derived-system cache read them."""
+    import pickle
+
+    root = tmp_path / "cache"
+    for sub in kcache.SUBDIRS:
+        (root / sub).mkdir(parents=True, mode=0o700)
+    root.chmod(0o700)
+    pyc = root / "kernels" / "__pycache__"
+    pyc.mkdir(mode=0o700)
+    blob = pickle.dumps(_Payload())
+    for name in ("bl_0123.rhs_c-110.py311.nbi", "bl_0123.rhs_c-110.py311.1.nbc"):
+        (pyc / name).write_bytes(blob)
+        (pyc / name).chmod(0o600)
+    return root, pyc
+
+
+def _cli(root, cwd):
+    env = dict(os.environ, BONDLEG_CACHE_DIR=str(root),
+               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    return subprocess.run([sys.executable, "-m", "bondleg.cli", "simulate", "--model", "msd",
+                           "--t-end", "0.1", "--out", str(cwd / "o.csv")], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("what", ["pycache 0777", "pycache 0770", "nbi 0666", "index 0777",
+                                  "symlink"])
+def test_planted_pickles_in_an_open_cache_never_run(tmp_path, what):
+    """The whole tree is checked before anything in it is read: an open __pycache__, an
+    open file, an open index/ or a symbolic link refuses the cache; the planted pickle
+    never runs (no PWNED), and the message names the path and the fix."""
+    root, pyc = _planted_cache(tmp_path)
+    if what.startswith("pycache"):
+        bad = pyc
+        pyc.chmod(int(what.split()[1], 8))
+    elif what == "nbi 0666":
+        bad = pyc / "bl_0123.rhs_c-110.py311.nbi"
+        bad.chmod(0o666)
+    elif what == "index 0777":
+        bad = root / "index"
+        bad.chmod(0o777)
+    else:
+        bad = root / "systems" / "ds_link.pkl"
+        bad.symlink_to(pyc / "bl_0123.rhs_c-110.py311.nbi")
+    r = _cli(root, tmp_path)
+    assert r.returncode == 1, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bondleg simulate: error: "), r.stderr
+    assert f"`{bad}`" in lines[0], lines[0]
+    assert "symbolic link" in lines[0] if what == "symlink" else "writable by" in lines[0]
+    assert (f"chmod 700 {bad}" if what == "index 0777" else f"chmod -R go-w {root}") in lines[0]
+    assert not (tmp_path / "PWNED").exists() and not (tmp_path / "o.csv").exists()
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() != 0,
+                    reason="chown to another user needs root")
+def test_a_file_of_another_user_in_the_cache_is_refused(tmp_path):
+    import pwd
+
+    root, pyc = _planted_cache(tmp_path)
+    nobody = pwd.getpwnam("nobody").pw_uid
+    bad = pyc / "bl_0123.rhs_c-110.py311.1.nbc"
+    os.chown(bad, nobody, -1)
+    r = _cli(root, tmp_path)
+    assert r.returncode == 1, r.stderr
+    line = r.stderr.strip()
+    assert "\n" not in line and f"`{bad}`" in line, line
+    assert f"belongs to user id {nobody}, not to you" in line and "chown -R" in line
+    assert not (tmp_path / "PWNED").exists()
+
+
+def test_cache_files_stay_private_under_an_open_umask(tmp_path, fresh_root, S):
+    """With umask 002, numba's cache files and Python's __pycache__ would be group-writable
+    and the next process would refuse the cache: they are written under umask 077."""
+    root = fresh_root(tmp_path / "cache")
+    old = os.umask(0o002)
+    try:
+        model = compile_model(S.msd())
+        model.warm()
+    finally:
+        os.umask(old)
+    kcache._RESOLVED.clear()
+    assert kcache.cache_dir() == root  # the tree passes the check
+    made = list(root.rglob("*"))
+    assert any(p.suffix == ".nbi" for p in made), made
+    for p in made:
+        assert not _mode(p) & 0o022, (p, oct(_mode(p)))
