@@ -270,6 +270,12 @@ class ModelSpec:
         chain's drift hold adds its correction this way).
     key : str
         Extra text that identifies this model's content (a file's hash), for caches.
+    rebuilt : bool
+        True for a model made by running code on every load (a Python builder):
+        the code's own text does not identify its equations (it may import other
+        modules), so nothing is looked up by source; `key` is then a digest of
+        what the code built, or empty (derived every time). Its kernels are still
+        found by the content of the derived equations.
     """
 
     name: str
@@ -293,6 +299,7 @@ class ModelSpec:
     tolerances: tuple | None = None
     transform: Callable | None = field(default=None, compare=False, repr=False)
     key: str = ""
+    rebuilt: bool = False
 
     def __post_init__(self):
         if not self.parameter_sets:

@@ -282,41 +282,62 @@ def _from_python(ref: str) -> ModelSpec:
                          f"{path_text}:build")
     if not path.is_file():
         raise ModelError(f"`--model {ref}`: no such file {path}")
-    text = path.read_bytes()
+    import sys
+
+    folder = str(path.resolve().parent)
+    # run afresh every time, with the modules it imports from its own folder (as a script
+    # would find them), imported afresh too: nothing it builds can come from an old import
+    for name, m in list(sys.modules.items()):
+        f = getattr(m, "__file__", None)
+        if f and str(Path(f).resolve().parent) == folder and not name.startswith("bondleg_user_"):
+            sys.modules.pop(name, None)
     mod_name = "bondleg_user_" + hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:12]
     spec = importlib.util.spec_from_file_location(mod_name, path)
     mod = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, folder)
     try:
-        spec.loader.exec_module(mod)
-    except Exception as err:
-        raise ModelError(f"`--model {ref}`: importing {path} failed: {type(err).__name__}: {err}") from err
-    fn = getattr(mod, func, None)
-    if not callable(fn):
-        have = [n for n in dir(mod) if callable(getattr(mod, n)) and not n.startswith("_")]
-        raise ModelError(f"`--model {ref}`: {path} has no function {func!r}; it has "
-                         f"{', '.join(have) or 'none'}")
-    try:
-        made = fn()
-    except Exception as err:
-        raise ModelError(f"`--model {ref}`: {func}() raised {type(err).__name__}: {err}") from err
-    key = hashlib.sha256(text).hexdigest()
+        try:
+            spec.loader.exec_module(mod)
+        except Exception as err:
+            raise ModelError(f"`--model {ref}`: importing {path} failed: {type(err).__name__}: "
+                             f"{err}") from err
+        fn = getattr(mod, func, None)
+        if not callable(fn):
+            have = [n for n in dir(mod) if callable(getattr(mod, n)) and not n.startswith("_")]
+            raise ModelError(f"`--model {ref}`: {path} has no function {func!r}; it has "
+                             f"{', '.join(have) or 'none'}")
+        try:
+            made = fn()
+        except Exception as err:
+            raise ModelError(f"`--model {ref}`: {func}() raised {type(err).__name__}: "
+                             f"{err}") from err
+    finally:
+        try:
+            sys.path.remove(folder)
+        except ValueError:
+            pass
+    from dataclasses import replace
+
     from bondgraph import BondGraph
 
+    # run on every load: what it built now is what runs (rebuilt=True: no look-up by source;
+    # the key is a digest of what was built, or empty: derived again)
     if isinstance(made, ModelSpec):
-        from dataclasses import replace
-
-        return replace(made, source=ref, key=made.key + key)
+        return replace(made, source=ref, key="", rebuilt=True)
     if isinstance(made, BondGraph):
-        return spec_from_graph(fn, made.name, ref, key=key)
+        return replace(spec_from_graph(made, made.name, ref), rebuilt=True)
     from bondgraph import DerivedSystem
     from leg_models.mechanism import Mechanism
 
     if isinstance(made, Mechanism):
         if made.source is None:
             made.source = ref
-        return spec_from_mechanism(made, key=key)
+        return replace(spec_from_mechanism(made, key=made.content_digest()), rebuilt=True)
     if isinstance(made, DerivedSystem):
-        return ModelSpec(made.name, f"equations from {ref}", lambda: made, source=ref, key=key)
+        digest = hashlib.sha256(repr((made.content_hash(), sorted(
+            (k, repr(v)) for k, v in made.param_defaults.items()))).encode()).hexdigest()
+        return ModelSpec(made.name, f"equations from {ref}", lambda: made, source=ref,
+                         key=digest, rebuilt=True)
     raise ModelError(f"`--model {ref}`: {func}() returned {type(made).__name__}; return a "
                      "ModelSpec, a Mechanism, a BondGraph or a DerivedSystem")
 

@@ -187,7 +187,11 @@ class Model:
         if self._system is None:
             import codegen
 
-            self._system = codegen.get_or_derive(f"model:{self.source_key()}", self._derive)
+            if self.spec.rebuilt and not self.spec.key:
+                self._system = self._derive()  # nothing identifies it but its equations
+            else:
+                self._system = codegen.get_or_derive(f"model:{self.source_key()}",
+                                                     self._derive)
         return self._system
 
     def _derive(self):
@@ -210,24 +214,18 @@ class Model:
             return self._compiled
         import codegen
 
-        idx = self._index_path()
-        loader = getattr(codegen, "load_cached", None)
-        if loader is not None and idx.is_file():
-            try:
-                key = json.loads(idx.read_text())["kernel"]
-            except (OSError, ValueError, KeyError, TypeError):
-                key = None
-            cm = loader(key) if isinstance(key, str) else None
-            if cm is not None:
-                self._compiled = cm
-                return cm
-        cm = codegen.compile_model(self.system(), events=self.event_specs())
-        try:
-            from codegen.cache import write_private
+        if self.spec.rebuilt:  # a Python builder: found by the content of its equations only
+            self._compiled = codegen.compile_model(self.system(), events=self.event_specs())
+            return self._compiled
+        from . import model_index
 
-            write_private(idx, json.dumps({"kernel": cm.key, "model": self.name}).encode())
-        except OSError:
-            pass  # an unwritable index only costs a derivation next time
+        idx = self._index_path()
+        cm = model_index.read(idx, self.source_key(), self.name)
+        if cm is not None:
+            self._compiled = cm
+            return cm
+        cm = codegen.compile_model(self.system(), events=self.event_specs())
+        model_index.write(idx, self.source_key(), cm, self.name)
         self._compiled = cm
         return cm
 

@@ -392,6 +392,17 @@ class Mechanism:
         self.drivers = tuple(drivers)
         self._validate()
 
+    def content_digest(self) -> str:
+        """A sha256 of the mechanism's definition (every part as given; not its source or
+        line numbers): equal definitions give equal digests, any change another one."""
+        import hashlib
+
+        parts = (self.name, self.description, self.gravity, self.parameters, self.inputs,
+                 self.ground, self.bodies, self.joints, self.springs, self.dampers, self.torques,
+                 self.forces, self.contacts, self.user_outputs, self.event_list,
+                 self.initial_list, self.parameter_sets, self.drivers)
+        return hashlib.sha256(repr(parts).encode()).hexdigest()
+
     # ------------------------------------------------------------------ locations
     def _where(self, path: str) -> str:
         """``file:line: `path``` (or without the file and line when not known)."""
