@@ -249,7 +249,7 @@ def parse_expression(text, names, *, what: str = "expression", functions=None,
     except (RecursionError, MemoryError, ValueError) as err:
         raise ModelError(f"{what}: cannot parse {_shorten(text)!r} ({type(err).__name__})") from None
     allowed = set(FUNCTIONS) if functions is None else set(functions)
-    builder = _Builder(names, allowed, unknown)
+    builder = _Builder(names, allowed, unknown, text.strip())
     try:
         return builder.build(tree.body, 0)
     except _Refused as err:
@@ -279,11 +279,56 @@ _HINTS = {ast.BitXor: "use ** for powers", ast.FloorDiv: "use / for division",
           ast.Mod: "the remainder is not supported", ast.MatMult: "matrix products are not supported"}
 
 
+def _constant_problem(e) -> str | None:
+    """Why the constant (free of symbols) `e` is not a finite real double, else None."""
+    if e.is_Number:
+        if e in (sp.nan, sp.zoo, sp.oo, -sp.oo):
+            return "is not a finite number"
+        v = float(e)
+        return None if math.isfinite(v) and abs(v) <= _MAX_DOUBLE else (
+            "is beyond the range of a double (about 1.8e308)")
+    try:
+        v = complex(sp.N(e, 17))
+    except (TypeError, ValueError, OverflowError, ZeroDivisionError):
+        return "is not a finite real number"
+    if not (math.isfinite(v.real) and math.isfinite(v.imag)):
+        return "is not finite (or beyond the range of a double, about 1.8e308)"
+    if v.imag != 0 and abs(v.imag) > 1e-12 * max(abs(v.real), 1.0):
+        return f"is not a real number (it is {v.real:.6g}{v.imag:+.6g}i)"
+    return None
+
+
+_MAX_DOUBLE = 1.7976931348623157e308
+_LITERAL_OK = re.compile(r"[0-9.eE+-]*\Z")
+
+
 class _Builder:
-    def __init__(self, names, functions, unknown=None):
+    def __init__(self, names, functions, unknown=None, text=""):
         self.names = names
         self.functions = functions
         self.unknown = unknown
+        self.text = text
+
+    def literal_text(self, node) -> str:
+        try:
+            return ast.get_source_segment(self.text, node) or ""
+        except (TypeError, ValueError, IndexError):
+            return ""
+
+    def checked(self, result, node, what):
+        """`result` if each number in it (and the whole, when constant) is a finite real
+        double; else refused, naming `what` (the text of the part)."""
+        if getattr(result, "is_Boolean", False) or isinstance(result, sp.logic.boolalg.Boolean):
+            return result
+        if result.is_number:
+            problem = _constant_problem(result)
+        else:  # the numeric coefficient sympy folded in (m * 1e300 * 1e300 -> 1e600*m)
+            coeff = (result.as_coeff_Mul()[0] if result.is_Mul else
+                     result.as_coeff_Add()[0] if result.is_Add else None)
+            problem = None if coeff is None else _constant_problem(coeff)
+        if problem:
+            raise _Refused(f"{_shorten(what, 60)!r} {problem}", node)
+        return result
 
     def lookup(self, name, node):
         if name in self.names:
@@ -318,6 +363,11 @@ class _Builder:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 kind = "a string" if isinstance(v, str) else repr(v)
                 raise _Refused(f"{kind} is not allowed in an expression", node)
+            seg = self.literal_text(node)
+            if seg and not _LITERAL_OK.match(seg):
+                raise _Refused(f"the number {seg!r} is not a plain decimal: hexadecimal, octal "
+                               "and binary literals and '_' digit separators are not accepted; "
+                               f"write it as {v!r}", node)
             try:
                 return _number(v, "literal")
             except ModelError as err:
@@ -345,17 +395,18 @@ class _Builder:
                                node)
             a = self.build(node.left, d)
             b = self.build(node.right, d)
+            what = self.literal_text(node) or "the expression"
             if op is ast.Add:
-                return a + b
+                return self.checked(a + b, node, what)
             if op is ast.Sub:
-                return a - b
+                return self.checked(a - b, node, what)
             if op is ast.Mult:
-                return a * b
+                return self.checked(a * b, node, what)
             if op is ast.Div:
                 if b == 0:
                     raise _Refused("division by zero", node)
-                return a / b
-            return self.power(a, b, node)
+                return self.checked(a / b, node, what)
+            return self.checked(self.power(a, b, node), node, what)
         if isinstance(node, ast.Call):
             return self.call(node, d)
         if isinstance(node, ast.Compare) and condition:
@@ -418,7 +469,7 @@ class _Builder:
                 raise _Refused("the first argument of where() must be a comparison", node)
             return fn(cond, self.build(node.args[1], d), self.build(node.args[2], d))
         args = [self.build(a, d) for a in node.args]
-        return fn(*args)
+        return self.checked(fn(*args), node, self.literal_text(node) or f"{fname}(...)")
 
 
 class _ContractPrinter(sp.printing.str.StrPrinter):

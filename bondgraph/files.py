@@ -28,7 +28,8 @@ from pathlib import Path
 
 from .errors import ModelError
 
-__all__ = ["atomic_write", "atomic_output", "atomic_path", "read_input", "MAX_INPUT_BYTES"]
+__all__ = ["atomic_write", "atomic_output", "atomic_path", "read_input", "loads_json",
+           "MAX_INPUT_BYTES"]
 
 #: Largest input file read (bytes).
 MAX_INPUT_BYTES = 16 * 2**20
@@ -193,3 +194,57 @@ def read_input(path, what: str, *, binary: bool = False, limit: int = MAX_INPUT_
         return raw.decode("utf-8")
     except UnicodeDecodeError as err:
         raise ModelError(f"{what} {shown!r}: not UTF-8 text (byte {err.start})") from None
+
+
+def loads_json(text: str, what: str, *, parse_int=None):
+    """Parse JSON strictly: a key given twice in one object and the non-numbers ``NaN``,
+    ``Infinity`` and ``-Infinity`` are refused, naming the key and its line.
+
+    Raises
+    ------
+    ModelError
+        Also for invalid JSON (with its line and column) and nesting too deep.
+    """
+    import json
+
+    def pairs(items):
+        seen = {}
+        for k, v in items:
+            if k in seen:
+                raise _Duplicate(k)
+            seen[k] = v
+        return seen
+
+    def constant(name):
+        raise ValueError(f"{name} is not a number; give a finite number")
+
+    try:
+        return json.loads(text, object_pairs_hook=pairs, parse_constant=constant,
+                          **({"parse_int": parse_int} if parse_int else {}))
+    except _Duplicate as dup:
+        line = _line_of_second(text, dup.key)
+        at = f" (line {line})" if line else ""
+        raise ModelError(f"{what}: the key {dup.key!r} is given twice in one object{at}; give "
+                         "each key once") from None
+    except json.JSONDecodeError as err:
+        raise ModelError(f"{what}: not valid JSON at line {err.lineno} column {err.colno}: "
+                         f"{err.msg}") from None
+    except RecursionError:
+        raise ModelError(f"{what}: nested too deeply") from None
+    except ValueError as err:
+        raise ModelError(f"{what}: {err}") from None
+
+
+class _Duplicate(ValueError):
+    def __init__(self, key):
+        super().__init__(key)
+        self.key = key
+
+
+def _line_of_second(text: str, key: str) -> int | None:
+    """The line of the second `key` when the text has it as a key exactly twice."""
+    import json
+    import re
+
+    hits = [m.start() for m in re.finditer(re.escape(json.dumps(key)) + r"\s*:", text)]
+    return text.count("\n", 0, hits[1]) + 1 if len(hits) == 2 else None

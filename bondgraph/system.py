@@ -254,11 +254,30 @@ class DerivedSystem:
             Naming the field (``M[1][0]``, ``outputs.P_mass``) that is missing,
             malformed, or holds an expression that is refused.
         """
+        import difflib
+        import math
+        import re
+
         from .errors import ModelError
-        from .expressions import check_identifier, parse_expression
+        from .expressions import RESERVED, check_identifier, parse_expression
 
         if not isinstance(d, dict):
             raise ModelError(f"equations JSON: expected an object, got {type(d).__name__}")
+        known = ("name", "subexpressions", "states", "rates", "inputs", "params", "t", "M", "F",
+                 "outputs", "bonds", "dependent", "units", "value_references")
+        for k in d:
+            if k not in known:
+                close = difflib.get_close_matches(str(k), known, n=2)
+                hint = f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""
+                raise ModelError(f"equations JSON: unknown field {str(k)[:60]!r}{hint}; the "
+                                 f"fields are {', '.join(known)}")
+        sys_name = d.get("name", "system")
+        if not isinstance(sys_name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.-]{0,99}",
+                                                             sys_name):
+            raise ModelError(f"equations JSON: field 'name' must be a model name (ASCII letters, "
+                             f"digits, '_', '-', '.', at most 100), got {str(sys_name)[:60]!r}")
+        # no name may shadow a function of the expressions (sin, sqrt, where, ...) or pi
+        reserved = RESERVED - {"t"}
 
         def field_(key, kind):
             if key not in d:
@@ -272,17 +291,20 @@ class DerivedSystem:
         def names(key):
             out = field_(key, list)
             for i, n in enumerate(out):
-                check_identifier(n, f"equations JSON {key}[{i}]", reserved=())
+                check_identifier(n, f"equations JSON {key}[{i}]", reserved=reserved)
             return out
 
         states, rates, inputs = names("states"), names("rates"), names("inputs")
         params = field_("params", dict)
-        for n in params:
-            check_identifier(n, "equations JSON params", reserved=())
+        for n, v in params.items():
+            check_identifier(n, "equations JSON params", reserved=reserved)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ModelError(f"equations JSON: params.{n} must be a finite number, got "
+                                 f"{v!r}")
         if len(rates) != len(states):
             raise ModelError(f"equations JSON: {len(rates)} rates for {len(states)} states")
         tname = d.get("t", "t")
-        check_identifier(tname, "equations JSON t", reserved=())
+        check_identifier(tname, "equations JSON t", reserved=reserved)
         sym = {n: sp.Symbol(n, real=True) for n in [*states, *rates, *inputs, *params, tname]}
         if len(sym) != len(states) + len(rates) + len(inputs) + len(params) + 1:
             raise ModelError("equations JSON: a name is used twice among states, rates, inputs, "
@@ -300,7 +322,8 @@ class DerivedSystem:
             if (not isinstance(item, list) or len(item) != 2 or not isinstance(item[0], str)):
                 raise ModelError(f"equations JSON: subexpressions[{i}] must be a [name, "
                                  f"expression] pair, got {str(item)[:60]!r}")
-            name = check_identifier(item[0], f"equations JSON subexpressions[{i}]", reserved=())
+            name = check_identifier(item[0], f"equations JSON subexpressions[{i}]",
+                                    reserved=reserved)
             if name in scope:
                 raise ModelError(f"equations JSON: subexpressions[{i}] {name!r} is already a "
                                  f"name (of a state, rate, input, parameter, t or an earlier "
@@ -344,7 +367,7 @@ class DerivedSystem:
                 raise ModelError(f"equations JSON: units.{k} must be a short printable string, "
                                  f"got {v!r}")
         return cls(
-            name=str(d.get("name", "system")), states=tuple(sym[s_] for s_ in states),
+            name=sys_name, states=tuple(sym[s_] for s_ in states),
             state_info=tuple(StateInfo(s_, "unknown", "") for s_ in states),
             rates=tuple(sym[r] for r in rates), inputs=tuple(sym[u] for u in inputs),
             params=tuple(sym[p] for p in params), param_defaults=defaults, t=sym[tname], M=M,

@@ -239,21 +239,20 @@ def _from_toml(ref: str) -> ModelSpec:
 
 
 def _from_json(ref: str) -> ModelSpec:
-    import json
 
     from bondgraph import DerivedSystem
+    from bondgraph.files import loads_json, read_input
 
-    path = Path(ref)
+    raw = read_input(ref, "equations file", binary=True)  # a regular file, at most 16 MiB
     try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise ModelError(f"equations file {ref!r}: cannot be read ({err.strerror})") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ModelError(f"equations file {ref!r}: not UTF-8 text (byte {err.start})") from None
+    data = loads_json(text, f"equations file {ref!r}")  # a key twice, NaN, Infinity refused
     try:
-        data = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise ModelError(f"equations file {ref!r}: not a JSON document ({type(err).__name__})") \
-            from None
-    system = DerivedSystem.from_json_dict(data)
+        system = DerivedSystem.from_json_dict(data)
+    except ModelError as err:
+        raise ModelError(f"{ref}: {err}") from None
     return ModelSpec(system.name, f"equations read from {ref}", lambda: system, source=ref,
                      key=hashlib.sha256(raw).hexdigest())
 

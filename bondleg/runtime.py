@@ -451,8 +451,8 @@ class Model:
         tol = self.spec.tolerances or (_DEFAULT_RTOL, _DEFAULT_ATOL)
         rtol = tol[0] if rtol is None else float(rtol)
         atol = tol[1] if atol is None else float(atol)
+        pset = self.parameter_set(params)  # a bad parameter file fails before a compile
         cm = self.compiled()
-        pset = self.parameter_set(params)
         zero = _names(zero)
         key = None
         if x_start is None:  # the checked inputs of a repeated call are reused (a thin wrapper)
@@ -501,10 +501,10 @@ class Model:
     def _simulate_phase(self, ph, *, params, zero, overrides, x0, t_end, dt, rtol, atol, method,
                         max_steps, outputs, options, retry_stiff, t0, x_start, until=None,
                         initial=None):
-        cm = self.compiled()
         run = self._prepare(ph.name, params, zero=zero, overrides=overrides, x0=x0, t_end=t_end,
                             dt=dt, rtol=rtol, atol=atol, outputs=outputs, options=options, t0=t0,
                             x_start=x_start, until=until, initial=initial)
+        cm = self.compiled()
         return self._run(cm, ph, run["parameter_set"], run["zero"], run["p"], run["u"],
                          run["x0"], run["t_eval"], run["events"], run["outputs"], rtol, atol,
                          method, max_steps, retry_stiff)

@@ -92,13 +92,46 @@ class Sample:
 
 
 def _number(text: str, what: str) -> float:
+    if not text.strip().isascii():
+        bad = next(ch for ch in text if not ch.isascii())
+        raise ModelError(f"{what}: {text.strip()!r} is not a number: it has the non-ASCII "
+                         f"character {bad!r} (U+{ord(bad):04X}); write numbers in ASCII digits")
     try:
         v = float(text)
     except ValueError:
         raise ModelError(f"{what}: {text!r} is not a number") from None
+    if "_" in text:
+        raise ModelError(f"{what}: {text.strip()!r} is not a plain number ('_' separators are "
+                         "not accepted)")
     if not math.isfinite(v):
         raise ModelError(f"{what}: {text!r} must be finite")
     return v
+
+
+def _count(text: str, what: str, name: str) -> int:
+    """A count of points: ASCII digits only, 1 .. MAX_RUNS (checked before anything is made)."""
+    t = text.strip()
+    if not (t.isascii() and t.isdigit()):
+        if t.startswith("-") and t[1:].isascii() and t[1:].isdigit():
+            raise ModelError(f"{what}: {name} must be at least 1, got {t}")
+        raise ModelError(f"{what}: {name} {text!r} must be a whole number (ASCII digits)")
+    if len(t) > 12 or int(t) > MAX_RUNS:
+        shown = t if len(t) <= 20 else t[:17] + "..."
+        raise ModelError(f"{what}: {name} = {shown} is more than a sweep may run "
+                         f"({MAX_RUNS:,} runs, and less when the memory is short); split it")
+    n = int(t)
+    if n < 1:
+        raise ModelError(f"{what}: {name} must be at least 1, got {n}")
+    need, mem = n * _BYTES_PER_RUN, _memory_bytes()
+    if need > mem // 4:  # before a single value is made
+        raise ModelError(f"{what}: {name} = {n:,} points would take about {need / 2**30:.3g} GiB "
+                         f"at least, more than a quarter of this machine's memory "
+                         f"({mem / 2**30:.3g} GiB); use fewer points or split the sweep")
+    return n
+
+
+#: the least memory one run of a sweep takes (its design values and its table row)
+_BYTES_PER_RUN = 256
 
 
 def parse_vary(text: str) -> Axis:
@@ -110,7 +143,11 @@ def parse_vary(text: str) -> Axis:
         raise ModelError(f"{what}: expected NAME=LO:HI:N (e.g. m2=0.2:1.5:50), "
                          "NAME=LO:HI:N:log, or NAME=v1,v2,...")
     if ":" not in rest:
-        vals = tuple(_number(v.strip(), what) for v in rest.split(",") if v.strip())
+        items = rest.split(",")
+        if len(items) > 1 and any(not v.strip() for v in items):
+            raise ModelError(f"{what}: an empty item in the list (two commas, or one at an "
+                             "end); give each value once, e.g. NAME=1,2,3")
+        vals = tuple(_number(v.strip(), what) for v in items if v.strip())
         if not vals:
             raise ModelError(f"{what}: no values")
         if len(set(vals)) != len(vals):
@@ -120,12 +157,7 @@ def parse_vary(text: str) -> Axis:
     if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3].strip() != "log"):
         raise ModelError(f"{what}: expected NAME=LO:HI:N or NAME=LO:HI:N:log")
     lo, hi = _number(parts[0], what), _number(parts[1], what)
-    try:
-        n = int(parts[2])
-    except ValueError:
-        raise ModelError(f"{what}: the number of values {parts[2]!r} must be an integer") from None
-    if n < 1:
-        raise ModelError(f"{what}: the number of values must be at least 1, got {n}")
+    n = _count(parts[2], what, "the number of values")
     if n > 1 and lo == hi:
         raise ModelError(f"{what}: the range {lo:g}:{hi:g} is empty; give LO < HI (or one "
                          "value with N = 1)")
@@ -159,12 +191,7 @@ def parse_sample(text: str) -> tuple:
         kind = "lhs"
     if not sep or kind not in ("sobol", "lhs", "random"):
         raise ModelError(f"{what}: expected sobol:N, lhs:N or random:N")
-    try:
-        n = int(n_text)
-    except ValueError:
-        raise ModelError(f"{what}: N must be an integer, got {n_text!r}") from None
-    if n < 1:
-        raise ModelError(f"{what}: N must be at least 1")
+    n = _count(n_text, what, "N")
     if kind == "sobol" and n & (n - 1):
         lo = 1 << (n.bit_length() - 1)
         raise ModelError(f"{what}: Sobol' points keep their balance only in powers of 2; use "

@@ -431,6 +431,7 @@ def load_module(key: str, generate):
     try:
         mod = _import(key, path)
     except Exception as err:
+        path.unlink(missing_ok=True)  # no entry that fails to import stays in the cache
         raise CodegenError(
             f"the generated kernel module {path} does not import ({err}); this is a bug in "
             "codegen, please report it with the model") from err

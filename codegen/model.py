@@ -846,6 +846,13 @@ def load_cached(key: str) -> CompiledModel | None:
     return CompiledModel(got[0], key, True, got[1])
 
 
+def _finite(v) -> bool:
+    try:
+        return not isinstance(v, (bool, str)) and math.isfinite(float(v))
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
 def compile_model(system, events=None) -> CompiledModel:
     """Compile a derived system (or load it from the kernel cache).
 
@@ -868,6 +875,11 @@ def compile_model(system, events=None) -> CompiledModel:
     """
     from .generate import generate_module, model_key, normalize_events
 
+    bad = {k: v for k, v in system.param_defaults.items() if v is not None and not _finite(v)}
+    if bad:  # checked as numbers before any code is generated (inf would not import)
+        k, v = next(iter(bad.items()))
+        raise CodegenError(f"parameter `{k}` of {system.name!r} has the default {v!r}; defaults "
+                           "must be finite real numbers")
     evs = normalize_events(system, events)
     key = model_key(system, evs)
     mod, hit, body = cache.load_module(key, lambda: generate_module(system, evs, key))

@@ -551,7 +551,8 @@ class Mechanism:
             for k, d in list(pending.items()):
                 names = {s.name for s in d.free_symbols}
                 if names <= set(vals):
-                    vals[k] = float(d.xreplace({sp.Symbol(n, real=True): vals[n] for n in names}))
+                    vals[k] = self._real(k, d.xreplace({sp.Symbol(n, real=True): vals[n]
+                                                        for n in names}), vals, names)
                     del pending[k]
                     progressed = True
             if not pending or not progressed:
@@ -560,6 +561,34 @@ class Mechanism:
             raise ModelError(f"mechanism {self.name!r}: the defaults of {sorted(pending)} depend "
                              f"on each other in a cycle; give one of them a number")
         return {k: vals[k] for k in self.param_defaults}
+
+    def _param_path(self, k: str) -> str:
+        if k in self.parameters:
+            return self.parameters[k].path or f"parameters.{k}"
+        if k == "g":
+            return "gravity"
+        for b in self.bodies:
+            if k == f"{b.name}_m":
+                return f"{b.path}.mass"
+            if k == f"{b.name}_J":
+                return f"{b.path}.inertia"
+        return f"parameters.{k}"
+
+    def _real(self, k: str, e, vals: dict, names) -> float:
+        """The value of parameter `k`'s default `e` (numbers substituted): a finite real
+        double, else a ModelError naming its field and line and the values it used."""
+        try:
+            v = complex(sp.N(e, 17))
+        except (TypeError, ValueError, OverflowError, ZeroDivisionError):
+            v = complex(math.nan)
+        if math.isfinite(v.real) and math.isfinite(v.imag) and \
+                abs(v.imag) <= 1e-12 * max(abs(v.real), 1.0):
+            return v.real
+        used = ", ".join(f"{n} = {vals[n]:g}" for n in sorted(names)) or "no other parameter"
+        what = ("not a real number" if math.isfinite(v.real) and math.isfinite(v.imag)
+                else "not finite")
+        raise self._err(self._param_path(k), f"the value of `{k}` is {what} ({used}); give "
+                        "values for which it is a finite real number")
 
     # ------------------------------------------------------------------ validation
     def _ref(self, ref, path, *, ground=True):
@@ -975,6 +1004,11 @@ class Mechanism:
                                     f"{_suggest(k, self.param_defaults)}")
                 if isinstance(v, bool) or not _is_num(v):
                     raise self._err(f"parameter_sets.{name}.{k}", f"expected a number, got {v!r}")
+                if not math.isfinite(float(v)):
+                    raise self._err(f"parameter_sets.{name}.{k}", f"must be finite, got {v!r}")
+        # every default a finite real number (masses and inertias included), before any code
+        # is generated: sqrt(a - 1) with a = 0.1 is named here, not met as a complex value later
+        self.param_values()
 
     # ------------------------------------------------------------------ numbers and assembly
     def numeric(self, params: dict | None = None):

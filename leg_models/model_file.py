@@ -447,13 +447,9 @@ def parse_model_text(text: str, source: str = "<model>") -> Mechanism:
 
 def read_model_file(path) -> Mechanism:
     """A :class:`Mechanism` from a TOML model file (never runs code)."""
-    p = Path(path)
-    if not p.is_file():
-        raise ModelError(f"model file {str(path)!r}: no such file")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise ModelError(f"model file {str(path)!r}: cannot be read ({err})") from None
+    from bondgraph.files import read_input
+
+    text = read_input(path, "model file")  # a regular UTF-8 file of at most 16 MiB
     return parse_model_text(text, str(path))
 
 

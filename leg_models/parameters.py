@@ -287,28 +287,17 @@ def load_case(n_or_path: int | str | Path, *, strict: bool = False) -> LegParame
             )
     else:
         path = Path(n_or_path)
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise ModelError(f"parameter file {path}: cannot be read ({err.strerror or err})") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ModelError(f"parameter file {path}: {len(raw):,} bytes; a parameter file is at most "
-                         f"{MAX_FILE_BYTES:,} bytes")
+    from bondgraph.files import loads_json, read_input
+
+    # a regular file of at most MAX_FILE_BYTES (not /dev/zero, a FIFO or a huge file)
+    raw = read_input(path, "parameter file", binary=True, limit=MAX_FILE_BYTES)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
         raise ModelError(f"parameter file {path}: not UTF-8 text (byte {err.start}); save it as "
                          "UTF-8") from None
-    try:
-        data = json.loads(text, parse_int=_parse_int, parse_constant=_refuse_constant)
-    except json.JSONDecodeError as err:
-        raise ModelError(
-            f"parameter file {path}: not valid JSON at line {err.lineno} column {err.colno}: {err.msg}"
-        ) from None
-    except RecursionError:
-        raise ModelError(f"parameter file {path}: nested too deeply to be a parameter file") from None
-    except ValueError as err:
-        raise ModelError(f"parameter file {path}: {err}") from None
+    # strict JSON: a key twice, NaN and Infinity are refused
+    data = loads_json(text, f"parameter file {path}", parse_int=_parse_int)
     return parse_parameters(data, source=str(path), strict=strict)
 
 
@@ -321,10 +310,6 @@ def _parse_int(text: str):
         raise ValueError(f"the integer {text[:20]}... has {len(text)} digits; write numbers as "
                          "decimals within the float range")
     return int(text)
-
-
-def _refuse_constant(name: str):
-    raise ValueError(f"{name} is not a number a parameter can take; give a finite number")
 
 
 def parse_parameters(data: Mapping[str, Any], source: str = "<dict>", *,

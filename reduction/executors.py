@@ -72,6 +72,8 @@ __all__ = [
     "chunk_ranges",
     "chunk_size_for",
     "dask_available",
+    "max_local_workers",
+    "check_scheduler",
     "MIN_CHUNK",
     "CHUNKS_PER_WORKER",
     "TASK_OVERHEAD_S",
@@ -84,6 +86,43 @@ CHUNKS_PER_WORKER = 4
 #: per-task overhead (s) of each executor, measured by benchmarks/bench_executors.py on
 #: a shared 2-core machine (noisy): processes 0.2-0.5 ms, a Dask LocalCluster 9.4-9.8 ms
 TASK_OVERHEAD_S = {"in-process": 0.0, "processes": 0.001, "dask": 0.010}
+
+
+def max_local_workers() -> int:
+    """The most local worker processes a sweep may start: 4 per CPU."""
+    return 4 * max(os.cpu_count() or 1, 1)
+
+
+def check_scheduler(address: str) -> str:
+    """`address` if it can name a Dask scheduler, else a ReductionError saying what would.
+
+    A scheduler is ``tcp://``, ``tls://``, ``ucx://``, ``ws://``/``wss://`` or ``inproc://``
+    and a host (and port), or a scheduler file: a regular JSON file (at most 16 MiB) with an
+    ``address``. Anything else (``/etc/passwd``) is refused at once, before a connection is
+    tried.
+    """
+    import json
+    import re
+
+    text = str(address).strip()
+    if re.fullmatch(r"(tcp|tls|ucx|ws|wss|inproc)://[^\s/]+(/[^\s]*)?", text):
+        return text
+    if text.endswith(".json"):
+        from bondgraph.files import read_input
+
+        raw = read_input(text, "scheduler file `--scheduler`")
+        try:
+            info = json.loads(raw)
+        except ValueError:
+            info = None
+        if not isinstance(info, dict) or not isinstance(info.get("address"), str):
+            raise ReductionError(f"`--scheduler {text}`: not a Dask scheduler file (a JSON "
+                                 "object with an \"address\", written by `dask scheduler "
+                                 "--scheduler-file`)")
+        return text
+    raise ReductionError(f"`--scheduler {text}`: not a Dask scheduler address; give "
+                         "tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786) or a scheduler file "
+                         "ending in .json")
 
 
 def dask_available() -> bool:
@@ -357,7 +396,7 @@ class DaskExecutor(Executor):
     name = "dask"
 
     def __init__(self, address: str | None = None, *, workers: int = 2, threads: int = 1,
-                 timeout: float = 30.0):
+                 timeout: float = 6.0):
         if not dask_available():
             raise ReductionError(
                 "the Dask executor needs dask.distributed: pip install 'bondleg[dask]' "
@@ -383,17 +422,20 @@ class DaskExecutor(Executor):
                     env={"NUMBA_NUM_THREADS": str(max(int(threads), 1))})
             self.client = Client(self._cluster, set_as_default=False)
         else:
+            address = check_scheduler(address)
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)  # one line, ours
             try:
                 if str(address).endswith(".json"):
                     self.client = Client(scheduler_file=address, timeout=timeout,
                                          set_as_default=False)
                 else:
                     self.client = Client(address, timeout=timeout, set_as_default=False)
-            except (OSError, TimeoutError, ValueError) as err:
+            except Exception as err:  # noqa: BLE001 - OSError, TimeoutError, CommClosedError...
                 raise ReductionError(
-                    f"cannot reach the Dask scheduler at `{address}` ({type(err).__name__}: "
-                    f"{err}); start one with `dask scheduler` and workers with "
-                    f"`dask worker {address} --nthreads 1`, or drop `--scheduler`") from None
+                    f"cannot reach the Dask scheduler at `{address}` within {timeout:g} s "
+                    f"({type(err).__name__}: {' '.join(str(err).split())[:200]}); start one "
+                    f"with `dask scheduler` and workers with `dask worker {address} "
+                    "--nthreads 1`, or drop `--scheduler`") from None
         self._lock = threading.Lock()
 
     @property
@@ -483,6 +525,9 @@ def make_executor(workers: int | None = None, scheduler: str | None = None, *,
     workers = int(workers)
     if workers < 1:
         raise ReductionError(f"`--workers {workers}`: must be at least 1")
+    if workers > max_local_workers():
+        raise ReductionError(f"`--workers {workers}`: at most {max_local_workers()} local worker "
+                             f"processes (4 per CPU); for more, give a Dask `--scheduler`")
     t = 1 if threads is None else int(threads)
     if backend == "dask" or (backend == "auto" and dask_available()):
         return DaskExecutor(workers=workers, threads=t)

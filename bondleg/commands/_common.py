@@ -16,6 +16,26 @@ def add_model_argument(p) -> None:
     p.add_argument("--model", required=True, metavar="MODEL", help=MODEL_HELP)
 
 
+def number(text, what: str) -> float:
+    """A finite float from a flag's text: ASCII digits only (Python's float() would take
+    ``٤`` and ``1_000``), else a ModelError naming `what`."""
+    t = str(text).strip()
+    if not t.isascii():
+        bad = next(ch for ch in t if not ch.isascii())
+        raise ModelError(f"{what}: {t!r} is not a number: it has the non-ASCII character "
+                         f"{bad!r} (U+{ord(bad):04X}); write numbers in ASCII digits")
+    try:
+        v = float(t.replace("_", "") if "_" in t else t)
+    except ValueError:
+        raise ModelError(f"{what}: {t!r} is not a number") from None
+    if "_" in t:
+        raise ModelError(f"{what}: {t!r} is not a plain number ('_' separators are not "
+                         f"accepted); write {t.replace('_', '')}")
+    if not math.isfinite(v):
+        raise ModelError(f"{what}: the value must be finite")
+    return v
+
+
 def pairs(items, flag: str, *, numbers: bool = True) -> dict:
     """``["m=1.5", ...]`` -> ``{"m": 1.5}``; every value finite (or a word when not `numbers`)."""
     out = {}
@@ -29,13 +49,7 @@ def pairs(items, flag: str, *, numbers: bool = True) -> dict:
         if not numbers:
             out[name] = value.strip()
             continue
-        try:
-            v = float(value)
-        except ValueError:
-            raise ModelError(f"`{flag} {item}`: {value!r} is not a number") from None
-        if not math.isfinite(v):
-            raise ModelError(f"`{flag} {item}`: the value must be finite")
-        out[name] = v
+        out[name] = number(value, f"`{flag} {item}`")
     return out
 
 
@@ -62,6 +76,12 @@ def output_path(path, flag: str, suffixes=None) -> Path | None:
         raise ModelError(f"`{flag} {path}`: is a directory; give a file name")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
+        up = parent
+        while str(up) not in ("", ".", "/") and not up.exists():
+            up = up.parent
+        if up.exists() and not up.is_dir():
+            raise ModelError(f"`{flag} {path}`: {str(up)!r} is a file, not a directory; give a "
+                             "path in a directory")
         raise ModelError(f"`{flag} {path}`: the directory {str(parent)!r} does not exist; create "
                          "it first")
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
@@ -81,3 +101,28 @@ def output_dir(path, flag: str) -> Path:
     if not os.access(p, os.W_OK):
         raise ModelError(f"`{flag} {path}`: cannot write there (permission denied)")
     return p
+
+
+def flag_float(text) -> float:
+    """argparse type: a float in ASCII (``float()`` alone takes ``٤`` and ``1_000``)."""
+    import argparse
+
+    t = str(text).strip()
+    if not t.isascii() or "_" in t:
+        raise argparse.ArgumentTypeError(f"{t!r} is not a plain number (ASCII digits, no '_')")
+    try:
+        return float(t)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{t!r} is not a number") from None
+
+
+def flag_int(text) -> int:
+    """argparse type: a whole number in ASCII digits (``int()`` alone takes ``٤`` and ``1_0``)."""
+    import argparse
+
+    t = str(text).strip()
+    body = t[1:] if t[:1] in "+-" else t
+    if not (body.isascii() and body.isdigit()) or len(body) > 18:
+        raise argparse.ArgumentTypeError(f"{t!r} is not a whole number (ASCII digits, at most "
+                                         "18)")
+    return int(t)

@@ -8,6 +8,8 @@ bonds). See :mod:`bondleg.draw`.
 
 from __future__ import annotations
 
+from ._common import flag_float
+
 
 def register(sub) -> None:
     LAYOUTS = ("kamada", "spring", "dot-like")  # bondleg.draw.LAYOUTS (not imported: heavy)
@@ -28,7 +30,7 @@ def register(sub) -> None:
                    help="draw this bond (name or index) grey; repeatable")
     p.add_argument("--highlight", action="append", default=[], metavar="NAME",
                    help="frame this element (or colour this bond) red; repeatable")
-    p.add_argument("--dpi", type=float, default=None, help="PNG resolution (default about 150)")
+    p.add_argument("--dpi", type=flag_float, default=None, help="PNG resolution (default about 150)")
     p.set_defaults(func=run)
 
 

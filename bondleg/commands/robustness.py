@@ -10,6 +10,8 @@ into the same ``--out``.
 
 from __future__ import annotations
 
+from ._common import flag_int
+
 #: the default number of parameter sets, and the one documented for a cluster (the same as
 #: bondleg.robustness's; not imported here, so the command line starts fast)
 DEFAULT_N = 128
@@ -24,13 +26,13 @@ def register(sub) -> None:
         f"ranges. The default N = {DEFAULT_N} takes 1-3 minutes on 2 cores; on a cluster, "
         f"N = {CLUSTER_N} (3.1 million simulations) with --scheduler.",
     )
-    p.add_argument("--n", type=int, default=DEFAULT_N, help=f"parameter sets (default {DEFAULT_N})")
-    p.add_argument("--seed", type=int, default=0, help="seed of the Latin hypercube (default 0)")
+    p.add_argument("--n", type=flag_int, default=DEFAULT_N, help=f"parameter sets (default {DEFAULT_N})")
+    p.add_argument("--seed", type=flag_int, default=0, help="seed of the Latin hypercube (default 0)")
     p.add_argument("--ranges", default=None, metavar="FILE.toml",
                    help="plausible ranges (default: the shipped bondleg/robustness/ranges.toml)")
     p.add_argument("--phases", default="swing,stance", help="comma-separated phases")
     ex = p.add_mutually_exclusive_group()
-    ex.add_argument("--workers", type=int, default=None, help="local worker processes")
+    ex.add_argument("--workers", type=flag_int, default=None, help="local worker processes")
     ex.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler")
     p.add_argument("--backend", choices=("auto", "dask", "processes"), default="auto")
     p.add_argument("--out", default="results/robustness", help="output directory")

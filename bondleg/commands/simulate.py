@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import add_model_argument, output_path, pairs, positive
+from ._common import add_model_argument, flag_float, flag_int, output_path, pairs, positive
 
 PLOT_FORMATS = (".png", ".svg", ".pdf")
 
@@ -44,19 +44,19 @@ def register(sub) -> None:
                    help="a phase option (repeatable), e.g. --option hip=closed")
     p.add_argument("--hip", choices=("replay", "closed"), default=None,
                    help="same as --option hip=...: the swing hip torque of a simplified Linkage Leg")
-    p.add_argument("--t-end", type=float, default=None, help="duration in s (default: the phase's)")
-    p.add_argument("--dt", type=float, default=None, help="output step in s (default: the phase's, "
+    p.add_argument("--t-end", type=flag_float, default=None, help="duration in s (default: the phase's)")
+    p.add_argument("--dt", type=flag_float, default=None, help="output step in s (default: the phase's, "
                    "else t_end/1000)")
     p.add_argument("--method", default="dopri5", choices=("dopri5", "rosenbrock23"))
-    p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default: the model's)")
-    p.add_argument("--atol", type=float, default=None, help="absolute tolerance (default: the model's)")
-    p.add_argument("--max-steps", type=int, default=1_000_000)
+    p.add_argument("--rtol", type=flag_float, default=None, help="relative tolerance (default: the model's)")
+    p.add_argument("--atol", type=flag_float, default=None, help="absolute tolerance (default: the model's)")
+    p.add_argument("--max-steps", type=flag_int, default=1_000_000)
     g = p.add_mutually_exclusive_group()
     g.add_argument("--outputs", action="store_true", help="also write every output of the model")
     g.add_argument("--bonds", action="store_true", help="also write every bond's power P_<bond>")
     p.add_argument("--out", default=None, help="CSV file to write")
     p.add_argument("--plot", default=None, help="also save a plot (.png, .svg or .pdf)")
-    p.add_argument("--dpi", type=float, default=120.0, help="plot resolution (default 120)")
+    p.add_argument("--dpi", type=flag_float, default=120.0, help="plot resolution (default 120)")
     p.set_defaults(func=run)
 
 

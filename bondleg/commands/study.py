@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from ._common import flag_float, flag_int
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -18,10 +20,10 @@ def register(sub) -> None:
     p.add_argument("--focus", default=None, help="the case the figures, reduced graphs and "
                    "sensitivity use (default case3 when studied, else the first)")
     p.add_argument("--out", default="results", help="output directory (default results/)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=flag_int, default=None,
                    help="threads for the batched simulations (default: all cores)")
-    p.add_argument("--r", type=float, default=1.5, help="step-2 stage cut-off (default 1.5)")
-    p.add_argument("--stages", type=int, default=3, help="stages the reduced graphs keep (default 3)")
+    p.add_argument("--r", type=flag_float, default=1.5, help="step-2 stage cut-off (default 1.5)")
+    p.add_argument("--stages", type=flag_int, default=3, help="stages the reduced graphs keep (default 3)")
     p.add_argument("--signed", action="store_true", help="step 2 on signed energies")
     p.add_argument("--analyse", choices=("all", "elements"), default="all",
                    help="step 2 on every bond (default) or only the bonds of one-port elements")
@@ -45,6 +47,9 @@ def run(args) -> int:
     if args.workers is not None:
         if args.workers < 1:
             raise ModelError(f"`--workers {args.workers}`: must be at least 1")
+        if args.workers > 4 * (os.cpu_count() or 1):
+            raise ModelError(f"`--workers {args.workers}`: at most {4 * (os.cpu_count() or 1)} "
+                             "threads (4 per CPU)")
         os.environ["NUMBA_NUM_THREADS"] = str(args.workers)
     from bondleg.study import Progress, StudyConfig, run_study
 

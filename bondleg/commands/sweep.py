@@ -16,7 +16,7 @@ input.
 
 from __future__ import annotations
 
-from ._common import add_model_argument, output_path, pairs, positive
+from ._common import add_model_argument, flag_float, flag_int, output_path, pairs, positive
 
 
 def register(sub) -> None:
@@ -44,7 +44,7 @@ def register(sub) -> None:
                    help="sobol:N (N a power of 2), lhs:N or random:N points over the --range boxes")
     p.add_argument("--range", dest="ranges", action="append", default=[], metavar="NAME=LO:HI",
                    help="a sampled parameter's range (repeatable)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
+    p.add_argument("--seed", type=flag_int, default=0, help="seed of the sample (default 0)")
     p.add_argument("--subsets", default="", metavar="A,B,C",
                    help="removable elements whose subsets are swept (zeroed together)")
     p.add_argument("--levels", default=None, metavar="0-3",
@@ -56,20 +56,20 @@ def register(sub) -> None:
                    help="states/outputs whose min and max are recorded (default: --test)")
     p.add_argument("--unit", choices=("1", "deg"), default="1",
                    help="deg: convert radian test quantities to degrees in the cost")
-    p.add_argument("--t-end", type=float, default=None, help="duration in s (default: the phase's)")
-    p.add_argument("--dt", type=float, default=None, help="output step in s (default: the phase's)")
+    p.add_argument("--t-end", type=flag_float, default=None, help="duration in s (default: the phase's)")
+    p.add_argument("--dt", type=flag_float, default=None, help="output step in s (default: the phase's)")
     p.add_argument("--method", default="dopri5", choices=("dopri5", "rosenbrock23"))
-    p.add_argument("--rtol", type=float, default=None)
-    p.add_argument("--atol", type=float, default=None)
-    p.add_argument("--max-steps", type=int, default=1_000_000)
+    p.add_argument("--rtol", type=flag_float, default=None)
+    p.add_argument("--atol", type=flag_float, default=None)
+    p.add_argument("--max-steps", type=flag_int, default=1_000_000)
     ex = p.add_mutually_exclusive_group()
-    ex.add_argument("--workers", type=int, default=None,
+    ex.add_argument("--workers", type=flag_int, default=None,
                     help="local worker processes (a Dask LocalCluster when dask is installed)")
     ex.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="a Dask scheduler (tcp://host:8786 or a scheduler file .json)")
     p.add_argument("--backend", choices=("auto", "dask", "processes"), default="auto",
                    help="how --workers runs: Dask LocalCluster or concurrent.futures")
-    p.add_argument("--chunk-size", type=int, default=None,
+    p.add_argument("--chunk-size", type=flag_int, default=None,
                    help="runs per task (default: keeps the per-task overhead under 5 %%)")
     p.add_argument("--out", required=True, help="CSV table to write (Parquet beside it with pyarrow)")
     p.add_argument("--no-parquet", action="store_true", help="write the CSV only")
@@ -84,6 +84,7 @@ def _list(text: str) -> tuple:
 
 def run(args) -> int:
     import math
+    import os
 
     from bondgraph.errors import ModelError
     from bondleg import sweep as S
@@ -100,8 +101,21 @@ def run(args) -> int:
         raise ModelError(f"`--max-steps {args.max_steps}`: must be at least 1")
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ModelError(f"`--chunk-size {args.chunk_size}`: must be at least 1")
-    if args.workers is not None and args.workers < 1:
-        raise ModelError(f"`--workers {args.workers}`: must be at least 1")
+    if args.workers is not None:
+        from reduction.executors import max_local_workers
+
+        if args.workers < 1:
+            raise ModelError(f"`--workers {args.workers}`: must be at least 1")
+        if args.workers > max_local_workers():
+            raise ModelError(f"`--workers {args.workers}`: at most {max_local_workers()} local "
+                             f"worker processes (4 per CPU, {os.cpu_count()} CPUs here); for "
+                             "more, start a Dask cluster and give `--scheduler`")
+    if args.scheduler is not None:
+        from reduction.executors import check_scheduler
+
+        check_scheduler(args.scheduler)  # before anything is loaded: /etc/passwd fails at once
+    if not 0 <= args.seed < 2**63:
+        raise ModelError(f"`--seed {args.seed}`: must be a whole number from 0 to 2**63 - 1")
     axes = tuple(S.parse_vary(v) for v in args.vary)
     sample = None
     ranges = tuple(S.parse_range(r) for r in args.ranges)

@@ -91,11 +91,11 @@ def load_ranges(path=None) -> Ranges:
         undrawn names, or orderings the ranges do not guarantee.
     """
     path = Path(path) if path is not None else DEFAULT_RANGES
+    from bondgraph.files import read_input
+
     try:
-        raw = path.read_bytes()
+        raw = read_input(path, "ranges file", binary=True)
         data = tomllib.loads(raw.decode("utf-8"))
-    except OSError as err:
-        raise ModelError(f"ranges file {path}: cannot be read ({err.strerror})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise ModelError(f"ranges file {path}: not valid TOML ({err})") from None
     problems = []
