@@ -349,7 +349,7 @@ class DerivedSystem:
                                       for i in range(n)])
         outs = {}
         for k, v in field_("outputs", dict).items():
-            check_identifier(k, "equations JSON outputs", reserved=())
+            check_identifier(k, "equations JSON outputs", reserved=reserved)
             outs[k] = parse_expression(v, sym, what=f"outputs.{k}", max_length=big)
         defaults = {}
         for k, v in params.items():
@@ -366,13 +366,28 @@ class DerivedSystem:
             if not isinstance(v, str) or len(v) > 100 or not v.isprintable():
                 raise ModelError(f"equations JSON: units.{k} must be a short printable string, "
                                  f"got {v!r}")
+        bonds = d.get("bonds", [])
+        if not isinstance(bonds, list) or not all(
+                isinstance(b, dict) and all(isinstance(k, str) and (v is None or isinstance(
+                    v, (str, int)) and not isinstance(v, bool)) for k, v in b.items())
+                for b in bonds):
+            raise ModelError("equations JSON: field 'bonds' must be a list of objects of names "
+                             "and numbers (as `bondleg equations --format json` writes it)")
+        dependent = d.get("dependent", [])
+        if not isinstance(dependent, list) or not all(isinstance(x, str) for x in dependent):
+            raise ModelError("equations JSON: field 'dependent' must be a list of names")
+        for i, x in enumerate(dependent):
+            check_identifier(x, f"equations JSON dependent[{i}]", reserved=())
+        vref = d.get("value_references", {})
+        if not isinstance(vref, dict):
+            raise ModelError("equations JSON: field 'value_references' must be an object")
         return cls(
             name=sys_name, states=tuple(sym[s_] for s_ in states),
             state_info=tuple(StateInfo(s_, "unknown", "") for s_ in states),
             rates=tuple(sym[r] for r in rates), inputs=tuple(sym[u] for u in inputs),
             params=tuple(sym[p] for p in params), param_defaults=defaults, t=sym[tname], M=M,
-            F=F, outputs=outs, bonds=tuple(dict(b) for b in d.get("bonds", ())),
-            dependent=tuple(d.get("dependent", ())), param_units=dict(units))
+            F=F, outputs=outs, bonds=tuple(dict(b) for b in bonds),
+            dependent=tuple(dependent), param_units=dict(units))
 
     def content_hash(self) -> str:
         """A hash of everything that determines generated code (not the defaults).

@@ -166,3 +166,114 @@ def test_payloads_never_run_as_defaults(payload, tmp_path, monkeypatch):
     with pytest.raises(ModelError):
         derive(g)
     assert not (tmp_path / "PWNED").exists()
+
+
+# ------------------------------------------------------------------ equations JSON
+def _eq_base():
+    from bondleg.models import get_model
+
+    return get_model("msd").to_json_dict()
+
+
+EQ_BASE = None
+EQ_KEYS = ["name", "subexpressions", "states", "rates", "inputs", "params", "t", "M", "F",
+           "outputs", "bonds", "dependent", "units", "value_references", "extra", "output", "m"]
+EQ_TEXT = st.one_of(st.lists(EXPR_ATOMS, max_size=10).map("".join), WORDS,
+                    st.sampled_from(["0x10", "1_000", "1e300*1e300*1e300", "sqrt(-1)", "log(0)",
+                                     "atan2(0, 0)", "exp(1000)", "sin", "I", "zoo", "nan",
+                                     "v_mass", "m*k", "F - k*q_spring"]))
+EQ_VALUES = st.one_of(JSON_VALUES, EQ_TEXT, st.lists(EQ_TEXT, max_size=3),
+                      st.lists(st.tuples(st.sampled_from(["sin", "pi", "cse0", "k", "x"]),
+                                         EQ_TEXT).map(list), max_size=2))
+# raw-text edits: a key twice, non-numbers, a cut, a byte order mark, a deep nest
+EQ_RAW = st.sampled_from([
+    lambda s: s.replace('"k": 4.0', '"k": 4.0, "k": 5.0'), lambda s: s.replace("4.0", "NaN"),
+    lambda s: s.replace("4.0", "1e999"), lambda s: s.replace("4.0", "-Infinity"),
+    lambda s: s[: len(s) // 2], lambda s: "\ufeff" + s, lambda s: s.replace("{", "[", 1),
+    lambda s: s.replace('"states"', '"states": [], "states"'), lambda s: s,
+    lambda s: '{"a": ' + "[" * 5000 + "]" * 5000 + "}", lambda s: s.replace('"m"', '"\\u0000"'),
+])
+
+
+@settings(**SETTINGS)
+@given(edits=st.lists(st.tuples(st.sampled_from(EQ_KEYS), st.one_of(EQ_VALUES,
+                                                                   st.just("<delete>"))),
+                      max_size=3),
+       raw=EQ_RAW)
+def test_fuzz_equations_json(edits, raw, capsys):
+    """An equations JSON with fields replaced, deleted or added and its text mangled: read
+    safely (it works, or one line with status 2); nothing runs, no internal error."""
+    global EQ_BASE
+    if EQ_BASE is None:
+        EQ_BASE = _eq_base()
+    data = copy.deepcopy(EQ_BASE)
+    for key, value in edits:
+        if value == "<delete>":
+            data.pop(key, None)
+        else:
+            data[key] = value
+    with tempfile.TemporaryDirectory() as d:
+        cwd = Path(d)
+        try:
+            text = raw(json.dumps(data))
+        except (TypeError, ValueError):
+            text = json.dumps(data)
+        (cwd / "eq.json").write_text(text, encoding="utf-8", errors="surrogatepass")
+        old = os.getcwd()
+        os.chdir(cwd)
+        try:
+            rc = main(["equations", "--model", "eq.json", "--format", "json"])
+        finally:
+            os.chdir(old)
+        cap = capsys.readouterr()
+        err = cap.err
+        assert rc in (0, 2), (rc, err)
+        assert "Traceback" not in err and "internal error" not in err, err
+        if rc:
+            lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+            assert len(lines) == 1 and lines[0].startswith("bondleg equations: error: "), err
+        else:  # what was accepted reads back as the same equations
+            from bondgraph import DerivedSystem
+
+            back = DerivedSystem.from_json_dict(json.loads(cap.out))
+            assert back.state_names == tuple(data["states"])
+        assert not (cwd / "PWNED").exists()
+
+
+# ------------------------------------------------------------------ parameter files as text
+PARAM_RAW = st.sampled_from([
+    lambda s: s.replace('"format_version": 1,', '"format_version": 1, "format_version": 1,'),
+    lambda s: s.replace("0.", "NaN", 1), lambda s: s.replace("0.", "Infinity", 1),
+    lambda s: s.replace("0.", "1e999", 1), lambda s: s[: len(s) // 3], lambda s: "",
+    lambda s: s.replace('"masses"', '"masses": {}, "masses"'), lambda s: "\ufeff" + s,
+    lambda s: s.replace(": 0.", ": 0x1", 1), lambda s: s.replace(": 0.", ": 1_0", 1),
+    lambda s: s.replace(": 0.", ': "' + PAYLOADS[0] + '", "x": 0.', 1),
+    lambda s: s.replace(": 0.", ": " + "9" * 400, 1), lambda s: s.replace("{", "[", 1),
+])
+
+
+@settings(**SETTINGS)
+@given(raws=st.lists(PARAM_RAW, min_size=1, max_size=3), cut=st.integers(0, 40))
+def test_fuzz_parameter_file_text(raws, cut):
+    """A parameter file's text mangled (a key twice, NaN, Infinity, cut short, hex, a
+    payload, 400 digits): read safely, or a ModelError naming the file; nothing runs."""
+    from leg_models.parameters import load_case
+
+    text = case_path(3).read_text()
+    for f in raws:
+        text = f(text)
+    if cut:
+        text = text[: max(len(text) - cut, 0)]
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "case.json"
+        p.write_text(text)
+        old = os.getcwd()
+        os.chdir(d)
+        try:
+            try:
+                load_case(str(p))
+            except ModelError as err:
+                assert str(p) in str(err) or "case.json" in str(err), err
+        finally:
+            os.chdir(old)
+        assert not (Path(d) / "PWNED").exists()
