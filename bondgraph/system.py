@@ -377,7 +377,7 @@ class DerivedSystem:
         if not isinstance(dependent, list) or not all(isinstance(x, str) for x in dependent):
             raise ModelError("equations JSON: field 'dependent' must be a list of names")
         for i, x in enumerate(dependent):
-            check_identifier(x, f"equations JSON dependent[{i}]", reserved=())
+            check_identifier(x, f"equations JSON dependent[{i}]", dotted=True, reserved=())
         vref = d.get("value_references", {})
         if not isinstance(vref, dict):
             raise ModelError("equations JSON: field 'value_references' must be an object")
