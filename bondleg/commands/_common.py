@@ -126,3 +126,15 @@ def flag_int(text) -> int:
         raise argparse.ArgumentTypeError(f"{t!r} is not a whole number (ASCII digits, at most "
                                          "18)")
     return int(t)
+
+
+def name_list(text, flag: str) -> tuple:
+    """``"a,b"`` -> ``("a", "b")``; ``""`` -> ``()``; an empty item (``a,,b``, ``a,``) is an
+    error naming the flag, not silently dropped."""
+    if text is None or not str(text).strip():
+        return ()
+    items = [x.strip() for x in str(text).split(",")]
+    if any(not x for x in items):
+        raise ModelError(f"`{flag} {text}`: an empty item in the list (two commas, or one at an "
+                         "end); give each name once, e.g. a,b")
+    return tuple(items)

@@ -53,12 +53,23 @@ def run(args) -> int:
 
     if args.n < 1:
         raise ModelError(f"`--n {args.n}`: draw at least one parameter set")
-    phases = tuple(x.strip() for x in args.phases.split(",") if x.strip())
+    from ._common import name_list
+
+    phases = name_list(args.phases, "--phases")
     bad = [p for p in phases if p not in ("swing", "stance")]
     if bad or not phases:
         raise ModelError(f"`--phases {args.phases}`: use swing, stance or both")
     if args.workers is not None and args.workers < 1:
         raise ModelError(f"`--workers {args.workers}`: must be at least 1")
+    from reduction.executors import check_scheduler, max_local_workers
+
+    if args.workers is not None and args.workers > max_local_workers():
+        raise ModelError(f"`--workers {args.workers}`: at most {max_local_workers()} local worker "
+                         "processes (4 per CPU); for more, give a Dask `--scheduler`")
+    if args.scheduler is not None:
+        check_scheduler(args.scheduler)
+    if not 0 <= args.seed < 2**63:
+        raise ModelError(f"`--seed {args.seed}`: must be a whole number from 0 to 2**63 - 1")
     ranges = load_ranges(args.ranges)
     out = output_dir(args.out, "--out")
     prog = Progress(enabled=not args.quiet)

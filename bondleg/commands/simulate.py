@@ -77,6 +77,9 @@ def run(args) -> int:
     atol = positive(args.atol, "--atol", zero=True)
     if args.max_steps < 1:
         raise ModelError(f"`--max-steps {args.max_steps}`: must be at least 1")
+    from ._common import name_list
+
+    zero = name_list(args.zero, "--zero")
     sets = pairs(args.sets, "--set")
     x0 = pairs(args.x0, "--x0")
     options = pairs(args.options, "--option", numbers=False)
@@ -89,7 +92,7 @@ def run(args) -> int:
     phase = spec.phase(args.phase)
     if dt is not None and t_end is not None and dt > t_end:
         raise ModelError(f"`--dt {dt:g}` is longer than `--t-end {t_end:g}`")
-    res = model.simulate(phase.name, args.params, zero=args.zero, overrides=sets, x0=x0,
+    res = model.simulate(phase.name, args.params, zero=zero, overrides=sets, x0=x0,
                          t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=args.method,
                          max_steps=args.max_steps, options=options or None, initial=args.initial,
                          outputs="all" if args.outputs else ("bonds" if args.bonds else "named"))

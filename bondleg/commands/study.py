@@ -33,8 +33,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _list(text: str) -> tuple:
-    return tuple(x.strip() for x in text.split(",") if x.strip())
+def _list(text: str, flag: str) -> tuple:
+    from ._common import name_list
+
+    return name_list(text, flag)
 
 
 def run(args) -> int:
@@ -53,7 +55,7 @@ def run(args) -> int:
         os.environ["NUMBA_NUM_THREADS"] = str(args.workers)
     from bondleg.study import Progress, StudyConfig, run_study
 
-    cfg = StudyConfig(cases=_list(args.cases), phases=_list(args.phases), out=args.out, r=args.r,
+    cfg = StudyConfig(cases=_list(args.cases, "--cases"), phases=_list(args.phases, "--phases"), out=args.out, r=args.r,
                       stages=args.stages, signed=args.signed, analyse=args.analyse,
                       reduced=not args.no_reduced, sensitivity=not args.no_sensitivity,
                       focus=args.focus)

@@ -78,8 +78,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _list(text: str) -> tuple:
-    return tuple(x.strip() for x in (text or "").split(",") if x.strip())
+def _list(text: str, flag: str) -> tuple:
+    from ._common import name_list
+
+    return name_list(text, flag)
 
 
 def run(args) -> int:
@@ -127,15 +129,15 @@ def run(args) -> int:
     elif ranges:
         raise ModelError("`--range` is for `--sample`; give `--sample sobol:N` or `lhs:N` too "
                          "(or use `--vary NAME=LO:HI:N` for a grid)")
-    subsets = _list(args.subsets)
+    subsets = _list(args.subsets, "--subsets")
     if args.levels is not None and not subsets:
         raise ModelError("`--levels` needs `--subsets A,B,...`")
     levels = S.parse_levels(args.levels, len(subsets)) if subsets else ()
     spec = S.SweepSpec(
         model=args.model, phase=args.phase, params=args.params, sets=pairs(args.sets, "--set"),
-        zero=_list(args.zero), options=pairs(args.options, "--option", numbers=False), axes=axes,
-        sample=sample, subsets=subsets, levels=levels, test=_list(args.test),
-        extrema=_list(args.extrema), scale=180.0 / math.pi if args.unit == "deg" else 1.0,
+        zero=_list(args.zero, "--zero"), options=pairs(args.options, "--option", numbers=False), axes=axes,
+        sample=sample, subsets=subsets, levels=levels, test=_list(args.test, "--test"),
+        extrema=_list(args.extrema, "--extrema"), scale=180.0 / math.pi if args.unit == "deg" else 1.0,
         t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=args.method, max_steps=args.max_steps)
     if not (axes or sample or subsets):
         raise ModelError("nothing to sweep: give `--vary`, `--sample` with `--range`, or "
