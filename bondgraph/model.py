@@ -270,6 +270,9 @@ class ModelSpec:
         chain's drift hold adds its correction this way).
     key : str
         Extra text that identifies this model's content (a file's hash), for caches.
+    diagnose : callable (x: dict, values: dict) -> list of str, optional
+        When a run fails at its very start, the model's own expressions that are not
+        finite there, each named (its file, field and line), for the message.
     rebuilt : bool
         True for a model made by running code on every load (a Python builder):
         the code's own text does not identify its equations (it may import other
@@ -300,6 +303,7 @@ class ModelSpec:
     transform: Callable | None = field(default=None, compare=False, repr=False)
     key: str = ""
     rebuilt: bool = False
+    diagnose: Callable | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         if not self.parameter_sets:

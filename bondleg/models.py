@@ -223,7 +223,8 @@ def spec_from_mechanism(mech, *, key: str = "") -> ModelSpec:
         assemble=lambda x, v, given: mech.complete_state(x, v, given),
         plot=tuple(c.name for c in mech.kinematics.coordinates) + tuple(residuals),
         units=dict(units), tolerances=(1e-8, 1e-10),
-        transform=(lambda system: mech.stabilise(system)) if mech.loops else None)
+        transform=(lambda system: mech.stabilise(system)) if mech.loops else None,
+        diagnose=lambda x, v: mech.undefined_at(x, v))
 
 
 def _from_toml(ref: str) -> ModelSpec:

@@ -20,7 +20,11 @@ The path of one parameter, from a file to the kernel (every model, every command
 
 A cached model loads without sympy: the model's source key (its name or file
 content, and the source of the packages that build it) maps to its kernel's key
-in ``<cache>/index/``, and the kernel module is imported directly.
+in ``<cache>/index/`` (:mod:`bondleg.model_index`: checksummed, checked against
+the kernel's own key and names, rebuilt when it does not match), and the kernel
+module is imported directly. A Python builder has no index entry: it runs on
+every load, and its kernels are found by the content of its equations
+(:func:`codegen.generate.model_key`), so nothing it imports can go stale.
 """
 
 from __future__ import annotations
@@ -531,6 +535,16 @@ class Model:
              max_steps, retry_stiff):
         r, used = self._integrate(cm, p, u, x_init, te, events, want, rtol, atol, method,
                                   max_steps, retry_stiff)
+        if (not r.success and r.status in (-1, -4) and r.t_reached <= te[0]
+                and self.spec.diagnose is not None):
+            # not "singular mass matrix": name the expression that is undefined at the start
+            found = self.spec.diagnose(dict(zip(cm.state_names, map(float, x_init))),
+                                       dict(zip(cm.param_names, map(float, p))))
+            if found:
+                from dataclasses import replace
+
+                r = replace(r, message=f"{'; '.join(found)}: the run cannot start there (fix "
+                            "the expression or the initial state)")
         y = None
         if want:
             cols = [cm.output_names.index(k) for k in want]

@@ -1803,6 +1803,32 @@ class Mechanism:
         out.update({k: v for k, v in a.rates.items() if k in x})
         return out
 
+    def undefined_at(self, x: dict, values: dict | None = None, t: float = 0.0) -> list:
+        """The torque and force expressions that are not finite real numbers at the state `x`
+        (``log(crank_theta)`` at ``crank_theta = 0``), one message each with its file, field
+        and line (the shape of ``ModelSpec.diagnose``; used when a run fails at its start)."""
+        ns = self._quantities(rates=True)
+        vals = {**self._known(values), **{k: float(v) for k, v in x.items()}, "t": float(t)}
+        fields = [(tq.torque, f"{tq.path}.torque") for tq in self.torques]
+        for f in self.forces:
+            fields += [(f.fx, f"{f.path}.fx"), (f.fy, f"{f.path}.fy")]
+        out = []
+        for raw, path in fields:
+            try:
+                e = self._parse(raw, ns, path)
+                e = sp.sympify(e, strict=True)
+                e = e.xreplace({s: vals[s.name] for s in e.free_symbols if s.name in vals})
+                if e.free_symbols:  # needs a rate: not decided here
+                    continue
+                v = complex(sp.N(e, 17))
+            except (ModelError, TypeError, ValueError, ZeroDivisionError, OverflowError):
+                continue
+            if not (math.isfinite(v.real) and math.isfinite(v.imag)) or \
+                    abs(v.imag) > 1e-12 * max(abs(v.real), 1.0):
+                shown = "not finite" if not math.isfinite(abs(v)) else f"{v.real:.6g}{v.imag:+.6g}i"
+                out.append(f"{self._where(path)}: {str(raw)!r} is {shown} at the initial state")
+        return out
+
     def _known(self, values):
         """The entries of `values` that are parameters of this mechanism."""
         return {k: float(v) for k, v in (values or {}).items() if k in self.param_defaults}

@@ -128,7 +128,8 @@ def run(args) -> int:
           f"({res.n_steps} steps, {res.n_rhs} rhs evaluations, {res.method})")
     if not res.success:
         kept = [f"`{f}`" for f in (out, plot) if f is not None and f.exists()]
-        note = f" ({' and '.join(kept)} left as they were)" if kept else ""
+        note = (f" ({' and '.join(kept)} left as {'it was' if len(kept) == 1 else 'they were'})"
+                if kept else "")
         print(f"bondleg simulate: error: the integration failed: {res.message}; nothing "
               f"written{note}", file=sys.stderr)
         return 1

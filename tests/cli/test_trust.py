@@ -185,7 +185,7 @@ def test_a_failed_run_leaves_the_old_file(tmp_path, capsys):
     rc = main(["simulate", "--model", "msd", "--set", "m=0", "--t-end", "1", "--out", str(out)])
     assert rc == 1
     err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "Singular mass matrix" in err and "left as they were" in err, err
+    assert "\n" not in err and "Singular mass matrix" in err and "left as it was" in err, err
     assert out.read_text() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["good.csv"]
 

@@ -259,3 +259,11 @@ def test_non_finite_default_of_a_graph_is_refused_before_code_is_made():
     with pytest.raises(CodegenError, match=r"parameter `m` of 'inf_default' has the default inf"):
         compile_model(system)
     assert kcache.STATS["generated"] == n
+
+
+def test_an_expression_undefined_at_the_start_is_named(tmp_path, capsys):
+    """torque = log(crank_theta) at crank_theta = 0: not "singular mass matrix" but the
+    torque, with its file, field and line (exit 1: the run failed)."""
+    argv = _fourbar(tmp_path, TORQUE, 'torque = "log(crank_theta)"')
+    _check(argv, tmp_path, capsys, 1, "bad.toml:11: `torques[0].torque`: 'log(crank_theta)' is "
+           "not finite at the initial state")
