@@ -196,10 +196,11 @@ def _interrupt_when(argv, cwd, marker, env_extra=None, wait=0.5):
     return proc.returncode, b"".join(chunks).decode(errors="replace"), took
 
 
-def test_ctrl_c_during_the_first_compile(tmp_path):
-    """SIGINT while numba compiles the integrators for the first time (a fresh cache):
-    status 130 at once (the compile ran on to the end before), one line, no half-written
-    cache entry, no output file."""
+def test_ctrl_c_is_a_clean_stop(tmp_path):
+    """SIGINT (1) while numba compiles the integrators for the first time (a fresh cache, on
+    purpose): status 130 at once (the compile used to run on to the end and exit 0), one line,
+    no half-written cache entry, no output; (2) while a sweep runs (after its first chunk):
+    status 130, one line, no table."""
     cache = tmp_path / "cache"
     rc, err, took = _interrupt_when(
         ["simulate", "--model", "msd", "--t-end", "1", "--out", "o.csv"], tmp_path,
@@ -214,9 +215,6 @@ def test_ctrl_c_during_the_first_compile(tmp_path):
     # numba wrote no index of the integrators: the next run compiles them whole
     assert not list((cache / "integrators").rglob("*.nbi")), list(cache.rglob("*.nb?"))
 
-
-def test_ctrl_c_during_a_run(tmp_path):
-    """SIGINT while a sweep runs (after its first chunk): status 130, one line, no table."""
     argv = ["sweep", "--model", "msd", "--vary", "k=1:9:200000", "--t-end", "10",
             "--chunk-size", "500", "--out", "t.csv", "--no-parquet"]
     rc, err, took = _interrupt_when(argv, tmp_path, "sweep msd:", wait=0.3)
