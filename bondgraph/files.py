@@ -220,7 +220,7 @@ def loads_json(text: str, what: str, *, parse_int=None):
 
         m = re.search(r"(?<![\w\"])" + re.escape(name) + r"(?![\w\"])", text)
         at = f" (line {text.count(chr(10), 0, m.start()) + 1})" if m else ""
-        raise ValueError(f"{name}{at} is not a number; give a finite number")
+        raise ValueError(f"{name} is not a number{at}; give a finite number")
 
     try:
         return json.loads(text, object_pairs_hook=pairs, parse_constant=constant,
