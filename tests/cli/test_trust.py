@@ -81,10 +81,13 @@ def test_the_same_equations_from_two_builders_share_one_kernel(tmp_path, monkeyp
 
 
 def _index_of(model: str, cache_dir: Path) -> Path:
-    for f in (cache_dir / "index").glob("model_*.json"):
-        if json.loads(f.read_text()).get("model") == model:
-            return f
-    raise AssertionError(f"no index entry of {model}")
+    """The index entry `bondleg simulate --model <model>` reads (by its source key: other
+    tests may have entries of other models of the same name)."""
+    from bondleg.runtime import load_model
+
+    f = load_model(model)._index_path()
+    assert f.parent == cache_dir / "index" and f.is_file(), f
+    return f
 
 
 def _rewrite(entry: Path, **changes):
