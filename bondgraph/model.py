@@ -518,6 +518,15 @@ class ModelSpec:
         What ``bondleg animate`` draws (:mod:`bondgraph.scene`): given the run's
         parameter values, an object whose ``scene(run)`` gives the bodies, joints,
         pins, contacts and points at every output time. None: nothing to draw.
+    diagnose : callable (x: dict, values: dict) -> list of str, optional
+        When a run fails at its very start, the model's own expressions that are not
+        finite there, each named (its file, field and line), for the message.
+    rebuilt : bool
+        True for a model made by running code on every load (a Python builder):
+        the code's own text does not identify its equations (it may import other
+        modules), so nothing is looked up by source; `key` is then a digest of
+        what the code built, or empty (derived every time). Its kernels are still
+        found by the content of the derived equations.
     """
 
     name: str
@@ -543,6 +552,8 @@ class ModelSpec:
     key: str = ""
     energy: Any = field(default=None, compare=False, repr=False)
     geometry: Callable | None = field(default=None, compare=False, repr=False)
+    rebuilt: bool = False
+    diagnose: Callable | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         if not self.parameter_sets:

@@ -234,7 +234,8 @@ def spec_from_mechanism(mech, *, key: str = "") -> ModelSpec:
         plot=tuple(c.name for c in mech.kinematics.coordinates) + tuple(residuals),
         units=dict(units), tolerances=(1e-8, 1e-10),
         transform=(lambda system: mech.stabilise(system)) if mech.loops else None,
-        energy=lambda: _mechanism_roles(mech), geometry=_mechanism_geometry(mech))
+        energy=lambda: _mechanism_roles(mech), geometry=_mechanism_geometry(mech),
+        diagnose=lambda x, v: mech.undefined_at(x, v))
 
 
 def _mechanism_roles(mech):
@@ -275,21 +276,20 @@ def _from_toml(ref: str) -> ModelSpec:
 
 
 def _from_json(ref: str) -> ModelSpec:
-    import json
 
     from bondgraph import DerivedSystem
+    from bondgraph.files import loads_json, read_input
 
-    path = Path(ref)
+    raw = read_input(ref, "equations file", binary=True)  # a regular file, at most 16 MiB
     try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise ModelError(f"equations file {ref!r}: cannot be read ({err.strerror})") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ModelError(f"equations file {ref!r}: not UTF-8 text (byte {err.start})") from None
+    data = loads_json(text, f"equations file {ref!r}")  # a key twice, NaN, Infinity refused
     try:
-        data = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise ModelError(f"equations file {ref!r}: not a JSON document ({type(err).__name__})") \
-            from None
-    system = DerivedSystem.from_json_dict(data)
+        system = DerivedSystem.from_json_dict(data)
+    except ModelError as err:
+        raise ModelError(f"{ref}: {err}") from None
     return ModelSpec(system.name, f"equations read from {ref}", lambda: system, source=ref,
                      key=hashlib.sha256(raw).hexdigest())
 
@@ -318,41 +318,62 @@ def _from_python(ref: str) -> ModelSpec:
                          f"{path_text}:build")
     if not path.is_file():
         raise ModelError(f"`--model {ref}`: no such file {path}")
-    text = path.read_bytes()
+    import sys
+
+    folder = str(path.resolve().parent)
+    # run afresh every time, with the modules it imports from its own folder (as a script
+    # would find them), imported afresh too: nothing it builds can come from an old import
+    for name, m in list(sys.modules.items()):
+        f = getattr(m, "__file__", None)
+        if f and str(Path(f).resolve().parent) == folder and not name.startswith("bondleg_user_"):
+            sys.modules.pop(name, None)
     mod_name = "bondleg_user_" + hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:12]
     spec = importlib.util.spec_from_file_location(mod_name, path)
     mod = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, folder)
     try:
-        spec.loader.exec_module(mod)
-    except Exception as err:
-        raise ModelError(f"`--model {ref}`: importing {path} failed: {type(err).__name__}: {err}") from err
-    fn = getattr(mod, func, None)
-    if not callable(fn):
-        have = [n for n in dir(mod) if callable(getattr(mod, n)) and not n.startswith("_")]
-        raise ModelError(f"`--model {ref}`: {path} has no function {func!r}; it has "
-                         f"{', '.join(have) or 'none'}")
-    try:
-        made = fn()
-    except Exception as err:
-        raise ModelError(f"`--model {ref}`: {func}() raised {type(err).__name__}: {err}") from err
-    key = hashlib.sha256(text).hexdigest()
+        try:
+            spec.loader.exec_module(mod)
+        except Exception as err:
+            raise ModelError(f"`--model {ref}`: importing {path} failed: {type(err).__name__}: "
+                             f"{err}") from err
+        fn = getattr(mod, func, None)
+        if not callable(fn):
+            have = [n for n in dir(mod) if callable(getattr(mod, n)) and not n.startswith("_")]
+            raise ModelError(f"`--model {ref}`: {path} has no function {func!r}; it has "
+                             f"{', '.join(have) or 'none'}")
+        try:
+            made = fn()
+        except Exception as err:
+            raise ModelError(f"`--model {ref}`: {func}() raised {type(err).__name__}: "
+                             f"{err}") from err
+    finally:
+        try:
+            sys.path.remove(folder)
+        except ValueError:
+            pass
+    from dataclasses import replace
+
     from bondgraph import BondGraph
 
+    # run on every load: what it built now is what runs (rebuilt=True: no look-up by source;
+    # the key is a digest of what was built, or empty: derived again)
     if isinstance(made, ModelSpec):
-        from dataclasses import replace
-
-        return replace(made, source=ref, key=made.key + key)
+        return replace(made, source=ref, key="", rebuilt=True)
     if isinstance(made, BondGraph):
-        return spec_from_graph(fn, made.name, ref, key=key)
+        return replace(spec_from_graph(made, made.name, ref), rebuilt=True)
     from bondgraph import DerivedSystem
     from leg_models.mechanism import Mechanism
 
     if isinstance(made, Mechanism):
         if made.source is None:
             made.source = ref
-        return spec_from_mechanism(made, key=key)
+        return replace(spec_from_mechanism(made, key=made.content_digest()), rebuilt=True)
     if isinstance(made, DerivedSystem):
-        return ModelSpec(made.name, f"equations from {ref}", lambda: made, source=ref, key=key)
+        digest = hashlib.sha256(repr((made.content_hash(), sorted(
+            (k, repr(v)) for k, v in made.param_defaults.items()))).encode()).hexdigest()
+        return ModelSpec(made.name, f"equations from {ref}", lambda: made, source=ref,
+                         key=digest, rebuilt=True)
     raise ModelError(f"`--model {ref}`: {func}() returned {type(made).__name__}; return a "
                      "ModelSpec, a Mechanism, a BondGraph or a DerivedSystem")
 

@@ -20,7 +20,11 @@ The path of one parameter, from a file to the kernel (every model, every command
 
 A cached model loads without sympy: the model's source key (its name or file
 content, and the source of the packages that build it) maps to its kernel's key
-in ``<cache>/index/``, and the kernel module is imported directly.
+in ``<cache>/index/`` (:mod:`bondleg.model_index`: checksummed, checked against
+the kernel's own key and names, rebuilt when it does not match), and the kernel
+module is imported directly. A Python builder has no index entry: it runs on
+every load, and its kernels are found by the content of its equations
+(:func:`codegen.generate.model_key`), so nothing it imports can go stale.
 """
 
 from __future__ import annotations
@@ -121,7 +125,11 @@ class Model:
 
             with delayed_notice(f"deriving the equations of model {self.name!r} (first use; "
                                 "cached afterwards)"):
-                self._system = codegen.get_or_derive(f"model:{self.source_key()}", self._derive)
+                if self.spec.rebuilt and not self.spec.key:
+                    self._system = self._derive()  # nothing identifies it but its equations
+                else:
+                    self._system = codegen.get_or_derive(f"model:{self.source_key()}",
+                                                         self._derive)
         return self._system
 
     def _derive(self):
@@ -148,28 +156,24 @@ class Model:
             return self._compiled
         import codegen
 
-        idx = self._index_path()
-        loader = getattr(codegen, "load_cached", None)
-        if loader is not None and idx.is_file():
-            try:
-                key = json.loads(idx.read_text())["kernel"]
-            except (OSError, ValueError, KeyError, TypeError):
-                key = None
-            cm = loader(key) if isinstance(key, str) else None
-            if cm is not None:
-                self._compiled = cm
-                return cm
         from .announce import compile_notice
 
+        if self.spec.rebuilt:  # a Python builder: found by the content of its equations only
+            system = self.system()
+            with compile_notice(self.name, system):
+                self._compiled = codegen.compile_model(system, events=self.event_specs())
+            return self._compiled
+        from . import model_index
+
+        idx = self._index_path()
+        cm = model_index.read(idx, self.source_key(), self.name)
+        if cm is not None:
+            self._compiled = cm
+            return cm
         system = self.system()
         with compile_notice(self.name, system):
             cm = codegen.compile_model(system, events=self.event_specs())
-        try:
-            from codegen.cache import _atomic_write
-
-            _atomic_write(idx, json.dumps({"kernel": cm.key, "model": self.name}).encode())
-        except OSError:
-            pass  # an unwritable index only costs a derivation next time
+        model_index.write(idx, self.source_key(), cm, self.name)
         self._compiled = cm
         return cm
 
@@ -436,8 +440,8 @@ class Model:
         tol = self.spec.tolerances or (_DEFAULT_RTOL, _DEFAULT_ATOL)
         rtol = tol[0] if rtol is None else float(rtol)
         atol = tol[1] if atol is None else float(atol)
+        pset = self.parameter_set(params)  # a bad parameter file fails before a compile
         cm = self.compiled()
-        pset = self.parameter_set(params)
         zero = _names(zero)
         key = None
         if x_start is None:  # the checked inputs of a repeated call are reused (a thin wrapper)
@@ -486,10 +490,10 @@ class Model:
     def _simulate_phase(self, ph, *, params, zero, overrides, x0, t_end, dt, rtol, atol, method,
                         max_steps, outputs, options, retry_stiff, t0, x_start, until=None,
                         initial=None):
-        cm = self.compiled()
         run = self._prepare(ph.name, params, zero=zero, overrides=overrides, x0=x0, t_end=t_end,
                             dt=dt, rtol=rtol, atol=atol, outputs=outputs, options=options, t0=t0,
                             x_start=x_start, until=until, initial=initial)
+        cm = self.compiled()
         return self._run(cm, ph, run["parameter_set"], run["zero"], run["p"], run["u"],
                          run["x0"], run["t_eval"], run["events"], run["outputs"], rtol, atol,
                          method, max_steps, retry_stiff)
@@ -497,12 +501,17 @@ class Model:
     @staticmethod
     def _integrate(cm, p, u, x_init, te, events, want, rtol, atol, method, max_steps,
                    retry_stiff):
-        """The compiled run (and the method that gave it), retried once with the stiff method."""
-        r = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
-                        atol=atol, method=method, max_steps=max_steps)
+        """The compiled run (and the method that gave it), retried once with the stiff method.
+
+        Each run goes through :func:`codegen.interrupt.call`: Ctrl-C stops it at once.
+        """
+        from codegen.interrupt import call
+
+        r = call(cm.simulate, x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
+                 atol=atol, method=method, max_steps=max_steps)
         if retry_stiff and method == "dopri5" and should_retry(r.status):
-            r2 = cm.simulate(x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
-                             atol=atol, method="rosenbrock23", max_steps=max_steps)
+            r2 = call(cm.simulate, x_init, te, p, u=u, events=events, outputs=bool(want),
+                      rtol=rtol, atol=atol, method="rosenbrock23", max_steps=max_steps)
             if r2.success:
                 return r2, "rosenbrock23"
         return r, method
@@ -511,6 +520,17 @@ class Model:
              max_steps, retry_stiff):
         r, used = self._integrate(cm, p, u, x_init, te, events, want, rtol, atol, method,
                                   max_steps, retry_stiff)
+        if (not r.success and r.status in (Status.SINGULAR_MASS_MATRIX, Status.NONFINITE)
+                and r.t_reached <= te[0]
+                and self.spec.diagnose is not None):
+            # not "singular mass matrix": name the expression that is undefined at the start
+            found = self.spec.diagnose(dict(zip(cm.state_names, map(float, x_init))),
+                                       dict(zip(cm.param_names, map(float, p))))
+            if found:
+                from dataclasses import replace
+
+                r = replace(r, message=f"{'; '.join(found)}: the run cannot start there (fix "
+                            "the expression or the initial state)")
         y = None
         if want:
             cols = [cm.output_names.index(k) for k in want]

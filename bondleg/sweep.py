@@ -92,13 +92,46 @@ class Sample:
 
 
 def _number(text: str, what: str) -> float:
+    if not text.strip().isascii():
+        bad = next(ch for ch in text if not ch.isascii())
+        raise ModelError(f"{what}: {text.strip()!r} is not a number: it has the non-ASCII "
+                         f"character {bad!r} (U+{ord(bad):04X}); write numbers in ASCII digits")
     try:
         v = float(text)
     except ValueError:
         raise ModelError(f"{what}: {text!r} is not a number") from None
+    if "_" in text:
+        raise ModelError(f"{what}: {text.strip()!r} is not a plain number ('_' separators are "
+                         "not accepted)")
     if not math.isfinite(v):
         raise ModelError(f"{what}: {text!r} must be finite")
     return v
+
+
+def _count(text: str, what: str, name: str) -> int:
+    """A count of points: ASCII digits only, 1 .. MAX_RUNS (checked before anything is made)."""
+    t = text.strip()
+    if not (t.isascii() and t.isdigit()):
+        if t.startswith("-") and t[1:].isascii() and t[1:].isdigit():
+            raise ModelError(f"{what}: {name} must be at least 1, got {t}")
+        raise ModelError(f"{what}: {name} {text!r} must be a whole number (ASCII digits)")
+    if len(t) > 12 or int(t) > MAX_RUNS:
+        shown = t if len(t) <= 20 else t[:17] + "..."
+        raise ModelError(f"{what}: {name} = {shown} is more than a sweep may run "
+                         f"({MAX_RUNS:,} runs, and less when the memory is short); split it")
+    n = int(t)
+    if n < 1:
+        raise ModelError(f"{what}: {name} must be at least 1, got {n}")
+    need, mem = n * _BYTES_PER_RUN, _memory_bytes()
+    if need > mem // 4:  # before a single value is made
+        raise ModelError(f"{what}: {name} = {n:,} points would take about {need / 2**30:.3g} GiB "
+                         f"at least, more than a quarter of this machine's memory "
+                         f"({mem / 2**30:.3g} GiB); use fewer points or split the sweep")
+    return n
+
+
+#: the least memory one run of a sweep takes (its design values and its table row)
+_BYTES_PER_RUN = 256
 
 
 def parse_vary(text: str) -> Axis:
@@ -110,7 +143,11 @@ def parse_vary(text: str) -> Axis:
         raise ModelError(f"{what}: expected NAME=LO:HI:N (e.g. m2=0.2:1.5:50), "
                          "NAME=LO:HI:N:log, or NAME=v1,v2,...")
     if ":" not in rest:
-        vals = tuple(_number(v.strip(), what) for v in rest.split(",") if v.strip())
+        items = rest.split(",")
+        if len(items) > 1 and any(not v.strip() for v in items):
+            raise ModelError(f"{what}: an empty item in the list (two commas, or one at an "
+                             "end); give each value once, e.g. NAME=1,2,3")
+        vals = tuple(_number(v.strip(), what) for v in items if v.strip())
         if not vals:
             raise ModelError(f"{what}: no values")
         if len(set(vals)) != len(vals):
@@ -120,12 +157,7 @@ def parse_vary(text: str) -> Axis:
     if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3].strip() != "log"):
         raise ModelError(f"{what}: expected NAME=LO:HI:N or NAME=LO:HI:N:log")
     lo, hi = _number(parts[0], what), _number(parts[1], what)
-    try:
-        n = int(parts[2])
-    except ValueError:
-        raise ModelError(f"{what}: the number of values {parts[2]!r} must be an integer") from None
-    if n < 1:
-        raise ModelError(f"{what}: the number of values must be at least 1, got {n}")
+    n = _count(parts[2], what, "the number of values")
     if n > 1 and lo == hi:
         raise ModelError(f"{what}: the range {lo:g}:{hi:g} is empty; give LO < HI (or one "
                          "value with N = 1)")
@@ -159,12 +191,7 @@ def parse_sample(text: str) -> tuple:
         kind = "lhs"
     if not sep or kind not in ("sobol", "lhs", "random"):
         raise ModelError(f"{what}: expected sobol:N, lhs:N or random:N")
-    try:
-        n = int(n_text)
-    except ValueError:
-        raise ModelError(f"{what}: N must be an integer, got {n_text!r}") from None
-    if n < 1:
-        raise ModelError(f"{what}: N must be at least 1")
+    n = _count(n_text, what, "N")
     if kind == "sobol" and n & (n - 1):
         lo = 1 << (n.bit_length() - 1)
         raise ModelError(f"{what}: Sobol' points keep their balance only in powers of 2; use "
@@ -615,54 +642,6 @@ class SweepOutcome:
                 f"failed, {self.n_resumed} resumed, {self.executor}, {self.wall_time:.3g} s)")
 
 
-def _parts_dir(out: Path) -> Path:
-    return out.with_name(out.name + ".parts")
-
-
-def _load_parts(pdir: Path, key: str, n_runs: int) -> dict:
-    """Stored chunks of this key: ``{(a, b): metrics}`` (others are removed)."""
-    found = {}
-    if not pdir.is_dir():
-        return found
-    kfile = pdir / "key.txt"
-    try:
-        same = kfile.read_text().strip() == key
-    except OSError:
-        same = False
-    if not same:
-        import shutil
-
-        shutil.rmtree(pdir, ignore_errors=True)
-        return found
-    for f in sorted(pdir.glob("rows_*.npz")):
-        try:
-            a, b = (int(x) for x in f.stem.split("_")[1:3])
-            with np.load(f, allow_pickle=False) as z:
-                if str(z["key"]) != key or not 0 <= a < b <= n_runs:
-                    continue
-                m = {k: z[k] for k in z.files if k not in ("key", "messages", "methods")}
-                m["messages"] = [str(s) for s in z["messages"]]
-                m["methods"] = [str(s) for s in z["methods"]]
-                m["n_simulations"] = int(m["n_simulations"])
-                if len(m["status"]) != b - a or len(m["messages"]) != b - a:
-                    continue
-            found[(a, b)] = m
-        except (OSError, ValueError, KeyError, IndexError):
-            continue  # unreadable: computed again
-    return found
-
-
-def _store_part(pdir: Path, key: str, a: int, b: int, m: dict) -> None:
-    arrays = {k: v for k, v in m.items() if isinstance(v, np.ndarray)}
-    arrays["messages"] = np.array(m["messages"], dtype=str)
-    arrays["methods"] = np.array(m["methods"], dtype=str)
-    arrays["n_simulations"] = np.array(m["n_simulations"])
-    arrays["key"] = np.array(key)
-    tmp = pdir / f".rows_{a}_{b}.tmp.npz"
-    np.savez(tmp, **arrays)
-    os.replace(tmp, pdir / f"rows_{a}_{b}.npz")
-
-
 def run(model, spec: SweepSpec, *, out=None, executor=None, chunk_size: int | None = None,
         resume: bool = True, progress=None) -> SweepOutcome:
     """Plan and run a sweep; with `out`, store finished chunks beside it to resume.
@@ -682,8 +661,19 @@ def run(model, spec: SweepSpec, *, out=None, executor=None, chunk_size: int | No
         Reuse finished chunks stored under the same resume key.
     progress : callable (done, total), optional
     """
+    if out is not None:
+        from .sweep_parts import lock
+
+        with lock(out):
+            return _run(model, spec, out, executor, chunk_size, resume, progress)
+    return _run(model, spec, out, executor, chunk_size, resume, progress)
+
+
+def _run(model, spec, out, executor, chunk_size, resume, progress) -> SweepOutcome:
     from reduction.executors import InProcessExecutor, chunk_ranges, chunk_size_for
     from reduction.psweep import STATUS_INVALID, merge_metrics, metric_columns
+
+    from .sweep_parts import load_parts, parts_dir, store_part
 
     t0 = time.perf_counter()
     p = plan(model, spec)
@@ -694,14 +684,17 @@ def run(model, spec: SweepSpec, *, out=None, executor=None, chunk_size: int | No
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise ModelError(f"`--chunk-size {chunk_size}`: must be at least 1")
-    pdir = _parts_dir(Path(out)) if out is not None else None
-    stored = _load_parts(pdir, p.key, n) if (pdir is not None and resume) else {}
+    pdir = parts_dir(out) if out is not None else None
+    stored = load_parts(pdir, p.key, n) if (pdir is not None and resume) else {}
     covered = np.zeros(n, dtype=bool)
     for a, b in stored:
         covered[a:b] = True
     if pdir is not None:
-        pdir.mkdir(parents=True, exist_ok=True)
-        (pdir / "key.txt").write_text(p.key + "\n")
+        from bondgraph.files import atomic_write
+
+        if not resume:  # --fresh: no part of an earlier run stays
+            load_parts(pdir, "", n)
+        atomic_write(pdir / "key.txt", p.key + "\n", fsync=True)
     todo = []
     for a, b in chunk_ranges(n, chunk_size):
         if covered[a:b].all():
@@ -724,7 +717,7 @@ def run(model, spec: SweepSpec, *, out=None, executor=None, chunk_size: int | No
     def finished(i, m):
         a, b = todo[i]
         if pdir is not None:
-            _store_part(pdir, p.key, a, b, m)
+            store_part(pdir, p.key, a, b, m)
         done["n"] += b - a
         if progress is not None:
             progress(done["n"], n)
@@ -774,14 +767,14 @@ def write_table(columns: dict, out, *, parquet: bool | None = None) -> list:
     out = Path(out)
     names = list(columns)
     n = len(next(iter(columns.values()))) if columns else 0
-    tmp = out.with_name(f".{out.name}.tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as fh:
+    from bondgraph.files import atomic_output, atomic_path
+
+    with atomic_output(out, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)
         cols = [columns[k] for k in names]
         for i in range(n):
             w.writerow([_cell(c[i]) for c in cols])
-    os.replace(tmp, out)
     written = [out]
     if parquet is not False:
         try:
@@ -795,7 +788,8 @@ def write_table(columns: dict, out, *, parquet: bool | None = None) -> list:
         table = pa.table({k: (list(v) if np.asarray(v).dtype == object else np.asarray(v))
                           for k, v in columns.items()})
         pq_path = out.with_suffix(".parquet")
-        pq.write_table(table, pq_path)
+        with atomic_path(pq_path) as tmp:
+            pq.write_table(table, str(tmp))
         written.append(pq_path)
     return written
 

@@ -393,6 +393,17 @@ class Mechanism:
         self.drivers = tuple(drivers)
         self._validate()
 
+    def content_digest(self) -> str:
+        """A sha256 of the mechanism's definition (every part as given; not its source or
+        line numbers): equal definitions give equal digests, any change another one."""
+        import hashlib
+
+        parts = (self.name, self.description, self.gravity, self.parameters, self.inputs,
+                 self.ground, self.bodies, self.joints, self.springs, self.dampers, self.torques,
+                 self.forces, self.contacts, self.user_outputs, self.event_list,
+                 self.initial_list, self.parameter_sets, self.drivers)
+        return hashlib.sha256(repr(parts).encode()).hexdigest()
+
     # ------------------------------------------------------------------ locations
     def _where(self, path: str) -> str:
         """``file:line: `path``` (or without the file and line when not known)."""
@@ -547,7 +558,8 @@ class Mechanism:
             for k, d in list(pending.items()):
                 names = {s.name for s in d.free_symbols}
                 if names <= set(vals):
-                    vals[k] = float(d.xreplace({sp.Symbol(n, real=True): vals[n] for n in names}))
+                    vals[k] = self._real(k, d.xreplace({sp.Symbol(n, real=True): vals[n]
+                                                        for n in names}), vals, names)
                     del pending[k]
                     progressed = True
             if not pending or not progressed:
@@ -556,6 +568,34 @@ class Mechanism:
             raise ModelError(f"mechanism {self.name!r}: the defaults of {sorted(pending)} depend "
                              f"on each other in a cycle; give one of them a number")
         return {k: vals[k] for k in self.param_defaults}
+
+    def _param_path(self, k: str) -> str:
+        if k in self.parameters:
+            return self.parameters[k].path or f"parameters.{k}"
+        if k == "g":
+            return "gravity"
+        for b in self.bodies:
+            if k == f"{b.name}_m":
+                return f"{b.path}.mass"
+            if k == f"{b.name}_J":
+                return f"{b.path}.inertia"
+        return f"parameters.{k}"
+
+    def _real(self, k: str, e, vals: dict, names) -> float:
+        """The value of parameter `k`'s default `e` (numbers substituted): a finite real
+        double, else a ModelError naming its field and line and the values it used."""
+        try:
+            v = complex(sp.N(e, 17))
+        except (TypeError, ValueError, OverflowError, ZeroDivisionError):
+            v = complex(math.nan)
+        if math.isfinite(v.real) and math.isfinite(v.imag) and \
+                abs(v.imag) <= 1e-12 * max(abs(v.real), 1.0):
+            return v.real
+        used = ", ".join(f"{n} = {vals[n]:g}" for n in sorted(names)) or "no other parameter"
+        what = ("not a real number" if math.isfinite(v.real) and math.isfinite(v.imag)
+                else "not finite")
+        raise self._err(self._param_path(k), f"the value of `{k}` is {what} ({used}); give "
+                        "values for which it is a finite real number")
 
     # ------------------------------------------------------------------ validation
     def _ref(self, ref, path, *, ground=True):
@@ -971,6 +1011,11 @@ class Mechanism:
                                     f"{_suggest(k, self.param_defaults)}")
                 if isinstance(v, bool) or not _is_num(v):
                     raise self._err(f"parameter_sets.{name}.{k}", f"expected a number, got {v!r}")
+                if not math.isfinite(float(v)):
+                    raise self._err(f"parameter_sets.{name}.{k}", f"must be finite, got {v!r}")
+        # every default a finite real number (masses and inertias included), before any code
+        # is generated: sqrt(a - 1) with a = 0.1 is named here, not met as a complex value later
+        self.param_values()
 
     # ------------------------------------------------------------------ numbers and assembly
     def numeric(self, params: dict | None = None):
@@ -1769,6 +1814,32 @@ class Mechanism:
         out = dict(x)
         out.update({k: v for k, v in a.coordinates.items()})
         out.update({k: v for k, v in a.rates.items() if k in x})
+        return out
+
+    def undefined_at(self, x: dict, values: dict | None = None, t: float = 0.0) -> list:
+        """The torque and force expressions that are not finite real numbers at the state `x`
+        (``log(crank_theta)`` at ``crank_theta = 0``), one message each with its file, field
+        and line (the shape of ``ModelSpec.diagnose``; used when a run fails at its start)."""
+        ns = self._quantities(rates=True)
+        vals = {**self._known(values), **{k: float(v) for k, v in x.items()}, "t": float(t)}
+        fields = [(tq.torque, f"{tq.path}.torque") for tq in self.torques]
+        for f in self.forces:
+            fields += [(f.fx, f"{f.path}.fx"), (f.fy, f"{f.path}.fy")]
+        out = []
+        for raw, path in fields:
+            try:
+                e = self._parse(raw, ns, path)
+                e = sp.sympify(e, strict=True)
+                e = e.xreplace({s: vals[s.name] for s in e.free_symbols if s.name in vals})
+                if e.free_symbols:  # needs a rate: not decided here
+                    continue
+                v = complex(sp.N(e, 17))
+            except (ModelError, TypeError, ValueError, ZeroDivisionError, OverflowError):
+                continue
+            if not (math.isfinite(v.real) and math.isfinite(v.imag)) or \
+                    abs(v.imag) > 1e-12 * max(abs(v.real), 1.0):
+                shown = "not finite" if not math.isfinite(abs(v)) else f"{v.real:.6g}{v.imag:+.6g}i"
+                out.append(f"{self._where(path)}: {str(raw)!r} is {shown} at the initial state")
         return out
 
     def _known(self, values):

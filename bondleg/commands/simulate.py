@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import add_model_argument, output_path, pairs, positive
+from ._common import add_model_argument, flag_float, flag_int, output_path, pairs, positive
 
 PLOT_FORMATS = (".png", ".svg", ".pdf")
 
@@ -40,7 +40,7 @@ def register(sub) -> None:
     p.add_argument("--plot-energy", default=None, metavar="FILE",
                    help="also save the energy balance (.png, .svg or .pdf): the stored energy, "
                    "its rate against the power in minus the power dissipated, the residual")
-    p.add_argument("--dpi", type=float, default=120.0, help="plot resolution (default 120)")
+    p.add_argument("--dpi", type=flag_float, default=120.0, help="plot resolution (default 120)")
     p.set_defaults(func=run)
 
 
@@ -64,14 +64,14 @@ def add_run_arguments(p) -> None:
                    help="a phase option (repeatable), e.g. --option hip=closed")
     p.add_argument("--hip", choices=("replay", "closed"), default=None,
                    help="same as --option hip=...: the swing hip torque of a simplified Linkage Leg")
-    p.add_argument("--t-end", type=float, default=None, help="duration in s (default: the phase's)")
-    p.add_argument("--dt", type=float, default=None, help="output step in s (default: the phase's, "
+    p.add_argument("--t-end", type=flag_float, default=None, help="duration in s (default: the phase's)")
+    p.add_argument("--dt", type=flag_float, default=None, help="output step in s (default: the phase's, "
                    "else t_end/1000)")
     p.add_argument("--method", default="dopri5", choices=("dopri5", "rosenbrock23"))
-    p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default: the model's)")
-    p.add_argument("--atol", type=float, default=None, help="absolute tolerance (default: the model's)")
-    p.add_argument("--max-steps", type=int, default=1_000_000)
-    p.add_argument("--strides", type=int, default=0, metavar="N",
+    p.add_argument("--rtol", type=flag_float, default=None, help="relative tolerance (default: the model's)")
+    p.add_argument("--atol", type=flag_float, default=None, help="absolute tolerance (default: the model's)")
+    p.add_argument("--max-steps", type=flag_int, default=1_000_000)
+    p.add_argument("--strides", type=flag_int, default=0, metavar="N",
                    help="a hybrid phase: end at the N-th crossing of its section (e.g. apex)")
     p.add_argument("--section", default=None, metavar="EVENT",
                    help="a hybrid phase: the section event --strides counts (default: the "
@@ -89,6 +89,9 @@ def simulate_from_args(args, outputs="named"):
     atol = positive(args.atol, "--atol", zero=True)
     if args.max_steps < 1:
         raise ModelError(f"`--max-steps {args.max_steps}`: must be at least 1")
+    from ._common import name_list
+
+    zero = name_list(args.zero, "--zero")
     sets = pairs(args.sets, "--set")
     x0 = pairs(args.x0, "--x0")
     options = pairs(args.options, "--option", numbers=False)
@@ -110,7 +113,7 @@ def simulate_from_args(args, outputs="named"):
                          + _hybrid_hint(spec))
     if dt is not None and t_end is not None and dt > t_end:
         raise ModelError(f"`--dt {dt:g}` is longer than `--t-end {t_end:g}`")
-    res = model.simulate(phase.name, args.params, zero=args.zero, overrides=sets, x0=x0,
+    res = model.simulate(phase.name, args.params, zero=zero, overrides=sets, x0=x0,
                          t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=args.method,
                          max_steps=args.max_steps, options=options or None, initial=args.initial,
                          outputs=outputs,
@@ -156,13 +159,18 @@ def run(args) -> int:
         cols += list(csv_names)
         data.append(res.y[:, [res.output_names.index(k) for k in csv_names]])
     table = np.hstack(data) if len(res.t) else np.zeros((0, len(cols)))
-    where = f" -> {out}" if out else ""
-    if out is not None:
+    # a failed run writes nothing: an old file stays as it was (no partial output)
+    where = f" -> {out}" if out and res.success else ""
+    if out is not None and res.success:
+        from bondgraph.files import atomic_output
+
         try:
-            np.savetxt(out, table, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+            with atomic_output(out, "w") as fh:
+                np.savetxt(fh, table, delimiter=",", header=",".join(cols), comments="",
+                           fmt="%.17g")
         except OSError as err:
-            print(f"bondleg simulate: error: cannot write `--out {out}`: {err.strerror}",
-                  file=sys.stderr)
+            print(f"bondleg simulate: error: cannot write `--out {out}`: "
+                  f"{err.strerror or err}", file=sys.stderr)
             return 1
     desc = f"{model.name}, phase {res.phase}, parameters {res.parameter_set}"
     if res.zero:
@@ -174,32 +182,37 @@ def run(args) -> int:
         n_sec = 0 if res.t_sections is None else len(res.t_sections)
         print(f"modes {', '.join(f'{k}: {m}' for k, m in enumerate(res.segments))}; "
               f"{len(res.transitions)} transitions, {n_sec} section crossings")
+    if not res.success:
+        kept = [f"`{f}`" for f in (out, plot, plot_energy) if f is not None and f.exists()]
+        note = (f" ({' and '.join(kept)} left as {'it was' if len(kept) == 1 else 'they were'})"
+                if kept else "")
+        print(f"bondleg simulate: error: the integration failed: {res.message}; nothing "
+              f"written{note}", file=sys.stderr)
+        return 1
     if plot is not None:
         from bondleg import plots
 
         fig = plots.run_figure(res, spec, modified=modified)
         try:
-            fig.savefig(plot, dpi=args.dpi)
+            plots.save_figure(fig, plot, dpi=args.dpi)
         except OSError as err:
-            print(f"bondleg simulate: error: cannot write `--plot {plot}`: {err.strerror}",
-                  file=sys.stderr)
+            print(f"bondleg simulate: error: cannot write `--plot {plot}`: "
+                  f"{err.strerror or err}", file=sys.stderr)
             return 1
         print(f"plot -> {plot}")
     if plot_energy is not None:
+        from bondleg import plots
         from bondleg.energy import balance, energy_figure
 
         b = balance(res)
         try:
-            energy_figure(res).savefig(plot_energy, dpi=args.dpi)
+            plots.save_figure(energy_figure(res), plot_energy, dpi=args.dpi)
         except OSError as err:
             print(f"bondleg simulate: error: cannot write `--plot-energy {plot_energy}`: "
-                  f"{err.strerror}", file=sys.stderr)
+                  f"{err.strerror or err}", file=sys.stderr)
             return 1
         print(f"energy balance: worst residual {b['worst']:.3g} W = {b['relative']:.2g} of the "
               f"peak power {b['peak']:.4g} W; energy plot -> {plot_energy}")
-    if not res.success:
-        print(f"bondleg simulate: error: the integration failed: {res.message}", file=sys.stderr)
-        return 1
     return 0
 
 

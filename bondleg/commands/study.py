@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from ._common import flag_float, flag_int
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -18,10 +20,10 @@ def register(sub) -> None:
     p.add_argument("--focus", default=None, help="the case the figures, reduced graphs and "
                    "sensitivity use (default case3 when studied, else the first)")
     p.add_argument("--out", default="results", help="output directory (default results/)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=flag_int, default=None,
                    help="threads for the batched simulations (default: all cores)")
-    p.add_argument("--r", type=float, default=1.5, help="step-2 stage cut-off (default 1.5)")
-    p.add_argument("--stages", type=int, default=3, help="stages the reduced graphs keep (default 3)")
+    p.add_argument("--r", type=flag_float, default=1.5, help="step-2 stage cut-off (default 1.5)")
+    p.add_argument("--stages", type=flag_int, default=3, help="stages the reduced graphs keep (default 3)")
     p.add_argument("--signed", action="store_true", help="step 2 on signed energies")
     p.add_argument("--analyse", choices=("all", "elements"), default="all",
                    help="step 2 on every bond (default) or only the bonds of one-port elements")
@@ -33,8 +35,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _list(text: str) -> tuple:
-    return tuple(x.strip() for x in text.split(",") if x.strip())
+def _list(text: str, flag: str) -> tuple:
+    from ._common import name_list
+
+    return name_list(text, flag)
 
 
 def run(args) -> int:
@@ -47,16 +51,23 @@ def run(args) -> int:
     if args.workers is not None:
         if args.workers < 1:
             raise ModelError(f"`--workers {args.workers}`: must be at least 1")
+        if args.workers > 4 * (os.cpu_count() or 1):
+            raise ModelError(f"`--workers {args.workers}`: at most {4 * (os.cpu_count() or 1)} "
+                             "threads (4 per CPU)")
         os.environ["NUMBA_NUM_THREADS"] = str(args.workers)
     from bondleg.study import Progress, StudyConfig, run_study
 
-    cfg = StudyConfig(cases=_list(args.cases), phases=_list(args.phases), out=args.out, r=args.r,
+    cfg = StudyConfig(cases=_list(args.cases, "--cases"), phases=_list(args.phases, "--phases"), out=args.out, r=args.r,
                       stages=args.stages, signed=args.signed, analyse=args.analyse,
                       reduced=not args.no_reduced, sensitivity=not args.no_sensitivity,
                       focus=args.focus, html=args.html)
     cfg.check()
     output_dir(args.out, "--out")
-    s = run_study(cfg, progress=Progress(enabled=not args.quiet))
+    prog = Progress(enabled=not args.quiet)
+    try:
+        s = run_study(cfg, progress=prog)
+    finally:
+        prog.close()
     t = s["timings"]
     holds = sum(1 for c in s["claims"] if c["holds"] is True)
     evaluated = sum(1 for c in s["claims"] if c["holds"] is not None)

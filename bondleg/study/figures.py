@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bondleg.plots import save_figure
+
 __all__ = ["write_all", "FIGURE_DPI", "GRAPH_DPI", "MIN_TEXT_PX"]
 
 #: resolution of the plots, and of the bond-graph drawings: the Linkage Leg's graph has 100
@@ -148,7 +150,7 @@ def write_all(s: dict, out: Path, cfg, focus) -> list:
     made = []
 
     def save(fig, name, dpi=FIGURE_DPI):
-        fig.savefig(out / name, dpi=dpi)
+        save_figure(fig, out / name, dpi=dpi)
         made.append(name)
 
     step = leg.simulate_step(focus.pset)
