@@ -24,10 +24,11 @@ import numba
 import numpy as np
 from llvmlite import ir
 from numba import carray, prange, types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = ["kernel", "leaf_kernel", "inline_kernel", "parallel_kernel", "prange", "carray",
-           "call_kernel", "kernel_cfunc", "cache_path_of", "no_loop_vectorize", "c_rhs_callback", "c_rhs_u_callback",
+           "call_kernel", "kernel_cfunc", "stack_array", "cache_path_of", "no_loop_vectorize", "c_rhs_callback", "c_rhs_u_callback",
            "C_KERNEL_SIG", "NUMBA_VERSION", "np"]
 
 NUMBA_VERSION = numba.__version__
@@ -112,6 +113,31 @@ def call_kernel(typingctx, addr, t, x, u, p, out):
         return builder.sext(res, ir.IntType(64))
 
     return sig, codegen
+
+
+@intrinsic
+def stack_array(typingctx, size):
+    """A float64 array of `size` (a constant int) entries on the calling function's stack.
+
+    For scratch space in kernels compiled without numba's reference counting (the
+    looped solve of a large mass matrix): no allocation, no deallocation, the memory
+    lives until the function returns. The entries start undefined.
+    """
+    if not isinstance(size, types.IntegerLiteral) or size.literal_value < 1:
+        return None
+    n = size.literal_value
+    arr = types.Array(types.float64, 1, "C")
+
+    def codegen(context, builder, signature, args):
+        data = cgutils.alloca_once(builder, ir.DoubleType(), size=n)
+        ary = context.make_array(arr)(context, builder)
+        intp = context.get_value_type(types.intp)
+        context.populate_array(ary, data=data, shape=[ir.Constant(intp, n)],
+                               strides=[ir.Constant(intp, 8)], itemsize=ir.Constant(intp, 8),
+                               meminfo=None)
+        return ary._getvalue()
+
+    return arr(size), codegen
 
 
 def kernel_cfunc(fn):

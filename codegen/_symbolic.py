@@ -1,4 +1,4 @@
-"""Symbolic planning of scalar kernels: cse, then an unrolled solve of ``M xdot = F``.
+"""Planning of the scalar kernels: shared subexpressions, then the solve of ``M xdot = F``.
 
 A derived system is in descriptor form::
 
@@ -6,20 +6,30 @@ A derived system is in descriptor form::
     y = g(x, xdot, u, p, t)             (outputs, events)
 
 Rows of ``M`` that are unit vectors ``e_k`` are kinematic (``xdot_k = F_k``).
-The other rows ``d`` form the dynamic block ``A = M[d, d]`` with the right-hand
-side ``b = F[d] - M[d, k] F[k]``. ``A`` is factorised without pivoting by code
-written out entry by entry:
+The other rows ``d`` form the dynamic block ``A = M[d, d]`` (``m x m``) with the
+right-hand side ``b = F[d] - M[d, k] F[k]``. ``A`` is factorised
 
     A = L D L^T     if A is symmetric (structurally, or numerically at random points)
-    A = L U         otherwise (Doolittle, unit lower L)
+    A = L U         otherwise
 
-Every pivot ``D_j`` (or ``U_jj``) is checked against ``1e-12 * max_i |A_ii|``;
-a failing pivot makes the kernel return ``1 + state_index`` of that row.
+either by code written out entry by entry (Doolittle, no pivoting), for blocks
+of at most :data:`UNROLL_MAX` rows, or, above that, by loops over a local
+array in the kernel (LU then with partial pivoting): the unrolled code grows
+as ``m^3`` (a 32-state chain wrote 285 kB of C for it), the loops stay the size
+of ``A``. :data:`UNROLL_MAX` is measured (benchmarks/bench_compile.py, the
+``solve`` section): up to it the unrolled solve runs faster.
 
-This module produces a language-neutral list of statements; the Python
-(numba) and C printers in :mod:`codegen._printers` turn it into source text.
-Symbols are renamed before planning so that no user name can clash with the
-generated ones::
+Every pivot ``D_j`` (``U_jj``, or the largest candidate of a column with
+pivoting) is checked against ``1e-12 * max_i |A_ii|``; a failing pivot makes
+the kernel return ``1 + state_index`` of that row (of that column, with pivoting).
+A closed chain's loop determinant is checked first (its guard, :data:`GUARD_TOL`).
+
+``M``, ``F``, the outputs and the event functions are planned over one
+expression DAG (:class:`codegen._dag.Dag`): every subexpression they share is
+computed once per kernel. This module produces language-neutral statements
+(:class:`KernelPlan`); :mod:`codegen._printers` writes them as Python (numba)
+or C. Symbols are renamed before planning so that no user name can clash with
+the generated ones::
 
     state i -> xs_i, input i -> us_i, parameter i -> ps_i, rate i -> rd_i, t -> tt
 """
@@ -33,16 +43,19 @@ import sympy as sp
 
 from bondgraph._symbolic import Memo, memo_free_symbols, memo_xreplace
 
+from ._dag import Dag, evaluate
 from .errors import CodegenError
 
-__all__ = ["Renamed", "rename", "plan_kernel", "is_symmetric", "kinematic_and_dynamic",
-           "PIVOT_RTOL"]
+__all__ = ["Renamed", "rename", "plan_kernels", "is_symmetric", "kinematic_and_dynamic",
+           "KernelPlan", "NumericSolve", "PIVOT_RTOL", "GUARD_TOL", "UNROLL_MAX"]
 
 #: A pivot is singular when ``|pivot| <= PIVOT_RTOL * max_i |A_ii|``.
 PIVOT_RTOL = 1e-12
 #: A closed chain is at a singular configuration when its scaled loop determinant (in
 #: [-1, 1]) is within this of zero; the kernel then returns ``1 + n_states + k`` (loop k).
 GUARD_TOL = 1e-4
+#: The largest dynamic block solved by unrolled code; larger ones are solved by loops.
+UNROLL_MAX = 8
 
 
 @dataclass(frozen=True)
@@ -158,170 +171,241 @@ def is_symmetric(A: sp.Matrix, n_points: int = 4, seed: int = 1234) -> bool:
 
     First structurally (``A[i, j]`` and ``A[j, i]`` are the same expression),
     then, for the entries that differ, numerically at ``n_points`` random
-    points (every free symbol drawn from U(0.3, 1.7)) to a relative 1e-10.
+    points (every free symbol drawn from U(0.3, 1.7)) to a relative 1e-10,
+    evaluating each distinct subexpression once (:func:`codegen._dag.evaluate`).
     """
     m = A.rows
     pending = [(i, j) for i in range(m) for j in range(i + 1, m) if A[i, j] != A[j, i]]
     if not pending:
         return True
-    syms = sorted(set().union(*(memo_free_symbols(A[i, j]) | memo_free_symbols(A[j, i])
-                                for i, j in pending)), key=str)
-    # evaluate through a cse'd lambdified function: the entries share large subexpressions
-    f = sp.lambdify(syms, [A[i, j] - A[j, i] for i, j in pending] + [A[i, j] for i, j in pending],
-                    "math", cse=True)
+    cache = Memo()
+    syms = sorted(set().union(*(memo_free_symbols(A[i, j], cache)
+                                | memo_free_symbols(A[j, i], cache) for i, j in pending)),
+                  key=str)
+    exprs = [A[i, j] for i, j in pending] + [A[j, i] for i, j in pending]
     rng = random.Random(seed)
     k = len(pending)
     for _ in range(n_points):
-        vals = f(*[rng.uniform(0.3, 1.7) for _ in syms])
-        for d, a in zip(vals[:k], vals[k:], strict=True):
-            if abs(d) > 1e-10 * max(1.0, abs(a)):
-                return False
+        vals = evaluate(exprs, {s: rng.uniform(0.3, 1.7) for s in syms})
+        for a, b in zip(vals[:k], vals[k:], strict=True):
+            if abs(a - b) > 1e-10 * max(1.0, abs(a)):  # a NaN (a point outside the
+                return False                             # domain) proves nothing
     return True
 
 
-def _depends(expr, names):
-    return any(s in names for s in expr.free_symbols)
+@dataclass(frozen=True)
+class KernelPlan:
+    """The statements of one kernel and the inputs they read.
+
+    ``statements``: ``("def", node)`` (a named DAG node: ``name = node``),
+    ``("let", name, expr)``, ``("tol", name, [exprs])``, ``("check", name, status)``,
+    ``("guard", expr, status)``, ``("out", index, expr)``; a looped solve is
+    ``("arrays", m)`` (a zeroed ``A``, ``m x m``, and ``b``), ``("store", "A" or "b",
+    index, expr)``, then ``("solve", NumericSolve)``.
+    ``reads``: the names of the states, inputs, parameters and ``tt`` read.
+    """
+
+    statements: tuple
+    reads: frozenset
 
 
-def plan_kernel(R: Renamed, exprs, *, solve: bool, kin, dyn, symmetric: bool, out_xdot: bool):
-    """Plan one kernel as a list of statements.
+@dataclass(frozen=True)
+class NumericSolve:
+    """``A x = b`` solved by loops in the kernel (a dense ``m x m`` block, row major).
 
-    Parameters
-    ----------
-    R : Renamed
-    exprs : list of sympy.Expr
-        Expressions written to ``out[j]`` (outputs or event functions); they may
-        contain the rate symbols ``rd_i``.
-    solve : bool
-        Whether ``xdot`` must be computed (always for the RHS; for outputs and
-        events only when an expression contains a rate).
-    kin, dyn : tuple of int
-        Kinematic and dynamic rows.
-    symmetric : bool
-        Use ``L D L^T`` on the lower triangle (else ``L U``).
-    out_xdot : bool
-        Write ``xdot`` to ``out`` (the RHS kernel) instead of ``exprs``.
+    ``kind`` ``"LDLT"`` (``A`` symmetric: its lower triangle is stored) or ``"LU"``
+    (partial pivoting); ``rows``: the state index of each row (a failing pivot of row
+    ``a`` returns ``1 + rows[a]``); ``xd``: the name each solution entry is written to.
+    """
+
+    kind: str
+    m: int
+    rows: tuple
+    xd: tuple
+
+
+def plan_kernels(R: Renamed, events, *, kin, dyn, symmetric: bool, unroll_max: int) -> dict:
+    """Plan the rhs, outputs and events kernels over one DAG of all their expressions.
+
+    The entries of ``M``, ``F``, the outputs and the event functions are one DAG
+    (:class:`codegen._dag.Dag`): what they share is named once, and each kernel
+    computes the named nodes it needs. ``M xdot = F`` is solved by the unrolled
+    factorisation (:func:`_ldlt`, :func:`_lu`) when the dynamic block has at most
+    `unroll_max` rows, else by loops in the kernel (:class:`NumericSolve`).
 
     Returns
     -------
-    list of tuple
-        ``("let", name, expr)``, ``("tol", name, [exprs])``,
-        ``("check", name, status)``, ``("guard", name, status)``, ``("out", index, expr)``.
-        A guard returns `status` when ``|name| <= GUARD_TOL`` (a closed chain at a
-        singular configuration), before the solve divides by its determinant.
+    dict
+        ``names`` (node -> name), ``rhs``, ``outputs``, ``events``
+        (:class:`KernelPlan`), ``numeric`` (whether the solve is by loops).
     """
     n = R.M.rows
-    XD = [sp.Symbol(f"XD_{i}") for i in range(n)]
-    keys_m, keys_c = [], []
-    pre = []
-    n_guards = len(R.guards) if solve else 0
-    if solve:
-        pre.extend(R.guards)
-        for a, i in enumerate(dyn):
-            for b, j in enumerate(dyn):
-                if symmetric and b > a:
-                    continue
-                if R.M[i, j] != 0:
-                    keys_m.append((a, b))
-                    pre.append(R.M[i, j])
-        for a, i in enumerate(dyn):
-            for k in kin:
-                if R.M[i, k] != 0:
-                    keys_c.append((a, k))
-                    pre.append(R.M[i, k])
-        pre.extend(R.F[i, 0] for i in range(n))
-    rd_set = set(R.rd)
-    if exprs:
-        repl, red = sp.cse(pre + list(exprs), symbols=sp.numbered_symbols("cs_"))
-    elif pre:
-        repl, red = sp.cse(pre, symbols=sp.numbered_symbols("cs_"))
-    else:
-        repl, red = [], []
-    # cse replacements that need xdot go after the solve
-    post_names = set(rd_set)
-    before, after = [], []
-    for s, e in repl:
-        if _depends(e, post_names):
-            post_names.add(s)
-            after.append((s, e))
-        else:
-            before.append((s, e))
-    st = [("let", s.name, e) for s, e in before]
-    red = list(red)
-    pos = 0
+    mkeys = [(a, b) for a, i in enumerate(dyn) for b, j in enumerate(dyn)
+             if not (symmetric and b > a) and R.M[i, j] != 0]
+    ckeys = [(a, k) for a, i in enumerate(dyn) for k in kin if R.M[i, k] != 0]
+    m_roots = [R.M[dyn[a], dyn[b]] for a, b in mkeys]
+    c_roots = [R.M[dyn[a], k] for a, k in ckeys]
+    f_roots = [R.F[i, 0] for i in range(n)]
+    outs = list(R.outputs)
+    evs = list(events)
+    solve_roots = list(R.guards) + m_roots + c_roots + f_roots
+    dag = Dag(solve_roots + outs + evs, rates=R.rd)
+    numeric = len(dyn) > unroll_max
+    ctx = dict(R=R, kin=kin, dyn=dyn, symmetric=symmetric, numeric=numeric, mkeys=mkeys,
+               ckeys=ckeys, m_roots=m_roots, c_roots=c_roots, f_roots=f_roots)
+    need_out = any(e in dag.rated for e in outs)
+    need_ev = any(e in dag.rated for e in evs)
+    return {
+        "names": dag.names,
+        "rhs": _kernel(dag, ctx, [], solve=True, out_xdot=True),
+        "outputs": _kernel(dag, ctx, outs, solve=need_out, out_xdot=False),
+        "events": _kernel(dag, ctx, evs, solve=need_ev, out_xdot=False),
+        "numeric": numeric,
+    }
 
-    def take(prefix):
-        nonlocal pos
-        e = red[pos]
-        pos += 1
-        if e.is_Number or e.is_Symbol:
+
+def _kernel(dag, ctx, exprs, *, solve: bool, out_xdot: bool) -> KernelPlan:
+    R = ctx["R"]
+    n = R.M.rows
+    kin, dyn = ctx["kin"], ctx["dyn"]
+    names = dag.names
+    walk = dag.walker()
+    st = []
+
+    def put(stmt, *used):
+        """Append `stmt` after the definitions of the named nodes `used` reads first."""
+        for e in used:
+            st.extend(("def", d) for d in walk.defs(e))
+        st.append(stmt)
+
+    def take(e, name):
+        """`e` as an operand of the solve: a number, a symbol, or the name of a variable."""
+        if e.is_Number:
             return e
-        sym = sp.Symbol(prefix)
-        st.append(("let", prefix, e))
-        return sym
+        if e.is_Symbol:
+            walk.defs(e)  # records that the kernel reads it
+            return e
+        if e in names:
+            st.extend(("def", d) for d in walk.defs(e))
+            return sp.Symbol(names[e])
+        put(("let", name, e), e)
+        return sp.Symbol(name)
 
     if solve:
-        for k in range(n_guards):
-            g = take(f"G_{k}")
+        for k, g in enumerate(R.guards):
             if g.is_Number:
-                if abs(float(g)) <= GUARD_TOL:
-                    st.append(("guard", "1.0", 1 + n + k))  # always singular: reported as such
+                if abs(float(g)) <= GUARD_TOL:  # always singular: reported as such
+                    st.append(("guard", sp.Integer(0), 1 + n + k))
                 continue
-            st.append(("guard", g.name, 1 + n + k))
+            put(("guard", g, 1 + n + k), g)
+        XD = [sp.Symbol(f"XD_{i}") for i in range(n)]
+        numeric = ctx["numeric"] and bool(dyn)
+        m = len(dyn)
         A = {}
-        for a, b in keys_m:
-            A[(a, b)] = take(f"M_{a}_{b}")
-        C = {}
-        for a, k in keys_c:
-            C[(a, k)] = take(f"C_{a}_{k}")
-        Fv = [take(f"F_{i}") for i in range(n)]
+        if numeric:
+            st.append(("arrays", m))
+        for (a, b), e in zip(ctx["mkeys"], ctx["m_roots"], strict=True):
+            if numeric:
+                put(("store", "A", a * m + b, e), e)
+            else:
+                A[(a, b)] = take(e, f"M_{a}_{b}")
+        C = {key: take(e, f"C_{key[0]}_{key[1]}")
+             for key, e in zip(ctx["ckeys"], ctx["c_roots"], strict=True)}
+        Fv = [take(e, f"F_{i}") for i, e in enumerate(ctx["f_roots"])]
         for k in kin:
             st.append(("let", XD[k].name, Fv[k]))
         B = []
         for a, i in enumerate(dyn):
             # b_a = F_i - sum_k M[i, k] xdot_k  (kinematic rates known)
-            e = Fv[i] - sum((C[(a, k)] * XD[k] for k in kin if (a, k) in C), sp.S.Zero)
-            if e.is_Number or e.is_Symbol:
-                B.append(e)
-            else:
+            terms = [C[(a, k)] * XD[k] for k in kin if (a, k) in C]
+            e = Fv[i] - sp.Add(*terms) if terms else Fv[i]
+            if numeric:
+                st.append(("store", "b", a, e))
+            elif terms:
                 st.append(("let", f"B_{a}", e))
                 B.append(sp.Symbol(f"B_{a}"))
-        if dyn:
-            sol = (_ldlt if symmetric else _lu)(A, B, dyn, st)
+            else:
+                B.append(e)
+        if numeric:
+            st.append(("solve", NumericSolve("LDLT" if ctx["symmetric"] else "LU", m,
+                                             tuple(dyn), tuple(XD[i].name for i in dyn))))
+        elif dyn:
+            sol = (_ldlt if ctx["symmetric"] else _lu)(A, B, dyn, st)
             for a, i in enumerate(dyn):
                 st.append(("let", XD[i].name, sol[a]))
-    to_xd = {r: x for r, x in zip(R.rd, XD, strict=False)}
-    for s, e in after:
-        st.append(("let", s.name, e.xreplace(to_xd)))
     if out_xdot:
-        for i in range(n):
-            st.append(("out", i, XD[i]))
+        st.extend(("out", i, sp.Symbol(f"XD_{i}")) for i in range(n))
     else:
-        for j, e in enumerate(red[pos:]):
-            st.append(("out", j, e.xreplace(to_xd)))
-    return _prune(st)
+        for j, e in enumerate(exprs):
+            put(("out", j, e), e)
+    st = _prune(st, names)
+    reads = set()
+    for stmt in st:
+        reads |= _statement_reads(stmt, names, {})
+    reads = frozenset(r for r in reads if r == "tt" or r[:3] in ("xs_", "us_", "ps_"))
+    return KernelPlan(tuple(st), reads)
 
 
-def _prune(st):
-    """Drop assignments nothing later reads (e.g. unused kinematic rates in outputs)."""
-    needed = set()
-    kept = []
+def _reads(e, names, memo) -> frozenset:
+    """The variable names the text of `e` reads: named nodes and symbols (``rd_i`` as
+    ``XD_i``), looking through the nodes written inline."""
+    got = memo.get(e)
+    if got is not None:
+        return got
+    if e.is_Symbol:
+        r = frozenset(("XD_" + e.name[3:],) if e.name.startswith("rd_") else (e.name,))
+    elif not e.args:
+        r = frozenset()
+    else:
+        out = set()
+        for a in e.args:
+            n = names.get(a)
+            out |= {n} if n is not None else _reads(a, names, memo)
+        r = frozenset(out)
+    memo[e] = r
+    return r
+
+
+def _statement_reads(s, names, memo) -> set:
+    kind = s[0]
+
+    def of(e):  # a whole right-hand side: a named node is written as its name
+        n = names.get(e)
+        return {n} if n is not None else set(_reads(e, names, memo))
+
+    if kind == "def":
+        return set(_reads(s[1], names, memo))
+    if kind == "let":
+        return of(s[2])
+    if kind in ("guard", "out"):
+        return of(s[1] if kind == "guard" else s[2])
+    if kind == "store":
+        return of(s[3])
+    if kind == "tol":
+        return set().union(*(of(e) for e in s[2]))
+    if kind == "check":
+        return {s[1], "piv_tol"}
+    return set()
+
+
+def _prune(st, names):
+    """Drop the assignments nothing later reads (e.g. unused kinematic rates in outputs)."""
+    needed, kept, memo = set(), [], {}
     for s in reversed(st):
         kind = s[0]
-        if kind == "let" and s[1] not in needed:
+        if kind == "def" and names[s[1]] not in needed:
             continue
-        if kind == "check":
-            needed.add(s[1])
-            needed.add("piv_tol")
-        elif kind == "guard":
-            needed.add(s[1])
-        elif kind == "tol":
-            if s[1] not in needed:
-                continue
-            for e in s[2]:
-                needed.update(x.name for x in sp.sympify(e, strict=True).free_symbols)
-        else:
-            needed.update(x.name for x in sp.sympify(s[2], strict=True).free_symbols)
+        if kind in ("let", "tol") and s[1] not in needed:
+            continue
+        if kind == "solve":
+            if not any(x in needed for x in s[1].xd):
+                continue  # no solution entry is read: nor are the stores before it
+            needed |= {"A", "b"}
+        if kind == "store" and s[1] not in needed:
+            continue
+        if kind == "arrays" and "A" not in needed:
+            continue
+        needed |= _statement_reads(s, names, memo)
         kept.append(s)
     return kept[::-1]
 

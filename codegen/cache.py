@@ -4,6 +4,9 @@ Layout under the cache directory (``$BONDLEG_CACHE_DIR``, else ``~/.cache/bondle
 
     kernels/bl_<key[:32]>.py            a model's generated kernels (numba caches beside
                                         them in __pycache__)
+    kernels/bl_<h>.so, bl_<h>.so.sha256 the same kernels built by the C compiler (h: hash of
+                                        the C source, the compiler and its flags), and
+                                        the checksum of the library
     integrators/bl_integrators_<h>.py   the model-independent integrators (h: hash of
                                         their source and the library versions)
     systems/ds_<sha(key)>.pkl           pickled DerivedSystem, keyed by the caller's hash
@@ -34,6 +37,7 @@ import hashlib
 import importlib.util
 import os
 import pickle
+import re
 import shutil
 import stat
 import sys
@@ -44,13 +48,15 @@ from pathlib import Path
 from .errors import CodegenCacheError, CodegenCacheWarning, CodegenError
 
 __all__ = ["cache_dir", "get_or_derive", "load_module", "load_existing", "load_source",
-           "write_module", "module_path", "guard_numba", "numba_cache_files", "STATS",
-           "SUBDIRS"]
+           "write_module", "module_path", "guard_numba", "numba_cache_files", "load_binary",
+           "store_binary", "STATS", "SUBDIRS"]
 
 #: Counters for this process: ``generated`` (modules written), ``loaded`` (modules
 #: imported from disk), ``derived`` (derive_fn calls), ``derived_hits``,
-#: ``numba_rebuilt`` (numba cache files found unreadable and deleted).
-STATS = {"generated": 0, "loaded": 0, "derived": 0, "derived_hits": 0, "numba_rebuilt": 0}
+#: ``numba_rebuilt`` (numba cache files found unreadable and deleted), ``built``
+#: (binaries built, e.g. C kernel libraries), ``binary_hits``.
+STATS = {"generated": 0, "loaded": 0, "derived": 0, "derived_hits": 0, "numba_rebuilt": 0,
+         "built": 0, "binary_hits": 0}
 
 #: Subdirectories of the cache directory.
 SUBDIRS = ("kernels", "integrators", "systems")
@@ -379,6 +385,64 @@ def load_source(key: str, body: str):
     mod = _import(key, path)
     _MODULES[key] = (mod, body)
     return mod
+
+
+# -- built binaries (C kernel libraries) ---------------------------------------------------
+_BINARY_NAME = re.compile(r"bl_[0-9a-f]{32}\.(so|dylib|dll)")
+
+
+def _binary_path(name: str) -> Path:
+    if not _BINARY_NAME.fullmatch(name):
+        raise CodegenError(f"a cached binary is named bl_<32 hex digits>.so; got {name!r}")
+    return cache_dir() / "kernels" / name
+
+
+def load_binary(name: str) -> Path | None:
+    """The path of the cached binary `name` if it is there and intact, else None.
+
+    `name` is ``bl_<content hash>.so``: the caller's hash of everything the file is
+    built from. Beside it, ``<name>.sha256`` holds the checksum of its bytes; a file
+    whose checksum does not match is removed with a :class:`CodegenCacheWarning`
+    (the caller builds it again).
+    """
+    path = _binary_path(name)
+    try:
+        data = path.read_bytes()
+        want = path.with_name(name + ".sha256").read_text().strip()
+    except FileNotFoundError:
+        return None
+    except OSError:
+        want, data = "", b""
+    if hashlib.sha256(data).hexdigest() != want:
+        warnings.warn(f"kernel cache entry {path} is corrupt (bad checksum); rebuilding it",
+                      CodegenCacheWarning, stacklevel=3)
+        for f in (path, path.with_name(name + ".sha256")):
+            try:
+                f.unlink()
+            except FileNotFoundError:
+                pass
+        return None
+    STATS["binary_hits"] += 1
+    return path
+
+
+def store_binary(name: str, build) -> Path:
+    """Build the binary `name` into the cache: ``build(tmp_path)`` writes it, then its
+    checksum is recorded and it is moved into place (atomically); returns its path."""
+    path = _binary_path(name)
+    _mkdir_private(path.parent)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=name, suffix=".tmp")
+    os.close(fd)
+    try:
+        build(Path(tmp))
+        digest = hashlib.sha256(Path(tmp).read_bytes()).hexdigest()
+        _atomic_write(path.with_name(name + ".sha256"), digest.encode())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    STATS["built"] += 1
+    return path
 
 
 # -- derived systems -------------------------------------------------------------------------

@@ -30,7 +30,7 @@ from bondgraph.errors import ModelError
 from bondgraph.expressions import as_expr, check_identifier, parse_expression
 
 from . import _symbolic as sym
-from ._printers import py_expr, py_kernel, py_kernel_body
+from ._printers import c_comment, c_kernel_body, dyn_rows_table, py_expr, py_kernel, py_kernel_body
 from ._spec import EventSpec
 from ._versions import GENERATOR_VERSION, versions
 from .errors import CodegenError
@@ -146,6 +146,7 @@ def model_key(system, events) -> str:
         "events": [(e.name, sp.srepr(e.expr), bool(e.terminal), int(e.direction))
                    for e in events],
         "singularities": sorted(singularity_docs(system).items()),
+        "unroll_max": sym.UNROLL_MAX,  # which solve is written
         "versions": _versions(),
     }
     h.update(json.dumps(payload, sort_keys=True).encode())
@@ -163,32 +164,33 @@ def _doc(system, what):
             f"p (params): {params}")
 
 
-def plan_all(system, events):
-    """Analyse ``system`` and plan its rhs, outputs and events kernels.
+def plan_all(system, events, *, unroll_max: int | None = None):
+    """Analyse ``system`` and plan its rhs, outputs and events kernels (one plan for
+    the numba module, the in-process C kernels and the exported C).
+
+    Parameters
+    ----------
+    system : bondgraph.system.DerivedSystem
+    events : list of EventSpec
+    unroll_max : int, optional
+        Largest dynamic block solved by unrolled code (default
+        :data:`codegen._symbolic.UNROLL_MAX`); larger ones are solved by loops.
 
     Returns
     -------
     dict
-        ``renamed``, ``kin``, ``dyn``, ``symmetric`` and the statement lists
-        ``rhs``, ``outputs``, ``events``.
+        ``renamed``, ``kin``, ``dyn``, ``symmetric``, ``numeric``, ``names`` and the
+        :class:`~codegen._symbolic.KernelPlan` of ``rhs``, ``outputs``, ``events``.
     """
     R = sym.rename(system)
     kin, dyn = sym.kinematic_and_dynamic(R.M)
     A = R.M.extract(list(dyn), list(dyn)) if dyn else sp.zeros(0, 0)
     symmetric = sym.is_symmetric(A) if dyn else True
-    rd = set(R.rd)
-    rhs_st = sym.plan_kernel(R, [], solve=True, kin=kin, dyn=dyn, symmetric=symmetric,
-                             out_xdot=True)
-    outs = list(R.outputs)
-    need = any(e.free_symbols & rd for e in outs)
-    out_st = sym.plan_kernel(R, outs, solve=need, kin=kin, dyn=dyn, symmetric=symmetric,
-                             out_xdot=False)
     evs = [sp.sympify(e.expr, strict=True).xreplace(R.subs) for e in events]
-    need = any(e.free_symbols & rd for e in evs)
-    ev_st = sym.plan_kernel(R, evs, solve=need, kin=kin, dyn=dyn, symmetric=symmetric,
-                            out_xdot=False)
-    return {"renamed": R, "kin": kin, "dyn": dyn, "symmetric": symmetric,
-            "rhs": rhs_st, "outputs": out_st, "events": ev_st}
+    plan = sym.plan_kernels(R, evs, kin=kin, dyn=dyn, symmetric=symmetric,
+                            unroll_max=sym.UNROLL_MAX if unroll_max is None else unroll_max)
+    plan.update(renamed=R, kin=kin, dyn=dyn, symmetric=symmetric)
+    return plan
 
 
 def _unused_params(system, events) -> list:
@@ -244,6 +246,28 @@ def rhs_void_c(t, x_ptr, p_ptr, xd_ptr):
 '''
 
 
+def kernel_c_sources(plan, name: str, n: int, nu: int, np_: int) -> dict:
+    """C99 texts of the kernels of a plan: ``{"rhs": bl_rhs and bl_events, "outputs":
+    bl_outputs}`` (two libraries: a run without outputs never builds the outputs kernel,
+    often the largest, with every bond's effort and flow).
+
+    The signature of each function is :data:`codegen._jit.C_KERNEL_SIG`,
+    ``int f(double t, const double *x, const double *u, const double *p, double *out)``,
+    the one the integrators call. Needs only ``<math.h>``; the model's name reaches the
+    text only as an escaped comment.
+    """
+    names = plan["names"]
+    head = (f"/* bondleg {GENERATOR_VERSION}: kernels of {c_comment(name)} (generated, do not "
+            "edit) */\n#include <math.h>\n\n" + dyn_rows_table(plan, plan["dyn"], "c") + "\n")
+
+    def func(kind):
+        return (f"int bl_{kind}(double t, const double *x, const double *u, const double *p, "
+                f"double *out)\n{{\n    (void)t; (void)x; (void)u; (void)p; (void)out;\n"
+                f"{c_kernel_body(plan[kind], names, n, nu, np_)}}}\n")
+
+    return {"rhs": head + func("rhs") + "\n" + func("events"), "outputs": head + func("outputs")}
+
+
 def generate_module(system, events, key: str) -> str:
     """Source text of the numba module of ``system`` (see module docstring).
 
@@ -258,8 +282,7 @@ def generate_module(system, events, key: str) -> str:
     plan = plan_all(system, events)
     R = plan["renamed"]
     n, nu, np_ = system.n_states, system.n_inputs, system.n_params
-    uses_t = any(R.tt in R.F[i, 0].free_symbols for i in range(n)) or any(
-        R.tt in e.free_symbols for e in R.M)
+    uses_t = "tt" in plan["rhs"].reads
     spec = {
         "name": system.name,
         "key": key,
@@ -279,6 +302,7 @@ def generate_module(system, events, key: str) -> str:
         "kinematic_rows": list(plan["kin"]),
         "dynamic_rows": list(plan["dyn"]),
         "factorisation": ("LDLT" if plan["symmetric"] else "LU") if plan["dyn"] else "none",
+        "solve": ("loops" if plan["numeric"] else "unrolled") if plan["dyn"] else "none",
         "unused_params": _unused_params(system, events),
         "autonomous": (not uses_t) and nu == 0,
     }
@@ -288,20 +312,22 @@ def generate_module(system, events, key: str) -> str:
            f"states: {', '.join(system.state_names)}\n"
            f"params: {', '.join(system.param_names) or '(none)'}\n"
            f"inputs: {', '.join(system.input_names) or '(none)'}\n"
-           f"factorisation of the dynamic block: {spec['factorisation']}\n")
+           f"factorisation of the dynamic block: {spec['factorisation']} ({spec['solve']})\n")
     rhs_doc = _doc(system, "xdot = M^-1 F")
     out_doc = (_doc(system, "Outputs y = g(x, xdot, u, p, t)") + "\ny: "
                + ", ".join(f"{i}: {k}" for i, k in enumerate(system.outputs)))
     ev_doc = (_doc(system, "Event functions") + "\ng: "
               + ", ".join(f"{i}: {e.name}" for i, e in enumerate(events)))
-    body = {k: py_kernel_body(plan[k], n, nu, np_) for k in ("rhs", "outputs", "events")}
+    names = plan["names"]
+    body = {k: py_kernel_body(plan[k], names, n, nu, np_) for k in ("rhs", "outputs", "events")}
+    c_sources = kernel_c_sources(plan, system.name, n, nu, np_)
     parts = [
         repr(doc),
         "import math",
         "",
         "import numpy as np",
         "",
-        "from codegen._jit import carray, leaf_kernel",
+        "from codegen._jit import carray, leaf_kernel, stack_array",
         "",
         f"SPEC = {pprint.pformat(spec, width=100, sort_dicts=False)}",
         f"N_STATES = {n}",
@@ -315,23 +341,27 @@ def generate_module(system, events, key: str) -> str:
         "_NP = max(N_PARAMS, 1)",
         "_NY = max(N_OUTPUTS, 1)",
         "_NE = max(N_EVENTS, 1)",
+        dyn_rows_table(plan, plan["dyn"], "py"),
+        "# the same kernels in C (bl_rhs and bl_events; bl_outputs), built by the system C",
+        "# compiler into the kernel cache when one is found (codegen._ckernels)",
+        f"C_SOURCES = {c_sources!r}",
         "",
         "",
-        py_kernel("rhs", plan["rhs"], n, nu, np_, rhs_doc, body=body["rhs"]),
+        py_kernel("rhs", n, nu, np_, rhs_doc, body["rhs"]),
         "",
-        py_kernel("outputs", plan["outputs"], n, nu, np_, out_doc, body=body["outputs"]),
+        py_kernel("outputs", n, nu, np_, out_doc, body["outputs"]),
         "",
-        py_kernel("events", plan["events"], n, nu, np_, ev_doc, body=body["events"]),
+        py_kernel("events", n, nu, np_, ev_doc, body["events"]),
         "",
         "# the same kernels on C pointers: compiled on demand as numba cfuncs",
-        "# (codegen._jit.kernel_cfunc); their addresses are what the integrators call",
-        py_kernel("rhs_c", plan["rhs"], n, nu, np_, rhs_doc, body=body["rhs"],
+        "# (codegen._jit.kernel_cfunc) when no C compiler is found",
+        py_kernel("rhs_c", n, nu, np_, rhs_doc, body["rhs"],
                   c_abi=("N_STATES", "_NU", "_NP", "N_STATES")),
         "",
-        py_kernel("outputs_c", plan["outputs"], n, nu, np_, out_doc, body=body["outputs"],
+        py_kernel("outputs_c", n, nu, np_, out_doc, body["outputs"],
                   c_abi=("N_STATES", "_NU", "_NP", "_NY")),
         "",
-        py_kernel("events_c", plan["events"], n, nu, np_, ev_doc, body=body["events"],
+        py_kernel("events_c", n, nu, np_, ev_doc, body["events"],
                   c_abi=("N_STATES", "_NU", "_NP", "_NE")),
         _C_RHS_VOID,
     ]

@@ -254,6 +254,9 @@ class CompiledModel:
         self._derived_code = {}  # name -> compiled code object of its default expression
         self._c_rhs = None
         self._cfuncs = {}  # "rhs_c" / "outputs_c" / "events_c" -> numba cfunc
+        self._clibs = []  # the C kernel libraries (ctypes), when the kernels are built in C
+        #: "c" (built by the system C compiler) or "numba"; None until the kernels are needed
+        self.backend = None
         self._event_defaults = {}  # events None (True) / False -> (terminal, direction, active)
         self._u_none = None  # the input table of u = None
         self._no_events = None  # the `active` array of events=False
@@ -290,14 +293,33 @@ class CompiledModel:
         return cf
 
     def warm(self) -> None:
-        """Compile (or load from the cache) every C kernel of the model now, not on first use."""
+        """Compile (or load from the cache) every kernel of the model now, not on first use."""
         self._kern_for(True, True)
 
     def _kern_for(self, outputs: bool, events: bool) -> np.ndarray:
-        """The kernel address vector with rhs, and outputs/events when they are needed."""
+        """The kernel address vector with rhs, and outputs/events when they are needed.
+
+        With a C compiler (:func:`codegen._ckernels.backend`), the three kernels are one
+        library built from the module's ``C_SOURCE``; otherwise numba cfuncs, each
+        compiled on first use.
+        """
         k = self._kern
         if k[0] == 0:
-            k[0] = self._cfunc("rhs_c").address
+            from . import _ckernels
+
+            self.backend = _ckernels.backend()
+            if self.backend == "c":
+                lib, (k[0], k[2]) = _ckernels.load_kernels(self._mod.C_SOURCES["rhs"],
+                                                           f"model {self.name!r}")
+                self._clibs.append(lib)
+            else:
+                k[0] = self._cfunc("rhs_c").address
+        if self.backend == "c":
+            if outputs and k[1] == 0:
+                lib, (k[1],) = _ckernels_load(self._mod.C_SOURCES["outputs"],
+                                              f"model {self.name!r}", ("outputs",))
+                self._clibs.append(lib)
+            return k
         if outputs and k[1] == 0:
             k[1] = self._cfunc("outputs_c").address
         if events and k[2] == 0:
@@ -812,6 +834,12 @@ class CompiledModel:
         """numba cfunc ``int rhs_u(double t, const double *x, const double *u,
         const double *p, double *xdot)``, returning 0 or 1 + the singular state's index."""
         return self._cfunc("rhs_c")
+
+
+def _ckernels_load(source, what, functions):
+    from . import _ckernels
+
+    return _ckernels.load_kernels(source, what, functions)
 
 
 def what_plural(what):

@@ -43,9 +43,9 @@ def cache_copy(compiled, kernel_cache_dir, tmp_path):
     return dst, model
 
 
-def probe(run_python, root, key):
-    out, err = run_python(PROBE.replace("KEY", repr(key)), env={"BONDLEG_CACHE_DIR": str(root)},
-                          stderr=True)
+def probe(run_python, root, key, **env):
+    out, err = run_python(PROBE.replace("KEY", repr(key)),
+                          env={"BONDLEG_CACHE_DIR": str(root), **env}, stderr=True)
     return json.loads(out.strip().splitlines()[-1]), err
 
 
@@ -95,13 +95,19 @@ def test_corrupt_numba_file_is_rebuilt_with_a_warning(cache_copy, run_python, wh
     assert got2["hits"] == 1 and "Warning" not in err2, err2
 
 
-def test_corrupt_kernel_numba_file_is_rebuilt(cache_copy, run_python):
-    root, model = cache_copy
+def test_corrupt_kernel_numba_file_is_rebuilt(compiled, kernel_cache_dir, tmp_path, run_python):
+    # the numba backend's kernels (used without a C compiler, or with BONDLEG_KERNELS=numba)
+    model = compiled("msd")
+    model.rhs(0.0, [1.0, 0.0])
+    model._cfunc("rhs_c")
+    root = tmp_path / "cache"
+    shutil.copytree(kernel_cache_dir, root, copy_function=shutil.copy2)
+    root.chmod(0o700)
     stem = model.path.stem
     files = sorted((root / "kernels" / "__pycache__").glob(f"{stem}.rhs_c-*.nbi"))
     assert files, "the kernel's cfunc was not cached"
     files[0].write_bytes(b"garbage")
-    got, err = probe(run_python, root, model.key)
+    got, err = probe(run_python, root, model.key, BONDLEG_KERNELS="numba")
     assert "CodegenCacheWarning" in err and "kernel `rhs_c`" in err, err
     np.testing.assert_array_equal(got["xd"], model.rhs(0.3, [0.5, -0.2]))
 

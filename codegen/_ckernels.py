@@ -1,0 +1,160 @@
+"""A model's kernels built by the system C compiler and loaded with ctypes.
+
+The generated module of a model carries the C text of its kernels
+(``C_SOURCES``: ``bl_rhs`` with ``bl_events``, and ``bl_outputs`` apart, with
+the signature :data:`codegen._jit.C_KERNEL_SIG`, from the same plan as the numba
+kernels). :func:`load_kernels` builds one into a shared library in the kernel
+cache, loads it with ctypes, and returns the function addresses, which the
+compiled integrators call exactly as they call numba cfuncs.
+
+Why: the C compiler builds a kernel in a fraction of the time numba takes for
+the same code (benchmarks/bench_compile.py measures both), and the result is
+the same function: both are compiled from the same statements, without
+fast-math, with the same libm, so they give the same bits on the same machine
+(tests/codegen/test_backends.py checks the two against each other).
+
+Trust. The library is code: it is built only into the private kernel cache
+(:func:`codegen.cache.store_binary`), named by the sha256 of the C text, the
+compiler's path and version and the flags, with a checksum beside it
+(:func:`codegen.cache.load_binary`), and loaded from there only.
+
+Backend choice: ``$BONDLEG_KERNELS`` = ``auto`` (default: C when a compiler is
+found, numba otherwise), ``c`` (C or an error) or ``numba``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+import warnings
+
+from . import _cbuild, cache
+from .errors import CodegenCacheWarning, CodegenError
+
+__all__ = ["backend", "load_kernels", "compiler_identity", "KERNEL_CFLAGS", "BACKENDS"]
+
+#: Flags of a kernel library: -O1 builds in about half the time of -O2 and the kernels
+#: run as fast (benchmarks/bench_compile.py, "flags"); no fast-math, no FMA contraction,
+#: so the results are those of the numba kernels.
+KERNEL_CFLAGS = ("-O1", "-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared",
+                 "-Werror=implicit-function-declaration")
+
+#: Values of ``$BONDLEG_KERNELS``.
+BACKENDS = ("auto", "c", "numba")
+
+_IDENT: dict = {}  # "ident" -> (compiler argv, identity text) or None (no compiler)
+
+
+def backend() -> str:
+    """``"c"`` or ``"numba"``: what ``$BONDLEG_KERNELS`` and the machine give.
+
+    Raises
+    ------
+    CodegenError
+        On an unknown ``$BONDLEG_KERNELS``, or ``c`` without a C compiler.
+    """
+    want = os.environ.get("BONDLEG_KERNELS", "auto").strip().lower() or "auto"
+    if want not in BACKENDS:
+        raise CodegenError(f"BONDLEG_KERNELS is {want!r}; use one of {', '.join(BACKENDS)}")
+    if want == "numba":
+        return "numba"
+    if compiler_identity() is None:
+        if want == "c":
+            raise CodegenError(
+                "BONDLEG_KERNELS=c, but no C compiler was found (looked for $CC, cc, gcc, "
+                "clang); install one (e.g. `apt-get install gcc`) or unset BONDLEG_KERNELS")
+        return "numba"
+    return "c"
+
+
+def compiler_identity():
+    """``(argv, identity)`` of the C compiler, or None when there is none (once per process).
+
+    The identity (real path and the first line of ``--version``) is part of every
+    library's cache name, so another compiler never loads a stale library.
+    """
+    if "ident" in _IDENT:
+        return _IDENT["ident"]
+    try:
+        cc = _cbuild.find_compiler()
+    except CodegenError:
+        _IDENT["ident"] = None
+        return None
+    try:
+        proc = subprocess.run([*cc, "--version"], capture_output=True, text=True, timeout=30)
+        version = (proc.stdout or proc.stderr).strip().splitlines()[0] if proc.returncode == 0 \
+            else None
+    except (OSError, subprocess.SubprocessError, IndexError):
+        version = None
+    got = None if version is None else (cc, f"{os.path.realpath(cc[0])}|{' '.join(cc[1:])}|"
+                                            f"{version}")
+    _IDENT["ident"] = got
+    return got
+
+
+def _library_name(source: str, ident: str) -> str:
+    h = hashlib.sha256()
+    for part in (source, ident, " ".join(KERNEL_CFLAGS)):
+        h.update(part.encode())
+        h.update(b"\0")
+    return f"bl_{h.hexdigest()[:32]}.so"
+
+
+def _build(cc, source: str, what: str):
+    def build(out):
+        src = out.with_name(out.name + ".c")
+        src.write_text(source)
+        try:
+            cmd = [*cc, *KERNEL_CFLAGS, str(src), "-o", str(out), "-lm"]
+            try:
+                proc = subprocess.run(cmd, capture_output=True, text=True)
+            except OSError as err:
+                raise CodegenError(f"cannot run the C compiler `{cc[0]}` for {what}: {err}") \
+                    from None
+            if proc.returncode != 0:
+                tail = "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-12:])
+                raise CodegenError(f"the C compiler `{cc[0]}` failed on the kernels of {what} "
+                                   f"(exit {proc.returncode}); this is a bug in codegen, please "
+                                   f"report it with the model:\n{tail}")
+        finally:
+            src.unlink(missing_ok=True)
+    return build
+
+
+def load_kernels(source: str, what: str, functions=("rhs", "events")):
+    """``(library, addresses)`` of the C kernels ``bl_<f>`` for `functions` in `source`.
+
+    Built into the kernel cache on first use, loaded from there afterwards. A cached
+    library that fails to load is rebuilt once, with a :class:`CodegenCacheWarning`.
+
+    Raises
+    ------
+    CodegenError
+        Without a C compiler, or if it fails on the kernels.
+    """
+    ident = compiler_identity()
+    if ident is None:
+        raise CodegenError("no C compiler found for the kernels; install one (e.g. "
+                           "`apt-get install gcc`) or set BONDLEG_KERNELS=numba")
+    cc, text = ident
+    name = _library_name(source, text)
+    path = cache.load_binary(name) or cache.store_binary(name, _build(cc, source, what))
+    try:
+        return _open(path, functions)
+    except (OSError, AttributeError) as err:
+        warnings.warn(f"kernel cache entry {path} does not load ({err}); rebuilding it",
+                      CodegenCacheWarning, stacklevel=2)
+        path.unlink(missing_ok=True)
+    path = cache.store_binary(name, _build(cc, source, what))
+    try:
+        return _open(path, functions)
+    except (OSError, AttributeError) as err:
+        raise CodegenError(f"the C kernels of {what} built in `{path}` do not load ({err}); "
+                           "set BONDLEG_KERNELS=numba to use numba") from None
+
+
+def _open(path, functions):
+    lib = ctypes.CDLL(str(path))
+    return lib, [ctypes.cast(getattr(lib, f"bl_{k}"), ctypes.c_void_p).value for k in functions]
