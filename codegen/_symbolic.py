@@ -55,7 +55,10 @@ PIVOT_RTOL = 1e-12
 #: [-1, 1]) is within this of zero; the kernel then returns ``1 + n_states + k`` (loop k).
 GUARD_TOL = 1e-4
 #: The largest dynamic block solved by unrolled code; larger ones are solved by loops.
-UNROLL_MAX = 8
+#: Measured on planar chains (C kernels, -O1, rhs ns unrolled / loops, 2-core Xeon,
+#: 2026-12-21): m = 4 0.48, 6 0.65, 8 0.70, 10 0.77, 12 0.73, 16 1.21: the unrolled solve
+#: is faster up to 12 rows, the loops from 16 (and their code stays O(m^2)).
+UNROLL_MAX = 12
 
 
 @dataclass(frozen=True)
