@@ -116,3 +116,22 @@ def test_text_form_of_a_closed_chain_names_shared_subexpressions(capsys):
         for rate in system.rates:
             a, b = float(m_text.coeff(rate)), float(sp.expand(m_true).coeff(rate))
             assert abs(a - b) < 1e-12 * (1 + abs(b))
+
+
+def test_text_form_is_public_and_bounded():
+    """The text form lives in bondgraph.text (below the CLI) and simplifies within its budget:
+    the double pendulum's M and F are shown simplified (sin^2 + cos^2 folded), and the
+    simplification time is capped (it took 45 s of CPU before the bound)."""
+    import time
+
+    from bondgraph import text
+    from bondleg.runtime import load_model
+
+    system = load_model("double-pendulum").system()
+    t0 = time.process_time()
+    out = text.format_system(system)
+    spent = time.process_time() - t0
+    assert "M(x, p) xdot = F(x, u, p, t):" in out and "bond outputs:" in out
+    assert spent < text.SIMPLIFY_SECONDS + 3.0, spent
+    eq = out.split("bond outputs:")[0]
+    assert "sin(link1_theta)**2" not in eq  # folded with its cos**2 by trigsimp
