@@ -18,6 +18,12 @@ median of ``--rounds``; baselines run in the same benchmark:
   target: within 1.2x of ``simulate``), in this process; with ``--baseline-rev``, the same in a process
   on that revision.
 
+* **scaling** (``--chains``): planar N-link chains (``leg_models.chain``), a never-seen
+  model file each, ``bondleg simulate --t-end 1`` from process start to CSV, and in
+  another process its phases (derive, generate, compile the C kernels, first simulate)
+  and the rhs time per call; the growth exponents are log-log fits over N. Jansen's
+  linkage the same way, and ``bondleg equations`` of every shipped model.
+
 Writes ``results/bench_compile.json`` (or ``--out``; ``--update-committed`` also the
 committed ``benchmarks/compile_results.json``) and prints a table.
 """
@@ -155,6 +161,87 @@ print("JSON", out)
 '''
 
 
+CHAIN = r'''
+import sys, time
+t0 = time.perf_counter()
+import numpy as np
+from leg_models.model_file import load_model
+from codegen import compile_model
+t1 = time.perf_counter()
+mech = load_model(sys.argv[1])
+system = mech.derive()
+t2 = time.perf_counter()
+model = compile_model(system)
+t3 = time.perf_counter()
+model.warm() if "--all" in sys.argv else model._kern_for(False, False)
+t4 = time.perf_counter()
+x0 = mech.state_vector(mech.initial_state(), model.state_names)
+r = model.simulate(x0, np.linspace(0.0, 1.0, 101))
+t5 = time.perf_counter()
+assert r.status == 0, r.message
+X = np.tile(r.x[-1], (4000, 1))  # a reached (assembled) state: closed chains need one
+model.rhs(0.0, X[:4])
+best = min((lambda t: (model.rhs(0.0, X), time.perf_counter() - t)[1])(time.perf_counter())
+           for _ in range(7))
+print("JSON", {"import": t1 - t0, "derive": t2 - t1, "generate": t3 - t2, "compile": t4 - t3,
+               "first_simulate": t5 - t4, "rhs_ns": best / len(X) * 1e9,
+               "backend": model.backend, "solve": model.spec["solve"],
+               "module_kB": len(model.source) / 1e3,
+               "c_rhs_kB": len(getattr(model.kernels, "C_SOURCES", {}).get("rhs", "")) / 1e3})
+'''
+
+
+def fit_exponent(ns, ts) -> float:
+    """The least-squares slope of log t against log N (the growth exponent)."""
+    import math
+
+    xs = [math.log(n) for n in ns]
+    ys = [math.log(max(t, 1e-9)) for t in ts]
+    mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+    return (sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True))
+            / sum((x - mx) ** 2 for x in xs))
+
+
+def bench_chains(chains, rounds: int, integ: Path, base: Path) -> dict:
+    """N-link chains (leg_models.chain): whole `bondleg simulate` processes and their phases."""
+    from leg_models.chain import write_chain
+
+    py = sys.executable
+    out = {}
+    for n in chains:
+        path = write_chain(base / f"chain{n}.toml", n)
+        walls, parts = [], []
+        for _ in range(rounds if n < 32 else max(1, rounds - 2)):
+            cmd = [py, "-m", "bondleg.cli", "simulate", "--model", str(path), "--t-end", "1",
+                   "--out", str(base / f"chain{n}.csv")]
+            walls.append(_run(cmd, _env(_fresh_cache(base, integ)))[0])
+            parts.append(_run([py, "-c", CHAIN, str(path)], _env(_fresh_cache(base, integ)))[1])
+        mid = sorted(parts, key=lambda d: d["derive"] + d["generate"] + d["compile"])
+        out[str(n)] = {"first_result_s": statistics.median(walls), "all_s": walls,
+                       "parts": mid[len(mid) // 2]}
+        print(f"  chain {n}: {out[str(n)]['first_result_s']:.2f} s", file=sys.stderr, flush=True)
+    ns = [int(k) for k in out]
+    out["growth_exponent"] = {
+        k: fit_exponent(ns, [out[str(n)]["parts"][k] for n in ns])
+        for k in ("derive", "generate", "compile", "rhs_ns")}
+    out["growth_exponent"]["first_result_s"] = fit_exponent(
+        ns, [out[str(n)]["first_result_s"] for n in ns])
+    return out
+
+
+def bench_equations(rounds: int, integ: Path, base: Path) -> dict:
+    """`bondleg equations --model NAME` of every shipped model, from an empty cache."""
+    from bondleg.models import list_models
+
+    py = sys.executable
+    out = {}
+    for name, _doc in list_models():
+        cmd = [py, "-m", "bondleg.cli", "equations", "--model", name]
+        out[name] = statistics.median(
+            [_run(cmd, _env(_fresh_cache(base, integ)))[0] for _ in range(rounds)])
+    return out
+
+
 def _env(cache: Path, tree: Path | None = None) -> dict:
     """Environment of a benchmark process: its cache, the code tree first on the path."""
     env = dict(os.environ)
@@ -223,7 +310,8 @@ def _cc_build(model: str, base: Path) -> float:
     return data["cc"]
 
 
-def bench(rounds: int = 3, baseline_rev: str | None = None, workdir: Path | None = None) -> dict:
+def bench(rounds: int = 3, baseline_rev: str | None = None, workdir: Path | None = None,
+          chains=(2, 4, 8, 16, 32), only_scaling: bool = False) -> dict:
     base = Path(tempfile.mkdtemp(prefix="bondleg-bench-", dir=workdir))
     res: dict = {"rounds": rounds, "baseline_rev": baseline_rev}
     try:
@@ -232,6 +320,19 @@ def bench(rounds: int = 3, baseline_rev: str | None = None, workdir: Path | None
         integ = _fresh_cache(base, None)
         wall, _ = _run([py, "-m", "bondleg.cli", "warmup", "--no-models"], _env(integ))
         res["integrators_once_s"] = wall
+        res["chains"] = bench_chains(chains, rounds, integ, base)
+        res["equations_s"] = bench_equations(rounds, integ, base)
+        jw, jd = [], []
+        for _ in range(rounds):
+            jpath = ROOT / "leg_models" / "examples" / "jansen.toml"
+            cmd = [py, "-m", "bondleg.cli", "simulate", "--model", str(jpath), "--t-end", "1",
+                   "--out", str(base / "jansen.csv")]
+            jw.append(_run(cmd, _env(_fresh_cache(base, integ)))[0])
+            jd.append(_run([py, "-c", CHAIN, str(jpath)], _env(_fresh_cache(base, integ)))[1])
+        res["jansen"] = {"first_result_s": statistics.median(jw), "all_s": jw,
+                         "parts": jd[len(jd) // 2]}
+        if only_scaling:
+            return res
         floor = [_run([py, "-c", "import numpy"], _env(integ))[0] for _ in range(rounds)]
         res["python_import_numpy_s"] = statistics.median(floor)
         old = _export_tree(baseline_rev, base) if baseline_rev else None
@@ -273,6 +374,33 @@ def bench(rounds: int = 3, baseline_rev: str | None = None, workdir: Path | None
 
 def format_table(r) -> str:
     lines = [f"{'measurement (whole processes, median)':58s} {'value':>9s}  baseline"]
+    ch = r.get("chains")
+    if ch:
+        targets = {"8": 2.0, "16": 4.0, "32": 15.0}
+        lines.append("N-link chains, bondleg simulate --t-end 1 from an empty kernel cache "
+                     "(integrators warm):")
+        lines.append(f"  {'N':>3s} {'first result':>12s} {'derive':>7s} {'generate':>8s} "
+                     f"{'compile':>7s} {'simulate':>8s} {'rhs':>9s}  C rhs, solve")
+        for n, e in ch.items():
+            if n == "growth_exponent":
+                continue
+            p = e["parts"]
+            tgt = f"  (target < {targets[n]:g} s)" if n in targets else ""
+            lines.append(f"  {n:>3s} {e['first_result_s']:10.2f} s {p['derive']:6.2f}s "
+                         f"{p['generate']:7.2f}s {p['compile']:6.2f}s {p['first_simulate']:7.2f}s "
+                         f"{p['rhs_ns']:7.0f}ns  {p['c_rhs_kB']:.0f} kB, {p['solve']}{tgt}")
+        g = ch["growth_exponent"]
+        lines.append("  growth exponent (log-log fit over N): " + ", ".join(
+            f"{k} {v:.2f}" for k, v in g.items()))
+    if r.get("jansen"):
+        lines.append(f"{'new Jansen linkage, nothing to first result (target < 3 s)':58s} "
+                     f"{r['jansen']['first_result_s']:8.2f} s")
+    if r.get("equations_s"):
+        worst = max(r["equations_s"].items(), key=lambda kv: kv[1])
+        lines.append(f"{'bondleg equations, every shipped model (target < 2 s)':58s} "
+                     f"{worst[1]:8.2f} s  slowest: {worst[0]}")
+    if "fourbar" not in r:
+        return "\n".join(lines)
     lines.append(f"{'integrators compiled once per installation':58s} "
                  f"{r['integrators_once_s']:8.1f} s")
     label = 'python -c "import numpy"'
@@ -317,10 +445,16 @@ def main(argv=None) -> int:
                     help="a git revision to run the same scripts on (e.g. the code before "
                     "the integrators were compiled once)")
     ap.add_argument("--out", default="results/bench_compile.json")
+    ap.add_argument("--chains", default="2,4,8,16,32",
+                    help="chain lengths N of the scaling measurement (comma separated)")
+    ap.add_argument("--only-scaling", action="store_true",
+                    help="only the chains, Jansen and the equations (skip the rest)")
     ap.add_argument("--update-committed", action="store_true",
                     help="also rewrite the committed benchmarks/compile_results.json")
     args = ap.parse_args(argv)
-    r = bench(args.rounds, args.baseline_rev)
+    r = bench(args.rounds, args.baseline_rev,
+              chains=tuple(int(c) for c in args.chains.split(",") if c.strip()),
+              only_scaling=args.only_scaling)
     from .run import _machine, write_results
 
     r["machine"] = _machine()
