@@ -459,7 +459,9 @@ def main(argv=None) -> int:
 
     r["machine"] = _machine()
     r["date"] = time.strftime("%Y-%m-%d")
-    outs = write_results(r, args.out, "compile_results.json", args.update_committed)
+    # the scaling section alone has its own committed file (the README quotes both)
+    outs = write_results(r, args.out, "scaling_results.json" if args.only_scaling
+                         else "compile_results.json", args.update_committed)
     print(format_table(r))
     print(f"results -> {', '.join(map(str, outs))}")
     return 0

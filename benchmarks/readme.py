@@ -31,6 +31,7 @@ def performance_lines() -> list:
     sweep = _load("sweep_results.json")
     mj = _load("mujoco_results.json")
     fmu = _load("fmu_results.json")
+    scale = _load("scaling_results.json")
     meta = run or comp or {}
     m = meta.get("machine", {})
     date = (comp or {}).get("date") or meta.get("date", "")
@@ -77,6 +78,25 @@ def performance_lines() -> list:
                 rows.append(f"| Linkage Leg swing, `leg.simulate_phase(3, \"swing\")`, rtol "
                             f"{float(tol):.0e} (target < 1.2x `simulate`) | {sp_:.0f} us | "
                             f"`CompiledModel.simulate`: {sim:.0f} us | {sp_ / sim:.2f}x |")
+    if scale:
+        targets = {"8": 2.0, "16": 4.0, "32": 15.0}
+        for n, e in scale["chains"].items():
+            if n == "growth_exponent" or n not in targets:
+                continue
+            p = e["parts"]
+            rows.append(f"| planar {n}-link chain, new model file to its first result (target "
+                        f"< {targets[n]:g} s) | {e['first_result_s']:.2f} s | derive "
+                        f"{p['derive']:.2f} s, generate {p['generate']:.2f} s, compile "
+                        f"{p['compile']:.2f} s ({p['c_rhs_kB']:.0f} kB of C) | |")
+        g = scale["chains"]["growth_exponent"]
+        rows.append(f"| chains N = {', '.join(k for k in scale['chains'] if k != 'growth_exponent')}"
+                    f": growth exponent of derive / generate / compile | {g['derive']:.2f} / "
+                    f"{g['generate']:.2f} / {g['compile']:.2f} | target at most 2 | |")
+        rows.append(f"| Jansen's linkage, new model to its first result (target < 3 s) | "
+                    f"{scale['jansen']['first_result_s']:.2f} s | | |")
+        name, worst = max(scale["equations_s"].items(), key=lambda kv: kv[1])
+        rows.append(f"| `bondleg equations` of every shipped model, the slowest (target < 2 s) | "
+                    f"{worst:.2f} s ({name}) | | |")
     if mj:
         for tol, c in mj["cells"].items():
             t = c["times_us"]
