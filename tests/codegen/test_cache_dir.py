@@ -248,9 +248,13 @@ def test_a_file_of_another_user_in_the_cache_is_refused(tmp_path):
     assert not (tmp_path / "PWNED").exists()
 
 
-def test_cache_files_stay_private_under_an_open_umask(tmp_path, fresh_root, S):
-    """With umask 002, numba's cache files and Python's __pycache__ would be group-writable
-    and the next process would refuse the cache: they are written under umask 077."""
+@pytest.mark.parametrize("backend, made_by", [("numba", ".nbi"), ("c", ".so")])
+def test_cache_files_stay_private_under_an_open_umask(tmp_path, fresh_root, S, monkeypatch,
+                                                      backend, made_by):
+    """With umask 002, numba's cache files, Python's __pycache__ and the C kernels' libraries
+    would be group-writable and the next process would refuse the cache: they are written
+    under umask 077 (numba kernels and the C build both)."""
+    monkeypatch.setenv("BONDLEG_KERNELS", backend)
     root = fresh_root(tmp_path / "cache")
     old = os.umask(0o002)
     try:
@@ -261,6 +265,6 @@ def test_cache_files_stay_private_under_an_open_umask(tmp_path, fresh_root, S):
     kcache._RESOLVED.clear()
     assert kcache.cache_dir() == root  # the tree passes the check
     made = list(root.rglob("*"))
-    assert any(p.suffix == ".nbi" for p in made), made
+    assert any(p.suffix == made_by for p in made), made
     for p in made:
         assert not _mode(p) & 0o022, (p, oct(_mode(p)))
