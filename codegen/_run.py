@@ -22,7 +22,7 @@ from .results import TransitionRecord, _message
 from .status import Status
 
 __all__ = ["Tables", "plain_tables", "build_args", "execute", "event_dicts", "transitions",
-           "status_message", "PreparedRun"]
+           "status_message", "PreparedRun", "dispatch"]
 
 _READY = integrators.READY
 
@@ -148,22 +148,28 @@ def execute(*a, batch=False, **kw):
     Arguments as :func:`build_args`. Returns the argument arrays by name, filled.
     """
     args = build_args(*a, batch=batch, **kw)
-    if batch and args["x0"].shape[0] == 1:
+    if not batch:
+        call = tuple(args.values())  # build_args makes them in INTEGRATE_ARGS order
+        (_READY.get("integrate") or integrators.entry("integrate", call))(*call)
+        return args
+    dispatch(args, args["x0"].shape[0])
+    return args
+
+
+def dispatch(args: dict, B: int) -> None:
+    """Run the B rows of a batch's arguments (by name) on this process's batch threads."""
+    if B == 1:
         # one row: the single-run entry on row views (no parallel region to start)
         one = {k: (v[0] if k in A.BATCH_ARGS else v) for k, v in args.items()}
         call = A.integrate_args(**one)
         (_READY.get("integrate") or integrators.entry("integrate", call))(*call)
-        return args
-    call = tuple(args.values())  # build_args makes them in INTEGRATE_ARGS order
-    if not batch:
-        (_READY.get("integrate") or integrators.entry("integrate", call))(*call)
-        return args
-    B = args["x0"].shape[0]
+        return
+    call = A.integrate_args(**args)
     fn = _READY.get("integrate_batch") or integrators.entry("integrate_batch", (*call, 0, B))
     threads = min(batch_threads(), B)
     if threads <= 1:
         fn(*call, 0, B)
-        return args
+        return
     # row ranges on a pool of threads (the compiled loop releases the GIL); more ranges than
     # threads, so that runs of unequal cost balance
     n_chunks = min(B, 8 * threads)
@@ -172,7 +178,6 @@ def execute(*a, batch=False, **kw):
                for a, b in zip(edges[:-1], edges[1:]) if b > a]
     for f in futures:
         f.result()
-    return args
 
 
 _POOL: dict = {}

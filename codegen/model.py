@@ -32,6 +32,7 @@ from . import _abi, _run, cache, integrators
 from . import status as _status
 from ._checks import METHODS, ArgumentChecks, _writeable
 from ._spec import dependency_order
+from .batch import PreparedBatch
 from .errors import CodegenError
 from .results import BatchResult, SimulationResult, _message
 from .status import Status
@@ -560,6 +561,31 @@ class CompiledModel(ArgumentChecks):
             n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
             max_sections=1)
         return _run.PreparedRun(self, named)
+
+    def prepare_batch(self, t_eval, *, rows, u=None, events=None, outputs=False, dense=True,
+                      rtol=1e-6, atol=1e-9, method="dopri5", max_steps=1_000_000,
+                      max_step=None, first_step=None, max_events=1000):
+        """A :class:`codegen.batch.PreparedBatch`: batches of up to `rows` runs, buffers made once.
+
+        Arguments as in :meth:`simulate_batch` (without ``x0`` and ``p``). ``dense=False``
+        writes no states on ``t_eval`` (only the final state, the logs and the counters).
+        """
+        rows = int(rows)
+        if rows < 1:
+            raise CodegenError(f"`rows` must be at least 1, got {rows}")
+        (te, ut, uv, term, dirs, act, rtol, atol, m, max_steps, h_max,
+         h_first) = self._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
+                                  first_step)
+        want_y = bool(outputs) and self.n_outputs > 0 and bool(dense)
+        max_events = max(int(max_events), 1)
+        n_p = max(self.n_params, 1)
+        named = _run.build_args(
+            self._kern_for(want_y, act is not self._no_events and bool(act.any())),
+            np.zeros((rows, self.n_states)), np.zeros((rows, n_p)), te, ut, uv, atol, rtol, m,
+            max_steps, h_max, h_first, self._tables(term, dirs, act, n_p), want_y=want_y,
+            n_outputs=self.n_outputs, dense=bool(dense), max_events=max_events,
+            max_transitions=1, max_sections=1, batch=True)
+        return PreparedBatch(self, named, rows, bool(dense), want_y, max_events)
 
     def _batch_rows(self, x0, p):
         """``(X0 (B, n_states), P (B, n_p))``: checked, broadcast, C-contiguous, writeable."""

@@ -6,10 +6,10 @@ found, and what to do about it.
 
 from __future__ import annotations
 
-from bondgraph.errors import BondGraphError
+from sweep.errors import SweepError
 
 __all__ = ["ReductionError"]
 
 
-class ReductionError(BondGraphError, ValueError):
+class ReductionError(SweepError):
     """A sweep, ranking or graph reduction was asked for something it cannot do."""

@@ -48,14 +48,17 @@ from typing import Callable
 import numpy as np
 
 from bondgraph.graph import sanitize
-from codegen.status import Status, retry_mask
+from codegen.status import Status
+from sweep.engine import map_ranges, simulate_metrics, todo_ranges
+from sweep.executors import InProcessExecutor, chunk_size_for
+from sweep.metrics import MetricPlan, merge_metrics
 
 from .errors import ReductionError
 
 __all__ = ["run_sweep", "SweepResult", "STATUS_NONFINITE_TEST"]
 
 #: Status of a run that the integrator reported fine but whose test quantities are not finite.
-STATUS_NONFINITE_TEST = Status.NONFINITE_TEST
+STATUS_NONFINITE_TEST = Status.NONFINITE_TEST  # sweep.metrics.STATUS_NONFINITE_TEST
 
 _UNIT_SCALES = {"deg": 180.0 / math.pi}
 
@@ -306,82 +309,18 @@ class _SweepTask:
     """What every chunk of a sweep shares (sent once per worker)."""
 
     model: object
+    plan: MetricPlan
     x0: np.ndarray
     te: np.ndarray
-    u: object
-    events: object
-    need_y: bool
-    s_idx: np.ndarray
-    o_idx: np.ndarray
-    n_test: int
-    test_names: tuple
-    rtol: float
-    atol: object
-    method: str
-    retry_method: str | None
-    max_steps: int
-    max_step: float | None
-    batch_size: int
-
-
-def _sweep_pass(task: _SweepTask, P: np.ndarray, meth: str):
-    model, te = task.model, task.te
-    n, n_t = P.shape[0], te.size
-    Y = np.full((n, n_t, task.n_test), np.nan)
-    st = np.zeros(n, dtype=np.int64)
-    nout = np.zeros(n, dtype=np.int64)
-    treach = np.zeros(n)
-    msgs = [""] * n
-    for a in range(0, n, task.batch_size):
-        b = min(a + task.batch_size, n)
-        br = model.simulate_batch(task.x0, te, P[a:b], u=task.u, events=task.events,
-                                  outputs=task.need_y, rtol=task.rtol, atol=task.atol,
-                                  method=meth, max_steps=task.max_steps, max_step=task.max_step)
-        parts = []
-        if task.s_idx.size:
-            parts.append(br.x[:, :, task.s_idx])
-        if task.need_y:
-            parts.append(br.y[:, :, task.o_idx])
-        Y[a:b] = np.concatenate(parts, axis=2)
-        st[a:b] = br.status
-        nout[a:b] = br.n_out
-        treach[a:b] = br.t_reached
-        msgs[a:b] = list(br.messages)
-    for j in range(n):
-        k = int(nout[j])
-        if st[j] >= 0 and not np.all(np.isfinite(Y[j, :k])):
-            msgs[j] = (f"non-finite test quantity ({', '.join(task.test_names)}) although the "
-                       f"integrator reported status {int(st[j])}")
-            st[j] = STATUS_NONFINITE_TEST
-    return Y, st, nout, treach, msgs
+    opts: dict
 
 
 def _sweep_chunk(task: _SweepTask, P: np.ndarray) -> dict:
-    """One chunk of a sweep: every row with `method`, the failures again with `retry_method`."""
-    P = np.ascontiguousarray(P, dtype=np.float64)
-    n = P.shape[0]
-    Y, status, n_out, t_reached, messages = _sweep_pass(task, P, task.method)
-    methods = [task.method] * n
-    retried = np.zeros(n, dtype=bool)
-    n_sims = n
-    # codegen.status.should_retry: a singular configuration belongs to the model (a closed
-    # chain folding flat), another method would meet it again, so it is not retried
-    failed = np.nonzero(retry_mask(status))[0]
-    rm = task.retry_method
-    if failed.size and rm is not None and rm != task.method:
-        Y2, st2, no2, tr2, m2 = _sweep_pass(task, P[failed], rm)
-        n_sims += failed.size
-        for j, i in enumerate(failed):
-            retried[i] = True
-            first = messages[i]
-            Y[i], status[i], n_out[i], t_reached[i] = Y2[j], st2[j], no2[j], tr2[j]
-            methods[i] = rm
-            if st2[j] >= 0:
-                messages[i] = f"{m2[j]} ({task.method} failed first: {first})"
-            else:
-                messages[i] = f"{task.method}: {first}; {rm}: {m2[j]}"
-    return {"Y": Y, "status": status, "n_out": n_out, "t_reached": t_reached,
-            "retried": retried, "messages": messages, "methods": methods, "n_simulations": n_sims}
+    """One chunk of a sweep: every row with `method`, the failures again with `retry_method`
+    (:func:`sweep.engine.simulate_metrics`; a singular configuration belongs to the model, a
+    closed chain folding flat, so it is not retried: :func:`codegen.status.should_retry`)."""
+    return simulate_metrics(task.model, task.plan, P, task.x0, task.te, keep_trajectories=True,
+                            **task.opts)
 
 
 def run_sweep(model, base_params, x0, t_eval, elements: dict, *, test_states=(), test_outputs=(),
@@ -486,51 +425,28 @@ def run_sweep(model, base_params, x0, t_eval, elements: dict, *, test_states=(),
         if adjust is not None:
             adjust(tuple(c), P[i])
 
-    need_y = o_idx.size > 0
-    S, n_t = len(subsets), te.size
-    if batch_size is None:
-        batch_size = S
-        if need_y:
-            batch_size = max(1, int(2e8 // (8 * n_t * max(model.n_outputs, 1))))
-    batch_size = max(1, int(batch_size))
+    S = len(subsets)
     x0 = np.ascontiguousarray(x0, dtype=np.float64)
-    task = _SweepTask(model=model, x0=x0, te=te, u=u, events=events, need_y=need_y, s_idx=s_idx,
-                      o_idx=o_idx, n_test=len(test_names), test_names=test_names, rtol=rtol,
-                      atol=atol, method=method, retry_method=retry_method, max_steps=max_steps,
-                      max_step=max_step, batch_size=batch_size)
-    from .executors import InProcessExecutor, chunk_ranges, chunk_size_for
-
+    plan = MetricPlan(s_idx, o_idx, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
+                      test_names, (), tuple(model.state_names), tuple(model.event_names))
+    opts = dict(u=u, events=events, rtol=rtol, atol=atol, method=method,
+                retry_method=retry_method, max_steps=max_steps, max_step=max_step,
+                batch_size=batch_size)
+    task = _SweepTask(model=model, plan=plan, x0=x0, te=te, opts=opts)
     ex = executor if executor is not None else InProcessExecutor()
     if chunk_size is None:
         chunk_size = chunk_size_for(S, ex)
-    ranges = chunk_ranges(S, chunk_size)
-    count = {"done": 0, "total": S}
-
-    def finished(i, r):
-        # runs integrated so far, retries included; the total grows by each chunk's retries
-        a, b = ranges[i]
-        count["done"] += r["n_simulations"]
-        count["total"] += r["n_simulations"] - (b - a)
-        if progress is not None:
-            progress(count["done"], count["total"])
-
-    parts = ex.map(_sweep_chunk, task, [P[a:b] for a, b in ranges],
-                   sizes=[b - a for a, b in ranges], on_result=finished)
-    Y = np.concatenate([r["Y"] for r in parts], axis=0)
-    status = np.concatenate([r["status"] for r in parts])
-    n_out = np.concatenate([r["n_out"] for r in parts])
-    t_reached = np.concatenate([r["t_reached"] for r in parts])
-    retried = np.concatenate([r["retried"] for r in parts])
-    messages = [m for r in parts for m in r["messages"]]
-    methods = [m for r in parts for m in r["methods"]]
-    n_sims = int(sum(r["n_simulations"] for r in parts))
+    parts = map_ranges(ex, _sweep_chunk, task, todo_ranges(S, chunk_size),
+                       lambda a, b: P[a:b], progress=progress)
+    m = merge_metrics(parts)
+    Y, status, n_out, t_end = m["Y"], m["status"], m["n_out"], m["t_end"]
+    retried, messages, methods = m["retried"], m["messages"], m["methods"]
+    n_sims = m["n_simulations"]
     if status[0] < 0:
         raise ReductionError(
             f"the reference run (nothing removed) of model {model.name!r} failed: {messages[0]}; "
             "fix the base parameters, initial state or tolerances before sweeping")
 
-    t_end = np.where(status == 0, te[-1], t_reached).astype(float)
-    t_end = np.where(status < 0, t_reached, t_end)
     dt_end = t_end - t_end[0]
     n_common = np.minimum(n_out, n_out[0])
     costs = np.full(S, np.inf)

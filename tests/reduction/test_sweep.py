@@ -175,13 +175,20 @@ def test_sweep_never_compiles(chain_model, monkeypatch):
     monkeypatch.setattr(codegen.model, "compile_model", forbidden)
     monkeypatch.setattr(bondgraph, "derive", forbidden)
     calls = []
-    batch = chain_model.simulate_batch
+    prepare = chain_model.prepare_batch
 
     def counting(*a, **k):
-        calls.append(len(a[2]))
-        return batch(*a, **k)
+        b = prepare(*a, **k)
+        run = b.run
 
-    monkeypatch.setattr(chain_model, "simulate_batch", counting)
+        def counted(X0, P):
+            calls.append(len(P))
+            return run(X0, P)
+
+        b.run = counted
+        return b
+
+    monkeypatch.setattr(chain_model, "prepare_batch", counting)
     seen = []
     res = run_sweep(chain_model, None, X0, T, ELEMENTS, test_states=["q_spring"], events=False,
                     progress=lambda done, total: seen.append((done, total)))

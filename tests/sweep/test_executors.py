@@ -12,8 +12,9 @@ import signal
 import numpy as np
 import pytest
 
-from reduction import ReductionError, run_parameter_sweep, run_sweep
-from reduction.executors import (
+from reduction import run_parameter_sweep, run_sweep
+from sweep.errors import SweepError
+from sweep.executors import (
     DaskExecutor,
     InProcessExecutor,
     ProcessExecutor,
@@ -52,7 +53,7 @@ def _same(a, b):
 
 def test_chunks_and_the_overhead_rule():
     assert chunk_ranges(10, 4) == [(0, 4), (4, 8), (8, 10)]
-    with pytest.raises(ReductionError, match="chunk_size"):
+    with pytest.raises(SweepError, match="chunk_size"):
         chunk_ranges(10, 0)
     inproc = InProcessExecutor()
     assert chunk_size_for(5000, inproc, 1e-4) == 5000  # one batch: prange inside it
@@ -192,11 +193,11 @@ def test_dask_worker_killed_mid_sweep(chain_model, dask_cluster):
 
 def test_make_executor_choices():
     assert make_executor().name == "in-process"
-    with pytest.raises(ReductionError, match="not both"):
+    with pytest.raises(SweepError, match="not both"):
         make_executor(2, "tcp://127.0.0.1:1")
-    with pytest.raises(ReductionError, match="at least 1"):
+    with pytest.raises(SweepError, match="at least 1"):
         make_executor(0)
-    with pytest.raises(ReductionError, match="cannot reach the Dask scheduler"):
+    with pytest.raises(SweepError, match="cannot reach the Dask scheduler"):
         DaskExecutor("tcp://127.0.0.1:9", timeout=1)
     with make_executor(1, backend="processes") as ex:
         assert ex.name == "processes" and ex.n_workers == 1
