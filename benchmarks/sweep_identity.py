@@ -12,6 +12,7 @@ the first difference. Exit status 0 when everything is identical.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import sys
 import tempfile
@@ -69,6 +70,18 @@ def run_all(out: Path) -> None:
         (out / "robustness.json").write_text(json.dumps(d, indent=1, sort_keys=True))
 
 
+def _normal(text: str) -> list:
+    """Lines without resume keys (they hash the package's sources) and with the checkout's
+    folder written as <repo> (the tables name the parameter files they read)."""
+    root = str(Path(__file__).resolve().parents[1])
+    out = []
+    for line in text.splitlines():
+        if line.strip().startswith(('"key":', '"out":')):
+            continue
+        out.append(re.sub(r'"[^"]*/(leg_models|bondleg)/', r'"<repo>/\1/', line.replace(root, "<repo>")))
+    return out
+
+
 def compare(ref: Path) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         now = Path(tmp)
@@ -84,7 +97,7 @@ def compare(ref: Path) -> int:
                 print(f"MISSING {f.name}")
                 bad += 1
                 continue
-            a, b = f.read_text().splitlines(), g.read_text().splitlines()
+            a, b = _normal(f.read_text()), _normal(g.read_text())
             if a == b:
                 print(f"same     {f.name} ({len(a)} lines)")
                 continue

@@ -25,7 +25,7 @@ from pathlib import Path
 from bondgraph.errors import ModelError
 from bondgraph.model import NONNEGATIVE, POSITIVE, EventDef, ModelSpec, ParameterSet, Phase
 
-__all__ = ["BUILTINS", "list_models", "resolve_spec", "get_graph", "get_model", "spec_from_graph"]
+__all__ = ["BUILTINS", "list_models", "resolve_spec", "get_graph", "spec_from_graph"]
 
 
 def _examples(name):
@@ -409,17 +409,3 @@ def resolve_spec(ref: str) -> ModelSpec:
 def get_graph(name: str):
     """The bond graph of a model."""
     return resolve_spec(name).build()
-
-
-def get_model(name: str, simplify: bool | None = None):
-    """The derived system of a model (with its named outputs)."""
-    from .runtime import load_model
-
-    m = load_model(name)
-    if simplify:
-        from bondgraph import derive
-
-        from .runtime import with_outputs
-
-        return with_outputs(derive(m.graph(), simplify=True), m.spec.outputs, m.name)
-    return m.system()

@@ -40,6 +40,7 @@ from bondgraph.errors import ModelError
 from bondgraph.model import Hybrid, ModelSpec, Phase, PhaseSequence
 from codegen.status import Status, should_retry
 
+from .models import resolve_spec
 from .runs import MAX_OUTPUT_VALUES, Run, _join, _replace, grid
 
 __all__ = ["Model", "Run", "load_model", "MAX_OUTPUT_VALUES", "package_digest", "grid"]
@@ -720,7 +721,15 @@ def load_model(ref) -> Model:
         return ref
     if isinstance(ref, ModelSpec):
         return Model(ref)
-    from .models import resolve_spec
-
     return Model(resolve_spec(str(ref)))
+
+
+def get_model(name: str, simplify: bool | None = None):
+    """The derived system of a model (with its named outputs)."""
+    m = load_model(name)
+    if simplify:
+        from bondgraph import derive
+
+        return with_outputs(derive(m.graph(), simplify=True), m.spec.outputs, m.name)
+    return m.system()
 

@@ -35,192 +35,53 @@ starts afresh.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
-import itertools
 import json
 import math
-import os
+import pickle
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from bondgraph.errors import ModelError
+from bondgraph.files import atomic_write
+from bondgraph.model import Hybrid, PhaseSequence
+from sweep import design as _design
+from sweep.design import (
+    MAX_RUNS,
+    Axis,
+    Sample,
+    memory_bytes,
+    parse_levels,
+    parse_range,
+    parse_sample,
+    parse_vary,
+)
+from sweep.engine import map_ranges, simulate_metrics, todo_ranges
+from sweep.errors import SweepError
+from sweep.executors import InProcessExecutor, chunk_size_for
+from sweep.metrics import (
+    STATUS_INVALID,
+    MetricPlan,
+    empty_metrics,
+    merge_metrics,
+    metric_columns,
+    take_metrics,
+)
+from sweep.table import write_table
+
+from .models import resolve_spec
+from .runtime import Model, load_model, package_digest
+from .sweep_parts import load_parts, lock, parts_dir, store_part
+from .sweep_rows import prepare_rows
 
 __all__ = ["SweepSpec", "Axis", "Sample", "parse_vary", "parse_range", "parse_sample",
            "parse_levels", "plan", "run", "SweepOutcome", "write_table", "MAX_RUNS"]
 
-#: no sweep runs more than this many simulations in one go (split it)
-MAX_RUNS = 50_000_000
 _FORMAT = "bondleg.sweep/1"
-
-
-# ------------------------------------------------------------------------------ design specs
-@dataclass(frozen=True)
-class Axis:
-    """One grid axis: a parameter and its values."""
-
-    name: str
-    values: tuple
-
-
-@dataclass(frozen=True)
-class Sample:
-    """A space-filling sample of parameter ranges (scipy.stats.qmc)."""
-
-    kind: str  # "sobol", "lhs", "random"
-    n: int
-    ranges: tuple  # ((name, lo, hi), ...)
-    seed: int = 0
-
-    def points(self) -> np.ndarray:
-        """The sample, shape (n, len(ranges)), scaled to the ranges."""
-        from scipy.stats import qmc
-
-        d = len(self.ranges)
-        if self.kind == "sobol":
-            u = qmc.Sobol(d, scramble=True, seed=self.seed).random_base2(int(math.log2(self.n)))
-        elif self.kind == "lhs":
-            u = qmc.LatinHypercube(d, seed=self.seed).random(self.n)
-        else:
-            u = np.random.default_rng(self.seed).random((self.n, d))
-        lo = np.array([r[1] for r in self.ranges])
-        hi = np.array([r[2] for r in self.ranges])
-        return lo + u * (hi - lo)
-
-
-def _number(text: str, what: str) -> float:
-    if not text.strip().isascii():
-        bad = next(ch for ch in text if not ch.isascii())
-        raise ModelError(f"{what}: {text.strip()!r} is not a number: it has the non-ASCII "
-                         f"character {bad!r} (U+{ord(bad):04X}); write numbers in ASCII digits")
-    try:
-        v = float(text)
-    except ValueError:
-        raise ModelError(f"{what}: {text!r} is not a number") from None
-    if "_" in text:
-        raise ModelError(f"{what}: {text.strip()!r} is not a plain number ('_' separators are "
-                         "not accepted)")
-    if not math.isfinite(v):
-        raise ModelError(f"{what}: {text!r} must be finite")
-    return v
-
-
-def _count(text: str, what: str, name: str) -> int:
-    """A count of points: ASCII digits only, 1 .. MAX_RUNS (checked before anything is made)."""
-    t = text.strip()
-    if not (t.isascii() and t.isdigit()):
-        if t.startswith("-") and t[1:].isascii() and t[1:].isdigit():
-            raise ModelError(f"{what}: {name} must be at least 1, got {t}")
-        raise ModelError(f"{what}: {name} {text!r} must be a whole number (ASCII digits)")
-    if len(t) > 12 or int(t) > MAX_RUNS:
-        shown = t if len(t) <= 20 else t[:17] + "..."
-        raise ModelError(f"{what}: {name} = {shown} is more than a sweep may run "
-                         f"({MAX_RUNS:,} runs, and less when the memory is short); split it")
-    n = int(t)
-    if n < 1:
-        raise ModelError(f"{what}: {name} must be at least 1, got {n}")
-    need, mem = n * _BYTES_PER_RUN, _memory_bytes()
-    if need > mem // 4:  # before a single value is made
-        raise ModelError(f"{what}: {name} = {n:,} points would take about {need / 2**30:.3g} GiB "
-                         f"at least, more than a quarter of this machine's memory "
-                         f"({mem / 2**30:.3g} GiB); use fewer points or split the sweep")
-    return n
-
-
-#: the least memory one run of a sweep takes (its design values and its table row)
-_BYTES_PER_RUN = 256
-
-
-def parse_vary(text: str) -> Axis:
-    """``NAME=LO:HI:N`` (linear), ``NAME=LO:HI:N:log`` (geometric) or ``NAME=a,b,c``."""
-    what = f"`--vary {text}`"
-    name, sep, rest = text.partition("=")
-    name = name.strip()
-    if not sep or not name or not rest.strip():
-        raise ModelError(f"{what}: expected NAME=LO:HI:N (e.g. m2=0.2:1.5:50), "
-                         "NAME=LO:HI:N:log, or NAME=v1,v2,...")
-    if ":" not in rest:
-        items = rest.split(",")
-        if len(items) > 1 and any(not v.strip() for v in items):
-            raise ModelError(f"{what}: an empty item in the list (two commas, or one at an "
-                             "end); give each value once, e.g. NAME=1,2,3")
-        vals = tuple(_number(v.strip(), what) for v in items if v.strip())
-        if not vals:
-            raise ModelError(f"{what}: no values")
-        if len(set(vals)) != len(vals):
-            raise ModelError(f"{what}: a value is given twice")
-        return Axis(name, vals)
-    parts = rest.split(":")
-    if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3].strip() != "log"):
-        raise ModelError(f"{what}: expected NAME=LO:HI:N or NAME=LO:HI:N:log")
-    lo, hi = _number(parts[0], what), _number(parts[1], what)
-    n = _count(parts[2], what, "the number of values")
-    if n > 1 and lo == hi:
-        raise ModelError(f"{what}: the range {lo:g}:{hi:g} is empty; give LO < HI (or one "
-                         "value with N = 1)")
-    if len(parts) == 4:
-        if lo <= 0 or hi <= 0:
-            raise ModelError(f"{what}: a geometric (log) grid needs positive ends")
-        return Axis(name, tuple(float(v) for v in np.geomspace(lo, hi, n)))
-    return Axis(name, tuple(float(v) for v in np.linspace(lo, hi, n)))
-
-
-def parse_range(text: str) -> tuple:
-    """``NAME=LO:HI`` -> ``(name, lo, hi)`` with LO < HI."""
-    what = f"`--range {text}`"
-    name, sep, rest = text.partition("=")
-    name = name.strip()
-    parts = rest.split(":")
-    if not sep or not name or len(parts) != 2:
-        raise ModelError(f"{what}: expected NAME=LO:HI, e.g. k_knee=1500:3000")
-    lo, hi = _number(parts[0], what), _number(parts[1], what)
-    if not lo < hi:
-        raise ModelError(f"{what}: the range is empty; LO must be below HI")
-    return name, lo, hi
-
-
-def parse_sample(text: str) -> tuple:
-    """``sobol:N``, ``lhs:N`` or ``random:N`` -> ``(kind, n)``."""
-    what = f"`--sample {text}`"
-    kind, sep, n_text = text.partition(":")
-    kind = kind.strip().lower()
-    if kind in ("latin", "latin-hypercube", "lh"):
-        kind = "lhs"
-    if not sep or kind not in ("sobol", "lhs", "random"):
-        raise ModelError(f"{what}: expected sobol:N, lhs:N or random:N")
-    n = _count(n_text, what, "N")
-    if kind == "sobol" and n & (n - 1):
-        lo = 1 << (n.bit_length() - 1)
-        raise ModelError(f"{what}: Sobol' points keep their balance only in powers of 2; use "
-                         f"sobol:{lo} or sobol:{2 * lo} (or lhs:{n})")
-    return kind, n
-
-
-def parse_levels(text: str | None, n: int) -> tuple:
-    """``"0-3"``, ``"1,3"`` or ``"2"`` -> sorted levels within ``0..n`` (None: all)."""
-    if text is None or not str(text).strip():
-        return tuple(range(n + 1))
-    out = set()
-    for part in str(text).split(","):
-        part = part.strip()
-        try:
-            if "-" in part:
-                a, b = (int(x) for x in part.split("-", 1))
-                if a > b:
-                    raise ValueError
-                out.update(range(a, b + 1))
-            else:
-                out.add(int(part))
-        except ValueError:
-            raise ModelError(f"`--levels {text}`: expected levels like 0-3 or 1,3") from None
-    bad = sorted(v for v in out if not 0 <= v <= n)
-    if bad:
-        raise ModelError(f"`--levels {text}`: {bad} out of range; with {n} subset elements use "
-                         f"0..{n}")
-    return tuple(sorted(out))
 
 
 @dataclass(frozen=True)
@@ -251,6 +112,10 @@ class SweepSpec:
     t_end, dt, rtol, atol : float or None
     method : str
     max_steps : int
+    x0 : dict
+        Fixed initial values of states (``--x0``); a design name ``x0.<state>`` varies one.
+    initial : str or None
+        The parameter set's named initial state to start from (``--initial``).
     """
 
     model: str
@@ -272,6 +137,8 @@ class SweepSpec:
     atol: float | None = None
     method: str = "dopri5"
     max_steps: int = 1_000_000
+    x0: dict = field(default_factory=dict)
+    initial: str | None = None
 
 
 # ------------------------------------------------------------------------------ the plan
@@ -297,13 +164,6 @@ class Plan:
         return run % len(self.subsets)
 
 
-def _memory_bytes() -> int:
-    try:
-        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return 8 * 2**30
-
-
 def _default_test(model) -> tuple:
     cm = model.compiled()
     spec = model.spec
@@ -324,16 +184,23 @@ def _check_names(model, spec: SweepSpec) -> None:
     cm = model.compiled()
     unused = set(cm.spec.get("unused_params", ()))
     seen = {}
-    for flag, names in (("--set", list(spec.sets)), ("--vary", [a.name for a in spec.axes]),
+    for flag, names in (("--set", list(spec.sets)), ("--x0", [f"x0.{k}" for k in spec.x0]),
+                        ("--vary", [a.name for a in spec.axes]),
                         ("--range", [r[0] for r in (spec.sample.ranges if spec.sample else ())])):
         for n in names:
             if n in seen:
-                raise ModelError(f"parameter `{n}` is given by both `{seen[n]}` and `{flag}`; "
-                                 "give each parameter once")
+                what = "initial state" if n.startswith("x0.") else "parameter"
+                raise ModelError(f"{what} `{n}` is given by both `{seen[n]}` and `{flag}`; "
+                                 f"give each {what} once")
             seen[n] = flag
+            if n.startswith("x0."):
+                if n[3:] not in cm.state_index:
+                    close = difflib.get_close_matches(n[3:], cm.state_names, n=3)
+                    hint = f" (did you mean {', '.join('x0.' + c for c in close)}?)" if close else ""
+                    raise ModelError(f"`{flag}`: model {model.name!r} has no state `{n[3:]}`{hint}; "
+                                     f"its states: {', '.join(cm.state_names)}")
+                continue
             if n not in cm.param_index:
-                import difflib
-
                 close = difflib.get_close_matches(n, cm.param_names, n=3)
                 hint = f" (did you mean {', '.join(close)}?)" if close else ""
                 raise ModelError(f"`{flag}`: model {model.name!r} has no parameter `{n}`{hint}; "
@@ -375,14 +242,8 @@ def plan(model, spec: SweepSpec) -> Plan:
         Unknown or duplicated names, empty ranges, unknown subsets or levels, a sweep
         too large for this machine's memory, or a baseline run that fails.
     """
-    from reduction.psweep import MetricPlan, simulate_metrics
-
-    from .runtime import load_model
-
     model = load_model(model)
     ph = model.spec.phase(spec.phase)
-    from bondgraph.model import Hybrid, PhaseSequence
-
     if isinstance(ph, Hybrid):
         raise ModelError(f"`--phase {ph.name}` is a hybrid phase; `bondleg sweep` runs plain "
                          "phases (sweep hybrid runs with CompiledModel.strides or `bondleg gait`)")
@@ -394,17 +255,14 @@ def plan(model, spec: SweepSpec) -> Plan:
     _check_names(model, spec)
     cm = model.compiled()
     names, n_points = _design_size(spec)
-    subsets = [()]
-    if spec.subsets:
-        levels = spec.levels or tuple(range(len(spec.subsets) + 1))
-        subsets = [c for k in levels for c in itertools.combinations(spec.subsets, k)]
+    subsets = _design.subsets(spec.subsets, spec.levels)
     n_runs = n_points * len(subsets)
     test = tuple(spec.test) or _default_test(model)
     extrema = tuple(spec.extrema) or test
     n_cols = (2 * cm.n_params + cm.n_states + 2 * len(cm.event_names) + 2 * len(extrema)
               + len(names) + 14)
     need = n_runs * (n_cols * 8 + 64)
-    mem = _memory_bytes()
+    mem = memory_bytes()
     if n_runs > MAX_RUNS or need > mem // 4:
         raise ModelError(
             f"the sweep has {n_runs:,} runs ({n_points:,} parameter points x {len(subsets)} "
@@ -412,20 +270,14 @@ def plan(model, spec: SweepSpec) -> Plan:
             f"of this machine's memory ({mem / 2**30:.3g} GiB)" if need > mem // 4 else
             f"the sweep has {n_runs:,} runs, more than {MAX_RUNS:,}; split it into several sweeps")
     # the design points, now that their size is known to fit
-    grid_pts = (np.array(list(itertools.product(*[a.values for a in spec.axes])), dtype=float)
-                if spec.axes else np.zeros((1, 0)))
-    if spec.sample is not None:
-        s = spec.sample.points()
-        design = np.hstack([np.repeat(grid_pts, len(s), axis=0), np.tile(s, (len(grid_pts), 1))])
-    else:
-        design = grid_pts
+    design = _design.points(spec.axes, spec.sample)
     # the baseline: the phase with the parameter set, --set and --zero alone
-    base = model.prepare(ph.name, spec.params, zero=spec.zero, overrides=spec.sets, t_end=spec.t_end,
-                         dt=spec.dt, rtol=spec.rtol, atol=spec.atol, outputs="all",
-                         options=spec.options)
+    base = model.prepare(ph.name, spec.params, zero=spec.zero, overrides=spec.sets, x0=spec.x0,
+                         t_end=spec.t_end, dt=spec.dt, rtol=spec.rtol, atol=spec.atol,
+                         outputs="all", options=spec.options, initial=spec.initial)
     try:
-        mplan = MetricPlan.build(cm, test, extrema)
-    except Exception as err:  # ReductionError: a test or extrema name is unknown
+        mplan = MetricPlan.build(cm, test, extrema, spec.scale)
+    except SweepError as err:  # a test or extrema name is unknown
         raise ModelError(f"`--test`/`--extrema`: {err}") from None
     opts = dict(rtol=base["rtol"], atol=base["atol"], method=spec.method,
                 retry_method="rosenbrock23" if spec.method == "dopri5" else None,
@@ -442,9 +294,10 @@ def plan(model, spec: SweepSpec) -> Plan:
     mplan = mplan.with_reference(ref["Y"][0], k, float(ref["t_end"][0]))
     pset = base["parameter_set"]
     task = _Task(ref=model_reference(model), model_key=model.source_key(), compiled=cm,
-                 pset=_portable(pset, spec.params), phase=ph.name, sets=dict(spec.sets), zero=tuple(spec.zero),
-                 options=dict(spec.options), t_end=spec.t_end, dt=spec.dt, rtol=base["rtol"],
-                 atol=base["atol"], varied=names, subsets=tuple(subsets), plan=mplan, opts=opts)
+                 pset=_portable(pset, spec.params), phase=ph.name, sets=dict(spec.sets),
+                 zero=tuple(spec.zero), options=dict(spec.options), t_end=spec.t_end, dt=spec.dt,
+                 rtol=base["rtol"], atol=base["atol"], varied=names, subsets=tuple(subsets),
+                 plan=mplan, opts=opts, x0=dict(spec.x0), initial=spec.initial)
     _register_model(task, model)
     key = _resume_key(model, spec, task, design)
     baseline = {"t_end": float(ref["t_end"][0]), "n_out": k, "status": int(ref["status"][0]),
@@ -466,10 +319,6 @@ def _pset_payload(pset) -> dict:
 
 
 def _resume_key(model, spec: SweepSpec, task, design: np.ndarray) -> str:
-    from dataclasses import asdict
-
-    from .runtime import package_digest
-
     d = asdict(spec)
     d.pop("sample", None)
     d["axes"] = [[a.name, list(a.values)] for a in spec.axes]
@@ -511,6 +360,25 @@ class _Task:
     subsets: tuple
     plan: object
     opts: dict
+    x0: dict = field(default_factory=dict)
+    initial: str | None = None
+
+
+@dataclass(frozen=True)
+class _RowTask:
+    """What :mod:`bondleg.sweep_rows` reads of a task, with its parameter set resolved here."""
+
+    phase: str
+    pset_obj: object
+    sets: dict
+    x0: dict
+    varied: tuple
+    options: dict
+    t_end: float | None
+    dt: float | None
+    rtol: float
+    atol: float
+    initial: str | None
 
 
 @dataclass(frozen=True)
@@ -522,8 +390,6 @@ class _PsetRef:
 
 
 def _portable(pset, ref):
-    import pickle
-
     try:
         pickle.dumps(pset)
     except Exception:  # local functions, open handles: the worker resolves the reference
@@ -548,9 +414,6 @@ def _worker_model(task: _Task):
     key = (task.model_key, task.compiled.key)
     m = _WORKER_MODELS.get(key)
     if m is None:
-        from .models import resolve_spec
-        from .runtime import Model
-
         m = Model(resolve_spec(task.ref), compiled=task.compiled)
         if m.source_key() != task.model_key:
             raise ModelError(f"model {task.ref!r} on this worker differs from the one the sweep "
@@ -563,51 +426,32 @@ def _worker_model(task: _Task):
 
 
 def _chunk(task: _Task, chunk) -> dict:
-    """One chunk of runs: form and check each run's values, simulate the valid ones, reduce."""
-    from reduction.psweep import (
-        STATUS_INVALID,
-        empty_metrics,
-        merge_metrics,
-        simulate_metrics,
-        take_metrics,
-    )
-
+    """One chunk of runs: their values formed and checked (together, per subset), the valid
+    ones simulated and reduced to metrics, the invalid ones recorded with their reasons."""
     rows, subset_idx = chunk
     model = _worker_model(task)
     cm = task.compiled
-    pset = _task_pset(task, model)
+    rt = _RowTask(task.phase, _task_pset(task, model), task.sets, task.x0, task.varied,
+                  task.options, task.t_end, task.dt, task.rtol, task.atol, task.initial)
     n = len(subset_idx)
     P = np.full((n, cm.n_params), np.nan)
     X0 = np.zeros((n, cm.n_states))
-    invalid = {}
+    invalid: dict = {}
     groups: dict = {}
-    te = events = None
-    for i in range(n):
-        over = dict(task.sets)
-        over.update(zip(task.varied, (float(v) for v in rows[i])))
-        zero = task.zero + tuple(task.subsets[int(subset_idx[i])])
-        try:
-            r = model.prepare(task.phase, pset, zero=zero, overrides=over, t_end=task.t_end,
-                              dt=task.dt, rtol=task.rtol, atol=task.atol, outputs="all",
-                              options=task.options)
-        except ModelError as err:
-            invalid[i] = " ".join(str(err).split())
-            continue
-        P[i] = r["p"]
-        X0[i] = r["x0"]
-        te, events = r["t_eval"], r["events"]
-        u = r["u"]
-        gk = None if u is None else hashlib.sha1(
-            np.ascontiguousarray(u[0]).tobytes() + np.ascontiguousarray(u[1]).tobytes()).hexdigest()
-        groups.setdefault(gk, (u, []))[1].append(i)
+    for s_i in np.unique(subset_idx):
+        zero = task.zero + tuple(task.subsets[int(s_i)])
+        prepare_rows(model, rt, rows, zero, np.nonzero(subset_idx == s_i)[0], P, X0, invalid,
+                     groups)
     parts, order = [], []
     if invalid:
         idx = sorted(invalid)
         parts.append(empty_metrics(task.plan, len(idx), [f"invalid parameters: {invalid[i]}"
                                                          for i in idx], STATUS_INVALID))
         order.extend(idx)
-    for u, idx in groups.values():
-        m = simulate_metrics(cm, task.plan, P[idx], X0[idx], te, u=u, events=events, **task.opts)
+    for g in groups.values():
+        idx = sorted(g["rows"])
+        m = simulate_metrics(cm, task.plan, P[idx], X0[idx], g["t_eval"], u=g["u"],
+                             events=g["events"], **task.opts)
         parts.append(m)
         order.extend(idx)
     if not parts:
@@ -662,19 +506,12 @@ def run(model, spec: SweepSpec, *, out=None, executor=None, chunk_size: int | No
     progress : callable (done, total), optional
     """
     if out is not None:
-        from .sweep_parts import lock
-
         with lock(out):
             return _run(model, spec, out, executor, chunk_size, resume, progress)
     return _run(model, spec, out, executor, chunk_size, resume, progress)
 
 
 def _run(model, spec, out, executor, chunk_size, resume, progress) -> SweepOutcome:
-    from reduction.executors import InProcessExecutor, chunk_ranges, chunk_size_for
-    from reduction.psweep import STATUS_INVALID, merge_metrics, metric_columns
-
-    from .sweep_parts import load_parts, parts_dir, store_part
-
     t0 = time.perf_counter()
     p = plan(model, spec)
     ex = executor if executor is not None else InProcessExecutor()
@@ -690,19 +527,10 @@ def _run(model, spec, out, executor, chunk_size, resume, progress) -> SweepOutco
     for a, b in stored:
         covered[a:b] = True
     if pdir is not None:
-        from bondgraph.files import atomic_write
-
         if not resume:  # --fresh: no part of an earlier run stays
             load_parts(pdir, "", n)
         atomic_write(pdir / "key.txt", p.key + "\n", fsync=True)
-    todo = []
-    for a, b in chunk_ranges(n, chunk_size):
-        if covered[a:b].all():
-            continue
-        # only the rows not stored yet, in stretches
-        idx = np.nonzero(~covered[a:b])[0] + a
-        splits = np.split(idx, np.nonzero(np.diff(idx) != 1)[0] + 1)
-        todo.extend((int(s[0]), int(s[-1]) + 1) for s in splits if len(s))
+    todo = todo_ranges(n, chunk_size, covered)
     n_sub = len(p.subsets)
 
     def chunk_of(a, b):
@@ -710,20 +538,15 @@ def _run(model, spec, out, executor, chunk_size, resume, progress) -> SweepOutco
         return (p.design[runs // n_sub], (runs % n_sub).astype(np.int64))
 
     n_resumed = int(covered.sum())
-    if progress is not None and n_resumed:
+    if progress is not None:  # the bar starts with the runs, not when the first chunk is back
         progress(n_resumed, n)
-    done = {"n": n_resumed}
 
-    def finished(i, m):
-        a, b = todo[i]
+    def finished(rng, m):
         if pdir is not None:
-            store_part(pdir, p.key, a, b, m)
-        done["n"] += b - a
-        if progress is not None:
-            progress(done["n"], n)
+            store_part(pdir, p.key, rng[0], rng[1], m)
 
-    results = ex.map(_chunk, p.task, [chunk_of(a, b) for a, b in todo],
-                     sizes=[b - a for a, b in todo], on_result=finished)
+    results = map_ranges(ex, _chunk, p.task, todo, chunk_of, on_result=finished,
+                         progress=progress, done=n_resumed, total=n)
     pieces = dict(stored)
     pieces.update({rng: m for rng, m in zip(todo, results)})
     keys = sorted(pieces)
@@ -747,57 +570,3 @@ def _run(model, spec, out, executor, chunk_size, resume, progress) -> SweepOutco
                         n_invalid=int(np.sum(status == STATUS_INVALID)), n_simulations=n_sims,
                         n_resumed=n_resumed, wall_time=time.perf_counter() - t0,
                         executor=ex.describe(), chunk_size=chunk_size)
-
-
-def write_table(columns: dict, out, *, parquet: bool | None = None) -> list:
-    """Write the tidy table as CSV at `out` and, with pyarrow installed, as Parquet beside it.
-
-    Parameters
-    ----------
-    parquet : bool or None
-        None: Parquet when pyarrow is importable; True: required; False: CSV only.
-
-    Returns
-    -------
-    list of Path
-        The files written.
-    """
-    import csv
-
-    out = Path(out)
-    names = list(columns)
-    n = len(next(iter(columns.values()))) if columns else 0
-    from bondgraph.files import atomic_output, atomic_path
-
-    with atomic_output(out, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(names)
-        cols = [columns[k] for k in names]
-        for i in range(n):
-            w.writerow([_cell(c[i]) for c in cols])
-    written = [out]
-    if parquet is not False:
-        try:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-        except ImportError:
-            if parquet:
-                raise ModelError("`--parquet`: pyarrow is not installed; pip install "
-                                 "'bondleg[parquet]'") from None
-            return written
-        table = pa.table({k: (list(v) if np.asarray(v).dtype == object else np.asarray(v))
-                          for k, v in columns.items()})
-        pq_path = out.with_suffix(".parquet")
-        with atomic_path(pq_path) as tmp:
-            pq.write_table(table, str(tmp))
-        written.append(pq_path)
-    return written
-
-
-def _cell(v):
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        return "" if math.isnan(v) else repr(v)
-    if isinstance(v, (np.integer, np.bool_)):
-        return int(v)
-    return v

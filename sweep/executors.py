@@ -75,12 +75,16 @@ __all__ = [
     "max_local_workers",
     "check_scheduler",
     "MIN_CHUNK",
+    "IN_PROCESS_CHUNK",
     "CHUNKS_PER_WORKER",
     "TASK_OVERHEAD_S",
 ]
 
 #: fewest runs per chunk when the runs go to other processes
 MIN_CHUNK = 100
+#: runs per chunk in this process: the progress (and a resumable sweep's parts) advance by
+#: this many runs; inside a chunk, batches run on the CPUs' threads
+IN_PROCESS_CHUNK = 4096
 #: chunks per worker aimed at, so that the last chunks do not leave workers idle
 CHUNKS_PER_WORKER = 4
 #: per-task overhead (s) of each executor, measured by benchmarks/bench_executors.py on
@@ -156,14 +160,14 @@ def chunk_size_for(n_runs: int, executor, t_run: float | None = None, *,
     Returns
     -------
     int
-        In-process: every run in one chunk (``simulate_batch`` parallelises
-        inside it). Otherwise ``max(MIN_CHUNK, 19 t_task / t_run)`` (for the
+        In-process: :data:`IN_PROCESS_CHUNK` runs per chunk at most (the batches
+        inside a chunk run on the CPUs' threads). Otherwise ``max(MIN_CHUNK, 19 t_task / t_run)`` (for the
         default 5 %), lowered to ``n_runs / (CHUNKS_PER_WORKER workers)`` when
         that is larger than the floor, so that every worker gets several chunks.
     """
     n_runs = max(int(n_runs), 1)
     if executor.n_workers <= 1 and executor.name == "in-process":
-        return n_runs
+        return min(n_runs, IN_PROCESS_CHUNK)
     t_task = TASK_OVERHEAD_S.get(executor.name, 0.01)
     t_run = 1e-3 if not t_run or not math.isfinite(t_run) or t_run <= 0 else float(t_run)
     need = math.ceil(t_task * (1 - overhead) / (overhead * t_run))

@@ -138,3 +138,64 @@ def name_list(text, flag: str) -> tuple:
         raise ModelError(f"`{flag} {text}`: an empty item in the list (two commas, or one at an "
                          "end); give each name once, e.g. a,b")
     return tuple(items)
+
+
+#: the flags of one run of a model, shared by every command that runs one (simulate, animate,
+#: sweep, gait, linearize, fit): the same names, meanings, defaults and checks everywhere
+RUN_FLAGS = ("--model", "--phase", "--params", "--set", "--x0", "--initial", "--zero",
+             "--option", "--t-end", "--dt", "--method", "--rtol", "--atol", "--max-steps")
+#: the integration methods of the compiled integrators
+METHODS = ("dopri5", "radau5", "rosenbrock23")
+
+
+def add_run_arguments(p, *, hybrid: bool = True) -> None:
+    """The flags of one run of a model (:data:`RUN_FLAGS`; with `hybrid`, also ``--strides``
+    and ``--section`` for a hybrid phase). Check them with :func:`check_run_flags`."""
+    add_model_argument(p)
+    p.add_argument("--phase", default=None, help="the phase to run (default: the model's first; "
+                   "`bondleg models --model M` lists them)")
+    p.add_argument("--params", dest="params", default=None, metavar="SET",
+                   help="parameter set: a name, a name the model abbreviates (e.g. a number), "
+                   "or a parameter file")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a parameter (repeatable); checked like a parameter file")
+    p.add_argument("--x0", dest="x0", action="append", default=[], metavar="STATE=VALUE",
+                   help="initial value of a state (repeatable), over the phase's initial state; "
+                   "a closed chain is assembled around the values given")
+    p.add_argument("--initial", default=None, metavar="NAME",
+                   help="start from this named initial state of the parameter set")
+    p.add_argument("--zero", default="", metavar="A,B",
+                   help="comma-separated removable elements to set to 0 (e.g. m1,I3)")
+    p.add_argument("--option", dest="options", action="append", default=[], metavar="NAME=VALUE",
+                   help="a phase option (repeatable); `bondleg models --model M` lists them")
+    p.add_argument("--t-end", type=flag_float, default=None,
+                   help="duration in s (default: the phase's)")
+    p.add_argument("--dt", type=flag_float, default=None,
+                   help="output step in s (default: the phase's, else t_end/1000)")
+    p.add_argument("--method", default="dopri5", choices=METHODS,
+                   help="integration method (default dopri5; radau5 and rosenbrock23 are stiff)")
+    p.add_argument("--rtol", type=flag_float, default=None,
+                   help="relative tolerance (default: the model's)")
+    p.add_argument("--atol", type=flag_float, default=None,
+                   help="absolute tolerance (default: the model's)")
+    p.add_argument("--max-steps", type=flag_int, default=1_000_000,
+                   help="cap on accepted steps per run (default 1000000)")
+    if hybrid:
+        p.add_argument("--strides", type=flag_int, default=0, metavar="N",
+                       help="a hybrid phase: end at the N-th crossing of its section (e.g. apex)")
+        p.add_argument("--section", default=None, metavar="EVENT",
+                       help="a hybrid phase: the section event --strides counts (default: the "
+                       "phase's)")
+
+
+def check_run_flags(args) -> dict:
+    """The checked values of the run flags: ``t_end``, ``dt``, ``rtol``, ``atol``, ``zero``
+    (tuple), ``sets``, ``x0``, ``options`` (dicts)."""
+    if args.max_steps < 1:
+        raise ModelError(f"`--max-steps {args.max_steps}`: must be at least 1")
+    return {"t_end": positive(args.t_end, "--t-end"), "dt": positive(args.dt, "--dt"),
+            "rtol": positive(args.rtol, "--rtol"),
+            "atol": positive(args.atol, "--atol", zero=True),
+            "zero": name_list(args.zero, "--zero"), "sets": pairs(args.sets, "--set"),
+            "x0": pairs(args.x0, "--x0"), "options": pairs(args.options, "--option",
+                                                          numbers=False)}

@@ -16,7 +16,14 @@ from __future__ import annotations
 
 import sys
 
-from ._common import add_model_argument, flag_float, flag_int, output_path, pairs, positive
+from ._common import (  # add_run_arguments: re-exported, other commands import it here
+    add_run_arguments,
+    check_run_flags,
+    flag_float,
+    output_path,
+    pairs,
+    positive,
+)
 
 PLOT_FORMATS = (".png", ".svg", ".pdf")
 
@@ -44,61 +51,14 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def add_run_arguments(p) -> None:
-    """The flags of one run of a model (shared by simulate and animate)."""
-    add_model_argument(p)
-    p.add_argument("--phase", default=None, help="the phase to run (default: the model's first; "
-                   "`bondleg models --model M` lists them)")
-    p.add_argument("--params", "--case", dest="params", default=None, metavar="SET",
-                   help="parameter set: a name (e.g. case3, or just 3), or a parameter file")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a parameter (repeatable); checked like a parameter file")
-    p.add_argument("--x0", dest="x0", action="append", default=[], metavar="STATE=VALUE",
-                   help="initial value of a state (repeatable), over the phase's initial state; "
-                   "a closed chain is assembled around the values given")
-    p.add_argument("--initial", default=None, metavar="NAME",
-                   help="start from this named initial state of the parameter set")
-    p.add_argument("--zero", default="", metavar="A,B",
-                   help="comma-separated removable elements to set to 0 (e.g. m1,I3)")
-    p.add_argument("--option", dest="options", action="append", default=[], metavar="NAME=VALUE",
-                   help="a phase option (repeatable), e.g. --option hip=closed")
-    p.add_argument("--hip", choices=("replay", "closed"), default=None,
-                   help="same as --option hip=...: the swing hip torque of a simplified Linkage Leg")
-    p.add_argument("--t-end", type=flag_float, default=None, help="duration in s (default: the phase's)")
-    p.add_argument("--dt", type=flag_float, default=None, help="output step in s (default: the phase's, "
-                   "else t_end/1000)")
-    p.add_argument("--method", default="dopri5", choices=("dopri5", "rosenbrock23"))
-    p.add_argument("--rtol", type=flag_float, default=None, help="relative tolerance (default: the model's)")
-    p.add_argument("--atol", type=flag_float, default=None, help="absolute tolerance (default: the model's)")
-    p.add_argument("--max-steps", type=flag_int, default=1_000_000)
-    p.add_argument("--strides", type=flag_int, default=0, metavar="N",
-                   help="a hybrid phase: end at the N-th crossing of its section (e.g. apex)")
-    p.add_argument("--section", default=None, metavar="EVENT",
-                   help="a hybrid phase: the section event --strides counts (default: the "
-                   "phase's)")
-
-
 def simulate_from_args(args, outputs="named"):
     """``(model, run, modified)`` of the run the flags describe (checked as simulate does)."""
     from bondgraph.errors import ModelError
     from bondleg.runtime import load_model
 
-    t_end = positive(args.t_end, "--t-end")
-    dt = positive(args.dt, "--dt")
-    rtol = positive(args.rtol, "--rtol")
-    atol = positive(args.atol, "--atol", zero=True)
-    if args.max_steps < 1:
-        raise ModelError(f"`--max-steps {args.max_steps}`: must be at least 1")
-    from ._common import name_list
-
-    zero = name_list(args.zero, "--zero")
-    sets = pairs(args.sets, "--set")
-    x0 = pairs(args.x0, "--x0")
-    options = pairs(args.options, "--option", numbers=False)
-    if args.hip is not None:
-        if options.get("hip", args.hip) != args.hip:
-            raise ModelError("`--hip` and `--option hip=...` disagree; give one")
-        options["hip"] = args.hip
+    f = check_run_flags(args)
+    t_end, dt, rtol, atol = f["t_end"], f["dt"], f["rtol"], f["atol"]
+    zero, sets, x0, options = f["zero"], f["sets"], f["x0"], f["options"]
     if args.strides < 0:
         raise ModelError(f"`--strides {args.strides}`: must be at least 0")
     model = load_model(args.model)
@@ -173,6 +133,9 @@ def run(args) -> int:
                   f"{err.strerror or err}", file=sys.stderr)
             return 1
     desc = f"{model.name}, phase {res.phase}, parameters {res.parameter_set}"
+    sets = pairs(args.sets, "--set")
+    if sets:
+        desc += " with " + ", ".join(f"{k}={v:g}" for k, v in sets.items())
     if res.zero:
         desc += f", zero {','.join(res.zero)}"
     ev = "; ".join(f"{k} at {', '.join(f'{t:.6g}' for t in v[:3])} s" for k, v in res.t_events.items())

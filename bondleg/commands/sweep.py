@@ -16,7 +16,13 @@ input.
 
 from __future__ import annotations
 
-from ._common import add_model_argument, flag_float, flag_int, output_path, pairs, positive
+import math
+import os
+import sys
+
+from bondgraph.errors import ModelError
+
+from ._common import add_run_arguments, check_run_flags, flag_int, name_list, output_path
 
 
 def register(sub) -> None:
@@ -28,18 +34,10 @@ def register(sub) -> None:
         "space-filling sample and/or every subset of removable elements, in this process, on "
         "local worker processes or on a Dask cluster, and write one row per run.",
     )
-    add_model_argument(p)
-    p.add_argument("--phase", default=None, help="the phase to run (default: the model's first)")
-    p.add_argument("--params", "--case", dest="params", default=None, metavar="SET",
-                   help="parameter set: a name (e.g. case3, or 3) or a parameter file")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
-                   help="fix a parameter for every run (repeatable)")
-    p.add_argument("--zero", default="", metavar="A,B", help="removable elements zeroed in every run")
-    p.add_argument("--option", dest="options", action="append", default=[], metavar="NAME=VALUE",
-                   help="a phase option (repeatable), e.g. --option hip=closed")
+    add_run_arguments(p, hybrid=False)
     p.add_argument("--vary", action="append", default=[], metavar="NAME=LO:HI:N",
                    help="a grid axis (repeatable: their product): LO:HI:N linear, LO:HI:N:log "
-                   "geometric, or v1,v2,...")
+                   "geometric, or v1,v2,...; NAME a parameter or x0.STATE (an initial value)")
     p.add_argument("--sample", default=None, metavar="KIND:N",
                    help="sobol:N (N a power of 2), lhs:N or random:N points over the --range boxes")
     p.add_argument("--range", dest="ranges", action="append", default=[], metavar="NAME=LO:HI",
@@ -56,12 +54,6 @@ def register(sub) -> None:
                    help="states/outputs whose min and max are recorded (default: --test)")
     p.add_argument("--unit", choices=("1", "deg"), default="1",
                    help="deg: convert radian test quantities to degrees in the cost")
-    p.add_argument("--t-end", type=flag_float, default=None, help="duration in s (default: the phase's)")
-    p.add_argument("--dt", type=flag_float, default=None, help="output step in s (default: the phase's)")
-    p.add_argument("--method", default="dopri5", choices=("dopri5", "rosenbrock23"))
-    p.add_argument("--rtol", type=flag_float, default=None)
-    p.add_argument("--atol", type=flag_float, default=None)
-    p.add_argument("--max-steps", type=flag_int, default=1_000_000)
     ex = p.add_mutually_exclusive_group()
     ex.add_argument("--workers", type=flag_int, default=None,
                     help="local worker processes (a Dask LocalCluster when dask is installed)")
@@ -79,33 +71,21 @@ def register(sub) -> None:
 
 
 def _list(text: str, flag: str) -> tuple:
-    from ._common import name_list
-
     return name_list(text, flag)
 
 
 def run(args) -> int:
-    import math
-    import os
-
-    from bondgraph.errors import ModelError
     from bondleg import sweep as S
+    from bondleg.progress import Progress
     from bondleg.runtime import load_model
-    from bondleg.study.setup import Progress
-    from reduction.executors import make_executor
+    from bondleg.sweep_parts import lock
+    from sweep.executors import check_scheduler, make_executor, max_local_workers
 
     out = output_path(args.out, "--out", (".csv",))
-    t_end = positive(args.t_end, "--t-end")
-    dt = positive(args.dt, "--dt")
-    rtol = positive(args.rtol, "--rtol")
-    atol = positive(args.atol, "--atol", zero=True)
-    if args.max_steps < 1:
-        raise ModelError(f"`--max-steps {args.max_steps}`: must be at least 1")
+    f = check_run_flags(args)
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ModelError(f"`--chunk-size {args.chunk_size}`: must be at least 1")
     if args.workers is not None:
-        from reduction.executors import max_local_workers
-
         if args.workers < 1:
             raise ModelError(f"`--workers {args.workers}`: must be at least 1")
         if args.workers > max_local_workers():
@@ -113,8 +93,6 @@ def run(args) -> int:
                              f"worker processes (4 per CPU, {os.cpu_count()} CPUs here); for "
                              "more, start a Dask cluster and give `--scheduler`")
     if args.scheduler is not None:
-        from reduction.executors import check_scheduler
-
         check_scheduler(args.scheduler)  # before anything is loaded: /etc/passwd fails at once
     if not 0 <= args.seed < 2**63:
         raise ModelError(f"`--seed {args.seed}`: must be a whole number from 0 to 2**63 - 1")
@@ -134,11 +112,12 @@ def run(args) -> int:
         raise ModelError("`--levels` needs `--subsets A,B,...`")
     levels = S.parse_levels(args.levels, len(subsets)) if subsets else ()
     spec = S.SweepSpec(
-        model=args.model, phase=args.phase, params=args.params, sets=pairs(args.sets, "--set"),
-        zero=_list(args.zero, "--zero"), options=pairs(args.options, "--option", numbers=False), axes=axes,
-        sample=sample, subsets=subsets, levels=levels, test=_list(args.test, "--test"),
-        extrema=_list(args.extrema, "--extrema"), scale=180.0 / math.pi if args.unit == "deg" else 1.0,
-        t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=args.method, max_steps=args.max_steps)
+        model=args.model, phase=args.phase, params=args.params, sets=f["sets"], zero=f["zero"],
+        options=f["options"], axes=axes, sample=sample, subsets=subsets, levels=levels,
+        test=_list(args.test, "--test"), extrema=_list(args.extrema, "--extrema"),
+        scale=180.0 / math.pi if args.unit == "deg" else 1.0, t_end=f["t_end"], dt=f["dt"],
+        rtol=f["rtol"], atol=f["atol"], method=args.method, max_steps=args.max_steps,
+        x0=f["x0"], initial=args.initial)
     if not (axes or sample or subsets):
         raise ModelError("nothing to sweep: give `--vary`, `--sample` with `--range`, or "
                          "`--subsets`")
@@ -151,8 +130,6 @@ def run(args) -> int:
             bar["f"] = prog.bar(f"sweep {model.name}", total)
         bar["f"](done, total)
 
-    from bondleg.sweep_parts import lock
-
     with lock(out):  # a second sweep on the same --out is refused, not tangled with this one
         try:
             with make_executor(args.workers, args.scheduler, backend=args.backend) as ex:
@@ -163,8 +140,6 @@ def run(args) -> int:
         try:
             files = S.write_table(res.columns, out, parquet=False if args.no_parquet else None)
         except OSError as err:
-            import sys
-
             print(f"bondleg sweep: error: cannot write `--out {out}`: {err.strerror or err} "
                   "(the table was left as it was)", file=sys.stderr)
             return 1

@@ -35,7 +35,8 @@ def run(args) -> int:
     say(f"kernel cache: {cache.cache_dir()}")
     integrators.warmup(log=lambda line: say(f"  integrators, {line}"))
     if not args.no_models:
-        from bondleg.models import get_model, list_models
+        from bondleg.models import list_models
+        from bondleg.runtime import get_model
         from codegen import compile_model
 
         for name, _ in list_models():

@@ -171,7 +171,7 @@ def test_payloads_never_run_as_defaults(payload, tmp_path, monkeypatch):
 
 # ------------------------------------------------------------------ equations JSON
 def _eq_base():
-    from bondleg.models import get_model
+    from bondleg.runtime import get_model
 
     return get_model("msd").to_json_dict()
 

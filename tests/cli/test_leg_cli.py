@@ -17,7 +17,7 @@ def _read(path):
 
 def test_stance_runs_to_liftoff(tmp_path, capsys):
     out = tmp_path / "stance.csv"
-    assert main(["simulate", "--model", "linkage-leg", "--phase", "stance", "--case", "3",
+    assert main(["simulate", "--model", "linkage-leg", "--phase", "stance", "--params", "3",
                  "--out", str(out)]) == 0
     header, data = _read(out)
     assert header[0] == "t" and header[-5:] == ["th1", "th2", "toe_x", "toe_y", "loop_gap"]
@@ -35,7 +35,7 @@ def test_stance_runs_to_liftoff(tmp_path, capsys):
 
 def test_swing_with_zeroed_elements_bonds_and_plot(tmp_path):
     out, fig = tmp_path / "swing.csv", tmp_path / "swing.png"
-    assert main(["simulate", "--model", "linkage-leg", "--phase", "swing", "--case", "1",
+    assert main(["simulate", "--model", "linkage-leg", "--phase", "swing", "--params", "1",
                  "--zero", "m2,m4", "--dt", "0.01", "--out", str(out), "--plot", str(fig),
                  "--bonds"]) == 0
     header, data = _read(out)
@@ -64,7 +64,7 @@ def test_step(tmp_path):
 @pytest.mark.parametrize("argv,msg", [
     (["--zero", "m7"], "`zero` names 'm7', which is not a removable element"),
     (["--set", "mass=1"], "unknown parameter `mass`"),
-    (["--case", "9"], "no parameter set '9'"),
+    (["--params", "9"], "no parameter set '9'"),
     (["--set", "a2=0.3"], "`a2` does not enter the equations"),
     (["--set", "a8=0.3"], "parallelogram"),
     (["--set", "m1=-1"], "`m1` = -1.0: must be >= 0"),

@@ -27,9 +27,9 @@ PWN = "__import__('os').system('touch PWNED')"
 
 def _big():
     """A grid size below MAX_RUNS that this machine's memory cannot hold."""
-    from bondleg.sweep import _BYTES_PER_RUN, MAX_RUNS, _memory_bytes
+    from sweep.design import BYTES_PER_RUN, MAX_RUNS, memory_bytes
 
-    n = _memory_bytes() // 4 // _BYTES_PER_RUN + 1
+    n = memory_bytes() // 4 // BYTES_PER_RUN + 1
     if n > MAX_RUNS:
         return MAX_RUNS + 1, "more than a sweep may run"
     return n, "more than a quarter of this machine's memory"
@@ -181,7 +181,7 @@ def test_bad_numbers_in_a_model_file(old, new, extra, where, text, tmp_path, cap
 
 
 def _equations(tmp_path, edit=None, text=None):
-    from bondleg.models import get_model
+    from bondleg.runtime import get_model
 
     d = get_model("msd").to_json_dict()
     if edit is not None:

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from bondgraph.errors import ModelError
 from bondgraph.system import DerivedSystem
-from bondleg.models import get_model
+from bondleg.runtime import get_model
 from codegen import CodegenError
 from codegen._cbuild import find_compiler
 from codegen._printers import check_c_text

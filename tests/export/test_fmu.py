@@ -26,7 +26,7 @@ import codegen  # noqa: E402
 from bondgraph import C, I, One, Se, derive  # noqa: E402
 from bondgraph.graph import BondGraph  # noqa: E402
 from bondleg.cli import main  # noqa: E402
-from bondleg.models import get_model  # noqa: E402
+from bondleg.runtime import get_model  # noqa: E402
 from codegen import CodegenError, export_fmu  # noqa: E402
 
 X0 = {"link1_theta": 0.9, "link2_theta": -0.4}
