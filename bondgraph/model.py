@@ -518,6 +518,9 @@ class ModelSpec:
         What ``bondleg animate`` draws (:mod:`bondgraph.scene`): given the run's
         parameter values, an object whose ``scene(run)`` gives the bodies, joints,
         pins, contacts and points at every output time. None: nothing to draw.
+    parameter_set_pattern : str
+        How a short name of a parameter set reads in full (``"case{}"``: ``3`` is ``case3``);
+        empty: names are taken as they are.
     diagnose : callable (x: dict, values: dict) -> list of str, optional
         When a run fails at its very start, the model's own expressions that are not
         finite there, each named (its file, field and line), for the message.
@@ -554,6 +557,7 @@ class ModelSpec:
     geometry: Callable | None = field(default=None, compare=False, repr=False)
     rebuilt: bool = False
     diagnose: Callable | None = field(default=None, compare=False, repr=False)
+    parameter_set_pattern: str = ""
 
     def __post_init__(self):
         if not self.parameter_sets:
@@ -602,7 +606,8 @@ class ModelSpec:
         return self.phases[name]
 
     def parameter_set(self, ref=None) -> ParameterSet:
-        """A named parameter set, a number ``n`` for ``case<n>``, or a parameter file path."""
+        """A named parameter set, a short name the model expands (``parameter_set_pattern``,
+        e.g. ``"set{}"`` reads ``2`` as ``set2``), or a parameter file path."""
         if isinstance(ref, ParameterSet):
             return ref
         if ref is None:
@@ -610,8 +615,10 @@ class ModelSpec:
         ref = str(ref)
         if ref in self.parameter_sets:
             return self.parameter_sets[ref]
-        if ref.isdigit() and f"case{ref}" in self.parameter_sets:
-            return self.parameter_sets[f"case{ref}"]
+        if self.parameter_set_pattern:
+            long = self.parameter_set_pattern.format(ref)
+            if long in self.parameter_sets:
+                return self.parameter_sets[long]
         looks_like_file = ref.endswith((".json", ".toml")) or "/" in ref
         if looks_like_file:
             if self.load_parameter_set is None:

@@ -215,9 +215,6 @@ def spec_from_mechanism(mech, *, key: str = "") -> ModelSpec:
             if pn in known:
                 removable[pn] = (pn,)
                 bounds[pn] = NONNEGATIVE
-    for pn in known:
-        if pn.endswith(("_m", "_J")):
-            bounds.setdefault(pn, NONNEGATIVE)
     events = {k: EventDef(v["expr"], bool(v["terminal"]), int(v["direction"]))
               for k, v in mech.events().items()}
     units = mech.units()

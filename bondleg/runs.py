@@ -18,6 +18,11 @@ __all__ = ["Run", "grid", "MAX_OUTPUT_VALUES"]
 MAX_OUTPUT_VALUES = 50_000_000
 
 
+#: how a run loads its model again: :mod:`bondleg.runtime` (which imports this module, so
+#: this module does not import it) puts its ``load_model`` here
+MODEL_LOADER: list = []
+
+
 @dataclass(slots=True, repr=False)
 class Run:
     """One simulation of a model's phase (or phase sequence).
@@ -80,8 +85,7 @@ class Run:
         return self.status >= 0
 
     def _model(self, model=None):
-        from .runtime import load_model
-
+        load_model = MODEL_LOADER[0]  # bondleg.runtime.load_model
         if model is not None:
             return load_model(model)
         return load_model(self.model_ref or self.model)

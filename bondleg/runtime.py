@@ -41,6 +41,7 @@ from bondgraph.model import Hybrid, ModelSpec, Phase, PhaseSequence
 from codegen.status import Status, should_retry
 
 from .models import resolve_spec
+from . import runs as _runs
 from .runs import MAX_OUTPUT_VALUES, Run, _join, _replace, grid
 
 __all__ = ["Model", "Run", "load_model", "MAX_OUTPUT_VALUES", "package_digest", "grid"]
@@ -733,3 +734,5 @@ def get_model(name: str, simplify: bool | None = None):
         return with_outputs(derive(m.graph(), simplify=True), m.spec.outputs, m.name)
     return m.system()
 
+
+_runs.MODEL_LOADER[:] = [load_model]  # what a Run calls to find its model again

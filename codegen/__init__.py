@@ -36,7 +36,7 @@ _WHERE = {
     "SimulationResult": "model", "BatchResult": "model", "MESSAGES": "model",
     "METHODS": "model", "EventSpec": "_spec", "export_c": "c_export",
     "export_fmu": "fmu", "FmuExport": "fmu",
-    "get_or_derive": "cache", "warmup": "integrators", "CodegenError": "errors",
+    "get_or_derive": "cache", "warmup": "warmup", "CodegenError": "errors",
     "CodegenCacheWarning": "errors", "Status": "status", "compile_hybrid": "hybrid",
     "CompiledHybrid": "hybrid", "StridesResult": "results", "TransitionRecord": "results",
 }

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from bondgraph._symbolic import Memo, memo_free_symbols, memo_xreplace
+from bondgraph.symbolic import Memo, memo_free_symbols, memo_xreplace
 
 from ._dag import Dag, evaluate
 from .errors import CodegenError

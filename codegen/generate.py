@@ -195,7 +195,7 @@ def plan_all(system, events, *, unroll_max: int | None = None):
 
 def _unused_params(system, events) -> list:
     """Parameters that no equation, output, event or used default expression reads."""
-    from bondgraph._symbolic import Memo, memo_free_symbols
+    from bondgraph.symbolic import Memo, memo_free_symbols
 
     cache = Memo()
     used = set()

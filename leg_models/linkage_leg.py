@@ -410,6 +410,7 @@ def model_spec():
         name="linkage-leg",
         description="the Linkage Leg: five rigid bodies, closed four-bar, knee spring, toe-ground model",
         build=build, parameter_sets=sets, default_parameter_set="case3",
+        parameter_set_pattern="case{}",
         load_parameter_set=lambda path: parameter_set(load_case(path)),
         phases=phases, default_phase="stance",
         events={"liftoff": EventDef(LIFTOFF, True, -1, "vertical ground force back to 0"),

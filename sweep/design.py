@@ -148,7 +148,7 @@ def parse_range(text: str) -> tuple:
     name = name.strip()
     parts = rest.split(":")
     if not sep or not name or len(parts) != 2:
-        raise SweepError(f"{what}: expected NAME=LO:HI, e.g. k_knee=1500:3000")
+        raise SweepError(f"{what}: expected NAME=LO:HI, e.g. k=1500:3000")
     lo, hi = _number(parts[0], what), _number(parts[1], what)
     if not lo < hi:
         raise SweepError(f"{what}: the range is empty; LO must be below HI")

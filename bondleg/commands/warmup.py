@@ -26,14 +26,15 @@ def run(args) -> int:
     import sys
     import time
 
-    from codegen import cache, integrators
+    from codegen import cache
+    from codegen.warmup import warmup as warmup_integrators
 
     def say(line):  # progress on stderr, the summary on stdout
         print(line, file=sys.stderr, flush=True)
 
     t0 = time.perf_counter()
     say(f"kernel cache: {cache.cache_dir()}")
-    integrators.warmup(log=lambda line: say(f"  integrators, {line}"))
+    warmup_integrators(log=lambda line: say(f"  integrators, {line}"))
     if not args.no_models:
         from bondleg.models import list_models
         from bondleg.runtime import get_model

@@ -39,7 +39,7 @@ validate_summary = report.validate_summary
 def _base_key(cfg: StudyConfig) -> dict:
     """What every part depends on: the configuration, the leg model's source, the versions."""
     from bondleg import leg
-    from codegen.generate import _versions
+    from codegen.generate import versions as _versions
 
     d = dataclasses.asdict(cfg)
     d.pop("out")

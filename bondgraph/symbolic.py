@@ -1,0 +1,6 @@
+"""Sympy helpers shared with the code generator: memoised substitution and free symbols,
+time derivatives, linear splits (the public face of :mod:`bondgraph._symbolic`)."""
+
+from ._symbolic import Memo, linear_split, memo_free_symbols, memo_xreplace, time_derivative
+
+__all__ = ["Memo", "memo_xreplace", "memo_free_symbols", "time_derivative", "linear_split"]

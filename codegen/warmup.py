@@ -1,0 +1,70 @@
+"""Compiling the integrators ahead of time: every entry point run once on a tiny model.
+
+Split from :mod:`codegen.integrators` (which the compiled model imports), so that the
+model is imported here and not there.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import sympy as sp
+
+from bondgraph.system import DerivedSystem, StateInfo
+
+from .integrators import _STATE, COMPILE_SECONDS, ENTRY_POINTS, is_cached
+from .model import compile_model
+
+__all__ = ["warmup"]
+
+
+def warmup(entries=ENTRY_POINTS, log=None) -> dict:
+    """Compile (or load) every entry point by running a 1-state model through it.
+
+    Parameters
+    ----------
+    entries : iterable of str
+    log : callable (str) -> None, optional
+        Progress lines.
+
+    Returns
+    -------
+    dict
+        name -> seconds spent (compile or cache load).
+    """
+    model = _tiny_model()
+    times = {}
+    runs = {
+        "integrate": lambda: [model.simulate([1.0], [0.0, 0.1], outputs=True, method=m)
+                              for m in ("dopri5", "rosenbrock23", "radau5")],
+        "integrate_batch": lambda: model.simulate_batch(np.ones((2, 1)), [0.0, 0.1],
+                                                        outputs=True),
+        "rhs_many": lambda: model.rhs(0.0, [1.0]),
+        "outputs_many": lambda: model.outputs(0.0, [1.0]),
+    }
+    for name in entries:
+        cached = is_cached(name)
+        if log is not None and not cached:
+            log(f"{name}: compiling, about {COMPILE_SECONDS[name]} on 2 cores ...")
+        t0 = time.perf_counter()
+        _STATE["quiet"] = log is not None  # the log says it instead
+        try:
+            runs[name]()
+        finally:
+            _STATE["quiet"] = False
+        times[name] = time.perf_counter() - t0
+        if log is not None:
+            log(f"{name}: {'loaded from the cache' if cached else 'compiled'} in "
+                f"{times[name]:.1f} s")
+    return times
+
+
+def _tiny_model():
+    """A 1-state model ``x' = -k x + u`` with an output and an event, for :func:`warmup`."""
+    x, k, u, t = sp.symbols("x k u t")
+    system = DerivedSystem(
+        name="warmup", states=(x,), state_info=(StateInfo("x", "flow", "warmup"),),
+        rates=(sp.Symbol("x_dot"),), inputs=(u,), params=(k,), param_defaults={"k": 1.0},
+        t=t, M=sp.Matrix([[1]]), F=sp.Matrix([-k * x + u]), outputs={"y": 2 * x})
+    return compile_model(system, events={"half": {"expr": "x - 0.5", "terminal": False}})
