@@ -40,8 +40,8 @@ from bondgraph.errors import ModelError
 from bondgraph.model import Hybrid, ModelSpec, Phase, PhaseSequence
 from codegen.status import Status, should_retry
 
-from .models import resolve_spec
 from . import runs as _runs
+from .models import resolve_spec
 from .runs import MAX_OUTPUT_VALUES, Run, _join, _replace, grid
 
 __all__ = ["Model", "Run", "load_model", "MAX_OUTPUT_VALUES", "package_digest", "grid"]

@@ -13,8 +13,7 @@ import numpy as np
 from sweep.engine import simulate_metrics
 from sweep.metrics import MetricPlan
 from sweep.table import csv_text
-
-from tests.reduction.test_sweep import T, X0
+from tests.reduction.test_sweep import X0, T
 
 
 def test_metrics_equal_single_runs(chain_model):
