@@ -64,7 +64,7 @@ def bench(rounds=3):
     import fmpy
 
     from bondleg import leg
-    from bondleg.models import get_model
+    from bondleg.runtime import get_model
     from codegen import export_fmu
     from leg_models import linkage_leg as LL
     from leg_models.parameters import load_case

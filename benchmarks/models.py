@@ -8,7 +8,7 @@ mass-matrix form with a full symmetric 2x2 dynamic block)::
     [m2 l1 l2 c12,      m2 l2^2 + J2] [w2'] = [ m2 l1 l2 w1^2 s12 - m2 g l2 sin th2       ]
 
 ``get(name)`` returns it for ``"double_pendulum"`` and otherwise asks the
-model registry (``bondleg.models.get_model``), so the bond-graph models can be
+model registry (``bondleg.runtime.get_model``), so the bond-graph models can be
 benchmarked by name.
 """
 
@@ -45,6 +45,6 @@ def double_pendulum() -> DerivedSystem:
 def get(name: str) -> DerivedSystem:
     if name == "double_pendulum":
         return double_pendulum()
-    from bondleg.models import get_model
+    from bondleg.runtime import get_model
 
     return get_model(name)

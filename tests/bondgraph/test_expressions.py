@@ -152,7 +152,7 @@ def test_event_strings_are_parsed_safely(tmp_path, monkeypatch):
 def test_json_contract_round_trip(name, fast):
     """`bondleg equations --format json` read back with the safe parser gives the same M and F
     (the large-model form, with named shared subexpressions, too)."""
-    from bondleg.models import get_model
+    from bondleg.runtime import get_model
 
     s = get_model(name)
     d = s.to_json_dict(fast=fast)
@@ -169,7 +169,7 @@ def test_json_contract_round_trip(name, fast):
 
 
 def test_json_contract_errors_name_the_field():
-    from bondleg.models import get_model
+    from bondleg.runtime import get_model
 
     d = get_model("msd").to_json_dict()
     d["F"][0] = "__import__('os')"
@@ -182,7 +182,7 @@ def test_json_contract_errors_name_the_field():
 
 
 def test_json_subexpressions_are_checked():
-    from bondleg.models import get_model
+    from bondleg.runtime import get_model
 
     good = get_model("double-pendulum").to_json_dict(fast=True)
     first = good["subexpressions"][0][0]

@@ -9,7 +9,8 @@ import pytest
 import sympy as sp
 
 from bondleg.cli import main
-from bondleg.models import get_model, list_models
+from bondleg.models import list_models
+from bondleg.runtime import get_model
 
 MODEL_NAMES = [n for n, _ in list_models()]
 
