@@ -55,6 +55,12 @@ def performance_lines() -> list:
         rows.append(f"| step 1 of the study, {cs['simulations']} simulations, warm | "
                     f"{cs['median_s']:.3g} s | rebuilding, deriving and lambdifying per subset: "
                     f"{rb['extrapolated_762_s']:.0f} s | {sweep['ratio']:.0f}x faster |")
+    cli = _load("sweep_cli_results.json")
+    if cli:
+        rows.append(f"| `bondleg sweep` of {cli['runs']:,} Linkage Leg swings (LHS over kp, kd), "
+                    f"whole process, table written (target <= 1.5x) | {cli['bondleg_sweep_s']:.3g} s"
+                    f" | `simulate_batch` of the same runs, warm: {cli['simulate_batch_s']:.3g} s | "
+                    f"{cli['ratio']:.2f}x |")
     if comp:
         rows.append(f"| integrators, compiled once per installation | "
                     f"{comp['integrators_once_s']:.0f} s | | |")
