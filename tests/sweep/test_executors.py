@@ -15,6 +15,7 @@ import pytest
 from reduction import run_parameter_sweep, run_sweep
 from sweep.errors import SweepError
 from sweep.executors import (
+    IN_PROCESS_CHUNK,
     DaskExecutor,
     InProcessExecutor,
     ProcessExecutor,
@@ -56,7 +57,10 @@ def test_chunks_and_the_overhead_rule():
     with pytest.raises(SweepError, match="chunk_size"):
         chunk_ranges(10, 0)
     inproc = InProcessExecutor()
-    assert chunk_size_for(5000, inproc, 1e-4) == 5000  # one batch: prange inside it
+    # in-process: one batch per chunk (prange inside it), capped so that a chunk's
+    # outputs stay bounded and the progress bar moves
+    assert chunk_size_for(3000, inproc, 1e-4) == 3000
+    assert chunk_size_for(5000, inproc, 1e-4) == IN_PROCESS_CHUNK == 4096
 
     class Fake:
         name, n_workers = "dask", 2
