@@ -47,6 +47,7 @@ __all__ = [
     "Guard",
     "LinearReset",
     "Hybrid",
+    "Section",
     "ModelSpec",
 ]
 
@@ -452,6 +453,46 @@ class Hybrid:
         _raise(where, problems)
 
 
+@dataclass(frozen=True)
+class Section:
+    """A Poincare section of a hybrid phase and what a return map on it removes (gait metadata).
+
+    Read by gait analysis (``bondleg gait --section NAME``); nothing here runs.
+
+    Attributes
+    ----------
+    name : str
+        The section's name (``"apex"``, ``"heel-strike"``); any text.
+    phase : str
+        The hybrid phase whose strides cross it.
+    event : str
+        The event crossed once per stride (for a guard, the state after its reset).
+    fixed : mapping of str -> float
+        States the section fixes (``{"body_vy": 0.0}`` at an apex): not map coordinates.
+    ignore : tuple of str
+        Cyclic states the map ignores (``("body_x",)``), carried at the reference value.
+    relation : mapping of str -> str
+        Outputs that are zero on the section, each with the state it eliminates
+        (``{"heel_strike_gap": "swing_theta"}``): always held at 0.
+    holds : mapping of str -> str
+        Conserved outputs that a map may hold (``--hold energy``), each with the state
+        a held value eliminates (``{"energy": "body_vx"}``).
+    conserved : tuple of str
+        Outputs the strides conserve (their multiplier 1 is trivial when not held).
+    doc : str
+    """
+
+    name: str
+    phase: str
+    event: str
+    fixed: Mapping[str, float] = field(default_factory=dict)
+    ignore: tuple = ()
+    relation: Mapping[str, str] = field(default_factory=dict)
+    holds: Mapping[str, str] = field(default_factory=dict)
+    conserved: tuple = ()
+    doc: str = ""
+
+
 def _raise(where: str, problems: list) -> None:
     if len(problems) == 1:
         raise ModelError(f"{where}: {problems[0]}")
@@ -527,6 +568,9 @@ class ModelSpec:
         modules), so nothing is looked up by source; `key` is then a digest of
         what the code built, or empty (derived every time). Its kernels are still
         found by the content of the derived equations.
+    sections : mapping of str -> Section
+        Named Poincare sections of the hybrid phases, with the coordinates a return map
+        removes (gait metadata, see :class:`Section`).
     """
 
     name: str
@@ -554,6 +598,7 @@ class ModelSpec:
     geometry: Callable | None = field(default=None, compare=False, repr=False)
     rebuilt: bool = False
     diagnose: Callable | None = field(default=None, compare=False, repr=False)
+    sections: Mapping[str, Section] = field(default_factory=dict)
 
     def __post_init__(self):
         if not self.parameter_sets:
@@ -589,6 +634,14 @@ class ModelSpec:
                     raise ModelError(
                         f"model {self.name!r}: phase {ph.name!r} uses unknown event(s) {bad}; "
                         f"events: {sorted(self.events) or '(none)'}")
+        for name, sec in self.sections.items():
+            ph = self.phases.get(sec.phase)
+            if not isinstance(ph, Hybrid):
+                raise ModelError(f"model {self.name!r}: section {name!r} is on phase "
+                                 f"{sec.phase!r}, which is not a hybrid phase of the model")
+            if sec.event not in self.events:
+                raise ModelError(f"model {self.name!r}: section {name!r} crosses event "
+                                 f"{sec.event!r}, which the model does not define")
 
     # ------------------------------------------------------------------ lookups
     def phase(self, name: str | None):

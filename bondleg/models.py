@@ -222,12 +222,16 @@ def spec_from_mechanism(mech, *, key: str = "") -> ModelSpec:
               for k, v in mech.events().items()}
     units = mech.units()
     residuals = [k for k in mech.outputs() if k.startswith("loop_")]
+    from leg_models.hybrid_file import hybrid_phases, sections
+
+    hybrid = hybrid_phases(mech)  # the file's hybrid phases; the first is the default phase
+    phases = {"default": Phase("default", doc="the mechanism from its initial state (give the "
+                               "duration)", x0=names[0]), **hybrid}
     return ModelSpec(
         name=mech.name, description=mech.description or f"planar mechanism {mech.name}",
         build=mech.build_graph, source=mech.source or "builder", key=key,
-        parameter_sets=sets, phases={"default": Phase(
-            "default", doc="the mechanism from its initial state (give the duration)",
-            x0=names[0])},
+        parameter_sets=sets, phases=phases, default_phase=next(iter(hybrid), None),
+        sections=sections(mech),
         events=events, outputs=mech.outputs(), removable=removable, bounds=bounds,
         state_check=lambda x, v: mech.state_problems(x, v),
         assemble=lambda x, v, given: mech.complete_state(x, v, given),

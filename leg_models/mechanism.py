@@ -63,6 +63,8 @@ from bondgraph.errors import BondGraphError, ModelError
 from bondgraph.expressions import check_identifier, contract_str, parse_expression
 from bondgraph.graph import LAW_SYMBOLS, T
 
+from . import contacts as _parts
+from .contacts import SpringLeg, UnilateralContact
 from .kinematics import MODES, CoordinateChoice, Kinematics, block_cramer, choose_coordinates
 from .rigid_body import joint_torque, planar_body, point_mass
 
@@ -74,6 +76,8 @@ __all__ = [
     "Torque",
     "Force",
     "Contact",
+    "UnilateralContact",
+    "SpringLeg",
     "InitialState",
     "Event",
     "Parameter",
@@ -357,7 +361,8 @@ class Mechanism:
     def __init__(self, name, *, description="", parameters=None, inputs=(), gravity=9.81,
                  ground=None, bodies=(), joints=(), springs=(), dampers=(), torques=(),
                  forces=(), contacts=(), outputs=None, events=(), initial_states=(),
-                 parameter_sets=None, drivers=(), source=None, locations=None):
+                 parameter_sets=None, drivers=(), source=None, locations=None,
+                 unilateral_contacts=(), spring_legs=(), hybrid=(), sections=()):
         self.source = None if source is None else str(source)
         self.locations = dict(locations or {})
         self.name = name
@@ -384,6 +389,13 @@ class Mechanism:
         self.forces = tuple(self._with_path(s, f"forces[{i}]", Force) for i, s in enumerate(forces))
         self.contacts = tuple(self._with_path(s, f"contacts[{i}]", Contact)
                               for i, s in enumerate(contacts))
+        self.unilateral_contacts = tuple(
+            self._with_path(s, f"unilateral_contacts[{i}]", UnilateralContact)
+            for i, s in enumerate(unilateral_contacts))
+        self.spring_legs = tuple(self._with_path(s, f"spring_legs[{i}]", SpringLeg)
+                                 for i, s in enumerate(spring_legs))
+        self.hybrid_defs = tuple(hybrid)      # leg_models.hybrid_file.HybridDef
+        self.section_defs = tuple(sections)   # leg_models.hybrid_file.SectionDef
         self.user_outputs = dict(outputs or {})
         self.event_list = tuple(self._with_path(e, f"events.{getattr(e, 'name', i)}", Event)
                                 for i, e in enumerate(events))
@@ -401,7 +413,9 @@ class Mechanism:
         parts = (self.name, self.description, self.gravity, self.parameters, self.inputs,
                  self.ground, self.bodies, self.joints, self.springs, self.dampers, self.torques,
                  self.forces, self.contacts, self.user_outputs, self.event_list,
-                 self.initial_list, self.parameter_sets, self.drivers)
+                 self.initial_list, self.parameter_sets, self.drivers,
+                 self.unilateral_contacts, self.spring_legs, self.hybrid_defs,
+                 self.section_defs)
         return hashlib.sha256(repr(parts).encode()).hexdigest()
 
     # ------------------------------------------------------------------ locations
@@ -677,7 +691,8 @@ class Mechanism:
         self.joint_names = tuple(names)
         self._joint_index = {n: i for i, n in enumerate(names)}
         kinds = (("springs", "spring"), ("dampers", "damper"), ("torques", "torque"),
-                 ("forces", "force"), ("contacts", "contact"))
+                 ("forces", "force"), ("contacts", "contact"),
+                 ("unilateral_contacts", "unilateral"), ("spring_legs", "leg"))
         self._names_of: dict = {}
         for attr, stem in kinds:
             lst = []
@@ -687,6 +702,15 @@ class Mechanism:
                 claim(nm, part.path, f"a {stem}")
                 lst.append(nm)
             self._names_of[attr] = tuple(lst)
+        # the unilateral parts: their outputs, events and parameters (leg_models.contacts)
+        for nm, path, what in _parts.part_names(self):
+            claim(nm, path, what)
+        _parts.validate(self)
+        _parts.check_unique(self, self.parameters)
+        added = _parts.part_parameters(self)
+        self._part_params = frozenset(added)
+        for k, (d, unit, doc, path) in added.items():
+            self.parameters[k] = Parameter(k, d, unit, doc, path)
         for k in self.user_outputs:
             self._ident(k, f"outputs.{k}", "output")
             claim(k, f"outputs.{k}", "an output")
@@ -749,6 +773,9 @@ class Mechanism:
             self._ident(k, f"parameter_sets.{k}", "parameter set")
         if len({s.name for s in self.initial_list}) != len(self.initial_list):
             raise self._err("initial", "two initial states have the same name")
+        from .hybrid_file import validate as validate_hybrid
+
+        validate_hybrid(self)  # the hybrid phases and sections, against every name
 
     def _body(self, name, path, rotating=False):
         bodies = {b.name: b for b in self.bodies}
@@ -943,7 +970,10 @@ class Mechanism:
                 put(f"{jn}_rate", rate, f"joint {jn!r}'s rate")
             elif j.type == "prismatic":
                 put(f"{jn}_slide", lambda i=i: kin.slide(kin.joints[i]), f"joint {jn!r}'s slide")
-        return _Names(static, lazy)
+        result = _Names(static, lazy)
+        for name, fn, what in _parts.names(self, result):
+            put(name, fn, what)
+        return result
 
     @cached_property
     def _attached(self) -> dict:
@@ -951,6 +981,7 @@ class Mechanism:
         out = {b.name: set() for b in self.bodies}
         refs = [r for j in self.joints for r in (j.a, j.b)]
         refs += [f.point for f in self.forces] + [c.point for c in self.contacts]
+        refs += _parts.attached(self)
         refs += [r for part in (*self.springs, *self.dampers) if part.between is not None
                  for r in part.between]
         for r in refs:
@@ -991,6 +1022,7 @@ class Mechanism:
                 self._parse(c.damping, pn, f"{c.path}.damping")
             if c.anchor is not None:
                 self._vec(c.anchor, pn, f"{c.path}.anchor")
+        _parts.check_expressions(self)
         for k, v in self.user_outputs.items():
             self._parse(v, ns, f"outputs.{k}")
         for e in self.event_list:
@@ -1590,6 +1622,7 @@ class Mechanism:
                 if r is not None:
                     g.add(r)
                     g.bond(port(c.point, ax), r.name)
+        _parts.build(self, g, ns, port)  # unilateral contacts and spring legs
         return g
 
     def _law(self, raw, var, path, field="law"):
@@ -1702,6 +1735,7 @@ class Mechanism:
     def _output_exprs(self) -> dict:
         ns = self._quantities(rates=True)
         out = {row: expr for row, expr in self.kinematics.constraints()}
+        out.update(_parts.outputs(self, ns))
         for k, v in self.user_outputs.items():
             out[k] = self._parse(v, ns, f"outputs.{k}")
         return out
@@ -1733,6 +1767,7 @@ class Mechanism:
                 out[r] = "rad" if r.endswith("_angle") else "m"
         for k, (kind, _part) in self._c_states().items():
             out[k] = "rad" if kind == "spring" else "m"
+        out.update(_parts.units(self))
         return out
 
     def events(self) -> dict:
@@ -1743,10 +1778,13 @@ class Mechanism:
         ``bondgraph.model.EventDef(**spec)`` take.
         """
         ns = self._quantities(rates=True)
-        return {e.name: {"expr": contract_str(self._parse(e.expression, ns,
-                                                          f"{e.path}.expression")),
-                         "terminal": e.terminal, "direction": e.direction}
-                for e in self.event_list}
+        out = {e.name: {"expr": contract_str(self._parse(e.expression, ns,
+                                                         f"{e.path}.expression")),
+                        "terminal": e.terminal, "direction": e.direction}
+               for e in self.event_list}
+        for name, (expr, direction) in _parts.events(self, ns).items():
+            out[name] = {"expr": contract_str(expr), "terminal": False, "direction": direction}
+        return out
 
     def state_problems(self, x: dict, values: dict | None = None, tol: float = 1e-9) -> list:
         """The loops open by more than `tol` at the state `x`, one message each (none: ``[]``).
@@ -1906,13 +1944,16 @@ class Mechanism:
 
     def replace(self, **changes) -> "Mechanism":
         """A new mechanism with some constructor arguments changed (the others kept)."""
-        kw = dict(description=self.description, parameters=self.parameters, inputs=self.inputs,
+        own = {k: v for k, v in self.parameters.items() if k not in self._part_params}
+        kw = dict(description=self.description, parameters=own, inputs=self.inputs,
                   gravity=self.gravity, ground=self.ground, bodies=self.bodies,
                   joints=self.joints, springs=self.springs, dampers=self.dampers,
                   torques=self.torques, forces=self.forces, contacts=self.contacts,
                   outputs=self.user_outputs, events=self.event_list,
                   initial_states=self.initial_list, parameter_sets=self.parameter_sets,
-                  drivers=self.drivers, source=self.source, locations=self.locations)
+                  drivers=self.drivers, source=self.source, locations=self.locations,
+                  unilateral_contacts=self.unilateral_contacts, spring_legs=self.spring_legs,
+                  hybrid=self.hybrid_defs, sections=self.section_defs)
         name = changes.pop("name", self.name)
         unknown = [k for k in changes if k not in kw]
         if unknown:

@@ -72,4 +72,9 @@ def energy_roles(mech) -> dict:
     for d, nm in zip(mech.dampers, mech._names_of["dampers"]):
         if d.between is not None:
             diss[nm] = tuple(f"{nm}_{side}{ax}" for side, _ in _sides(d.between) for ax in "xy")
+    from .contacts import energy_roles as part_roles
+
+    more_pots, more_diss = part_roles(mech, ns)
+    pots.update(more_pots)
+    diss.update(more_diss)
     return {"potentials": pots, "dissipative": diss}

@@ -38,7 +38,9 @@ from .mechanism import (
     Mechanism,
     Parameter,
     Spring,
+    SpringLeg,
     Torque,
+    UnilateralContact,
 )
 
 __all__ = ["load_model", "read_model_file", "parse_model_text", "load_builder", "SCHEMA"]
@@ -60,7 +62,11 @@ SCHEMA = {
         "dampers": ("array", "dampers"),
         "torques": ("array", "torques and motors"),
         "forces": ("array", "forces at points"),
-        "contacts": ("array", "point-ground contacts"),
+        "contacts": ("array", "point-ground contacts (bilateral springs to an anchor)"),
+        "unilateral_contacts": ("array", "points against a ground line (push, never pull)"),
+        "spring_legs": ("array", "massless spring legs (flight angle, stance pivot)"),
+        "hybrid": ("table", "hybrid phase name -> modes and transitions"),
+        "sections": ("table", "Poincare section name -> what a return map removes"),
         "outputs": ("table", "output name -> expression"),
         "events": ("table", "event name -> event"),
         "initial": ("table", "initial state name -> initial state"),
@@ -100,11 +106,30 @@ SCHEMA = {
         "anchor": ("pair", "world position"),
     },
     "event": {"expression": ("expr", ""), "terminal": ("bool", ""), "direction": ("int", "")},
+    "unilateral_contact": {
+        "name": ("str", ""), "point": ("str", "\"body.P\""),
+        "height": ("expr", "the ground line's height at x = 0 (m)"),
+        "slope": ("expr", "the ground line's angle, descending in +x (rad)"),
+        "stiffness": ("expr", "N/m"), "damping": ("expr", "N s/m"),
+        "law": ("expr", "normal force in q (penetration) and f (its rate)"),
+        "friction": ("str", "\"none\", \"coulomb\" or \"stick\""),
+        "mu": ("expr", "Coulomb coefficient"), "slip_speed": ("expr", "m/s"),
+        "tangential_stiffness": ("expr", "N/m"), "tangential_damping": ("expr", "N s/m"),
+    },
+    "spring_leg": {
+        "name": ("str", ""), "point": ("str", "\"body.P\": the hip"),
+        "rest": ("expr", "rest length (m)"), "stiffness": ("expr", "N/m"),
+        "law": ("expr", "force in q = L - rest"), "damping": ("expr", "N s/m"),
+        "angle": ("expr", "angle of attack in flight (rad from the horizontal)"),
+        "height": ("expr", "ground line height (m)"), "slope": ("expr", "ground line angle"),
+    },
 }
 
 _ARRAYS = {"joints": ("joint", Joint), "springs": ("spring", Spring), "dampers": ("damper", Damper),
            "torques": ("torque", Torque), "forces": ("force", Force),
-           "contacts": ("contact", Contact)}
+           "contacts": ("contact", Contact),
+           "unilateral_contacts": ("unilateral_contact", UnilateralContact),
+           "spring_legs": ("spring_leg", SpringLeg)}
 
 
 # ---------------------------------------------------------------------- line numbers
@@ -360,7 +385,8 @@ class _Reader:
                 self.fields(v, kind, path)
                 kw = dict(v)
                 for req in {"joint": ("a", "b"), "torque": ("torque",), "force": ("point",),
-                            "contact": ("point",)}.get(kind, ()):
+                            "contact": ("point",), "unilateral_contact": ("point",),
+                            "spring_leg": ("point",)}.get(kind, ()):
                     if req not in kw:
                         raise self.err(path, f"a {kind} needs `{req}`")
                 for pair in ("axis", "anchor"):
@@ -410,6 +436,9 @@ class _Reader:
         for key in ("inputs", "drivers"):
             for i, x in enumerate(doc.get(key, [])):
                 self.check(x, "str", f"{key}[{i}]")
+        from .hybrid_file import read as read_hybrid
+
+        hybrid, sections = read_hybrid(self, doc)
         return Mechanism(
             doc["name"], description=doc.get("description", ""), parameters=params,
             inputs=doc.get("inputs", ()), gravity=doc.get("gravity", 9.81), ground=ground,
@@ -417,7 +446,8 @@ class _Reader:
             dampers=parts["dampers"], torques=parts["torques"], forces=parts["forces"],
             contacts=parts["contacts"], outputs=outputs, events=events, initial_states=initial,
             parameter_sets=psets, drivers=doc.get("drivers", ()), source=self.source,
-            locations=self.lines)
+            locations=self.lines, unilateral_contacts=parts["unilateral_contacts"],
+            spring_legs=parts["spring_legs"], hybrid=hybrid, sections=sections)
 
 
 def _kind(v) -> str:

@@ -20,6 +20,7 @@ EXAMPLES = {
     "slider-crank": "slider_crank.toml",
     "jansen": "jansen.toml",
     "linkage-leg-file": "linkage_leg.toml",
+    "slip-runner": "slip_runner.toml",
 }
 
 
