@@ -21,6 +21,7 @@ EXAMPLES = {
     "jansen": "jansen.toml",
     "linkage-leg-file": "linkage_leg.toml",
     "slip-runner": "slip_runner.toml",
+    "compass-walker": "compass_walker.toml",
 }
 
 
