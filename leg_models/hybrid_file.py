@@ -386,14 +386,9 @@ def _impact_reset(mech, t):
 
     imp = t.impact
     name = t.name or f"{t.source}->{t.target}"
-    try:
-        return plastic_impact(mech, imp.point, name=name, release=imp.release, slope=imp.slope,
-                              friction=imp.friction, where=mech._where(imp.path))
-    except ModelError as err:
-        msg = str(err)
-        if not msg.startswith(mech.source or "\0") and not msg.startswith("mechanism"):
-            msg = f"{mech._where(imp.path)}: {msg}"
-        raise ModelError(msg) from None
+    return plastic_impact(mech, imp.point, name=name, release=imp.release, slope=imp.slope,
+                          friction=imp.friction, err=lambda f, msg: mech._err(
+                              f"{imp.path}.{f}" if f else imp.path, msg))
 
 
 # ---------------------------------------------------------------------- conversion

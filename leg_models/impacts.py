@@ -69,8 +69,14 @@ def prefix_of(name: str) -> str:
     return p if not p[0].isdigit() else f"t_{p}"
 
 
+def _errors(where, err):
+    if err is not None:
+        return err
+    return lambda f, msg: ModelError(f"{where}{'.' + f if f else ''}: {msg}")
+
+
 def impact_matrices(mech, point: str, *, release: str | None = None, slope=0.0,
-                    friction: str = "stick", where: str = "impact"):
+                    friction: str = "stick", where: str = "impact", err=None):
     """The pieces of the impact law as sympy matrices in the mechanism's coordinates.
 
     Returns
@@ -80,34 +86,40 @@ def impact_matrices(mech, point: str, *, release: str | None = None, slope=0.0,
         ``rates`` (the rate state of each coordinate), ``M`` (n x n), ``Jn`` and ``Jt``
         (1 x n), ``n`` (the line's normal), ``released`` (bool).
     """
+    err = _errors(where, err)
     kin = mech.kinematics
     if kin.loops:
-        raise ModelError(f"{where}: plastic impacts are derived for open chains; this mechanism "
-                         f"has closed loop(s) {[lp.name for lp in kin.loops]}")
+        raise err("", "plastic impacts are derived for open chains; this mechanism has closed "
+                  f"loop(s) {[lp.name for lp in kin.loops]}")
     if friction not in FRICTIONS:
-        raise ModelError(f"{where}: `friction` must be one of {', '.join(FRICTIONS)}, got "
-                         f"{friction!r}")
-    body, pname = mech._ref(point, f"{where}.point", ground=False)
+        raise err("friction", f"`friction` must be one of {', '.join(FRICTIONS)}, got "
+                  f"{friction!r}")
+    try:
+        body, pname = mech._ref(point, "point", ground=False)
+    except ModelError as e:
+        raise err("point", str(e).split("`: ", 1)[-1]) from None
     pn = mech._param_names()
-    s = mech._parse(slope, pn, f"{where}.slope")
+    try:
+        s = mech._parse(slope, pn, "slope")
+    except ModelError as e:
+        raise err("slope", str(e).split("`: ", 1)[-1]) from None
     coords = [kin.symbols[c.name] for c in kin.coordinates]
     shift = set()
     X, Y = sp.Symbol("impact_X", real=True), sp.Symbol("impact_Y", real=True)
     if release is not None:
         if release not in mech._joint_index:
-            raise ModelError(f"{where}.release: no joint {release!r}; joints: "
-                             f"{', '.join(mech.joint_names)}")
+            raise err("release", f"no joint {release!r}; joints: {', '.join(mech.joint_names)}")
         i = mech._joint_index[release]
         j = mech.joints[i]
         a, b = j.a.split(".")[0], j.b.split(".")[0]
         if j.type != "revolute" or "ground" not in (a, b):
-            raise ModelError(f"{where}.release: joint {release!r} must be a revolute joint to "
-                             "the ground (the pin the impact frees)")
+            raise err("release", f"joint {release!r} must be a revolute joint to the ground (the "
+                      "pin the impact frees)")
         top = b if a == "ground" else a
         shift = _subtree(kin, top)
         if body not in shift:
-            raise ModelError(f"{where}: the striking point {point!r} does not move with the "
-                             f"released pin {release!r}")
+            raise err("point", f"the striking point {point!r} does not move with the released "
+                      f"pin {release!r}")
         v = [X, Y, *coords]
     else:
         v = list(coords)
@@ -131,15 +143,15 @@ def impact_matrices(mech, point: str, *, release: str | None = None, slope=0.0,
     nv = sp.Matrix([[sp.sin(s), sp.cos(s)]])
     tv = sp.Matrix([[sp.cos(s), -sp.sin(s)]])
     if not any(JP[:, k] != sp.zeros(2, 1) for k in range(n)):
-        raise ModelError(f"{where}: the point {point!r} cannot move in these coordinates (it is "
-                         "pinned); name the pin to free with `release`")
+        raise err("point", f"the point {point!r} cannot move in these coordinates (it is "
+                  "pinned); name the pin to free with `release`")
     rates = [c.rate for c in kin.coordinates]
     return dict(v=v, rates=rates, M=M.applyfunc(sp.expand), Jn=nv * JP, Jt=tv * JP,
                 n=(sp.sin(s), sp.cos(s)), released=release is not None)
 
 
 def plastic_impact(mech, point: str, *, name: str, release: str | None = None, slope=0.0,
-                   friction: str = "stick", where: str = "impact") -> LinearReset:
+                   friction: str = "stick", where: str = "impact", err=None) -> LinearReset:
     """The :class:`LinearReset` of a plastic impact of `point` (see the module docstring).
 
     Parameters
@@ -157,7 +169,7 @@ def plastic_impact(mech, point: str, *, name: str, release: str | None = None, s
         ``stick``: the point stops; ``frictionless``: only its normal velocity does.
     """
     parts = impact_matrices(mech, point, release=release, slope=slope, friction=friction,
-                            where=where)
+                            where=where, err=err)
     v, M, Jn, Jt = parts["v"], parts["M"], parts["Jn"], parts["Jt"]
     released = parts["released"]
     pre = prefix_of(name)

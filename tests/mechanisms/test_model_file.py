@@ -26,7 +26,8 @@ def _line_of(text, needle):
 
 def test_every_example_loads_and_lists_its_file():
     ex = list_examples()
-    assert set(ex) == {"fourbar", "slider-crank", "jansen", "linkage-leg-file"}
+    assert set(ex) == {"fourbar", "slider-crank", "jansen", "linkage-leg-file", "slip-runner",
+                       "compass-walker", "linkage-leg-hop"}
     for name, path in ex.items():
         assert path.is_file() and path.suffix == ".toml"
         m = load_example(name)
@@ -164,5 +165,5 @@ def test_assembled_initial_states_are_consistent():
         for st in m.initial_state_names:
             x = m.initial_state(st)
             res = m.check_initial_state(x)
-            assert max(abs(v) for v in res.values()) < 1e-12, (name, st, res)
+            assert max((abs(v) for v in res.values()), default=0.0) < 1e-12, (name, st, res)
             assert np.all(np.isfinite(list(x.values())))
