@@ -20,6 +20,8 @@ EXAMPLES = {
     "slider-crank": "slider_crank.toml",
     "jansen": "jansen.toml",
     "linkage-leg-file": "linkage_leg.toml",
+    "slip-runner": "slip_runner.toml",
+    "compass-walker": "compass_walker.toml",
 }
 
 
