@@ -144,7 +144,7 @@ def generate_reset_module(system, hybrid, key: str) -> str:
             if bad:
                 raise CodegenError(f"{where}: the reset uses {bad}, which are not states, "
                                    "inputs, parameters or t")
-        shared, reduced = sp.cse(renamed, symbols=sp.numbered_symbols(f"cs{k}_"))
+        shared, reduced = sp.cse(renamed, symbols=sp.numbered_symbols(f"cs_{k}_"))
         used = set()
         for _, v in shared:
             used |= {s.name for s in v.free_symbols}

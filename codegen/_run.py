@@ -142,10 +142,12 @@ def _buffer(scratch, name, shape, dtype=np.float64):
     return b
 
 
-def execute(*a, batch=False, **kw):
+def execute(*a, batch=False, threads=None, **kw):
     """Run the driver once (``x0``, ``p`` 1-d) or as a batch (2-d, ``batch=True``).
 
-    Arguments as :func:`build_args`. Returns the argument arrays by name, filled.
+    Arguments as :func:`build_args`; ``threads`` caps the batch's threads (default
+    :func:`batch_threads`; 1: in this thread, no pool). Returns the argument arrays by
+    name, filled.
     """
     args = build_args(*a, batch=batch, **kw)
     if batch and args["x0"].shape[0] == 1:
@@ -160,8 +162,8 @@ def execute(*a, batch=False, **kw):
         return args
     B = args["x0"].shape[0]
     fn = _READY.get("integrate_batch") or integrators.entry("integrate_batch", (*call, 0, B))
-    threads = min(batch_threads(), B)
-    if threads <= 1:
+    threads = min(batch_threads() if threads is None else max(int(threads), 1), B)
+    if threads <= 1 or B < SERIAL_ROWS:
         fn(*call, 0, B)
         return args
     # row ranges on a pool of threads (the compiled loop releases the GIL); more ranges than
@@ -176,6 +178,9 @@ def execute(*a, batch=False, **kw):
 
 
 _POOL: dict = {}
+#: batches of fewer rows run in the calling thread: waking pool threads costs more than
+#: a few runs (measured: 3 SLIP strides, 0.3 ms on the pool under load, 0.1 ms serially)
+SERIAL_ROWS = 8
 
 
 def batch_threads() -> int:

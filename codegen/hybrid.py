@@ -30,6 +30,8 @@ from .status import Status
 
 __all__ = ["CompiledHybrid", "compile_hybrid", "load_hybrid"]
 
+_STRIDES = int(Status.STRIDES)  # compared with arrays: a plain int (an IntEnum is slower)
+
 
 def compile_hybrid(model, hybrid, system=None):
     """The compiled form of `hybrid` on `model` (reset kernel from the cache when there).
@@ -105,6 +107,7 @@ class CompiledHybrid:
         self.transition_names = tuple(tr.label for tr in hybrid.transitions)
         self.section = hybrid.section
         self._tables = {}
+        self._outputs_prep = None
         self._checks = tuple(tuple(f"`{z}` < 0" for z in (tr.solve.nonnegative if tr.solve
                                                             else ()))
                              for tr in hybrid.transitions)
@@ -312,6 +315,171 @@ class CompiledHybrid:
                               zeno_dt=zeno_dt, max_zeno=max_zeno)
 
 
+    def prepare_strides(self, B: int, *, n=1, section=None, t_max=None, rtol=1e-6, atol=1e-9,
+                        method="dopri5", max_steps=1_000_000, outputs=False,
+                        max_events=16) -> "PreparedStrides":
+        """Repeated batches of `B` strides with every argument checked and allocated once.
+
+        The thin form of :meth:`strides` for loops that call it again and again with the
+        same batch size (Newton on a return map): ``prep.run(X, P)`` copies the rows into
+        its own buffers and calls the compiled batch driver, no checks, no allocation.
+        ``outputs=True`` instead evaluates the outputs at the rows (``prep.outputs(X, P)``,
+        as :meth:`outputs_at`). See :class:`PreparedStrides`.
+        """
+        return PreparedStrides(self, int(B), n=n, section=section, t_max=t_max, rtol=rtol,
+                               atol=atol, method=method, max_steps=max_steps,
+                               outputs=outputs, max_events=max_events)
+
+    def outputs_at(self, X, P=None) -> np.ndarray:
+        """The model's outputs at states `X`, in the initial mode (its parameter values applied).
+
+        What a run starting at each row would report at its first output time: per row its
+        own parameters ``P``, then the initial mode's (e.g. ``stance = 0`` in flight). For
+        quantities held on a Poincare section (the energy at an apex), batched and compiled:
+        one call of the batch driver with a single output time, no integration.
+
+        Parameters
+        ----------
+        X : array_like, shape (B, n_states) or (n_states,)
+        P : array_like, shape (B, n_params) or (n_params,), optional
+
+        Returns
+        -------
+        ndarray, shape (B, n_outputs)
+            NaN in a row where the kernel failed (a singular mass matrix there).
+        """
+        cm = self.model
+        X0, P = cm._batch_rows(X, P)
+        if cm.n_outputs == 0:
+            return np.zeros((X0.shape[0], 0))
+        prep = self._outputs_prep
+        if prep is None:
+            te = np.zeros(1)
+            (_te, ut, uv, _t, _d, _a, rtol, atol, m, max_steps, h_max,
+             h_first) = self._common(np.array([0.0, 1.0]), None, 1e-6, 1e-9, "dopri5",
+                                     1, None, None)
+            prep = self._outputs_prep = (te, ut, uv, atol, rtol, m, h_max, h_first)
+        te, ut, uv, atol, rtol, m, h_max, h_first = prep
+        r = _run.execute(cm._kern_for(True, True), X0, P, te, ut, uv, atol, rtol, m, 1, h_max,
+                         h_first, self.tables(None), want_y=True, n_outputs=cm.n_outputs,
+                         dense=True, max_events=1, max_transitions=1, max_sections=1,
+                         batch=True, threads=1)
+        y = r["out_y"][:, 0, :]
+        bad = r["info"][:, _abi.I_STATUS] != int(Status.SUCCESS)
+        if bad.any():
+            y[bad] = np.nan
+        return y
+
+
+class PreparedStrides:
+    """B strides (or output evaluations) of one hybrid phase, buffers allocated once.
+
+    Made by :meth:`CompiledHybrid.prepare_strides`. :meth:`run` returns views of its own
+    buffers, overwritten by the next call: copy what must be kept.
+
+    Attributes
+    ----------
+    B : int
+    args : tuple
+        The batch driver's arguments (:data:`codegen._abi.INTEGRATE_ARGS`, then the rows).
+    x0, p : ndarray, shape (B, n_states), (B, n_params)
+        The input buffers.
+    info : ndarray, shape (B, N_INFO)
+    """
+
+    def __init__(self, hy, B, *, n, section, t_max, rtol, atol, method, max_steps, outputs,
+                 max_events):
+        cm = hy.model
+        if B < 1:
+            raise CodegenError(f"`B` must be at least 1, got {B}")
+        self.hybrid, self.B, self.n = hy, B, int(n)
+        self.section = hy.section if section is None else section
+        if outputs:
+            te = np.zeros(1)
+            self.n = 1
+            (_te, ut, uv, _t, _d, _a, rtol, atol, m, max_steps, h_max,
+             h_first) = hy._common(np.array([0.0, 1.0]), None, 1e-6, 1e-9, "dopri5", 1, None,
+                                   None)
+            tables, sec = hy.tables(None), -1
+        else:
+            if self.section is None:
+                raise CodegenError("give the section event (`section=`)")
+            if self.n < 1:
+                raise CodegenError(f"`n` must be at least 1 (the crossing to reach), got {n}")
+            t_max = float(hy.hybrid.t_max if t_max is None else t_max)
+            if not (math.isfinite(t_max) and t_max > 0):
+                raise CodegenError(f"`t_max` must be a positive finite time, got {t_max!r}")
+            te = np.array([0.0, t_max])
+            (te, ut, uv, _t, _d, _a, rtol, atol, m, max_steps, h_max,
+             h_first) = hy._common(te, None, rtol, atol, method, max_steps, None, None)
+            tables, sec = hy.tables(self.section), hy._section_index(self.section)
+        self.decoder = hy._decoder(tables, self.section, self.n)
+        self.max_events = max(int(max_events), 1)
+        named = _run.build_args(
+            cm._kern_for(bool(outputs), True), np.zeros((B, cm.n_states)),
+            np.zeros((B, max(cm.n_params, 1))), te, ut, uv, atol, rtol, m, max_steps, h_max,
+            h_first, tables, want_y=bool(outputs) and cm.n_outputs > 0,
+            n_outputs=cm.n_outputs, dense=bool(outputs), section=sec,
+            strides=0 if outputs else self.n, max_events=self.max_events, max_transitions=1,
+            max_sections=self.n, batch=True)
+        self.named = named
+        self.x0, self.p, self.info = named["x0"], named["p"], named["info"]
+        self._slog = named["slog"]
+        call = tuple(named.values())
+        self.args = (*call, 0, B)
+        from . import integrators
+
+        self._fn = (integrators.READY.get("integrate_batch")
+                    or integrators.entry("integrate_batch", self.args))
+        # output evaluations cost next to nothing per row: never worth waking threads
+        self._threads = (1 if outputs or B < _run.SERIAL_ROWS
+                         else min(_run.batch_threads(), B))
+        self._call = call
+
+    def _go(self, X, P):
+        self.x0[:] = X
+        if self.p.shape[1] == np.shape(P)[-1]:
+            self.p[:] = P
+        if self._threads <= 1:
+            self._fn(*self.args)
+            return
+        edges = np.linspace(0, self.B, min(self.B, 8 * self._threads) + 1).astype(np.int64)
+        pool = _run._pool(self._threads)
+        futures = [pool.submit(self._fn, *self._call, int(a), int(b))
+                   for a, b in zip(edges[:-1], edges[1:]) if b > a]
+        for f in futures:
+            f.result()
+
+    def run(self, X, P):
+        """``(x (B, n_states), t (B,), status (B,))`` at the n-th crossing (views).
+
+        `X` and `P` must have the shapes of :attr:`x0` and :attr:`p` (copied, not
+        checked). ``x`` and ``t`` are NaN and ``status`` the run's status where the crossing
+        was not reached (Status.STRIDES where it was); :meth:`message` explains a row.
+        """
+        self._slog.fill(np.nan)
+        self._go(X, P)
+        last = self._slog[:, self.n - 1]
+        return last[:, 1:], last[:, 0], self.info[:, _abi.I_STATUS]
+
+    def outputs(self, X, P):
+        """The outputs at the rows (prepared with ``outputs=True``), shape (B, n_outputs)."""
+        self._go(X, P)
+        y = self.named["out_y"][:, 0, :]
+        bad = self.info[:, _abi.I_STATUS] != int(Status.SUCCESS)
+        if bad.any():
+            y[bad] = np.nan
+        return y
+
+    def message(self, b: int) -> tuple:
+        """``(status, message)`` of row `b` of the last :meth:`run`."""
+        cm = self.hybrid.model
+        n = self.named
+        st, msg, _td, _xd = cm._decode(n["info"][b], n["finfo"][b], n["elog"][b],
+                                       self.max_events, hybrid=self.decoder, warn=False)
+        return int(st), msg
+
+
 def _strides(strides, section) -> int:
     strides = int(strides)
     if strides < 0:
@@ -363,17 +531,23 @@ def _strides_batch(cm, hy, X0, P, *, n, section, t_max, u, rtol, atol, method, m
         decoder = _Decoder(None, tables, section, n, model=cm)
     done = f"The run reached its {n}{_run._ordinal(n)} crossing of the section {section!r}."
     msgs = [done] * B
-    for b in np.nonzero(info[:, _abi.I_STATUS] != Status.STRIDES)[0]:  # only the failures
-        status, message, _td, _xd = cm._decode(info[b], finfo[b], r["elog"][b], max_events,
-                                                hybrid=decoder, warn=False)
-        info[b, _abi.I_STATUS] = status
-        msgs[b] = message
-    # every array below is this call's own (fresh per call): views, no copies
     status = info[:, _abi.I_STATUS]
-    ok = status == Status.STRIDES
+    ok = status == _STRIDES
+    if not ok.all():
+        for b in np.flatnonzero(~ok):  # only the failures
+            st, message, _td, _xd = cm._decode(info[b], finfo[b], r["elog"][b], max_events,
+                                               hybrid=decoder, warn=False)
+            info[b, _abi.I_STATUS] = st
+            msgs[b] = message
+        ok = status == _STRIDES
+    # every array below is this call's own (fresh per call): views, no copies; a run that
+    # did not reach its n-th crossing has NaN there (the section log starts as NaN)
     last = slog[:, n - 1]
-    x = np.where(ok[:, None], last[:, 1:], np.nan)
-    t = np.where(ok, last[:, 0], np.nan)
+    x = last[:, 1:]
+    t = last[:, 0]
+    if not ok.all():
+        x[~ok] = np.nan
+        t[~ok] = np.nan
     return StridesResult(
         x, t, status, tuple(msgs), slog[:, :, 0], slog[:, :, 1:], info[:, _abi.I_NSECTION],
         r["xf"], finfo[:, _abi.FI_T], info[:, _abi.I_MODE], info[:, _abi.I_NRHS],

@@ -59,6 +59,9 @@ from .jacobians import Evaluation, JacobianEvaluation
 
 __all__ = ["Hold", "ReturnMap", "Evaluation", "JacobianEvaluation"]
 
+_QUAD_NODES = np.array([-1.0, 0.0, 1.0, 2.0])  # the closed-form hold's points, in steps d
+_QUAD_TOL = 64.0 * np.finfo(float).eps  # a third difference this small (relative): quadratic
+
 
 @dataclass(frozen=True)
 class Hold:
@@ -440,19 +443,31 @@ class ReturnMap:
         h = self.hold[j]
         c = self._hold_idx[j]
         lo, hi = self._hold_bounds(j)
-        rows = np.flatnonzero(ok)
-        if rows.size == 0:
+        if ok.all():  # the common case: every row, no copies
+            rows, Xs, Ps, tg = None, X, P, target
+        else:
+            rows = np.flatnonzero(ok)
+            if rows.size == 0:
+                return
+            Xs, Ps, tg = X[rows], P[rows], target[rows]
+        s0 = Xs[:, c].copy()
+        quad = self._quadratic_hold(h, c, Xs, Ps, s0, tg, lo, hi)
+        if quad is not None and quad[1].all():
+            Xs[:, c] = quad[0]
+            if rows is not None:
+                X[rows] = Xs
             return
-        Xs, Ps, tg = X[rows], P[rows], target[rows]
-        s = Xs[:, c].copy()
-        s0 = s.copy()
+        if rows is None:
+            rows = np.arange(X.shape[0])
+            Xs = X[rows]
+        s = s0.copy() if quad is None else quad[0]
         tol = h.tol * np.maximum(1.0, np.abs(tg))
         done = np.zeros(rows.size, dtype=bool)
         r = np.full(rows.size, np.nan)
         m = rows.size
+        fin_lo, fin_hi = math.isfinite(lo), math.isfinite(hi)
         X2 = np.concatenate([Xs, Xs])
         P2 = np.concatenate([Ps, Ps])
-        fin_lo, fin_hi = math.isfinite(lo), math.isfinite(hi)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             for _ in range(h.max_iter):
                 # the quantity and its forward difference in one call: rows [s, s + d]
@@ -483,6 +498,43 @@ class ReturnMap:
             msgs[g] = (f"cannot hold `{h.name}` at {tg[i]:.10g}: no `{h.solve_for}` in "
                        f"({lo:g}, {hi:g}) reaches it (Newton from {s0[i]:.6g} ended at "
                        f"{s[i]:.6g}, off by {r[i]:.3g})")
+
+    @staticmethod
+    def _quadratic_hold(h, c, Xs, Ps, s, tg, lo, hi):
+        """The held coordinate in closed form where the quantity is quadratic in it.
+
+        One call of the hold function at ``s + d (-1, 0, 1, 2)`` (``d = 1e-2 max(1, |s|)``):
+        where the third difference vanishes to rounding the quantity is a quadratic in the
+        coordinate (an energy in a speed), and the root of ``f + f' D + f'' D^2 / 2 = target``
+        nearest to ``s`` is exact; it is taken where it lies within ``8 d`` and inside the
+        bounds. Returns ``(s, done)`` (the other rows unchanged, for the Newton iteration), or
+        None when no row qualifies.
+        """
+        m = s.size
+        d = 1e-2 * np.maximum(1.0, np.abs(s))
+        X4 = np.tile(Xs, (4, 1))
+        X4[:, c] = (s[None, :] + d[None, :] * _QUAD_NODES[:, None]).reshape(-1)
+        f = np.asarray(h.fn(X4, np.tile(Ps, (4, 1))), dtype=float).reshape(4, m)
+        if not np.isfinite(f).all():
+            return None
+        fm, f0, f1, f2 = f
+        third = f2 - 3.0 * f1 + 3.0 * f0 - fm
+        quad = np.abs(third) <= _QUAD_TOL * np.abs(f).max(axis=0)
+        if not quad.any():
+            return None
+        g1 = (f1 - fm) / (2.0 * d)
+        g2 = (f1 - 2.0 * f0 + fm) / (d * d)
+        r = f0 - tg
+        disc = g1 * g1 - 2.0 * g2 * r
+        # the root of smaller modulus, in the stable form -2 r / (g1 + sign(g1) sqrt(disc))
+        den = g1 + np.copysign(np.sqrt(np.abs(disc)), g1)
+        step = -2.0 * r / np.where(den != 0.0, den, np.inf)
+        new = s + step
+        ok = quad & (disc >= 0.0) & (den != 0.0) & (np.abs(step) <= 8.0 * d) & (new > lo) \
+            & (new < hi)
+        if not ok.any():
+            return None
+        return np.where(ok, new, s), ok
 
     def reduce(self, X) -> np.ndarray:
         """The reduced coordinates of full states, ``(B, n_reduced)``."""

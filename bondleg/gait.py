@@ -1,0 +1,691 @@
+"""Periodic gaits of any model with a hybrid phase: return map, fixed point, Floquet multipliers.
+
+``bondleg gait`` and :meth:`bondleg.runtime.Model.gait` build a :class:`gaits.ReturnMap` from a
+model's hybrid phase and hand it to :mod:`gaits` (Newton, multipliers, continuation, stability
+maps)::
+
+    setup = setup_gait(model, section="apex", hold=[("energy", None)])
+    result = analyse(setup, vary=[("alpha", np.linspace(1.15, 1.21, 13))])
+    result.points, result.stable_ranges(), result.write_csv("gait.csv")
+
+The stride is :meth:`codegen.hybrid.CompiledHybrid.strides` (a batch of runs, compiled, no
+Python between modes) through :class:`HybridStride`, a module-level callable that pickles with
+its compiled model, so stability maps run on the sweep executors.
+
+The section's coordinates
+-------------------------
+The map works on the state at the section crossing. What it cannot change is removed:
+
+- **cyclic coordinates** (``--ignore``; default: the model's declaration, else found): a
+  coordinate ``c`` is cyclic when shifting it shifts the next crossing by the same amount and
+  changes nothing else (the horizontal position of a runner);
+- **the section's own coordinates**: the crossings from the initial state and from states
+  perturbed along every coordinate all lie on the section; a coordinate that takes one value
+  at all of them is fixed by it (``body_vy = 0`` at an apex), and where none is, the crossings
+  must lie on a plane (``th_st + th_sw = 2 gamma`` at a heel strike), which is held by
+  eliminating the coordinate that weighs most in it;
+- **held outputs** (``--hold energy[:body_vx]``): kept at the initial state's value by
+  eliminating one coordinate (the model's declaration, else the one that carries the largest
+  share of the output, ``|x_c dh/dx_c|``); a held output must be conserved by the stride.
+
+Each removed direction is a trivial multiplier, named in the results: 0 for the section, 1 for
+a cyclic coordinate and for a held quantity.
+
+Gait metadata of a model
+------------------------
+A model may declare its gait analysis in a ``gait`` attribute of its hybrid phase or of its
+:class:`~bondgraph.model.ModelSpec` (a mapping, or an object with these attributes)::
+
+    gait = {"section": "apex", "ignore": ("body_x",), "hold": {"energy": "body_vx"}}
+
+``section`` is the default section, ``ignore`` the cyclic coordinates, ``hold`` the coordinate
+each output is held by (``--hold energy`` then needs no ``:body_vx``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bondgraph.errors import ModelError
+
+__all__ = ["DEFAULT_RTOL", "DEFAULT_ATOL", "HybridStride", "SectionOutput", "LinearForm",
+           "GaitSetup", "GaitResult", "setup_gait", "analyse", "gait", "declared_gait",
+           "parse_vary", "make_executor"]
+
+_STRIDES = 2  # codegen.status.Status.STRIDES: the n-th crossing was reached
+_INCOMPLETE = -15  # Status.STRIDES_INCOMPLETE
+
+#: Default tolerances of a gait's strides: fixed points and multipliers come from finite
+#: differences of whole strides, which need them tight.
+DEFAULT_RTOL, DEFAULT_ATOL = 1e-10, 1e-12
+
+
+def make_executor(workers):
+    """The executor of a stability map's chunks (the one place executors are imported from)."""
+    from reduction.executors import make_executor as _make
+
+    return _make(workers, backend="processes") if workers else _make(None)
+
+
+# ----------------------------------------------------------------------------- callables
+class HybridStride:
+    """The batched stride ``(X, P) -> (X_next, period, status)`` of a compiled hybrid phase.
+
+    From states on the section to the ``n``-th next crossing; status 0 where it was reached,
+    else the run's status (:mod:`codegen.status`), whose message :meth:`message` gives.
+    Pickles with its :class:`~codegen.hybrid.CompiledHybrid` (for worker processes).
+    """
+
+    def __init__(self, hybrid, section: str, *, n: int = 1, t_max: float | None = None,
+                 rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+                 method: str = "dopri5", max_steps: int = 1_000_000):
+        self.hybrid = hybrid
+        self.section = section
+        self.n = int(n)
+        self.t_max = float(hybrid.hybrid.t_max if t_max is None else t_max)
+        self.rtol, self.atol = float(rtol), float(atol)
+        self.method = method
+        self.max_steps = int(max_steps)
+        self.messages: dict = {}
+        self._prepared: dict = {}
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["messages"], d["_prepared"] = {}, {}
+        return d
+
+    def _prep(self, B: int):
+        prep = self._prepared.get(B)
+        if prep is None:
+            if len(self._prepared) > 16:
+                self._prepared.clear()
+            prep = self._prepared[B] = self.hybrid.prepare_strides(
+                B, n=self.n, section=self.section, t_max=self.t_max, rtol=self.rtol,
+                atol=self.atol, method=self.method, max_steps=self.max_steps)
+        return prep
+
+    def __call__(self, X, P):
+        X = np.asarray(X, dtype=float)
+        prep = self._prep(X.shape[0])
+        x, t, st = prep.run(X, P)
+        ok = st == _STRIDES
+        status = np.where(ok, 0, st)
+        if not ok.all():
+            for i in np.flatnonzero(~ok):
+                code, msg = prep.message(int(i))
+                status[i] = code if code != 0 else _INCOMPLETE
+                self.messages.setdefault(int(status[i]), msg)
+        return x.copy(), t.copy(), status
+
+    def message(self, code: int) -> str:
+        from codegen.status import message
+
+        got = self.messages.get(int(code))
+        if got:
+            return got
+        try:
+            return message(int(code))
+        except (KeyError, ValueError):
+            return f"run status {int(code)}"
+
+
+class SectionOutput:
+    """One compiled output of the model at section states ``(X, P) -> (B,)``.
+
+    Evaluated in the hybrid phase's initial mode (its parameter values applied), as a stride
+    starting there sees it (:meth:`codegen.hybrid.CompiledHybrid.outputs_at`).
+    """
+
+    def __init__(self, hybrid, name: str):
+        self.hybrid = hybrid
+        self.name = name
+        self.index = hybrid.model.output_names.index(name)
+        self._prepared: dict = {}
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_prepared"] = {}
+        return d
+
+    def __call__(self, X, P):
+        X = np.asarray(X, dtype=float)
+        B = X.shape[0]
+        prep = self._prepared.get(B)
+        if prep is None:
+            if len(self._prepared) > 16:
+                self._prepared.clear()
+            prep = self._prepared[B] = self.hybrid.prepare_strides(B, outputs=True)
+        return prep.outputs(X, P)[:, self.index].copy()
+
+
+class LinearForm:
+    """``(X, P) -> X @ w``: a section that is a plane in the states."""
+
+    def __init__(self, w):
+        self.w = np.asarray(w, dtype=float)
+
+    def __call__(self, X, P):
+        return np.asarray(X, dtype=float) @ self.w
+
+
+# ----------------------------------------------------------------------------- metadata
+def declared_gait(spec, phase) -> dict:
+    """The gait metadata a model declares (module docstring): ``section``, ``ignore``, ``hold``.
+
+    The hybrid phase's declaration wins over the spec's, key by key.
+    """
+    out: dict = {}
+    for owner in (spec, phase):
+        meta = getattr(owner, "gait", None)
+        if not meta:
+            continue
+        get = meta.get if isinstance(meta, dict) or hasattr(meta, "get") else (
+            lambda k, d=None, m=meta: getattr(m, k, d))
+        for key in ("section", "ignore", "hold"):
+            v = get(key, None)
+            if v is not None:
+                out[key] = v
+    if "ignore" in out:
+        v = out["ignore"]
+        out["ignore"] = (v,) if isinstance(v, str) else tuple(str(x) for x in v)
+    if "hold" in out:
+        out["hold"] = {str(k): (None if v is None else str(v)) for k, v in dict(out["hold"]).items()}
+    return out
+
+
+# ----------------------------------------------------------------------------- setup
+@dataclass(frozen=True, repr=False, eq=False)
+class GaitSetup:
+    """A model's return map, ready for :func:`analyse`.
+
+    Attributes
+    ----------
+    model : bondleg.runtime.Model
+    phase, section : str
+    rmap : gaits.ReturnMap
+    stride : HybridStride
+    fixed : dict
+        Section coordinate -> the value the section fixes.
+    relation : tuple or None
+        ``(coordinate eliminated, weights w)`` of a section that is a plane ``w . x = c``.
+    ignore : tuple of str
+    holds : tuple of (output, coordinate)
+    trivial : tuple of (multiplier, label)
+        The trivial multipliers of the directions removed.
+    notes : tuple of str
+        What was chosen and why (printed by the command).
+    values : dict
+        The parameter values of the run (names -> value).
+    parameter_set : str
+    """
+
+    model: object
+    phase: str
+    section: str
+    rmap: object
+    stride: HybridStride
+    fixed: dict
+    relation: tuple | None
+    ignore: tuple
+    holds: tuple
+    trivial: tuple
+    notes: tuple
+    values: dict
+    parameter_set: str
+
+    def __repr__(self) -> str:
+        return (f"GaitSetup({self.model.name!r}, phase {self.phase!r}, section "
+                f"{self.section!r}, {self.rmap!r})")
+
+    def trivial_text(self) -> str:
+        return ", ".join(f"{v:g} ({lab})" for v, lab in self.trivial)
+
+
+def _hybrid_phase(model, phase):
+    from bondgraph.model import Hybrid
+
+    spec = model.spec
+    names = [n for n, ph in spec.phases.items() if isinstance(ph, Hybrid)]
+    if phase is None:
+        ph = spec.phase(None)
+        if isinstance(ph, Hybrid):
+            return ph
+        if not names:
+            raise ModelError(f"model {model.name!r} has no hybrid phase (modes, transitions "
+                             "and a section); a gait needs one (docs/hybrid.md)")
+        return spec.phases[names[0]]
+    ph = spec.phase(phase)
+    if not isinstance(ph, Hybrid):
+        raise ModelError(f"phase {ph.name!r} of {model.name!r} is not a hybrid phase: a gait "
+                         "needs modes and a section; "
+                         + (f"its hybrid phases: {', '.join(names)}" if names
+                            else "the model has none"))
+    return ph
+
+
+def _section_name(cm, name: str) -> str:
+    if name in cm.event_names:
+        return name
+    alt = name.replace("-", "_")
+    if alt in cm.event_names:
+        return alt
+    raise ModelError(f"`--section {name}`: not an event of {cm.name!r}; its events: "
+                     f"{', '.join(cm.event_names) or '(none)'}")
+
+
+def _state(cm, name: str, flag: str) -> str:
+    if name not in cm.state_index:
+        import difflib
+
+        close = difflib.get_close_matches(name, cm.state_names, n=2)
+        hint = f" (did you mean {', '.join(close)}?)" if close else ""
+        raise ModelError(f"`{flag}`: `{name}` is not a state of {cm.name!r}{hint}; states: "
+                         f"{', '.join(cm.state_names)}")
+    return name
+
+
+def _probe(stride, x, p):
+    """Strides from `x` and from `x` shifted along every coordinate (one batch)."""
+    n = x.size
+    d = 1e-3 * np.maximum(1.0, np.abs(x))
+    X = np.repeat(x[None, :], n + 1, axis=0)
+    X[1 + np.arange(n), np.arange(n)] += d
+    Xn, T, st = stride(X, np.repeat(p[None, :], n + 1, axis=0))
+    return X, Xn, T, st, d
+
+
+def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=None,
+               overrides=None, x0=None, initial=None, zero=(), options=None, rtol=None,
+               atol=None, method="dopri5", max_steps=1_000_000, t_max=None,
+               strides: int = 1) -> GaitSetup:
+    """The return map of a model's hybrid phase on a section (module docstring).
+
+    Parameters
+    ----------
+    model : Model, ModelSpec or str
+    phase : str, optional
+        Default: the default phase if hybrid, else the first hybrid phase.
+    section : str, optional
+        The section event (default: the model's declaration, else the phase's section).
+    ignore : sequence of str, optional
+        Cyclic coordinates; None: the model's declaration, else those found; ``()``: none.
+    hold : sequence of (output, coordinate or None)
+        Outputs held at the initial state's value, each by eliminating a coordinate.
+    params, overrides, x0, initial, zero, options
+        As in :meth:`bondleg.runtime.Model.simulate` (``--params``, ``--set``, ``--x0``, ...).
+    rtol, atol : float, optional
+        The strides' tolerances (default :data:`DEFAULT_RTOL`, :data:`DEFAULT_ATOL`).
+    method, max_steps : str, int
+    t_max : float, optional
+        The longest a stride may last (default the phase's ``t_max``).
+    strides : int
+        Section crossings per map step (2: the map of a period-two gait).
+
+    Returns
+    -------
+    GaitSetup
+
+    Raises
+    ------
+    ModelError
+        On a name that the model does not have, a phase that is not hybrid, an output that
+        is not conserved, or an initial state whose stride fails.
+    """
+    from gaits import Hold, ReturnMap
+
+    from .runtime import load_model
+
+    model = load_model(model)
+    ph = _hybrid_phase(model, phase)
+    if options:
+        raise ModelError(f"hybrid phase {ph.name!r} offers no options; got {sorted(options)}")
+    strides = int(strides)
+    if strides < 1:
+        raise ModelError(f"`--strides {strides}`: a map step is at least one stride")
+    meta = declared_gait(model.spec, ph)
+    cm = model.compiled()
+    sec = section if section is not None else meta.get("section", ph.section)
+    if sec is None:
+        raise ModelError(f"hybrid phase {ph.name!r} of {model.name!r} names no section; give "
+                         f"`--section EVENT` (events: {', '.join(cm.event_names)})")
+    sec = _section_name(cm, sec)
+    pset = model.parameter_set(params)
+    values = model.values(ph.name, pset, zero=zero, overrides=overrides)
+    p = cm.params(**values)
+    x_init = model.initial_state(ph.name, pset, x0=x0, values=values, initial=initial)
+    hy = model.hybrid(ph.name)
+    rtol = DEFAULT_RTOL if rtol is None else float(rtol)
+    atol = DEFAULT_ATOL if atol is None else float(atol)
+    stride = HybridStride(hy, sec, n=strides, t_max=t_max, rtol=rtol, atol=atol, method=method,
+                          max_steps=max_steps)
+    notes = []
+    names = cm.state_names
+    n = len(names)
+    # ------------------------------------------------------------------ one probe batch
+    X, Xn, T, st, d = _probe(stride, x_init, p)
+    if st[0] != 0:
+        raise ModelError(f"the stride from the initial state of {model.name!r} ({_fmt(names, x_init)}) "
+                         f"fails: {stride.message(st[0])}; give an initial state on a gait "
+                         "(--x0, --initial)")
+    ok = st == 0
+    # ------------------------------------------------------------------ cyclic coordinates
+    if ignore is None and "ignore" in meta:
+        ignore = meta["ignore"]
+        for c in ignore:
+            _state(cm, c, "gait metadata `ignore`")
+    if ignore is None:
+        found = []
+        for c in range(n):
+            if not ok[1 + c]:
+                continue
+            shift = Xn[1 + c] - Xn[0]
+            shift[c] -= d[c]
+            if (np.max(np.abs(shift)) <= 1e-5 * d[c]
+                    and abs(T[1 + c] - T[0]) <= 1e-5 * d[c] * max(1.0, T[0])):
+                found.append(names[c])
+        ignore = tuple(found)
+        if found:
+            notes.append(f"ignoring {', '.join(found)}: the stride is invariant under shifts "
+                         f"of {'it' if len(found) == 1 else 'them'} (--ignore to choose)")
+    else:
+        ignore = tuple(_state(cm, c, f"--ignore {c}") for c in ignore)
+    ign = {names.index(c) for c in ignore}
+    # ------------------------------------------------------------------ the section's coordinates
+    rows = [0] + [1 + c for c in range(n) if ok[1 + c] and c not in ign]
+    C = Xn[rows]
+    fixed = {}
+    expr = getattr(model.spec.events.get(sec), "expr", "") or ""
+    for c in range(n):
+        if c in ign:
+            continue
+        spread = np.max(C[:, c]) - np.min(C[:, c])
+        if spread <= 1e-9 * max(1.0, abs(C[0, c])):
+            v = float(C[0, c])
+            if re.fullmatch(rf"\s*{re.escape(names[c])}\s*", expr) or abs(v) < 1e-12:
+                v = 0.0 if abs(v) < 1e-9 else v
+            fixed[names[c]] = v
+    relation = None
+    holds_user = []
+    for out_name, coord in hold:
+        if out_name not in cm.output_names:
+            outs = ", ".join(cm.output_names) or "(none)"
+            raise ModelError(f"`--hold {out_name}`: not an output of {model.name!r}; outputs: "
+                             f"{outs}")
+        if coord is None:
+            coord = meta.get("hold", {}).get(out_name)
+        if coord is not None:
+            _state(cm, coord, f"--hold {out_name}:{coord}")
+        holds_user.append((out_name, coord))
+    taken = set(ignore) | set(fixed)
+    if not fixed:
+        cols = [c for c in range(n) if c not in ign]
+        D = (C[1:] - C[0])[:, cols] / d[[r - 1 for r in rows[1:]]][:, None]
+        if D.shape[0] < len(cols) - 1 or D.shape[0] == 0:
+            raise ModelError(f"cannot find the coordinates the section {sec!r} fixes: too many "
+                             "strides from states near the initial one failed")
+        U, s, Vt = np.linalg.svd(D)
+        planar = s.size >= len(cols) and s[-1] <= 1e-6 * s[0]
+        if not planar:
+            raise ModelError(f"the section {sec!r} fixes no coordinate and its crossings do not "
+                             "lie on a plane in the states: a curved section is not supported; "
+                             "choose a section event that is a coordinate or a linear relation")
+        w = np.zeros(n)
+        w[cols] = Vt[-1] / d[cols]
+        w /= np.max(np.abs(w))
+        cand = [c for c in cols if abs(w[c]) >= 0.5 and names[c] not in
+                {h[1] for h in holds_user}]
+        if not cand:
+            raise ModelError(f"the section {sec!r} relates states that are all held")
+        elim = cand[-1]
+        relation = (names[elim], w)
+        taken.add(names[elim])
+        notes.append(f"the section {sec!r} is the plane "
+                     + " ".join(f"{w[c]:+.6g} {names[c]}" for c in cols if abs(w[c]) > 1e-9)
+                     + f" = {float(C[0] @ w):.10g}; {names[elim]} follows from it")
+    # the reference state on the section: the initial state if it is on it, else its crossing
+    x_ref = x_init.copy()
+    on = all(abs(x_init[names.index(k)] - v) <= 1e-9 * max(1.0, abs(v)) for k, v in fixed.items())
+    if relation is not None:
+        w = relation[1]
+        on = on and abs((x_init - Xn[0]) @ w) <= 1e-9 * max(1.0, abs(Xn[0] @ w))
+    if not on:
+        x_ref = Xn[0].copy()
+        notes.append("the initial state is not on the section: starting from its first "
+                     f"crossing {_fmt(names, x_ref)}")
+    # ------------------------------------------------------------------ holds
+    hold_objs, holds = [], []
+    for out_name, coord in holds_user:
+        fn = SectionOutput(hy, out_name)
+        if coord is None:
+            coord = _pick_hold(fn, x_ref, p, names, taken)
+            if coord is None:
+                raise ModelError(f"`--hold {out_name}`: the output does not depend on any "
+                                 "coordinate left in the map")
+            notes.append(f"holding {out_name} by {coord} (the coordinate that carries most "
+                         f"of it; --hold {out_name}:STATE to choose)")
+        if coord in taken:
+            raise ModelError(f"`--hold {out_name}:{coord}`: {coord} is already "
+                             + ("ignored" if coord in ignore else "fixed by the section"
+                                if coord in fixed else "eliminated")
+                             + "; hold it by another coordinate")
+        h0, h1 = fn(np.vstack([x_ref, Xn[0]]), np.vstack([p, p]))
+        if not (abs(h1 - h0) <= 1e-6 * max(1.0, abs(h0))):
+            raise ModelError(f"`--hold {out_name}`: the stride does not conserve {out_name} "
+                             f"(from {h0:.10g} to {h1:.10g} over one stride from the initial "
+                             "state); hold only a conserved output")
+        taken.add(coord)
+        hold_objs.append(Hold(out_name, fn, coord))
+        holds.append((out_name, coord))
+    if relation is not None:
+        hold_objs.append(Hold(f"section {sec}", LinearForm(relation[1]), relation[0],
+                              value=float(Xn[0] @ relation[1]), bounds=(-math.inf, math.inf)))
+    trivial = ([(0.0, f"{k}: the section {sec}") for k in fixed]
+               + ([(0.0, f"{relation[0]}: the section {sec}")] if relation else [])
+               + [(1.0, f"{c}: cyclic") for c in ignore]
+               + [(1.0, f"{o}: held") for o, _c in holds])
+    left = [c for c in names if c not in taken]
+    if not left:
+        raise ModelError("no coordinate is left for the map: every state is fixed by the "
+                         "section, ignored or held")
+    rmap = ReturnMap(stride, names, x_ref, section=fixed, ignore=ignore, hold=tuple(hold_objs),
+                     param_names=cm.param_names, params=p, messages=stride.message,
+                     stride_tol=max(rtol, 1e-13))
+    return GaitSetup(model, ph.name, sec, rmap, stride, fixed, relation, tuple(ignore),
+                     tuple(holds), tuple(trivial), tuple(notes),
+                     dict(zip(cm.param_names, map(float, p))), pset.name)
+
+
+def _fmt(names, x) -> str:
+    return ", ".join(f"{k}={v:.6g}" for k, v in zip(names, x))
+
+
+def _pick_hold(fn, x, p, names, taken):
+    """The coordinate that carries the largest share ``|x_c dh/dx_c|`` of an output."""
+    free = [c for c, nm in enumerate(names) if nm not in taken]
+    X = np.repeat(x[None, :], 2 * len(free), axis=0)
+    h = 1e-6 * np.maximum(1.0, np.abs(x[free]))
+    for k, c in enumerate(free):
+        X[2 * k, c] += h[k]
+        X[2 * k + 1, c] -= h[k]
+    y = fn(X, np.repeat(p[None, :], X.shape[0], axis=0))
+    grad = (y[0::2] - y[1::2]) / (2 * h)
+    share = np.abs(grad * np.where(x[free] == 0, 1.0, x[free]))
+    if not np.any(share > 0):
+        return None
+    return names[free[int(np.argmax(share))]]
+
+
+# ----------------------------------------------------------------------------- analysis
+def parse_vary(text: str):
+    """``"alpha=1.15:1.21:13"`` -> ``("alpha", array of 13 values)``."""
+    from .commands._common import number
+
+    name, sep, rng = str(text).partition("=")
+    name = name.strip()
+    parts = rng.split(":")
+    if not sep or not name or len(parts) != 3:
+        raise ModelError(f"`--vary {text}`: expected NAME=START:STOP:N, e.g. "
+                         "alpha=1.15:1.21:13")
+    a = number(parts[0], f"`--vary {text}` START")
+    b = number(parts[1], f"`--vary {text}` STOP")
+    k = parts[2].strip()
+    if not (k.isascii() and k.isdigit()) or not 1 <= int(k) <= 100_000:
+        raise ModelError(f"`--vary {text}`: N must be a whole number from 1 to 100000")
+    k = int(k)
+    if k > 1 and a == b:
+        raise ModelError(f"`--vary {text}`: START and STOP are equal; give N = 1 or a range")
+    return name, np.linspace(a, b, k)
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class GaitResult:
+    """What :func:`analyse` found.
+
+    Attributes
+    ----------
+    setup : GaitSetup
+    kind : {"point", "continuation", "map"}
+    result : gaits.FixedPoint, gaits.Continuation or gaits.StabilityMap
+    points : tuple of gaits.FixedPoint
+        One per parameter point (grid order: rows of the first varied parameter).
+    varied : tuple of str
+    """
+
+    setup: GaitSetup
+    kind: str
+    result: object
+    points: tuple
+    varied: tuple = field(default_factory=tuple)
+
+    @property
+    def n_converged(self) -> int:
+        return sum(1 for fp in self.points if fp.ok)
+
+    @property
+    def n_stable(self) -> int:
+        return sum(1 for fp in self.points if fp.stable)
+
+    def stable_ranges(self) -> list:
+        """A continuation's stable parameter ranges (refined ends), else ``[]``."""
+        return self.result.stable_ranges() if self.kind == "continuation" else []
+
+    def events(self) -> tuple:
+        """A continuation's bifurcations (saddle-nodes, period doublings, ...)."""
+        return tuple(self.result.events) if self.kind == "continuation" else ()
+
+    def columns_and_rows(self):
+        """The CSV's columns and rows (``gaits.table_rows`` plus the trivial multipliers)."""
+        from gaits import table_columns, table_rows
+
+        pts = list(self.points)
+        cols = table_columns(pts, list(self.varied)) + ["trivial_multipliers"]
+        rows = table_rows(pts, list(self.varied))
+        triv = ";".join(f"{v:g}({lab})" for v, lab in self.setup.trivial)
+        for fp, r in zip(pts, rows):
+            r["trivial_multipliers"] = triv if fp.ok else ""
+        return cols, rows
+
+    def write_csv(self, path):
+        """Write the table (one row per parameter point) atomically; returns the path."""
+        import csv
+        import io
+
+        from bondgraph.files import atomic_output
+
+        cols, rows = self.columns_and_rows()
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+        with atomic_output(path, "w") as fh:
+            fh.write(buf.getvalue())
+        return path
+
+    def figure(self, path=None, dpi: int = 150):
+        """The stability map (two varied parameters) or the branch (one) as a figure."""
+        if self.kind == "map":
+            from gaits import plot_stability_map
+
+            x = self.varied[1]
+            scales = {nm: (180.0 / math.pi if nm in _ANGLES else
+                           1e-3 if nm in ("k",) else 1.0) for nm in self.varied}
+            label = {nm: (f"{nm} (deg)" if nm in _ANGLES else "k (kN/m)" if nm == "k" else nm)
+                     for nm in self.varied}
+            return plot_stability_map(
+                self.result, path, x=x, x_scale=scales[x], y_scale=scales[self.varied[0]],
+                x_label=label[x], y_label=label[self.varied[0]], dpi=dpi,
+                title=f"{self.setup.model.name}: stable gaits (section {self.setup.section})")
+        from .gait_plot import branch_figure
+
+        return branch_figure(self, path, dpi=dpi)
+
+
+#: parameter names drawn in degrees
+_ANGLES = ("alpha", "gamma", "angle", "slope")
+
+
+def analyse(setup: GaitSetup, vary=(), *, workers=None, progress=None, options=None,
+            chunk_size=None) -> GaitResult:
+    """Fixed point (no `vary`), continuation (one) or stability map (two).
+
+    Parameters
+    ----------
+    setup : GaitSetup
+    vary : sequence of (name, values)
+    workers : int, optional
+        Worker processes of a stability map (default: in this process).
+    progress : callable (done, total), optional
+        Cells finished, for a progress bar (maps) or points (continuation).
+    options : gaits.NewtonOptions, optional
+    """
+    from gaits import continuation, find_fixed_point, stability_map
+
+    rmap = setup.rmap
+    vary = [(str(nm), np.asarray(v, dtype=float)) for nm, v in vary]
+    for nm, _v in vary:
+        if nm not in rmap.param_names:
+            import difflib
+
+            close = difflib.get_close_matches(nm, rmap.param_names, n=2)
+            hint = f" (did you mean {', '.join(close)}?)" if close else ""
+            raise ModelError(f"`--vary {nm}=...`: not a parameter of {setup.model.name!r}"
+                             f"{hint}; parameters: {', '.join(rmap.param_names)}")
+    if len(vary) > 2:
+        raise ModelError("`--vary` at most twice (a continuation or a two-parameter map)")
+    if len(vary) == 2 and vary[0][0] == vary[1][0]:
+        raise ModelError(f"`--vary {vary[0][0]}` twice: vary two different parameters")
+    if not vary:
+        fp = find_fixed_point(rmap, options=options)
+        return GaitResult(setup, "point", fp, (fp,))
+    if len(vary) == 1:
+        nm, vals = vary[0]
+        if vals.size > 1 and not (np.all(np.diff(vals) > 0) or np.all(np.diff(vals) < 0)):
+            raise ModelError(f"`--vary {nm}`: the values must increase or decrease")
+        cont = continuation(rmap, nm, vals, options=options, progress=progress)
+        return GaitResult(setup, "continuation", cont, tuple(cont.points), (nm,))
+    ex = make_executor(workers)
+    try:
+        N = vary[0][1].size * vary[1][1].size
+        parts = max(1, 4 * int(workers or 1))
+        size = chunk_size or max(1, math.ceil(N / parts))
+
+        def run_map(fn, shared, chunks):
+            sizes = [len(c[0]) for c in chunks]
+            return ex.map(fn, shared, chunks, sizes=sizes, progress=progress)
+
+        smap = stability_map(rmap, vary[0], vary[1], map=run_map, chunk_size=size,
+                             options=options)
+    finally:
+        ex.close()
+    return GaitResult(setup, "map", smap, tuple(smap.points), (vary[0][0], vary[1][0]))
+
+
+def gait(model, phase=None, *, vary=(), workers=None, progress=None, options=None,
+         **setup_kw) -> GaitResult:
+    """:func:`setup_gait` then :func:`analyse` (``Model.gait`` calls this)."""
+    setup = setup_gait(model, phase, **setup_kw)
+    return analyse(setup, vary, workers=workers, progress=progress, options=options)
