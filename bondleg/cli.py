@@ -12,7 +12,7 @@ import importlib
 import sys
 
 # subcommand modules, in the order `bondleg --help` lists them
-COMMANDS = ("models", "equations", "compile", "simulate", "animate", "sweep", "draw", "study",
+COMMANDS = ("models", "equations", "compile", "simulate", "animate", "sweep", "gait", "draw", "study",
             "robustness", "demo", "warmup")
 
 

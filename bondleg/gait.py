@@ -606,26 +606,28 @@ class GaitResult:
         return path
 
     def figure(self, path=None, dpi: int = 150):
-        """The stability map (two varied parameters) or the branch (one) as a figure."""
-        if self.kind == "map":
-            from gaits import plot_stability_map
+        """The stability map (two varied parameters) or the branch (one) as a figure.
 
-            x = self.varied[1]
-            scales = {nm: (180.0 / math.pi if nm in _ANGLES else
-                           1e-3 if nm in ("k",) else 1.0) for nm in self.varied}
-            label = {nm: (f"{nm} (deg)" if nm in _ANGLES else "k (kN/m)" if nm == "k" else nm)
-                     for nm in self.varied}
-            return plot_stability_map(
-                self.result, path, x=x, x_scale=scales[x], y_scale=scales[self.varied[0]],
-                x_label=label[x], y_label=label[self.varied[0]], dpi=dpi,
-                title=f"{self.setup.model.name}: stable gaits (section {self.setup.section})")
-        from .gait_plot import branch_figure
+        Saved to `path` atomically when given; returns the matplotlib Figure.
+        """
+        from .gait_plot import branch_figure, scale_and_label
 
-        return branch_figure(self, path, dpi=dpi)
+        if self.kind == "point":
+            raise ModelError("a figure needs --vary: one for the branch, two for the map")
+        if self.kind == "continuation":
+            return branch_figure(self, path, dpi=dpi)
+        from gaits import plot_stability_map
 
+        y, x = self.varied
+        (fx, lx), (fy, ly) = scale_and_label(x), scale_and_label(y)
+        fig = plot_stability_map(
+            self.result, None, x=x, x_scale=fx, y_scale=fy, x_label=lx, y_label=ly, dpi=dpi,
+            title=f"{self.setup.model.name}: stable gaits (section {self.setup.section})")
+        if path is not None:
+            from .plots import save_figure
 
-#: parameter names drawn in degrees
-_ANGLES = ("alpha", "gamma", "angle", "slope")
+            save_figure(fig, path, dpi=dpi)
+        return fig
 
 
 def analyse(setup: GaitSetup, vary=(), *, workers=None, progress=None, options=None,

@@ -331,6 +331,8 @@ def _from_python(ref: str) -> ModelSpec:
     spec = importlib.util.spec_from_file_location(mod_name, path)
     mod = importlib.util.module_from_spec(spec)
     sys.path.insert(0, folder)
+    # registered while it runs, as an import would: a dataclass defined there needs it
+    sys.modules[mod_name] = mod
     try:
         try:
             spec.loader.exec_module(mod)

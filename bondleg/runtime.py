@@ -554,6 +554,20 @@ class Model:
         got = load_hybrid(cm, ph)
         return got if got is not None else compile_hybrid(cm, ph, self.system())
 
+    def gait(self, phase=None, *, vary=(), workers=None, progress=None, options=None, **kw):
+        """The periodic gait of a hybrid phase: :func:`bondleg.gait.gait` on this model.
+
+        ``model.gait(section="apex", hold=[("energy", None)], vary=[("alpha", values)])``
+        returns a :class:`bondleg.gait.GaitResult` (fixed points, multipliers, ``stable``;
+        a continuation with one varied parameter, a stability map with two). The keywords
+        are those of :func:`bondleg.gait.setup_gait` (``section``, ``ignore``, ``hold``,
+        ``params``, ``overrides``, ``x0``, ``rtol``, ...).
+        """
+        from .gait import gait
+
+        return gait(self, phase, vary=vary, workers=workers, progress=progress,
+                    options=options, **kw)
+
     def _simulate_hybrid(self, hy: Hybrid, *, params, zero, overrides, x0, t_end, dt, rtol,
                          atol, method, max_steps, outputs, options, retry_stiff, initial,
                          strides, section):
