@@ -92,10 +92,11 @@ class HybridStride:
         self.max_steps = int(max_steps)
         self.messages: dict = {}
         self._prepared: dict = {}
+        self._codes: dict = {}  # raw driver status -> the status decoded from it
 
     def __getstate__(self):
         d = dict(self.__dict__)
-        d["messages"], d["_prepared"] = {}, {}
+        d["messages"], d["_prepared"], d["_codes"] = {}, {}, {}
         return d
 
     def _prep(self, B: int):
@@ -115,10 +116,16 @@ class HybridStride:
         ok = st == _STRIDES
         status = np.where(ok, 0, st)
         if not ok.all():
+            # a failed run's message is decoded once per status (decoding costs ~0.1 ms)
             for i in np.flatnonzero(~ok):
-                code, msg = prep.message(int(i))
-                status[i] = code if code != 0 else _INCOMPLETE
-                self.messages.setdefault(int(status[i]), msg)
+                raw = int(st[i])
+                code = self._codes.get(raw)
+                if code is None:
+                    code, msg = prep.message(int(i))
+                    code = code if code != 0 else _INCOMPLETE
+                    self._codes[raw] = code
+                    self.messages.setdefault(code, msg)
+                status[i] = code
         return x.copy(), t.copy(), status
 
     def message(self, code: int) -> str:

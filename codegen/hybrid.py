@@ -30,6 +30,9 @@ from .status import Status
 
 __all__ = ["CompiledHybrid", "compile_hybrid", "load_hybrid"]
 
+#: prepared batches of fewer strides run in the calling thread (measured: 108 SLIP strides
+#: took longer on 2 pool threads than serially under a load of 4, the GIL's turns included)
+PARALLEL_ROWS = 256
 _STRIDES = int(Status.STRIDES)  # compared with arrays: a plain int (an IntEnum is slower)
 
 
@@ -431,8 +434,9 @@ class PreparedStrides:
 
         self._fn = (integrators.READY.get("integrate_batch")
                     or integrators.entry("integrate_batch", self.args))
-        # output evaluations cost next to nothing per row: never worth waking threads
-        self._threads = (1 if outputs or B < _run.SERIAL_ROWS
+        # output evaluations cost next to nothing per row: never worth waking threads; nor
+        # for strides below PARALLEL_ROWS (a few ms of work)
+        self._threads = (1 if outputs or B < PARALLEL_ROWS
                          else min(_run.batch_threads(), B))
         self._call = call
 
@@ -443,10 +447,13 @@ class PreparedStrides:
         if self._threads <= 1:
             self._fn(*self.args)
             return
-        edges = np.linspace(0, self.B, min(self.B, 8 * self._threads) + 1).astype(np.int64)
-        pool = _run._pool(self._threads)
+        # one range per thread, the last run in this thread: each range handed to a pool
+        # thread costs a wake-up and a turn of the GIL, which under load is milliseconds
+        edges = np.linspace(0, self.B, self._threads + 1).astype(np.int64)
+        pool = _run._pool(self._threads - 1)
         futures = [pool.submit(self._fn, *self._call, int(a), int(b))
-                   for a, b in zip(edges[:-1], edges[1:]) if b > a]
+                   for a, b in zip(edges[:-2], edges[1:-1])]
+        self._fn(*self._call, int(edges[-2]), int(edges[-1]))
         for f in futures:
             f.result()
 

@@ -457,6 +457,21 @@ class ReturnMap:
             if rows is not None:
                 X[rows] = Xs
             return
+        if quad is not None and quad[2].any():  # quadratic with no root inside the bounds
+            if rows is None:
+                rows = np.arange(X.shape[0])
+            for i in np.flatnonzero(quad[2]):
+                g = rows[i]
+                status[g] = LEFT_DOMAIN
+                msgs[g] = (f"cannot hold `{h.name}` at {tg[i]:.10g}: no `{h.solve_for}` in "
+                           f"({lo:g}, {hi:g}) reaches it (the quantity is quadratic in "
+                           f"`{h.solve_for}` and has no root there)")
+            keep = ~quad[2]
+            if not keep.any():
+                return
+            ok2 = ok.copy()
+            ok2[rows[quad[2]]] = False
+            return self._solve_hold(X, P, j, target, ok2, status, msgs)
         if rows is None:
             rows = np.arange(X.shape[0])
             Xs = X[rows]
@@ -507,8 +522,9 @@ class ReturnMap:
         where the third difference vanishes to rounding the quantity is a quadratic in the
         coordinate (an energy in a speed), and the root of ``f + f' D + f'' D^2 / 2 = target``
         nearest to ``s`` is exact; it is taken where it lies within ``8 d`` and inside the
-        bounds. Returns ``(s, done)`` (the other rows unchanged, for the Newton iteration), or
-        None when no row qualifies.
+        bounds. Returns ``(s, done, none)`` (``none``: quadratic rows with no root inside the
+        bounds, which no iteration could reach; the other rows unchanged, for the Newton
+        iteration), or None when no row qualifies.
         """
         m = s.size
         d = 1e-2 * np.maximum(1.0, np.abs(s))
@@ -532,9 +548,14 @@ class ReturnMap:
         new = s + step
         ok = quad & (disc >= 0.0) & (den != 0.0) & (np.abs(step) <= 8.0 * d) & (new > lo) \
             & (new < hi)
-        if not ok.any():
+        # quadratic and no real root, or both roots outside the bounds: nothing can reach it
+        # the other root: -den / g2 (den = g1 + sign(g1) sqrt(disc))
+        far = s - den / np.where(g2 != 0.0, g2, np.nan)
+        none = quad & ((disc < 0.0) | ((g2 != 0.0) & ~((new > lo) & (new < hi))
+                                       & ~((far > lo) & (far < hi))))
+        if not (ok.any() or none.any()):
             return None
-        return np.where(ok, new, s), ok
+        return np.where(ok, new, s), ok, none & ~ok
 
     def reduce(self, X) -> np.ndarray:
         """The reduced coordinates of full states, ``(B, n_reduced)``."""
