@@ -107,6 +107,23 @@ def performance_lines() -> list:
                     f"{t[f'bondleg_{kind}']:.0f} us | MuJoCo {mj.get('mujoco_version', '')} RK4, "
                     f"dt {dt:.3g} s: {t[f'mujoco_{kind}']:.0f} us | "
                     f"{t[f'mujoco_{kind}'] / t[f'bondleg_{kind}']:.1f}x faster |")
+    gait = _load("gait_results.json")
+    if gait:
+        st, fp, mp = gait["stride"]["us"], gait["fixed_point"], gait["map"]
+        rows.append(f"| one SLIP stride (apex to apex, rtol 1e-8), CPU per run in a batch of "
+                    f"1024 (target < 20 us) | {st['batch_cpu']:.1f} us | scipy `solve_ivp` "
+                    f"runner: {st['scipy']:.0f} us | {gait['stride']['speedup_vs_scipy']:.0f}x "
+                    f"faster |")
+        rows.append(f"| the same stride, one prepared call / one `HybridStride` row (CPU) | "
+                    f"{st['prepared']:.1f} us / {st['hybrid_stride']:.1f} us | | |")
+        rows.append(f"| SLIP fixed point with its multipliers, rtol 1e-10, CPU (target < 5 ms) | "
+                    f"{fp['ms']['cpu']:.2f} ms | the same Newton on the scipy runner's strides: "
+                    f"{fp['ms']['scipy_cpu']:.0f} ms | {fp['speedup_vs_scipy']:.0f}x faster |")
+        w = next(k for k in mp if k.startswith("workers_"))
+        rows.append(f"| SLIP stability map, {mp['n']} x {mp['n']} cells over (k, alpha), "
+                    f"{w.split('_')[1]} worker processes (target < 60 s) | "
+                    f"{mp[w]['wall_s']:.1f} s | in one process: {mp['in_process']['wall_s']:.1f} s"
+                    f" | |")
     if fmu:
         leg = fmu["models"]["linkage-leg"]
         rows.append(f"| Linkage Leg FMU (ME and CS): size, `export_fmu` time | "

@@ -67,7 +67,8 @@ def slip_runner(declare: bool = True) -> ModelSpec:
     run = Hybrid("run", modes=hybrid.modes, transitions=hybrid.transitions,
                  section="apex", t_max=20.0)
     kw = dict(
-        name="slip-runner-test", description="spring-mass runner (tests)", build=lambda: system,
+        name="slip-runner", description="spring-mass runner (built in Python for the tests)",
+        build=lambda: system,
         parameter_sets={"default": ParameterSet(
             "default", initial_states={"default": {"body_y": 1.0, "body_vx": 5.0}})},
         phases={"run": run},
@@ -149,7 +150,7 @@ def compass_walker(declare: bool = False) -> ModelSpec:
         "heel_strike": EventDef("th_st + th_sw - 2*gamma", False, 1),
         "fell": EventDef("cos(th_st) - 0.05", True, -1)}
     kw = dict(
-        name="compass-walker-test", description="compass-gait walker (tests)",
+        name="compass-walker", description="compass-gait walker (built in Python for the tests)",
         build=lambda: system,
         parameter_sets={"default": ParameterSet("default", initial_states={"default": {
             "th_st": -0.22, "th_sw": 2 * 0.05235987755982989 + 0.22, "dth_st": 1.1,
