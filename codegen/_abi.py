@@ -56,6 +56,12 @@ it writes the new state to ``out[0:n]`` and the new parameters to
 (``O_RESET_WORK`` entries), and returns :data:`RESET_OK`,
 :data:`RESET_SINGULAR` (a linear-solve reset met a zero pivot) or
 ``RESET_SIGN + j`` (sign check ``j`` of the reset failed).
+
+The ``K_JAC`` slot, when not 0, is the model's analytic Jacobian
+(:mod:`codegen.derivatives`, kernel ``jac``), a kernel of the same signature
+writing ``dxdot/dx`` row major into ``out[0:n*n]``: Radau IIA and Rosenbrock
+then use it instead of forward differences (which cost ``n`` rhs evaluations
+each). With 0 they difference the rhs as before, to the same bits.
 """
 
 from __future__ import annotations
@@ -78,7 +84,8 @@ K_OUTPUTS = 1
 K_EVENTS = 2
 K_AUTONOMOUS = 3  # 1 when f depends on neither t nor u (no df/dt column for Rosenbrock)
 K_RESET = 4
-N_KERN = 5
+K_JAC = 5  # dxdot/dx (n x n, row major; 0: finite differences), for Radau IIA and Rosenbrock
+N_KERN = 6
 
 # -- fopt: real options ------------------------------------------------------------------
 F_RTOL = 0

@@ -26,8 +26,9 @@ behind one driver (:func:`drive`):
    ``select_initial_step``; dense output with the 4th-order interpolant
    ``y(t + s h) = y + h * (K^T P) [s, s^2, s^3, s^4]``.
 1. Rosenbrock 2(3) (Shampine & Reichelt 1997, as MATLAB's ode23s): L-stable,
-   ``W = I - h d J`` with a finite-difference Jacobian ``J = df/dx`` (and
-   ``df/dt`` unless the system is autonomous), dense output
+   ``W = I - h d J`` with ``J = df/dx`` from the model's Jacobian kernel
+   (``K_JAC``) or else by forward differences (and ``df/dt`` by a forward
+   difference unless the system is autonomous), dense output
    ``y(t + s h) = y + h * (s (1 - s) k1 + s (s - 2 d) k2) / (1 - 2 d)``.
 2. Radau IIA of order 5 (Hairer & Wanner, *Solving ODEs II*, IV.8; the
    controller of scipy's ``Radau``): the 3-stage collocation method with nodes
@@ -37,8 +38,8 @@ behind one driver (:func:`drive`):
    into a real eigenvalue ``gamma`` and a complex pair ``alpha +- i beta``: one
    real LU of ``gamma/h I - J`` and one complex LU of ``(alpha - i beta)/h I - J``
    per step size (kept while the step size is unchanged and Newton converges
-   fast), ``J`` by forward differences, recomputed only when Newton converges
-   slowly. Error ``(gamma/h I - J)^-1 (f(y) + Z^T e / h)`` (filtered, order 3),
+   fast), ``J`` from the ``K_JAC`` kernel or by forward differences, recomputed
+   only when Newton converges slowly. Error ``(gamma/h I - J)^-1 (f(y) + Z^T e / h)`` (filtered, order 3),
    predictive step-size control (Gustafsson), dense output on the collocation
    polynomial ``y(t + s h) = y + Q [s, s^2, s^3]`` with ``Q = Z^T P``.
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from codegen._abi import K_EVENTS, K_OUTPUTS, K_RHS
+from codegen._abi import K_EVENTS, K_JAC, K_OUTPUTS, K_RHS
 from codegen._jit import call_kernel, inline_kernel, leaf_kernel
 
 DP_C2 = 1.0 / 5.0
@@ -349,6 +349,15 @@ def fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, yt, J):
     return 0
 
 
+
+@leaf_kernel
+def jac_at(kern, t, y, f, p, ut, uv, hint, u, yt, J):
+    """J = df/dx at (t, y): the model's Jacobian kernel (``K_JAC``) when it has one, else
+    :func:`fd_jacobian`; returns ``(rhs status, rhs evaluations spent)``."""
+    if kern[K_JAC] != 0:
+        interp_u(t, ut, uv, hint, u)
+        return call_kernel(kern[K_JAC], t, y, u, p, J), 0
+    return fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, yt, J), y.shape[0]
 
 @leaf_kernel
 def write_outputs(kern, t, y, n_out, p, ut, uv, hint, u, out_y):

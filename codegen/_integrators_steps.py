@@ -64,8 +64,8 @@ from codegen._integrators_core import (
     RD_TI,
     SAFETY,
     f_at,
-    fd_jacobian,
     first_nonfinite,
+    jac_at,
     lu_factor,
     lu_solve,
 )
@@ -378,7 +378,8 @@ def dp_step(kern, t, tf, h_max, min_step, rtol, atol, p, ut, uv, hint, u, n_knot
 @leaf_kernel
 def rb_step(kern, t, tf, h_max, min_step, rtol, atol, p, ut, uv, hint, u, n_knots, work, mwork,
             piv, ss, cnt):
-    """One accepted Rosenbrock 2(3) step (Shampine & Reichelt), J by forward differences."""
+    """One accepted Rosenbrock 2(3) step (Shampine & Reichelt); J analytic (``K_JAC``) or by
+    forward differences."""
     n = work.shape[1]
     y = work[W_Y]
     y_new = work[W_Y_NEW]
@@ -400,9 +401,9 @@ def rb_step(kern, t, tf, h_max, min_step, rtol, atol, p, ut, uv, hint, u, n_knot
     elif h_abs < min_step:
         h_abs = min_step
     ss[SS_H_ABS] = h_abs
-    # J = df/dx by forward differences at (t, y), df/dt unless autonomous
-    st = fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, yt, J)
-    cnt[C_NFEV] += n
+    # J = df/dx at (t, y) (the K_JAC kernel, else forward differences), df/dt unless autonomous
+    st, nf = jac_at(kern, t, y, f, p, ut, uv, hint, u, yt, J)
+    cnt[C_NFEV] += nf
     if st != 0:
         return ST_SINGULAR, st - 1
     if kern[K_AUTONOMOUS] != 0:
@@ -510,8 +511,8 @@ def radau_start(kern, t, y, f, p, ut, uv, hint, u, work, mwork, ss, cnt):
     ss[SS_RD_SAFETY] = SAFETY
     ss[SS_RD_N_ITER] = 0.0
     ss[SS_RD_RATE] = -1.0
-    st = fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, work[W_YT], mwork[0])
-    cnt[C_NFEV] += y.shape[0]
+    st, nf = jac_at(kern, t, y, f, p, ut, uv, hint, u, work[W_YT], mwork[0])
+    cnt[C_NFEV] += nf
     cnt[C_NJAC] += 1
     if st == 0:
         ss[SS_RD_CURRENT_JAC] = 1.0
@@ -617,8 +618,8 @@ def radau_step(kern, t, tf, h_max, min_step, rtol, atol, p, ut, uv, hint, u, n_k
             rd_rate = rres[2]
             if converged or rd_current_jac:
                 break
-            st = fd_jacobian(kern, t, y, f, p, ut, uv, hint, u, yt, J)
-            cnt[C_NFEV] += n
+            st, nf = jac_at(kern, t, y, f, p, ut, uv, hint, u, yt, J)
+            cnt[C_NFEV] += nf
             cnt[C_NJAC] += 1
             if st != 0:
                 break
@@ -732,8 +733,8 @@ def radau_step(kern, t, tf, h_max, min_step, rtol, atol, p, ut, uv, hint, u, n_k
     ss[SS_H] = h
     ss[SS_ERR] = error_norm
     if recompute_jac:
-        st = fd_jacobian(kern, t_new, y_new, f_new, p, ut, uv, hint, u, yt, J)
-        cnt[C_NFEV] += n
+        st, nf = jac_at(kern, t_new, y_new, f_new, p, ut, uv, hint, u, yt, J)
+        cnt[C_NFEV] += nf
         cnt[C_NJAC] += 1
         if st != 0:
             return ST_SINGULAR, st - 1

@@ -27,7 +27,7 @@ def py_expr(e) -> str:
 
 
 #: Names a printed C expression may hold: generated symbols, math.h functions and constants.
-_C_GENERATED = re.compile(r"(xs|us|ps|rd|cs|XD|M|C|F|B|D|iD|LD|L|U|iU|Z|S|G)_\d+(_\d+)?|tt|piv_tol")
+_C_GENERATED = re.compile(r"(xs|us|ps|rd|cs|XD|M|C|F|B|D|iD|LD|L|U|iU|Z|S|G|JX|JZ|JY|JS)_\d+(_\d+)?|tt|piv_tol")
 _C_LIBM = frozenset(
     "sin cos tan asin acos atan atan2 sinh cosh tanh asinh acosh atanh exp exp2 expm1 log log2 "
     "log10 log1p sqrt cbrt fabs pow fmax fmin floor ceil fmod hypot erf erfc tgamma lgamma "

@@ -38,7 +38,7 @@ __all__ = ["render", "GENERATED_NAME", "PY", "C", "number_text", "needs_named_ar
 
 #: The names generated code may use for variables.
 GENERATED_NAME = re.compile(
-    r"(?:xs|us|ps|rd|cs|XD|M|C|F|B|D|iD|LD|L|U|iU|Z|S|G)_\d+(?:_\d+)?|tt|piv_tol")
+    r"(?:xs|us|ps|rd|cs|XD|M|C|F|B|D|iD|LD|L|U|iU|Z|S|G|JX|JZ|JY|JS)_\d+(?:_\d+)?|tt|piv_tol")
 
 _MAX_UNROLL = 8
 

@@ -113,10 +113,14 @@ class CompiledModel(ArgumentChecks):
         # C addresses of the kernels by codegen._abi's K_* slots (0: not compiled yet)
         self._kern = np.zeros(_abi.N_KERN, dtype=np.int64)
         self._kern[_abi.K_AUTONOMOUS] = int(bool(spec["autonomous"]))
+        #: the analytic Jacobian the implicit methods use by default (None: finite differences)
+        self.jacobian = None
 
     # -- pickling ------------------------------------------------------------
     def __reduce__(self):
-        return (_restore, (self.key, self.source))
+        d = self.jacobian
+        extra = ((d.key, d.source),) if d is not None else ()
+        return (_restore, (self.key, self.source) + extra)
 
     def __repr__(self) -> str:
         return (f"CompiledModel({self.name!r}, states={list(self.state_names)}, "
@@ -175,6 +179,19 @@ class CompiledModel(ArgumentChecks):
         if events and k[2] == 0:
             k[2] = self._cfunc("events_c").address
         return k
+
+    def _with_jac(self, kern, jacobian):
+        """`kern` with the ``K_JAC`` slot filled from `jacobian` (None: :attr:`jacobian`;
+        False: finite differences; or a :class:`codegen.derivatives.CompiledDerivatives`)."""
+        d = self.jacobian if jacobian is None else jacobian
+        if d is None or d is False:
+            return kern
+        if d is True or not hasattr(d, "address") or d.model.key != self.key:
+            raise CodegenError("`jacobian` must be None, False or this model's compiled "
+                               "derivatives (codegen.derivatives.compile_derivatives)")
+        kern = kern.copy()
+        kern[_abi.K_JAC] = d.address("jac")
+        return kern
 
     # -- parameters ------------------------------------------------------------
     def _order_derived(self):
@@ -324,7 +341,7 @@ class CompiledModel(ArgumentChecks):
 
     def simulate(self, x0, t_eval, p=None, u=None, *, events=None, outputs=False, rtol=1e-6,
                  atol=1e-9, method="dopri5", max_steps=1_000_000, max_step=None,
-                 first_step=None, max_events=10_000) -> SimulationResult:
+                 first_step=None, max_events=10_000, jacobian=None) -> SimulationResult:
         """Integrate from ``t_eval[0]`` to ``t_eval[-1]``, reporting at ``t_eval``.
 
         Parameters
@@ -351,6 +368,10 @@ class CompiledModel(ArgumentChecks):
         max_step, first_step : float, optional
         max_events : int
             Event records kept (more are counted, not stored).
+        jacobian : CompiledDerivatives or False, optional
+            The analytic Jacobian of the implicit methods (``radau5``, ``rosenbrock23``;
+            :func:`codegen.derivatives.compile_derivatives` with ``jac``). None: this
+            model's :attr:`jacobian` (None unless set); False: finite differences.
 
         Returns
         -------
@@ -366,12 +387,14 @@ class CompiledModel(ArgumentChecks):
         scratch = self._scratch()
         # the arguments of a repeated call: everything but x0, p, t_eval and the outputs is
         # the same as last time (the options' arrays, the logs, the counters)
+        jac = self.jacobian if jacobian is None else jacobian
         key = (id(act), id(atol), m, rtol, max_steps, h_max, h_first, want_y, max_events,
-               id(ut), id(uv), pv.shape[0])
+               id(ut), id(uv), pv.shape[0], id(jac))
         tmpl = scratch.get("template")
         if tmpl is None or tmpl[0] != key or tmpl[1] is not act or tmpl[2] is not atol:
             named = _run.build_args(
-                self._kern_for(want_y, act is not self._no_events and bool(act.any())), x0, pv,
+                self._with_jac(self._kern_for(want_y, act is not self._no_events
+                                              and bool(act.any())), jac), x0, pv,
                 te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
                 self._tables(term, dirs, act, pv.shape[0]), want_y=want_y,
                 n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
@@ -482,7 +505,8 @@ class CompiledModel(ArgumentChecks):
 
     def simulate_batch(self, x0, t_eval, p=None, u=None, *, events=None, outputs=False,
                        rtol=1e-6, atol=1e-9, method="dopri5", max_steps=1_000_000,
-                       max_step=None, first_step=None, max_events=1000) -> BatchResult:
+                       max_step=None, first_step=None, max_events=1000,
+                       jacobian=None) -> BatchResult:
         """B simulations in parallel (threads over a compiled loop), one per row of ``p`` and ``x0``.
 
         Parameters
@@ -490,7 +514,7 @@ class CompiledModel(ArgumentChecks):
         x0 : array_like, shape (n_states,) or (B, n_states)
         p : array_like, shape (n_params,) or (B, n_params)
             At least one of ``x0`` and ``p`` fixes B; the other is broadcast.
-        t_eval, u, events, outputs, rtol, atol, method, max_steps, max_step, first_step
+        t_eval, u, events, outputs, rtol, atol, method, max_steps, max_step, first_step, jacobian
             As in :meth:`simulate` (shared by every run).
         max_events : int
             Event records kept per run.
@@ -507,7 +531,8 @@ class CompiledModel(ArgumentChecks):
                                   first_step)
         max_events = max(int(max_events), 1)
         want_y = bool(outputs) and self.n_outputs > 0
-        r = _run.execute(self._kern_for(want_y, act is not self._no_events and bool(act.any())),
+        r = _run.execute(self._with_jac(self._kern_for(want_y, act is not self._no_events
+                                                       and bool(act.any())), jacobian),
                          X0, P, te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
                          self._tables(term, dirs, act, P.shape[1]), want_y=want_y,
                          n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
@@ -542,7 +567,7 @@ class CompiledModel(ArgumentChecks):
 
     def prepare_run(self, t_eval, p=None, u=None, *, events=None, outputs=False, rtol=1e-6,
                     atol=1e-9, method="dopri5", max_steps=1_000_000, max_step=None,
-                    first_step=None, max_events=100):
+                    first_step=None, max_events=100, jacobian=None):
         """A :class:`codegen._run.PreparedRun`: repeated runs with checks and buffers made once.
 
         Arguments as in :meth:`simulate` (without ``x0``); ``run.run_into(x0, p)``
@@ -554,7 +579,8 @@ class CompiledModel(ArgumentChecks):
                                   first_step)
         want_y = bool(outputs) and self.n_outputs > 0
         named = _run.build_args(
-            self._kern_for(want_y, act is not self._no_events and bool(act.any())).copy(),
+            self._with_jac(self._kern_for(want_y, act is not self._no_events
+                                          and bool(act.any())), jacobian).copy(),
             np.zeros(self.n_states), pv, te.copy(), ut, uv, atol, rtol, m, max_steps, h_max,
             h_first, self._tables(term, dirs, act, pv.shape[0]), want_y=want_y,
             n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
@@ -668,9 +694,14 @@ def _ckernels_load(source, what, functions):
     return _ckernels.load_kernels(source, what, functions)
 
 
-def _restore(key, source):
+def _restore(key, source, jacobian=None):
     mod = cache.load_source(key, source)
-    return CompiledModel(mod, key, True, source)
+    cm = CompiledModel(mod, key, True, source)
+    if jacobian is not None:
+        from .derivatives import _restore as restore_derivatives
+
+        cm.jacobian = restore_derivatives(cm, *jacobian)
+    return cm
 
 
 def load_cached(key: str) -> CompiledModel | None:
