@@ -12,8 +12,8 @@ import importlib
 import sys
 
 # subcommand modules, in the order `bondleg --help` lists them
-COMMANDS = ("models", "equations", "compile", "simulate", "animate", "sweep", "draw", "study",
-            "robustness", "demo", "warmup")
+COMMANDS = ("models", "equations", "compile", "simulate", "linearize", "fit", "animate", "sweep",
+            "draw", "study", "robustness", "demo", "warmup")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -40,6 +40,7 @@ from bondgraph.errors import ModelError
 from bondgraph.model import Hybrid, ModelSpec, Phase, PhaseSequence
 from codegen.status import Status, should_retry
 
+from .derivs import DerivativesMixin
 from .runs import MAX_OUTPUT_VALUES, Run, _join, _replace, grid
 
 __all__ = ["Model", "Run", "load_model", "MAX_OUTPUT_VALUES", "package_digest", "grid"]
@@ -68,8 +69,11 @@ def package_digest() -> str:
     return _DIGEST["d"]
 
 
-class Model:
+class Model(DerivativesMixin):
     """A model ready to run: its spec, equations and compiled kernels (each made once, cached).
+
+    Derivatives (:class:`bondleg.derivs.DerivativesMixin`): :meth:`derivatives`,
+    :meth:`linearize`, :meth:`sensitivities`, :meth:`fit`.
 
     Parameters
     ----------
@@ -299,7 +303,7 @@ class Model:
     def simulate(self, phase=None, params=None, *, zero=(), overrides=None, x0=None,
                  t_end=None, dt=None, rtol=None, atol=None, method="dopri5", max_steps=1_000_000,
                  outputs="named", options=None, retry_stiff=True, initial=None, strides=0,
-                 section=None) -> Run:
+                 section=None, jacobian=False) -> Run:
         """Simulate a phase (or a phase sequence) of the model.
 
         Parameters
@@ -336,6 +340,10 @@ class Model:
             to ``t_end``).
         section : str, optional
             A hybrid phase only: the section event (default: the phase's).
+        jacobian : bool
+            The implicit methods (``radau5``, ``rosenbrock23``, also the stiff retry) use
+            the model's compiled analytic Jacobian (:meth:`derivatives`) instead of
+            finite differences (a plain or sequenced phase).
 
         Returns
         -------
@@ -348,6 +356,11 @@ class Model:
         common = dict(params=params, zero=zero, overrides=overrides, rtol=rtol, atol=atol,
                       method=method, max_steps=max_steps, outputs=outputs, options=options,
                       retry_stiff=retry_stiff, initial=initial)
+        if jacobian:
+            if isinstance(ph, Hybrid):
+                raise ModelError(f"`jacobian`: the analytic Jacobian serves plain and "
+                                 f"sequenced phases; {ph.name!r} is hybrid")
+            common["jacobian"] = self.derivatives(("jac",))
         if isinstance(ph, Hybrid):
             return self._simulate_hybrid(ph, x0=x0, t_end=t_end, dt=dt, strides=strides,
                                          section=section, **common)
@@ -489,18 +502,18 @@ class Model:
 
     def _simulate_phase(self, ph, *, params, zero, overrides, x0, t_end, dt, rtol, atol, method,
                         max_steps, outputs, options, retry_stiff, t0, x_start, until=None,
-                        initial=None):
+                        initial=None, jacobian=None):
         run = self._prepare(ph.name, params, zero=zero, overrides=overrides, x0=x0, t_end=t_end,
                             dt=dt, rtol=rtol, atol=atol, outputs=outputs, options=options, t0=t0,
                             x_start=x_start, until=until, initial=initial)
         cm = self.compiled()
         return self._run(cm, ph, run["parameter_set"], run["zero"], run["p"], run["u"],
                          run["x0"], run["t_eval"], run["events"], run["outputs"], rtol, atol,
-                         method, max_steps, retry_stiff)
+                         method, max_steps, retry_stiff, jacobian)
 
     @staticmethod
     def _integrate(cm, p, u, x_init, te, events, want, rtol, atol, method, max_steps,
-                   retry_stiff):
+                   retry_stiff, jacobian=None):
         """The compiled run (and the method that gave it), retried once with the stiff method.
 
         Each run goes through :func:`codegen.interrupt.call`: Ctrl-C stops it at once.
@@ -508,18 +521,19 @@ class Model:
         from codegen.interrupt import call
 
         r = call(cm.simulate, x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
-                 atol=atol, method=method, max_steps=max_steps)
+                 atol=atol, method=method, max_steps=max_steps, jacobian=jacobian)
         if retry_stiff and method == "dopri5" and should_retry(r.status):
             r2 = call(cm.simulate, x_init, te, p, u=u, events=events, outputs=bool(want),
-                      rtol=rtol, atol=atol, method="rosenbrock23", max_steps=max_steps)
+                      rtol=rtol, atol=atol, method="rosenbrock23", max_steps=max_steps,
+                      jacobian=jacobian)
             if r2.success:
                 return r2, "rosenbrock23"
         return r, method
 
     def _run(self, cm, ph, pset, zero, p, u, x_init, te, events, want, rtol, atol, method,
-             max_steps, retry_stiff):
+             max_steps, retry_stiff, jacobian=None):
         r, used = self._integrate(cm, p, u, x_init, te, events, want, rtol, atol, method,
-                                  max_steps, retry_stiff)
+                                  max_steps, retry_stiff, jacobian)
         if (not r.success and r.status in (Status.SINGULAR_MASS_MATRIX, Status.NONFINITE)
                 and r.t_reached <= te[0]
                 and self.spec.diagnose is not None):

@@ -67,7 +67,10 @@ def add_run_arguments(p) -> None:
     p.add_argument("--t-end", type=flag_float, default=None, help="duration in s (default: the phase's)")
     p.add_argument("--dt", type=flag_float, default=None, help="output step in s (default: the phase's, "
                    "else t_end/1000)")
-    p.add_argument("--method", default="dopri5", choices=("dopri5", "rosenbrock23"))
+    p.add_argument("--method", default="dopri5", choices=("dopri5", "rosenbrock23", "radau5"))
+    p.add_argument("--jacobian", choices=("fd", "analytic"), default="fd",
+                   help="the Jacobian of the implicit methods: finite differences (default) or "
+                   "the model's compiled analytic Jacobian")
     p.add_argument("--rtol", type=flag_float, default=None, help="relative tolerance (default: the model's)")
     p.add_argument("--atol", type=flag_float, default=None, help="absolute tolerance (default: the model's)")
     p.add_argument("--max-steps", type=flag_int, default=1_000_000)
@@ -116,7 +119,7 @@ def simulate_from_args(args, outputs="named"):
     res = model.simulate(phase.name, args.params, zero=zero, overrides=sets, x0=x0,
                          t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=args.method,
                          max_steps=args.max_steps, options=options or None, initial=args.initial,
-                         outputs=outputs,
+                         outputs=outputs, jacobian=getattr(args, "jacobian", "fd") == "analytic",
                          **({"strides": args.strides, "section": args.section} if hybrid else {}))
     modified = bool(sets or x0 or res.zero or options or args.initial)
     return model, res, modified
