@@ -1,0 +1,88 @@
+"""Fits: known parameters recovered from synthetic noisy data within their reported standard
+errors; the command line, its JSON and its errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bondleg.runtime import load_model
+
+
+@pytest.fixture(scope="module")
+def msd():
+    return load_model("msd")
+
+
+def _data(model, truth, noise, seed):
+    r = model.simulate(overrides=truth, x0={"q_spring": 0.1}, t_end=6.0, dt=0.05, rtol=1e-10,
+                       atol=1e-12)
+    rng = np.random.default_rng(seed)
+    cm = model.compiled()
+    return {"t": r.t[1:], "q_spring": r.x[1:, cm.state_index["q_spring"]]
+            + noise * rng.standard_normal(len(r.t) - 1),
+            "v_mass": r.x[1:, cm.state_index["v_mass"]]
+            + noise * rng.standard_normal(len(r.t) - 1)}
+
+
+def test_recovers_known_parameters(msd):
+    truth = {"k": 3.0, "b": 0.5, "m": 1.3}
+    hits = 0
+    for seed in range(3):
+        data = _data(msd, truth, 2e-3, seed)
+        f = msd.fit(data, ["k", "b=0.01:5", "m=0.1:"], x0={"q_spring": 0.1}, rtol=1e-10,
+                    atol=1e-12)
+        assert f.success
+        for name, v in truth.items():
+            z = abs(f.params[name] - v) / f.stderr[name]
+            assert z < 4.0, (name, f.params[name], f.stderr[name])
+            hits += z < 2.0
+        assert 1.0 < f.condition < 1e6
+        # the estimated noise level is the one put in
+        assert abs(f.rms / 2e-3 - 1) < 0.2
+    assert hits >= 7  # of 9 estimates, about 95 % within 2 standard errors
+
+
+def test_sensitivities_and_differences_agree(msd):
+    data = _data(msd, {"k": 3.0, "b": 0.5}, 1e-3, 7)
+    a = msd.fit(data, ["k", "b"], x0={"q_spring": 0.1}, rtol=1e-10, atol=1e-12)
+    b = msd.fit(data, ["k", "b"], x0={"q_spring": 0.1}, rtol=1e-10, atol=1e-12, jacobian="fd")
+    for k in ("k", "b"):
+        assert abs(a.params[k] - b.params[k]) < 1e-3 * a.stderr[k] + 1e-9
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "bondleg.cli", *args], capture_output=True,
+                          text=True, timeout=600, cwd=cwd)
+
+
+def test_cli(tmp_path, msd):
+    data = _data(msd, {"k": 3.0, "b": 0.5}, 1e-3, 11)
+    csv = tmp_path / "data.csv"
+    rows = np.column_stack([data["t"], data["q_spring"]])
+    np.savetxt(csv, rows, delimiter=",", header="t,q_spring", comments="")
+    out = tmp_path / "fit.json"
+    r = _cli("fit", "--model", "msd", "--x0", "q_spring=0.1", "--target", str(csv), "--fit", "k",
+             "--fit", "b=0.1:2", "--rtol", "1e-10", "--atol", "1e-12", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    d = json.loads(out.read_text())
+    assert set(d["params"]) == {"k", "b"} and set(d["stderr"]) == {"k", "b"}
+    assert d["n_evals"] >= 2 and d["cost"] >= 0
+    assert abs(d["params"]["k"] - 3.0) < 4 * d["stderr"]["k"]
+
+
+def test_cli_errors(tmp_path):
+    csv = tmp_path / "bad.csv"
+    csv.write_text("t,q_spring\n0.1,0.2\n0.2,zero\n")
+    r = _cli("fit", "--model", "msd", "--target", str(csv), "--fit", "k")
+    assert r.returncode == 2 and "line 3, column `q_spring`: 'zero' is not a number" in r.stderr
+    csv.write_text("t,q_spring\n0.1,0.2\n")
+    r = _cli("fit", "--model", "msd", "--target", str(csv), "--fit", "kk")
+    assert r.returncode == 2 and "`--fit kk`: not a parameter of model 'msd'" in r.stderr
+    r = _cli("fit", "--model", "msd", "--target", str(csv), "--fit", "k=2:1")
+    assert r.returncode == 2 and "the lower bound must be below the upper one" in r.stderr
+    csv.write_text("time,x\n0.1,0.2\n")
+    r = _cli("fit", "--model", "msd", "--target", str(csv), "--fit", "k")
+    assert r.returncode == 2 and "has no `t` column" in r.stderr

@@ -1,0 +1,60 @@
+"""Forward sensitivities: the mass-spring-damper's closed form differentiated by sympy, and
+central differences of whole runs of the Linkage Leg swing."""
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from bondleg.runtime import load_model
+from codegen import compile_model
+from codegen.derivatives import compile_derivatives
+from codegen.sensitivity import simulate_sensitivities
+from tests.codegen import systems as S
+
+
+def test_msd_closed_form():
+    system = S.msd()
+    cm = compile_model(system)
+    d = compile_derivatives(system, cm, ("sens", "jac_out"), sens_params=("m", "c", "k"))
+    te = np.linspace(0, 5, 51)
+    r = simulate_sensitivities(d, [1.0, 0.0], te, rtol=1e-10, atol=1e-12)
+    assert r.success and r.S.shape == (51, 2, 3)
+    t, m, c, k = sp.symbols("t m c k", positive=True)
+    a = c / (2 * m)
+    wd = sp.sqrt(k / m - a**2)
+    x = sp.exp(-a * t) * (sp.cos(wd * t) + a / wd * sp.sin(wd * t))  # x(0) = 1, v(0) = 0
+    vals = {m: 1.0, c: 0.4, k: 4.0}
+    for j, q in enumerate((m, c, k)):
+        dx = sp.lambdify(t, sp.diff(x, q).subs(vals))(te)
+        dv = sp.lambdify(t, sp.diff(x, t, q).subs(vals))(te)
+        # measured: 1.2e-10 (m), 7e-11 (c), 3e-11 (k)
+        np.testing.assert_allclose(r.S[:, 0, j], dx, atol=5e-9)
+        np.testing.assert_allclose(r.S[:, 1, j], dv, atol=5e-9)
+    # output sensitivity: F_spring = -k x -> d/dk = -x - k dx/dk
+    i = r.output_names.index("F_spring")
+    np.testing.assert_allclose(r.dy[:, i, 2], -r.x[:, 0] - 4.0 * r.S[:, 0, 2], atol=1e-12)
+
+
+def test_leg_swing_against_run_differences():
+    leg = load_model("linkage-leg")
+    wrt = ("m1", "m3", "I4", "kp", "kd")
+    sr = leg.sensitivities("swing", 3, wrt=wrt, dt=0.05, rtol=1e-10, atol=1e-12)
+    assert sr.success
+    cm = leg.compiled()
+    base = dict(zip(cm.param_names, leg.prepare("swing", 3)["p"]))
+    for j, w in enumerate(wrt):
+        h = 1e-5 * abs(base[w])
+        runs = [leg.simulate("swing", 3, overrides={w: base[w] + s * h}, dt=0.05, rtol=1e-12,
+                             atol=1e-14) for s in (1, -1)]
+        n = min(len(runs[0].t), len(runs[1].t), len(sr.t))
+        ref = (runs[0].x[:n] - runs[1].x[:n]) / (2 * h)
+        scale = np.abs(ref).max()
+        # measured: up to 3e-6 of the largest entry (the differences of two runs)
+        np.testing.assert_allclose(sr.S[:n, :, j], ref, atol=2e-5 * scale)
+
+
+def test_bad_wrt():
+    from bondgraph.errors import ModelError
+
+    with pytest.raises(ModelError, match="unknown parameter"):
+        load_model("msd").sensitivities(wrt=["kk"])
