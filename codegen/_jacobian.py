@@ -32,6 +32,11 @@ Kernels (the signature of every model kernel, ``int f(t, x, u, p, out)``):
     ``out[i W + c]``, ``W = n + n_u + n_p``, the columns ``x, u, p``.
 ``jac_out`` / ``jac_ev``
     The same columns for the selected outputs / every event function.
+``var``
+    The variational system of the state, ``z = [x, Phi]`` (``Phi = dx/dx0``, n x n row
+    major after ``x``), with ``k`` parameters that depend on ``x0`` (a reset wrote them):
+    ``out = [xdot, J_x Phi + J_p Pi]``, ``Pi = dp/dx0`` (k x n) read from ``p`` after
+    its ``n_p`` entries.
 ``sens``
     The forward-sensitivity system of ``k`` parameters on the state
     ``z = [x, S~]`` (``S~[i, j] = dx_i/dp_j s_j`` row major after ``x``, with the
@@ -60,7 +65,7 @@ from .errors import CodegenError
 __all__ = ["Differentiator", "JSolve", "plan_derivatives", "KINDS"]
 
 #: The derivative kernels a module may hold.
-KINDS = ("jac", "jac_all", "jac_out", "jac_ev", "sens")
+KINDS = ("jac", "jac_all", "jac_out", "jac_ev", "sens", "var")
 
 _ZERO = sp.Integer(0)
 
@@ -367,7 +372,7 @@ def plan_derivatives(plan: dict, events, kinds, *, outputs=None, sens_params=())
     if any(k in kinds for k in ("jac_all", "jac_out", "jac_ev")):
         need_cols |= set(cols_all)
     sp_syms = [R.ps[i] for i in sens_params]
-    if "sens" in kinds:
+    if "sens" in kinds or "var" in kinds:
         need_cols |= set(R.xs) | set(sp_syms)
     # the residual's gradient for every row (reverse accumulation: all columns in one pass):
     # r_i = F_i - sum_j M_ij xdot_j (xdot held) on a dynamic row, F_k on a kinematic one
@@ -406,8 +411,8 @@ def plan_derivatives(plan: dict, events, kinds, *, outputs=None, sens_params=())
             result[kind] = _deriv_kernel(dag, ctx, cols_all, "out", None)
         elif kind == "jac_ev":
             result[kind] = _deriv_kernel(dag, ctx, cols_all, "ev", None)
-        elif kind == "sens":
-            result[kind] = _deriv_kernel(dag, ctx, list(R.xs) + sp_syms, "sens",
+        elif kind in ("sens", "var"):
+            result[kind] = _deriv_kernel(dag, ctx, list(R.xs) + sp_syms, kind,
                                          len(sens_params))
         else:
             raise CodegenError(f"unknown derivative kernel {kind!r}; kinds: {', '.join(KINDS)}")
@@ -514,6 +519,19 @@ def _deriv_kernel(dag, ctx, cols, rows, k_sens):
                             terms.append(g_rd * JX[c][i])
                 v = e + sp.Add(*terms) if terms else e
                 put(("out", r * W + c, v), v)
+    elif rows == "var":  # [xdot, J_x Phi + J_p Pi], Phi n x n in x, Pi k x n in p after n_p
+        k = k_sens
+        n_p = len(R.ps)
+        for i in range(n):
+            put(("out", i, XD[i]), XD[i])
+        Phi = [[sp.Symbol(f"xs_{n + i * n + c}") for c in range(n)] for i in range(n)]
+        Pi = [[sp.Symbol(f"ps_{n_p + j * n + c}") for c in range(n)] for j in range(k)]
+        for i in range(n):
+            for c in range(n):
+                terms = [JX[l][i] * Phi[l][c] for l in range(n) if JX[l][i] != 0]
+                terms += [JX[n + j][i] * Pi[j][c] for j in range(k) if JX[n + j][i] != 0]
+                v = sp.Add(*terms) if terms else _ZERO
+                put(("out", n + i * n + c, v), v)
     else:  # sens: [xdot, J_x S~ + J_p s]
         k = k_sens
         for i in range(n):

@@ -44,7 +44,7 @@ __all__ = ["compile_derivatives", "load_derivatives", "derivative_key", "Compile
            "DERIVATIVE_VERSION"]
 
 #: Bump when the text of generated derivative kernels changes (part of their cache key).
-DERIVATIVE_VERSION = "1.1"
+DERIVATIVE_VERSION = "1.2"
 
 
 def _selection(kinds, outputs, sens_params, model):
@@ -78,9 +78,11 @@ def _selection(kinds, outputs, sens_params, model):
         raise CodegenError("`sens_params`: a parameter is given twice")
     if "sens" in kinds and not sens:
         raise CodegenError("the `sens` kernel needs at least one parameter (`sens_params`)")
+    if "sens" in kinds and "var" in kinds:
+        raise CodegenError("`sens` and `var` take different `sens_params`; compile them apart")
     if "jac_out" not in kinds:
         outs = ()
-    if "sens" not in kinds:
+    if "sens" not in kinds and "var" not in kinds:
         sens = []
     return kinds, outs, tuple(sens)
 
@@ -163,17 +165,20 @@ def generate_derivatives(system, events, kinds, outputs, sens_params, key, model
     W = dplan["width"]
     k = len(sens_params)
     sizes = {"jac": n * n, "jac_all": n * W, "jac_out": len(outputs) * W,
-             "jac_ev": len(events) * W, "sens": n * (1 + k)}
-    nx = {kind: (n * (1 + k) if kind == "sens" else n) for kind in kinds}
+             "jac_ev": len(events) * W, "sens": n * (1 + k), "var": n * (1 + n)}
+    nx = {kind: (n * (1 + k) if kind == "sens" else n * (1 + n) if kind == "var" else n)
+          for kind in kinds}
+    npx = {kind: (np_ + k * n if kind == "var" else np_) for kind in kinds}
     spec = {"model": system.name, "model_key": model_key, "key": key,
             "version": DERIVATIVE_VERSION, "generator": GENERATOR_VERSION, "kinds": list(kinds),
             "outputs": list(outputs), "sens_params": list(sens_params), "width": W,
-            "sizes": {kd: sizes[kd] for kd in kinds}, "n_x": nx}
+            "sizes": {kd: sizes[kd] for kd in kinds}, "n_x": nx, "n_p": npx}
     what = {"jac": "dxdot/dx (n x n, row major)",
             "jac_all": "dxdot/d[x, u, p] (n x W, row major)",
             "jac_out": "d(selected outputs)/d[x, u, p] (n_y x W)",
             "jac_ev": "d(events)/d[x, u, p] (n_e x W)",
-            "sens": "[xdot, J_x S~ + J_p s]: forward sensitivities"}
+            "sens": "[xdot, J_x S~ + J_p s]: forward sensitivities",
+            "var": "[xdot, J_x Phi + J_p Pi]: the variational system of the state"}
     c_parts = [f"/* bondleg {GENERATOR_VERSION}: derivative kernels of {c_comment(system.name)} "
                "(generated, do not edit) */\n#include <math.h>\n\n"
                + dyn_rows_table(plan, plan["dyn"], "c")]
@@ -181,11 +186,12 @@ def generate_derivatives(system, events, kinds, outputs, sens_params, key, model
     for kind in kinds:
         kp = dplan[kind]
         c_parts.append(c_function(f"bl_{kind}", what[kind],
-                                  deriv_body(kp, names, nx[kind], nu, np_, "c")))
+                                  deriv_body(kp, names, nx[kind], nu, npx[kind], "c")))
         doc = f"{what[kind]} of {system.name!r}; returns 0 or 1 + the singular state's index"
         py_parts.append(py_function(f"{kind}_c", doc,
-                                    (nx[kind], max(nu, 1), max(np_, 1), max(sizes[kind], 1)),
-                                    deriv_body(kp, names, nx[kind], nu, np_, "py")))
+                                    (nx[kind], max(nu, 1), max(npx[kind], 1),
+                                     max(sizes[kind], 1)),
+                                    deriv_body(kp, names, nx[kind], nu, npx[kind], "py")))
     head = (f"Derivative kernels of {system.name!r} (bondleg {GENERATOR_VERSION}, derivatives "
             f"{DERIVATIVE_VERSION}). Do not edit.\n\nkinds: {', '.join(kinds)}\n")
     parts = [repr(head), "import math", "", "import numpy as np", "",
