@@ -49,7 +49,7 @@ def test_against_central_differences(runner):
 
 
 def test_gaits_uses_it(runner):
-    from gaits import ReturnMap, find_fixed_point
+    from gaits import ReturnMap
     from gaits.jacobians import evaluate_with_jacobian
 
     cm, ch, jac = runner
@@ -71,5 +71,6 @@ def test_gaits_uses_it(runner):
     # gaits' own differences (its default steps) are the less accurate here: measured 1.1e-5
     # relative from the variational Jacobian, which matches 2e-7 differences above
     np.testing.assert_allclose(Jan, Jfd, rtol=5e-5, atol=1e-7)
-    fp = find_fixed_point(an, [1.0, 5.0])
-    assert fp.status == 0 and fp.multipliers is not None
+    # the runner conserves its energy: one multiplier of the (body_y, body_vx) map is 1
+    mult = np.linalg.eigvals(Jan[0])
+    assert np.min(np.abs(mult - 1.0)) < 1e-8
