@@ -71,6 +71,9 @@ def test_gaits_uses_it(runner):
     # gaits' own differences (its default steps) are the less accurate here: measured 1.1e-5
     # relative from the variational Jacobian, which matches 2e-7 differences above
     np.testing.assert_allclose(Jan, Jfd, rtol=5e-5, atol=1e-7)
-    # the runner conserves its energy: one multiplier of the (body_y, body_vx) map is 1
-    mult = np.linalg.eigvals(Jan[0])
-    assert np.min(np.abs(mult - 1.0)) < 1e-8
+    # the runner conserves its energy E = m g y + m vx^2 / 2 at the apex: grad E(P(z)) DP(z)
+    # = grad E(z) (the identity differentiated), to the strides' tolerance
+    m, g = p[cm.param_index["m"]], p[cm.param_index["g"]]
+    Xn = jac(np.array([[0.0, 1.0, 5.0, 0.0]]), p[None])[0][0]
+    np.testing.assert_allclose(np.array([m * g, m * Xn[2]]) @ Jan[0], [m * g, m * 5.0],
+                               rtol=1e-8)
