@@ -154,12 +154,13 @@ def execute(*a, batch=False, threads=None, **kw):
         call = tuple(args.values())  # build_args makes them in INTEGRATE_ARGS order
         (_READY.get("integrate") or integrators.entry("integrate", call))(*call)
         return args
-    dispatch(args, args["x0"].shape[0])
+    dispatch(args, args["x0"].shape[0], threads=threads)
     return args
 
 
-def dispatch(args: dict, B: int) -> None:
-    """Run the B rows of a batch's arguments (by name) on this process's batch threads."""
+def dispatch(args: dict, B: int, threads: int | None = None) -> None:
+    """Run the B rows of a batch's arguments (by name) on this process's batch threads
+    (at most `threads`; default :func:`batch_threads`)."""
     if B == 1:
         # one row: the single-run entry on row views (no parallel region to start)
         one = {k: (v[0] if k in A.BATCH_ARGS else v) for k, v in args.items()}

@@ -36,6 +36,9 @@ def register(sub) -> None:
         "(or the stiff method) and write t, the states and the model's named outputs per row.",
     )
     add_run_arguments(p)
+    p.add_argument("--jacobian", choices=("fd", "analytic"), default="fd",
+                   help="the Jacobian of the implicit methods (radau5, rosenbrock23): finite "
+                   "differences (default) or the model's compiled analytic Jacobian")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--outputs", action="store_true", help="also write every output of the model")
     g.add_argument("--bonds", action="store_true", help="also write every bond's power P_<bond>")
@@ -76,7 +79,7 @@ def simulate_from_args(args, outputs="named"):
     res = model.simulate(phase.name, args.params, zero=zero, overrides=sets, x0=x0,
                          t_end=t_end, dt=dt, rtol=rtol, atol=atol, method=args.method,
                          max_steps=args.max_steps, options=options or None, initial=args.initial,
-                         outputs=outputs,
+                         outputs=outputs, jacobian=getattr(args, "jacobian", "fd") == "analytic",
                          **({"strides": args.strides, "section": args.section} if hybrid else {}))
     modified = bool(sets or x0 or res.zero or options or args.initial)
     return model, res, modified
