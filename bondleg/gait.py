@@ -313,7 +313,8 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
 
     Parameters
     ----------
-    model : Model, ModelSpec or str
+    model : bondleg.runtime.Model
+        A loaded model (:func:`bondleg.load_model`); :meth:`Model.gait` calls this.
     phase : str, optional
         Default: the default phase if hybrid, else the first hybrid phase.
     section : str, optional
@@ -344,9 +345,9 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
     """
     from gaits import Hold, ReturnMap
 
-    from .runtime import load_model
-
-    model = load_model(model)
+    if not hasattr(model, "compiled"):
+        raise TypeError(f"setup_gait takes a loaded model (bondleg.load_model(name) or "
+                        f"Model.gait), not {type(model).__name__}")
     ph = _hybrid_phase(model, phase)
     if options:
         raise ModelError(f"hybrid phase {ph.name!r} offers no options; got {sorted(options)}")
@@ -441,7 +442,7 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
                              "lie on a plane in the states: a curved section is not supported; "
                              "choose a section event that is a coordinate or a linear relation")
         w = np.zeros(n)
-        w[cols] = Vt[-1] / d[cols]
+        w[cols] = Vt[-1]  # the normal: D w = 0 (D's columns are the states, unscaled)
         w /= np.max(np.abs(w))
         cand = [c for c in cols if abs(w[c]) >= 0.5 and names[c] not in
                 {h[1] for h in holds_user}]
@@ -479,11 +480,18 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
                              + ("ignored" if coord in ignore else "fixed by the section"
                                 if coord in fixed else "eliminated")
                              + "; hold it by another coordinate")
-        h0, h1 = fn(np.vstack([x_ref, Xn[0]]), np.vstack([p, p]))
-        if not (abs(h1 - h0) <= 1e-6 * max(1.0, abs(h0))):
+        # conserved from the initial state and from every perturbed probe (a periodic orbit
+        # returns to its own value of anything, conserved or not)
+        good = [r for r in range(X.shape[0]) if st[r] == 0]
+        h = fn(np.vstack([X[good], Xn[good]]), np.repeat(p[None], 2 * len(good), axis=0))
+        h0, h1 = h[:len(good)], h[len(good):]
+        worst = int(np.argmax(np.abs(h1 - h0) / np.maximum(1.0, np.abs(h0))))
+        if not (abs(h1[worst] - h0[worst]) <= 1e-6 * max(1.0, abs(h0[worst]))):
             raise ModelError(f"`--hold {out_name}`: the stride does not conserve {out_name} "
-                             f"(from {h0:.10g} to {h1:.10g} over one stride from the initial "
-                             "state); hold only a conserved output")
+                             f"(from {h0[worst]:.10g} to {h1[worst]:.10g} over one stride "
+                             + ("from the initial state" if good[worst] == 0 else
+                                "from a state near the initial one")
+                             + "); hold only a conserved output")
         taken.add(coord)
         hold_objs.append(Hold(out_name, fn, coord))
         holds.append((out_name, coord))

@@ -56,7 +56,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from bondgraph._symbolic import Memo, memo_free_symbols
+from bondgraph.symbolic import Memo, memo_free_symbols
 
 from . import _symbolic as sym
 from ._dag import Dag

@@ -21,7 +21,15 @@ from __future__ import annotations
 import math
 import sys
 
-from ._common import flag_float, flag_int, name_list, output_path, pairs, positive
+from ._common import (
+    add_run_arguments,
+    check_run_flags,
+    flag_float,
+    flag_int,
+    name_list,
+    output_path,
+    positive,
+)
 
 PLOT_FORMATS = (".png", ".svg", ".pdf")
 #: more points than this print a summary instead of one line each
@@ -29,8 +37,6 @@ _LINES = 40
 
 
 def register(sub) -> None:
-    from .simulate import add_run_arguments
-
     p = sub.add_parser(
         "gait",
         help="periodic gaits of a hybrid model: fixed point, multipliers, stability maps",
@@ -87,31 +93,27 @@ def _setup_from_args(args):
     """The :class:`bondleg.gait.GaitSetup` the flags describe (checked like simulate's)."""
     from bondgraph.errors import ModelError
     from bondleg.gait import setup_gait
+    from bondleg.runtime import load_model
 
-    t_max = positive(args.t_end, "--t-end")
-    if args.dt is not None:
+    f = check_run_flags(args)
+    t_max, rtol, atol = f["t_end"], f["rtol"], f["atol"]
+    if f["dt"] is not None:
         raise ModelError("`--dt` sets an output grid; a gait has none (the strides report "
                          "section crossings only)")
-    rtol = positive(args.rtol, "--rtol")
-    atol = positive(args.atol, "--atol", zero=True)
-    if args.max_steps < 1:
-        raise ModelError(f"`--max-steps {args.max_steps}`: must be at least 1")
     if args.max_iter < 1:
         raise ModelError(f"`--max-iter {args.max_iter}`: must be at least 1")
     if args.strides < 0:
         raise ModelError(f"`--strides {args.strides}`: must be at least 1 (the crossings per "
                          "step of the map)")
-    options = pairs(args.options, "--option", numbers=False)
-    if args.hip is not None:
-        options["hip"] = args.hip
+    options = f["options"]
     ignore = None
     if args.ignore is not None:
         ignore = () if args.ignore.strip().lower() == "none" else name_list(args.ignore,
                                                                             "--ignore")
-    return setup_gait(args.model, args.phase, section=args.section, ignore=ignore,
+    return setup_gait(load_model(args.model), args.phase, section=args.section, ignore=ignore,
                       hold=_holds(args.holds), params=args.params,
-                      overrides=pairs(args.sets, "--set"), x0=pairs(args.x0, "--x0"),
-                      initial=args.initial, zero=name_list(args.zero, "--zero"),
+                      overrides=f["sets"], x0=f["x0"],
+                      initial=args.initial, zero=f["zero"],
                       options=options or None, rtol=rtol, atol=atol, method=args.method,
                       max_steps=args.max_steps, t_max=t_max, strides=max(args.strides, 1))
 

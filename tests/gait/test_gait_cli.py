@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from bondleg.cli import main
+from bondleg.commands._common import RUN_FLAGS
 from tests.gait.models import builder_ref, shipped
 from tests.reference import compass_walker as cw
 from tests.reference import slip_runner as ref
@@ -56,9 +57,7 @@ def test_run_flags_are_simulates_own():
                     type(a).__name__) for a in p._actions for s in a.option_strings}
 
     sim, gait = flags(subs["simulate"]), flags(subs["gait"])
-    shared = ("--model", "--phase", "--params", "--case", "--set", "--x0", "--initial", "--zero",
-              "--option", "--hip", "--t-end", "--dt", "--method", "--rtol", "--atol",
-              "--max-steps", "--strides", "--section")
+    shared = RUN_FLAGS + ("--strides", "--section")
     for flag in shared:
         assert flag in sim and gait.get(flag) == sim[flag], flag
 
