@@ -9,8 +9,9 @@ chosen points (``--trace foot``: a point output pair ``foot_x, foot_y``, a
 state pair such as ``hip_x, hip_y``, or a body point ``lower.S``), the time and
 the phase.
 
-- ``.mp4``: matplotlib's ffmpeg writer; without ffmpeg on the PATH the movie is
-  written as GIF beside it (``movie.gif``), and the command says so;
+- ``.mp4``: matplotlib's ffmpeg writer, with the ``ffmpeg`` on the PATH or else the one
+  the optional package ``imageio-ffmpeg`` ships (``pip install 'bondleg[video]'``); with
+  neither, the movie is written as GIF beside it (``movie.gif``), and the command says so;
 - ``.gif``: Pillow;
 - ``.html``: one file with the frames as numbers and a small JavaScript player
   (play, pause, a slider, the speed): nothing loaded from elsewhere;
@@ -27,7 +28,24 @@ import numpy as np
 
 from bondgraph.errors import ModelError
 
-__all__ = ["scene_of", "animate", "frame_figure", "trace_points", "FORMATS", "frame_rows"]
+__all__ = ["scene_of", "animate", "frame_figure", "trace_points", "FORMATS", "frame_rows",
+           "find_ffmpeg"]
+
+
+def find_ffmpeg() -> str | None:
+    """The ffmpeg executable: the one on the PATH, else imageio-ffmpeg's, else None."""
+    exe = shutil.which("ffmpeg")
+    if exe:
+        return exe
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return None
+    try:
+        exe = imageio_ffmpeg.get_ffmpeg_exe()
+    except (RuntimeError, OSError):
+        return None
+    return exe if exe and Path(exe).is_file() else None
 
 FORMATS = (".mp4", ".gif", ".html", ".png")
 #: the most frames a movie gets (longer runs are sampled more sparsely)
@@ -364,17 +382,25 @@ def animate(run, model, out, *, trace=(), fps: float = 30.0, speed: float = 1.0,
     from matplotlib import animation
     from matplotlib.figure import Figure
 
-    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
+    ffmpeg = find_ffmpeg() if suffix == ".mp4" else None
+    if suffix == ".mp4" and ffmpeg is None:
         gif = out.with_suffix(".gif")
-        say(f"ffmpeg is not installed: writing {gif} (GIF, Pillow) instead of {out}")
+        say(f"ffmpeg is not installed (neither on the PATH nor from the package imageio-ffmpeg, "
+            f"`pip install 'bondleg[video]'`): writing {gif} (GIF, Pillow) instead of {out}")
         out, suffix = gif, ".gif"
     fig = Figure(figsize=(7.0, 6.0))
     ax = fig.subplots()
     _style_axes(ax, scene, _title(run))
     art = _Artist(ax, scene, traces)
     fig.tight_layout()
-    writer = (animation.FFMpegWriter(fps=fps, bitrate=2400) if suffix == ".mp4"
-              else animation.PillowWriter(fps=fps))
+    if suffix == ".mp4":
+        import matplotlib
+
+        matplotlib.rcParams["animation.ffmpeg_path"] = ffmpeg
+        # yuv420p: the pixel format every player decodes (ffmpeg keeps rgba otherwise)
+        writer = animation.FFMpegWriter(fps=fps, bitrate=2400, extra_args=["-pix_fmt", "yuv420p"])
+    else:
+        writer = animation.PillowWriter(fps=fps)
     say(f"writing {len(rows)} frames to {out}")
     with writer.saving(fig, str(out), dpi=dpi):
         for i in rows:

@@ -19,7 +19,8 @@ def register(sub) -> None:
         help="watch a mechanism move: a movie (.mp4, .gif), an HTML player or a still (.png)",
         description="Simulate a model (the flags of `bondleg simulate`) and draw its mechanism "
         "moving: bodies as the polygons of their points, joints, ground pins, contacts and the "
-        "ground line, traced points, the time and the phase. .mp4 needs ffmpeg (else a .gif is "
+        "ground line, traced points, the time and the phase. .mp4 needs ffmpeg (on the PATH or "
+        "from imageio-ffmpeg, the video extra; else a .gif is "
         "written beside it), .gif uses Pillow, .html is one self-contained file with a "
         "JavaScript player, .png is one frame (--at).",
     )

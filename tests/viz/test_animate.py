@@ -159,17 +159,31 @@ def test_bad_trace_and_format(tmp_path, capsys):
     assert "unknown file type" in capsys.readouterr().err
 
 
-def test_mp4_without_ffmpeg_writes_a_gif(tmp_path, monkeypatch, capsys):
-    import shutil
+def test_mp4_has_its_frames(tmp_path):
+    """An MP4 through ffmpeg (the PATH's or imageio-ffmpeg's): an ISO media file whose frame
+    count and duration are those asked for (0.3 s at 10 fps: frames at t = 0, 0.1, 0.2, 0.3)."""
+    from bondleg.animate import find_ffmpeg
 
-    if shutil.which("ffmpeg"):
-        assert main(["animate", "--model", "pendulum", "--t-end", "0.3", "--fps", "10",
-                     "--out", str(tmp_path / "p.mp4")]) == 0
-        assert (tmp_path / "p.mp4").stat().st_size > 1000
-        monkeypatch.setattr(shutil, "which", lambda name: None)
+    if find_ffmpeg() is None:
+        pytest.importorskip("imageio_ffmpeg")
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    out = tmp_path / "p.mp4"
+    assert main(["animate", "--model", "pendulum", "--t-end", "0.3", "--fps", "10",
+                 "--out", str(out)]) == 0
+    head = out.read_bytes()[:12]
+    assert head[4:8] == b"ftyp"  # an ISO base media (MP4) file
+    frames, secs = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert frames == 4 and abs(secs - 0.4) < 0.05
+
+
+def test_mp4_without_ffmpeg_writes_a_gif(tmp_path, monkeypatch, capsys):
+    import bondleg.animate as anim
+
+    monkeypatch.setattr(anim, "find_ffmpeg", lambda: None)
     assert main(["animate", "--model", "pendulum", "--t-end", "0.3", "--fps", "10", "--out",
                  str(tmp_path / "q.mp4")]) == 0
     assert "ffmpeg is not installed" in capsys.readouterr().err
+    assert not (tmp_path / "q.mp4").exists()
     assert Image.open(tmp_path / "q.gif").n_frames >= 3
 
 
