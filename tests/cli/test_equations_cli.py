@@ -8,6 +8,7 @@ import sys
 import pytest
 import sympy as sp
 
+from bondgraph.expressions import parse_expression
 from bondleg.cli import main
 from bondleg.models import list_models
 from bondleg.runtime import get_model
@@ -35,18 +36,21 @@ def test_equations_json_contract(name, capsys):
     n = len(data["states"])
     assert len(data["M"]) == n and all(len(r) == n for r in data["M"]) and len(data["F"]) == n
     assert all(isinstance(v, float) for v in data["params"].values())
-    # every expression parses with plain sympify and uses only the declared names, t and the
-    # subexpressions defined before it; M and F never use the rates
+    # every expression parses with the safe parser the README names (plain sympify would also
+    # read a parameter `gamma` as sympy's gamma function) and uses only the declared names, t
+    # and the subexpressions defined before it; M and F never use the rates
     base = set(data["states"]) | set(data["inputs"]) | set(data["params"]) | {"t"}
     allowed = base | set(data["rates"])
+    syms = {n: sp.Symbol(n) for n in allowed}
     subs = {}  # name -> parsed, each with the ones before it substituted
     for sub_name, e in data["subexpressions"]:
         assert sub_name not in allowed and sub_name not in subs, sub_name
-        parsed = sp.sympify(e)
+        parsed = parse_expression(e, {**syms, **{k: sp.Symbol(k) for k in subs}})
         assert {s.name for s in parsed.free_symbols} <= allowed | set(subs), e[:200]
-        subs[sub_name] = sp.sympify(e, locals=dict(subs))
+        subs[sub_name] = parse_expression(e, {**syms, **subs})
+    names = {**syms, **{k: sp.Symbol(k) for k in subs}}
     for e in [e for row in data["M"] for e in row] + data["F"] + list(data["outputs"].values()):
-        parsed = sp.sympify(e)
+        parsed = parse_expression(e, names)
         assert {s.name for s in parsed.free_symbols} <= allowed | set(subs), e[:200]
     # and the parsed equations are the derived ones: at 5 seeded random points, 1e-12 relative
     import numpy as np
@@ -54,8 +58,8 @@ def test_equations_json_contract(name, capsys):
     system = get_model(name)
     syms = list(system.states) + list(system.inputs) + list(system.params)
     names = {s.name: s for s in syms} | subs
-    Mj = sp.Matrix([[sp.sympify(e, locals=names) for e in row] for row in data["M"]])
-    Fj = sp.Matrix([sp.sympify(e, locals=names) for e in data["F"]])
+    Mj = sp.Matrix([[parse_expression(e, names) for e in row] for row in data["M"]])
+    Fj = sp.Matrix([parse_expression(e, names) for e in data["F"]])
     assert {s.name for s in Mj.free_symbols | Fj.free_symbols} <= base
     f = sp.lambdify(syms, [Mj, Fj, sp.Matrix(system.M), sp.Matrix(system.F)], "numpy", cse=True)
     rng = np.random.default_rng(7)
