@@ -117,11 +117,40 @@ def _style_axes(ax, scene, title):
         ax.set_title(title, fontsize="medium")
 
 
+def follow_window(scene):
+    """``(centres (n,), width)`` of a camera that follows a mechanism travelling far, else None.
+
+    When the run covers more than :data:`FOLLOW_RATIO` times its height in x (a runner, a
+    walker), the frames show a window ``FOLLOW_RATIO`` heights wide centred on the moving
+    parts' mean x at each frame; otherwise the whole run is in view.
+    """
+    x0, x1, y0, y1 = scene.bounds()
+    height = y1 - y0
+    if not (x1 - x0 > FOLLOW_RATIO * height) or not len(scene.t):
+        return None
+    parts = [lk.xy[:, :, 0] for lk in scene.links]
+    parts += [np.asarray(v)[:, None, 0] for v in scene.masses.values()]
+    parts += [c.point[:, None, 0] for c in scene.contacts]
+    if not parts:
+        return None
+    xs = np.concatenate(parts, axis=1)
+    with np.errstate(all="ignore"):
+        centres = np.nanmean(np.where(np.isfinite(xs), xs, np.nan), axis=1)
+    if not np.all(np.isfinite(centres)):
+        return None
+    return centres, FOLLOW_RATIO * height
+
+
+#: x span / height above which the camera follows the mechanism (see :func:`follow_window`)
+FOLLOW_RATIO = 2.5
+
+
 class _Artist:
     """The matplotlib artists of a scene, updated frame by frame."""
 
     def __init__(self, ax, scene, traces: dict):
-        self.scene, self.traces = scene, traces
+        self.scene, self.traces, self.ax = scene, traces, ax
+        self.follow = follow_window(scene)
         x0, x1, y0, y1 = scene.bounds()
         if scene.ground_y is not None:
             ax.axhspan(y0 - 1.0, scene.ground_y, color="0.85", zorder=0)
@@ -197,6 +226,9 @@ class _Artist:
             xy = self.traces[k][: i + 1]
             line.set_data(xy[:, 0], xy[:, 1])
         self.text.set_text(f"t = {sc.t[i]:7.3f} s\nphase: {sc.phase[i]}")
+        if self.follow is not None:
+            centres, width = self.follow
+            self.ax.set_xlim(centres[i] - width / 2, centres[i] + width / 2)
         return out
 
 
@@ -237,8 +269,11 @@ def _html(run, scene, traces, rows, fps, speed) -> str:
         "guides": [np.round(np.array([a, b]), 5).tolist() for a, b in scene.guides],
         "ground": scene.ground_y,
         "traces": {k: pack(v) for k, v in traces.items()},
-        "fps": fps, "speed": speed,
+        "fps": fps, "speed": speed, "follow": None,
     }
+    view = follow_window(scene)
+    if view is not None:
+        data["follow"] = {"cx": np.round(view[0][rows], 5).tolist(), "w": float(view[1])}
     payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
     from html import escape
 
@@ -263,7 +298,8 @@ const slider = document.getElementById("slider"), info = document.getElementById
 const btn = document.getElementById("play"), sel = document.getElementById("speed");
 document.getElementById("title").textContent = D.title;
 const n = D.t.length; slider.max = n - 1;
-const [x0, x1, y0, y1] = D.bounds;
+let [x0, x1, y0, y1] = D.bounds;
+if (D.follow) { x0 = D.follow.cx[0] - D.follow.w / 2; x1 = x0 + D.follow.w; }
 const sc = Math.min(cv.width / (x1 - x0), cv.height / (y1 - y0));
 cv.height = Math.ceil((y1 - y0) * sc);
 const X = x => (x - x0) * sc, Y = y => cv.height - (y - y0) * sc;
@@ -283,6 +319,7 @@ function zig(a, b) {
   cx.lineTo(X(b[0]), Y(b[1])); cx.strokeStyle = "#333"; cx.lineWidth = 1.2; cx.stroke();
 }
 function draw(i) {
+  if (D.follow) x0 = D.follow.cx[i] - D.follow.w / 2;  // the camera follows the mechanism
   cx.clearRect(0, 0, cv.width, cv.height);
   if (D.ground !== null) {
     cx.fillStyle = "#d9d9d9"; cx.fillRect(0, Y(D.ground), cv.width, cv.height - Y(D.ground));

@@ -28,6 +28,8 @@ SHIPPED = [
     ("double-pendulum", dict(t_end=1.0)),
     ("pendulum", dict(t_end=1.0)),
     ("slip", dict()),
+    ("slip-runner", dict(t_end=1.0)),
+    ("compass-walker", dict(t_end=1.5)),
 ]
 
 
@@ -46,6 +48,57 @@ def test_every_shipped_model_draws_a_frame(name, kw, tmp_path):
     run.animate(out, trace=[next(iter(scene.points))])
     img = np.asarray(Image.open(out).convert("L"), dtype=float)
     assert img.shape[0] > 300 and img.std() > 10  # something is drawn
+
+
+def test_slip_runner_leg_lands_on_the_ground_and_stays_there():
+    """The spring leg drawn hip to foot: in flight l0 long at alpha below the horizontal; in
+    stance its foot is fixed on the ground (y = 0) where the leg touched, and its length is the
+    model's own output leg_length; the camera follows the runner (its centre is body_x)."""
+    from bondleg.animate import follow_window
+
+    model = load_model("slip-runner")
+    run = model.simulate(t_end=1.5)
+    scene = scene_of(run, model)
+    (leg,) = [c for c in scene.contacts if c.name == "leg"]
+    body = np.stack([run.column("body_x"), run.column("body_y")], axis=-1)
+    assert np.max(np.abs(leg.point - body)) < 1e-12
+    stance = np.array([p == "stance" for p in scene.phase])
+    assert stance.any() and (~stance).any()
+    v = leg.point - leg.anchor
+    length = np.hypot(v[:, 0], v[:, 1])
+    l0, alpha = run.values["l0"], run.values["alpha"]
+    assert np.max(np.abs(length[~stance] - l0)) < 1e-12
+    # the foot ahead in +x and below the hip: hip - foot = l0 (-cos alpha, sin alpha)
+    assert np.max(np.abs(np.arctan2(v[~stance, 1], -v[~stance, 0]) - alpha)) < 1e-12
+    assert np.max(np.abs(leg.anchor[stance, 1])) < 1e-9  # on the ground line
+    assert np.max(np.abs(length[stance] - run.column("leg_length")[stance])) < 1e-9
+    # one foot per stance: constant within each contiguous stance segment
+    edges = np.flatnonzero(np.diff(stance.astype(int))) + 1
+    for seg in np.split(np.arange(len(stance)), edges):
+        if stance[seg[0]]:
+            assert np.ptp(leg.anchor[seg, 0]) == 0.0
+    centres, width = follow_window(scene)
+    assert np.allclose(centres, body[:, 0], atol=1e-12) and width > 0
+    assert scene.ground_y == 0.0
+
+
+def test_compass_walker_leaves_footprints_one_step_apart_on_the_slope():
+    """Started on its period-one gait, the walker's stance foot moves at every heel strike
+    to where the swing foot landed: footprints on the 3 degree slope (y = -x tan 3 deg, within
+    1e-12 m) one step apart (2 L sin(phi) with L = 1 m and the half inter-leg angle phi of the
+    fixed point about the slope normal, 0.2186688 rad + 3 deg: 0.535445 m, to 1e-6)."""
+    model = load_model("compass-walker")
+    run = model.simulate(t_end=2.5)
+    scene = scene_of(run, model)
+    pins = np.asarray(scene.pins)
+    assert len(pins) >= 3
+    gamma = 3 * np.pi / 180
+    assert np.max(np.abs(pins[:, 1] + pins[:, 0] * np.tan(gamma))) < 1e-12
+    steps = np.hypot(*np.diff(pins, axis=0).T)
+    # the fixed point's half angle between the legs, about the slope normal
+    phi = 0.2186688029 + gamma
+    assert np.max(np.abs(steps - 2.0 * np.sin(phi))) < 1e-6
+    assert np.all(np.diff(pins[:, 0]) > 0)  # it walks forward, down the slope
 
 
 def test_linkage_leg_scene_puts_the_toe_where_the_equations_do():
