@@ -12,7 +12,7 @@ In a hybrid run the parameters that transitions reset (a walker's stance foot, a
 spring leg's foot) are followed: after every transition of the run, its reset's
 parameter values are evaluated at the state just before the event and the target
 mode's values applied, so that each segment is drawn with its own values. A spring
-leg is drawn from its hip point to its foot: held at its angle of attack while off,
+leg is drawn from its hinge point to its foot: held at its angle of attack while off,
 to the foot where it landed while engaged; unilateral parts get the ground line at
 their height.
 """
@@ -192,7 +192,7 @@ class MechanismGeometry:
                      springs=springs, points=points, ground_y=ground_y, guides=guides)
 
     def _unilateral(self, run, points, segs, row_seg, contacts) -> list:
-        """Append each spring leg (hip to foot) to `contacts`; the parts' ground heights."""
+        """Append each spring leg (hinge to foot) to `contacts`; the parts' ground heights."""
         mech = self.mech
         n = len(run.t)
         heights = []
@@ -201,7 +201,7 @@ class MechanismGeometry:
             return mech._value(raw, mech.param_values(vals), path)
 
         for leg, nm in zip(mech.spring_legs, mech._names_of["spring_legs"]):
-            hip = points[leg.point]
+            hinge = points[leg.point]
             foot = np.empty((n, 2))
             for k, (_t0, vals) in enumerate(segs):
                 rows = row_seg == k
@@ -212,8 +212,8 @@ class MechanismGeometry:
                 else:
                     rest = value(leg.rest, vals, f"{leg.path}.rest")
                     ang = value(leg.angle, vals, f"{leg.path}.angle")
-                    foot[rows] = hip[rows] + rest * np.array([np.cos(ang), -np.sin(ang)])
-            contacts.append(Contact(nm, foot, hip, np.ones(n, dtype=bool)))
+                    foot[rows] = hinge[rows] + rest * np.array([np.cos(ang), -np.sin(ang)])
+            contacts.append(Contact(nm, foot, hinge, np.ones(n, dtype=bool)))
             heights.append(value(leg.height, segs[0][1], f"{leg.path}.height"))
         for c in mech.unilateral_contacts:
             heights.append(value(c.height, segs[0][1], f"{c.path}.height"))
