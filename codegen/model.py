@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _abi, _run, cache, integrators
+from . import _abi, _call, _run, cache, integrators
 from . import status as _status
 from ._checks import METHODS, ArgumentChecks, _writeable
 from ._spec import dependency_order
@@ -378,39 +378,41 @@ class CompiledModel(ArgumentChecks):
         -------
         SimulationResult
         """
-        x0 = self._vec(x0, self.n_states, "x0", self.state_names)
-        pv = self._p(p)
+        key = None
+        if u is None and (events is None or events is False):
+            key = (events, outputs, rtol, atol, method, max_steps, max_step, first_step,
+                   max_events, jacobian)
+            try:  # this thread's plan of these options (see codegen._call)
+                plan = self._local.plans[key]
+            except (AttributeError, KeyError):
+                plan = None
+            except TypeError:  # an option that is not a plain value (an array atol, ...)
+                plan = key = None
+            if plan is not None and (jacobian is not None or plan.jac is self.jacobian):
+                return plan.call(x0, t_eval, p)
+        scratch = self._scratch()
+        plans = self._local.__dict__.setdefault("plans", {})
+        x0 = _call.check_state(self, x0)
+        pv = _call.check_params(self, p)
         (te, ut, uv, term, dirs, act, rtol, atol, m, max_steps, h_max,
          h_first) = self._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
                                   first_step)
         want_y = bool(outputs) and self.n_outputs > 0
-        max_events = max(int(max_events), 1)
-        scratch = self._scratch()
-        # the arguments of a repeated call: everything but x0, p, t_eval and the outputs is
-        # the same as last time (the options' arrays, the logs, the counters)
+        n_events = max(int(max_events), 1)
         jac = self.jacobian if jacobian is None else jacobian
-        key = (id(act), id(atol), m, rtol, max_steps, h_max, h_first, want_y, max_events,
-               id(ut), id(uv), pv.shape[0], id(jac))
-        tmpl = scratch.get("template")
-        if tmpl is None or tmpl[0] != key or tmpl[1] is not act or tmpl[2] is not atol:
-            named = _run.build_args(
-                self._with_jac(self._kern_for(want_y, act is not self._no_events
-                                              and bool(act.any())), jac), x0, pv,
-                te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
-                self._tables(term, dirs, act, pv.shape[0]), want_y=want_y,
-                n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
-                max_sections=1, scratch=scratch)
-            tmpl = scratch["template"] = (key, act, atol, named)
-        named = dict(tmpl[3])
-        n_t = te.shape[0]
-        named["x0"], named["p"], named["t_eval"] = x0, pv, te
-        named["out_x"] = np.empty((n_t, self.n_states))
-        named["out_y"] = np.empty((n_t, self.n_outputs if want_y else 0))
-        if named["out_m"].shape[0] != n_t:
-            named["out_m"] = scratch["out_m"] = np.empty(n_t, dtype=np.int64)
-        call = tuple(named.values())
-        (_READY.get("integrate") or integrators.entry("integrate", call))(*call)
-        return self._result(te, named, bool(outputs), max_events)
+        named = _run.build_args(
+            self._with_jac(self._kern_for(want_y, act is not self._no_events
+                                          and bool(act.any())), jac), x0, pv,
+            te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
+            self._tables(term, dirs, act, pv.shape[0]), want_y=want_y,
+            n_outputs=self.n_outputs, max_events=n_events, max_transitions=1,
+            max_sections=1, scratch=scratch)
+        plan = _call.CallPlan(self, named, bool(outputs), want_y, n_events, self.jacobian)
+        if key is not None:
+            if len(plans) > 64:
+                plans.clear()
+            plans[key] = plan
+        return plan.call(x0, te, pv)
 
     def _scratch(self) -> dict:
         """This thread's reusable buffers of one-run calls (see codegen._run.build_args)."""

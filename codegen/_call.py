@@ -1,0 +1,190 @@
+"""Repeated :meth:`codegen.CompiledModel.simulate` calls: options checked once, arguments kept.
+
+A :class:`CallPlan` holds the driver's argument list of one set of options
+(tolerances, method, events, outputs, limits) with every option checked and every
+buffer that is copied out after the run (the event log, counters, final state)
+allocated; a call then checks only ``x0``, ``p`` and ``t_eval``, puts them in
+the list, allocates the two arrays the result keeps (its states and outputs) and
+calls the driver. A run that succeeds without events is read back without any
+event bookkeeping; any other run goes through the model's general decoding.
+
+Measured on the double pendulum (t_end 0.01, 2 cores under load 4): 20.2 us per
+``simulate`` before, with 4.4 us in the driver call (see benchmarks/bench_hybrid.py
+for the current numbers).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _abi as A
+from . import integrators
+from .errors import CodegenError
+from .results import SimulationResult
+from .status import MESSAGES, Status
+
+__all__ = ["CallPlan", "check_state", "check_params"]
+
+_F64 = np.dtype(np.float64)
+_S8, _TWO = (8,), (2,)
+_ND, _empty, isfinite = np.ndarray, np.empty, math.isfinite
+_STATUS, _NEVENTS, _NOUT, _NRHS, _NSTEPS, _NREJECT, _NJAC, _DETAIL, _MODE = (
+    A.I_STATUS, A.I_NEVENTS, A.I_NOUT, A.I_NRHS, A.I_NSTEPS, A.I_NREJECT, A.I_NJAC,
+    A.I_DETAIL, A.I_MODE)
+_FI_T = A.FI_T
+_SUCCESS = MESSAGES[Status.SUCCESS]
+_READY = integrators.READY
+_IX0, _IP, _ITE = (A.INTEGRATE_ARGS.index(k) for k in ("x0", "p", "t_eval"))
+_IOX, _IOY, _IOM = (A.INTEGRATE_ARGS.index(k) for k in ("out_x", "out_y", "out_m"))
+
+
+def _plain(a, n: int) -> bool:
+    """Whether `a` is already what the driver takes: a writeable C-contiguous float64
+    vector of `n` entries (then it is passed as it is)."""
+    return (type(a) is np.ndarray and a.dtype is _F64 and a.shape == (n,)
+            and a.strides == (8,) and a.flags.writeable)
+
+
+def check_state(model, x0) -> np.ndarray:
+    """``x0`` as the driver takes it (shape checked; see ``ArgumentChecks._vec``)."""
+    if _plain(x0, model.n_states):
+        return x0
+    return model._vec(x0, model.n_states, "x0", model.state_names)
+
+
+def check_params(model, p) -> np.ndarray:
+    """``p`` as the driver takes it: shape checked, every entry finite.
+
+    A non-finite parameter would make the run fail at its first step with a message about
+    the state; this names the parameter instead.
+    """
+    if p is None:
+        pv = model.__dict__.get("_p_default")
+        if pv is None:  # the defaults do not change: evaluated once (the driver only reads p)
+            pv = model.__dict__["_p_default"] = model.default_params()
+            if pv.shape[0] == 0:
+                pv = model.__dict__["_p_default"] = np.zeros(1)
+        return pv
+    pv = p if _plain(p, model.n_params) and model.n_params else model._p(p)
+    # one sum decides for almost every vector (a sum of finite values that overflows is
+    # looked at entry by entry)
+    if not math.isfinite(sum(pv.tolist())) and model.n_params:
+        bad = [(model.param_names[i], v) for i, v in enumerate(pv.tolist())
+               if not math.isfinite(v)]
+        if bad:
+            raise CodegenError(
+                f"parameter{'s' if len(bad) > 1 else ''} "
+                f"{', '.join(f'`{k}` = {v!r}' for k, v in bad)} of model {model.name!r} "
+                f"{'are' if len(bad) > 1 else 'is'} not finite; every parameter must be a "
+                "finite number (see model.param_names and model.default_params())")
+    return pv
+
+
+class CallPlan:
+    """The driver's arguments of one set of ``simulate`` options, for repeated calls.
+
+    Parameters
+    ----------
+    model : codegen.CompiledModel
+    named : dict
+        The arguments by name (:func:`codegen._run.build_args`, with the per-thread
+        scratch buffers); ``x0``, ``p``, ``t_eval``, ``out_x``, ``out_y`` and ``out_m``
+        are replaced at every call.
+    outputs : bool
+        Whether the result carries outputs.
+    want_y : bool
+        Whether the driver writes outputs (``outputs`` and the model has some).
+    max_events : int
+    jac : object
+        The model's :attr:`~codegen.CompiledModel.jacobian` the plan was made with (a plan
+        made for ``jacobian=None`` is used only while it is still the model's).
+    """
+
+    __slots__ = ("model", "names", "args", "outputs", "ny", "max_events", "info", "finfo",
+                 "xf", "jac", "empty_t", "empty_x", "xshape", "pshape", "p_default", "y0",
+                 "output_names", "fn")
+
+    def __init__(self, model, named: dict, outputs: bool, want_y: bool, max_events: int, jac):
+        self.model = model
+        # the options arrays are this plan's own (build_args reuses the thread's scratch ones,
+        # which the next plan of other options overwrites)
+        named = dict(named, fopt=named["fopt"].copy(), iopt=named["iopt"].copy())
+        self.names = tuple(named)
+        self.args = list(A.integrate_args(**named))
+        self.outputs = bool(outputs)
+        self.ny = model.n_outputs if want_y else 0
+        self.max_events = max_events
+        self.info, self.finfo, self.xf = named["info"], named["finfo"], named["xf"]
+        self.jac = jac
+        self.xshape = (model.n_states,)
+        self.pshape = (model.n_params,) if model.n_params else (-1,)  # (-1,): never plain
+        self.p_default = check_params(model, None)
+        self.y0 = _empty((0, 0))
+        self.fn = None  # the compiled driver (integrators.entry compiles it on first use)
+        self.output_names = model.output_names if self.outputs else ()
+        # the event dicts of a run without events: empty read-only arrays, shared
+        e_t, e_x = np.empty(0), np.empty((0, model.n_states))
+        e_t.flags.writeable = e_x.flags.writeable = False
+        self.empty_t = {name: e_t for name in model.event_names}
+        self.empty_x = {name: e_x for name in model.event_names}
+
+    def call(self, x0, t_eval, p) -> SimulationResult:
+        """One run; the result owns its arrays.
+
+        A writeable C-contiguous float64 ``x0``/``p`` of the right length (``p``
+        finite) and a float64 ``t_eval`` of two increasing finite times are checked
+        inline; anything else goes through the model's checks, which name what is wrong.
+        """
+        model = self.model
+        if not (type(x0) is _ND and x0.dtype is _F64 and x0.shape == self.xshape
+                and x0.strides == _S8 and x0.flags.writeable):
+            x0 = check_state(model, x0)
+        if p is None or p is self.p_default:
+            p = self.p_default
+        elif (type(p) is _ND and p.dtype is _F64 and p.shape == self.pshape
+              and p.strides == _S8 and p.flags.writeable):
+            if not isfinite(sum(p.tolist())):
+                p = check_params(model, p)
+        else:
+            p = check_params(model, p)
+        te = t_eval
+        if (type(te) is _ND and te.dtype is _F64 and te.shape == _TWO and te.strides == _S8
+                and te.flags.writeable):
+            t0, t1 = te.tolist()
+            if not (t1 > t0 and isfinite(t0) and isfinite(t1)):
+                te = model._t_eval(te)  # raises, naming what is wrong
+        else:
+            te = model._t_eval(te)
+        a = self.args
+        n_t = te.shape[0]
+        a[_IX0] = x0
+        a[_IP] = p
+        a[_ITE] = te
+        out_x = a[_IOX] = _empty((n_t, self.xshape[0]))
+        out_y = a[_IOY] = _empty((n_t, self.ny)) if self.outputs else self.no_y(n_t)
+        out_m = a[_IOM]
+        if out_m.shape[0] != n_t:
+            out_m = a[_IOM] = _empty(n_t, dtype=np.int64)
+        fn = self.fn
+        if fn is None:
+            fn = self.fn = _READY.get("integrate") or integrators.entry("integrate", tuple(a))
+        fn(*a)
+        iv = self.info.tolist()
+        if iv[_STATUS] != 0 or iv[_NEVENTS] != 0 or iv[_NOUT] != n_t:
+            # a failure, a terminal event or events recorded: the general decoding
+            return model._result(te, dict(zip(self.names, a)), self.outputs, self.max_events)
+        return SimulationResult(
+            te.copy(), out_x, out_y if self.outputs else None, 0, _SUCCESS,
+            self.empty_t.copy(), self.empty_x.copy(), iv[_NRHS], iv[_NSTEPS], iv[_NREJECT],
+            iv[_NJAC], self.finfo.item(_FI_T), model.state_names,
+            self.output_names, iv[_DETAIL], out_m.copy(), (), (), None, None, self.xf.copy(),
+            iv[_MODE])
+
+    def no_y(self, n_t: int) -> np.ndarray:
+        """The (n_t, 0) outputs buffer of a run without outputs (holds nothing: shared)."""
+        y = self.y0
+        if y.shape[0] != n_t:
+            y = self.y0 = _empty((n_t, 0))
+        return y
