@@ -60,8 +60,9 @@ def measure(rounds: int = 15, block: int = 2000) -> dict:
         fn, args = run.fn, run.args
         ref = dp.simulate(x0, te, p)
         assert run.run_into(x0, p) == 0 and np.array_equal(ref.x, run.x), "not the same run"
-        calls = {"driver": lambda: fn(*args), "run_into": lambda: run.run_into(x0, p),
-                 "simulate": lambda: dp.simulate(x0, te, p)}
+        calls = {"driver": lambda fn=fn, args=args: fn(*args),
+                 "run_into": lambda run=run: run.run_into(x0, p),
+                 "simulate": lambda te=te: dp.simulate(x0, te, p)}
         for f in calls.values():  # warm
             _block_us(f, 200)
         rows = {k: [] for k in calls}

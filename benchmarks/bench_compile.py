@@ -153,22 +153,31 @@ print("JSON", out)
 
 
 CHAIN = r'''
-import sys, time
+import resource, sys, time
+def cpu():
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+c0 = cpu()
 t0 = time.perf_counter()
 import numpy as np
 from leg_models.model_file import load_model
 from codegen import compile_model
 t1 = time.perf_counter()
+c1 = cpu()
 mech = load_model(sys.argv[1])
 system = mech.derive()
 t2 = time.perf_counter()
+c2 = cpu()
 model = compile_model(system)
 t3 = time.perf_counter()
+c3 = cpu()
 model.warm() if "--all" in sys.argv else model._kern_for(False, False)
 t4 = time.perf_counter()
+c4 = cpu()
 x0 = mech.state_vector(mech.initial_state(), model.state_names)
 r = model.simulate(x0, np.linspace(0.0, 1.0, 101))
 t5 = time.perf_counter()
+c5 = cpu()
 assert r.status == 0, r.message
 X = np.tile(r.x[-1], (4000, 1))  # a reached (assembled) state: closed chains need one
 model.rhs(0.0, X[:4])
@@ -176,6 +185,8 @@ best = min((lambda t: (model.rhs(0.0, X), time.perf_counter() - t)[1])(time.perf
            for _ in range(7))
 print("JSON", {"import": t1 - t0, "derive": t2 - t1, "generate": t3 - t2, "compile": t4 - t3,
                "first_simulate": t5 - t4, "rhs_ns": best / len(X) * 1e9,
+               "cpu": {"import": c1 - c0, "derive": c2 - c1, "generate": c3 - c2,
+                       "compile": c4 - c3, "first_simulate": c5 - c4},
                "backend": model.backend, "solve": model.spec["solve"],
                "module_kB": len(model.source) / 1e3,
                "c_rhs_kB": len(getattr(model.kernels, "C_SOURCES", {}).get("rhs", "")) / 1e3})
@@ -201,22 +212,37 @@ def bench_chains(chains, rounds: int, integ: Path, base: Path) -> dict:
     out = {}
     for n in chains:
         path = write_chain(base / f"chain{n}.toml", n)
-        walls, parts = [], []
+        walls, cpus, parts, loads = [], [], [], [_load()]
         for _ in range(rounds if n < 32 else max(1, rounds - 2)):
             cmd = [py, "-m", "bondleg.cli", "simulate", "--model", str(path), "--t-end", "1",
                    "--out", str(base / f"chain{n}.csv")]
             walls.append(_run(cmd, _env(_fresh_cache(base, integ)))[0])
+            cpus.append(_LAST_CPU[0])
             parts.append(_run([py, "-c", CHAIN, str(path)], _env(_fresh_cache(base, integ)))[1])
-        mid = sorted(parts, key=lambda d: d["derive"] + d["generate"] + d["compile"])
+        loads.append(_load())
+        mid = sorted(parts, key=lambda d: d["cpu"]["derive"] + d["cpu"]["generate"]
+                     + d["cpu"]["compile"])
         out[str(n)] = {"first_result_s": statistics.median(walls), "all_s": walls,
-                       "parts": mid[len(mid) // 2]}
-        print(f"  chain {n}: {out[str(n)]['first_result_s']:.2f} s", file=sys.stderr, flush=True)
+                       "first_result_cpu_s": statistics.median(cpus), "all_cpu_s": cpus,
+                       "parts": mid[len(mid) // 2], "load_average": loads}
+        print(f"  chain {n}: {out[str(n)]['first_result_s']:.2f} s wall, "
+              f"{out[str(n)]['first_result_cpu_s']:.2f} s CPU (load {loads[-1]})",
+              file=sys.stderr, flush=True)
     ns = [int(k) for k in out]
     out["growth_exponent"] = {
-        k: fit_exponent(ns, [out[str(n)]["parts"][k] for n in ns])
-        for k in ("derive", "generate", "compile", "rhs_ns")}
+        k: fit_exponent(ns, [out[str(n)]["parts"]["cpu"][k] for n in ns])
+        for k in ("derive", "generate", "compile")}
+    out["growth_exponent"]["rhs_ns"] = fit_exponent(ns, [out[str(n)]["parts"]["rhs_ns"]
+                                                         for n in ns])
+    out["growth_exponent"]["derive+generate"] = fit_exponent(
+        ns, [out[str(n)]["parts"]["cpu"]["derive"] + out[str(n)]["parts"]["cpu"]["generate"]
+             for n in ns])
+    out["growth_exponent"]["first_result_cpu_s"] = fit_exponent(
+        ns, [out[str(n)]["first_result_cpu_s"] for n in ns])
     out["growth_exponent"]["first_result_s"] = fit_exponent(
         ns, [out[str(n)]["first_result_s"] for n in ns])
+    out["growth_exponent"]["note"] = ("phases by CPU time (derive, generate, compile: the "
+                                      "process's own CPU, gcc included in compile)")
     return out
 
 
@@ -228,8 +254,19 @@ def bench_equations(rounds: int, integ: Path, base: Path) -> dict:
     out = {}
     for name, _doc in list_models():
         cmd = [py, "-m", "bondleg.cli", "equations", "--model", name]
-        out[name] = statistics.median(
-            [_run(cmd, _env(_fresh_cache(base, integ)))[0] for _ in range(rounds)])
+        rows = {"wall_s": [], "cpu_s": [], "cached_wall_s": [], "cached_cpu_s": []}
+        for _ in range(rounds):
+            cache = _fresh_cache(base, integ)
+            rows["wall_s"].append(_run(cmd, _env(cache))[0])
+            rows["cpu_s"].append(_LAST_CPU[0])
+            # the same again: the derivation is now in the cache
+            rows["cached_wall_s"].append(_run(cmd, _env(cache))[0])
+            rows["cached_cpu_s"].append(_LAST_CPU[0])
+        out[name] = {k: statistics.median(v) for k, v in rows.items()}
+        out[name]["load_average"] = _load()
+        print(f"  equations {name}: {out[name]['cpu_s']:.2f} s CPU from an empty cache, "
+              f"{out[name]['cached_cpu_s']:.2f} s with the derivation cached",
+              file=sys.stderr, flush=True)
     return out
 
 
@@ -243,15 +280,33 @@ def _env(cache: Path, tree: Path | None = None) -> dict:
     return env
 
 
+_LAST_CPU = [0.0]
+
+
+def _children_cpu() -> float:
+    """CPU seconds (user + system) of the finished child processes so far (with theirs)."""
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _load() -> float:
+    return round(os.getloadavg()[0], 2)
+
+
 def _run(cmd, env, cwd=None) -> tuple:
-    """(wall seconds, the JSON the script printed or None).
+    """(wall seconds, the JSON the script printed or None); the process's CPU seconds (its
+    children's included) are left in ``_LAST_CPU[0]``.
 
     The process runs in ``cwd`` (default this checkout): with ``python -c`` the working
     directory comes first on the import path, so a baseline tree must be its ``cwd``.
     """
     t0 = time.perf_counter()
+    c0 = _children_cpu()
     proc = subprocess.run(cmd, env=env, cwd=cwd or ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    _LAST_CPU[0] = _children_cpu() - c0
     if proc.returncode != 0:
         raise RuntimeError(f"{cmd[:3]} failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
     data = None
@@ -302,26 +357,39 @@ def _cc_build(model: str, base: Path) -> float:
 
 
 def bench(rounds: int = 3, baseline_rev: str | None = None, workdir: Path | None = None,
-          chains=(2, 4, 8, 16, 32), only_scaling: bool = False) -> dict:
+          chains=(2, 4, 8, 16, 32), only_scaling: bool = False,
+          sections=("chains", "equations", "jansen"), integrators_from=None) -> dict:
     base = Path(tempfile.mkdtemp(prefix="bondleg-bench-", dir=workdir))
-    res: dict = {"rounds": rounds, "baseline_rev": baseline_rev}
+    res: dict = {"rounds": rounds, "baseline_rev": baseline_rev, "load_average_start": _load()}
     try:
         py = sys.executable
-        # integrators, once per installation
+        # integrators, once per installation (or copied from a cache that has them)
         integ = _fresh_cache(base, None)
-        wall, _ = _run([py, "-m", "bondleg.cli", "warmup", "--no-models"], _env(integ))
-        res["integrators_once_s"] = wall
-        res["chains"] = bench_chains(chains, rounds, integ, base)
-        res["equations_s"] = bench_equations(rounds, integ, base)
-        jw, jd = [], []
-        for _ in range(rounds):
-            jpath = ROOT / "leg_models" / "examples" / "jansen.toml"
-            cmd = [py, "-m", "bondleg.cli", "simulate", "--model", str(jpath), "--t-end", "1",
-                   "--out", str(base / "jansen.csv")]
-            jw.append(_run(cmd, _env(_fresh_cache(base, integ)))[0])
-            jd.append(_run([py, "-c", CHAIN, str(jpath)], _env(_fresh_cache(base, integ)))[1])
-        res["jansen"] = {"first_result_s": statistics.median(jw), "all_s": jw,
-                         "parts": jd[len(jd) // 2]}
+        if integrators_from:
+            shutil.rmtree(integ)
+            integ = _fresh_cache(base, Path(integrators_from))
+        else:
+            wall, _ = _run([py, "-m", "bondleg.cli", "warmup", "--no-models"], _env(integ))
+            res["integrators_once_s"] = wall
+            res["integrators_once_cpu_s"] = _LAST_CPU[0]
+        if "chains" in sections:
+            res["chains"] = bench_chains(chains, rounds, integ, base)
+        if "equations" in sections:
+            res["equations"] = bench_equations(rounds, integ, base)
+        if "jansen" in sections:
+            jw, jc, jd = [], [], []
+            for _ in range(rounds):
+                jpath = ROOT / "leg_models" / "examples" / "jansen.toml"
+                cmd = [py, "-m", "bondleg.cli", "simulate", "--model", str(jpath), "--t-end",
+                       "1", "--out", str(base / "jansen.csv")]
+                jw.append(_run(cmd, _env(_fresh_cache(base, integ)))[0])
+                jc.append(_LAST_CPU[0])
+                jd.append(_run([py, "-c", CHAIN, str(jpath)],
+                               _env(_fresh_cache(base, integ)))[1])
+            res["jansen"] = {"first_result_s": statistics.median(jw), "all_s": jw,
+                             "first_result_cpu_s": statistics.median(jc), "all_cpu_s": jc,
+                             "parts": jd[len(jd) // 2], "load_average": _load()}
+        res["load_average_end"] = _load()
         if only_scaling:
             return res
         floor = [_run([py, "-c", "import numpy"], _env(integ))[0] for _ in range(rounds)]
@@ -370,26 +438,31 @@ def format_table(r) -> str:
         targets = {"8": 2.0, "16": 4.0, "32": 15.0}
         lines.append("N-link chains, bondleg simulate --t-end 1 from an empty kernel cache "
                      "(integrators warm):")
-        lines.append(f"  {'N':>3s} {'first result':>12s} {'derive':>7s} {'generate':>8s} "
-                     f"{'compile':>7s} {'simulate':>8s} {'rhs':>9s}  C rhs, solve")
+        lines.append(f"  {'N':>3s} {'first result':>16s} {'derive':>7s} {'generate':>8s} "
+                     f"{'compile':>7s} {'simulate':>8s} {'rhs':>9s}  C rhs, solve  (CPU s)")
         for n, e in ch.items():
             if n == "growth_exponent":
                 continue
-            p = e["parts"]
+            p = e["parts"]["cpu"]
             tgt = f"  (target < {targets[n]:g} s)" if n in targets else ""
-            lines.append(f"  {n:>3s} {e['first_result_s']:10.2f} s {p['derive']:6.2f}s "
-                         f"{p['generate']:7.2f}s {p['compile']:6.2f}s {p['first_simulate']:7.2f}s "
-                         f"{p['rhs_ns']:7.0f}ns  {p['c_rhs_kB']:.0f} kB, {p['solve']}{tgt}")
+            lines.append(f"  {n:>3s} {e['first_result_cpu_s']:6.2f} ({e['first_result_s']:5.1f} "
+                         f"wall) {p['derive']:6.2f}s {p['generate']:7.2f}s {p['compile']:6.2f}s "
+                         f"{p['first_simulate']:7.2f}s {e['parts']['rhs_ns']:7.0f}ns  "
+                         f"{e['parts']['c_rhs_kB']:.0f} kB, {e['parts']['solve']}{tgt}")
         g = ch["growth_exponent"]
         lines.append("  growth exponent (log-log fit over N): " + ", ".join(
-            f"{k} {v:.2f}" for k, v in g.items()))
+            f"{k} {v:.2f}" for k, v in g.items() if k != "note"))
     if r.get("jansen"):
         lines.append(f"{'new Jansen linkage, nothing to first result (target < 3 s)':58s} "
-                     f"{r['jansen']['first_result_s']:8.2f} s")
-    if r.get("equations_s"):
-        worst = max(r["equations_s"].items(), key=lambda kv: kv[1])
-        lines.append(f"{'bondleg equations, every shipped model (target < 2 s)':58s} "
-                     f"{worst[1]:8.2f} s  slowest: {worst[0]}")
+                     f"{r['jansen']['first_result_cpu_s']:8.2f} s CPU "
+                     f"({r['jansen']['first_result_s']:.2f} s wall)")
+    if r.get("equations"):
+        lines.append("bondleg equations (CPU s; from an empty cache / derivation cached; "
+                     "target < 2 s):")
+        for name, e in r["equations"].items():
+            lines.append(f"  {name:18s} {e['cpu_s']:6.2f} / {e['cached_cpu_s']:5.2f} s CPU  "
+                         f"(wall {e['wall_s']:.2f} / {e['cached_wall_s']:.2f} s, load "
+                         f"{e['load_average']})")
     if "fourbar" not in r:
         return "\n".join(lines)
     lines.append(f"{'integrators compiled once per installation':58s} "
@@ -440,12 +513,19 @@ def main(argv=None) -> int:
                     help="chain lengths N of the scaling measurement (comma separated)")
     ap.add_argument("--only-scaling", action="store_true",
                     help="only the chains, Jansen and the equations (skip the rest)")
+    ap.add_argument("--sections", default="chains,equations,jansen",
+                    help="with --only-scaling: which of chains, equations, jansen to run")
+    ap.add_argument("--integrators-from", default=None,
+                    help="a kernel cache whose compiled integrators to copy (skips the "
+                    "once-per-installation compile)")
     ap.add_argument("--update-committed", action="store_true",
                     help="also rewrite the committed benchmarks/compile_results.json")
     args = ap.parse_args(argv)
     r = bench(args.rounds, args.baseline_rev,
               chains=tuple(int(c) for c in args.chains.split(",") if c.strip()),
-              only_scaling=args.only_scaling)
+              only_scaling=args.only_scaling,
+              sections=tuple(x.strip() for x in args.sections.split(",")),
+              integrators_from=args.integrators_from)
     from .run import _machine, write_results
 
     r["machine"] = _machine()

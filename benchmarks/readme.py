@@ -86,23 +86,42 @@ def performance_lines() -> list:
                             f"`CompiledModel.simulate`: {sim:.0f} us | {sp_ / sim:.2f}x |")
     if scale:
         targets = {"8": 2.0, "16": 4.0, "32": 15.0}
+        load = f"load {scale.get('load_average_start', '?')} on {m.get('cores', '?')} cores"
         for n, e in scale["chains"].items():
             if n == "growth_exponent" or n not in targets:
                 continue
-            p = e["parts"]
-            rows.append(f"| planar {n}-link chain, new model file to its first result (target "
-                        f"< {targets[n]:g} s) | {e['first_result_s']:.2f} s | derive "
+            p = e["parts"]["cpu"]
+            rows.append(f"| planar {n}-link chain, new model file to its first result, CPU "
+                        f"(target < {targets[n]:g} s) | {e['first_result_cpu_s']:.2f} s "
+                        f"({e['first_result_s']:.1f} s wall, {load}) | derive "
                         f"{p['derive']:.2f} s, generate {p['generate']:.2f} s, compile "
-                        f"{p['compile']:.2f} s ({p['c_rhs_kB']:.0f} kB of C) | |")
+                        f"{p['compile']:.2f} s ({e['parts']['c_rhs_kB']:.0f} kB of C) | |")
         g = scale["chains"]["growth_exponent"]
         rows.append(f"| chains N = {', '.join(k for k in scale['chains'] if k != 'growth_exponent')}"
-                    f": growth exponent of derive / generate / compile | {g['derive']:.2f} / "
+                    f": growth exponent of derive / generate / compile (CPU) | {g['derive']:.2f} / "
                     f"{g['generate']:.2f} / {g['compile']:.2f} | target at most 2 | |")
-        rows.append(f"| Jansen's linkage, new model to its first result (target < 3 s) | "
-                    f"{scale['jansen']['first_result_s']:.2f} s | | |")
-        name, worst = max(scale["equations_s"].items(), key=lambda kv: kv[1])
-        rows.append(f"| `bondleg equations` of every shipped model, the slowest (target < 2 s) | "
-                    f"{worst:.2f} s ({name}) | | |")
+        if "jansen" in scale:
+            j = scale["jansen"]
+            rows.append(f"| Jansen's linkage, new model to its first result, CPU (target < 3 s) | "
+                        f"{j['first_result_cpu_s']:.2f} s ({j['first_result_s']:.1f} s wall) | | |")
+        eq = scale.get("equations")
+        if eq:
+            name, worst = max(eq.items(), key=lambda kv: kv[1]["cached_cpu_s"])
+            cold = max(eq.items(), key=lambda kv: kv[1]["cpu_s"])
+            rows.append(f"| `bondleg equations` of every shipped model, the slowest, CPU, "
+                        f"derivation cached (target < 2 s) | {worst['cached_cpu_s']:.2f} s "
+                        f"({name}) | from an empty cache: {cold[1]['cpu_s']:.2f} s ({cold[0]}) "
+                        f"| |")
+    calls = _load("calls_results.json")
+    if calls:
+        c = calls["calls"]["t_end 0.01, 2 points"]
+        b = calls.get("baseline", {}).get("calls", {}).get("t_end 0.01, 2 points")
+        rows.append(f"| one `CompiledModel.simulate` call above the compiled driver (double "
+                    f"pendulum, t_end 0.01; CPU, load {calls['load_average']['start'][0]:.1f}; "
+                    f"target <= 5 us) | {c['overhead_simulate_us']:.1f} us | the driver call "
+                    f"alone: {c['us_median']['driver']:.1f} us"
+                    + (f"; before: {b['overhead_simulate_us']:.1f} us above it" if b else "")
+                    + f" | {c['simulate_over_driver']:.2f}x the driver |")
     if mj:
         for tol, c in mj["cells"].items():
             t = c["times_us"]

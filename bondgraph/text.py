@@ -1,13 +1,16 @@
 """The text and LaTeX forms of a derived system (``bondleg equations``).
 
 :func:`format_system` writes ``M(x, p) xdot = F(x, u, p, t)`` and the outputs for a
-reader. Small entries are shown simplified for reading (trigonometric identities such
-as ``sin^2 + cos^2 = 1`` applied); simplification is bounded so that the text of any
-model is written in about a second:
+reader. Small entries are shown simplified for reading; the simplification is a fixed
+sequence of cheap rewrites (:func:`readable`: expand, fold ``sin^2 + cos^2 = 1``,
+collect ``sin a cos b - cos a sin b`` into ``sin(a - b)`` and the like, pull common
+factors out, keep the smallest form), milliseconds per entry where ``sympy.trigsimp``
+took a tenth of a second, and it is bounded so that the text of any model is written
+well within a second:
 
 - only the entries of ``M`` and ``F`` up to :data:`SIMPLIFY_NODES` tree nodes, and
-  outputs up to :data:`SIMPLIFY_OUTPUT_NODES`, are simplified (``sympy.trigsimp``;
-  ``sympy.simplify`` on top for entries up to :data:`FULL_SIMPLIFY_NODES`);
+  outputs up to :data:`SIMPLIFY_OUTPUT_NODES`, are simplified, and an expansion that
+  grows past :data:`EXPAND_NODES` is dropped (the entry is shown as derived);
 - after :data:`SIMPLIFY_SECONDS` of CPU time spent simplifying, the remaining
   entries are shown as derived (the text says so).
 
@@ -26,17 +29,17 @@ import sympy as sp
 
 from ._symbolic import Memo, memo_xreplace, name_shared, tree_size
 
-__all__ = ["format_system", "SIMPLIFY_NODES", "SIMPLIFY_OUTPUT_NODES", "FULL_SIMPLIFY_NODES",
-           "SIMPLIFY_SECONDS", "LARGE_NODES"]
+__all__ = ["format_system", "readable", "SIMPLIFY_NODES", "SIMPLIFY_OUTPUT_NODES",
+           "EXPAND_NODES", "SIMPLIFY_SECONDS", "LARGE_NODES"]
 
 #: Entries of M and F up to this many tree nodes are simplified for display.
 SIMPLIFY_NODES = 120
 #: Outputs up to this many tree nodes are simplified for display.
-SIMPLIFY_OUTPUT_NODES = 24
-#: Entries up to this many nodes get ``sympy.simplify`` after ``trigsimp``.
-FULL_SIMPLIFY_NODES = 30
+SIMPLIFY_OUTPUT_NODES = 40
+#: An entry whose expanded form has more tree nodes than this is shown as derived.
+EXPAND_NODES = 600
 #: CPU seconds of display simplification, after which entries are shown as derived.
-SIMPLIFY_SECONDS = 1.0
+SIMPLIFY_SECONDS = 0.4
 #: Systems larger than this (tree nodes of all entries) name their shared subexpressions.
 LARGE_NODES = 20_000
 
@@ -77,7 +80,7 @@ def format_system(system, latex: bool = False, outputs: bool = True) -> str:
         for e, text in name_shared(eqs + outs, system.names_in_use()):
             body = e.func(*[memo_xreplace(a, mapping, xcache) for a in e.args])
             name = sp.Symbol(text, real=True)
-            lines.append(f"{name} = {sp.latex(body)}" if latex else f"  {name} = {sp.sstr(body)}")
+            lines.append(f"{name} = {_latex(body)}" if latex else f"  {name} = {_str(body)}")
             mapping[e] = name
 
         def show(e):
@@ -88,11 +91,11 @@ def format_system(system, latex: bool = False, outputs: bool = True) -> str:
 
     def pr(e, limit=SIMPLIFY_NODES):
         shown = display(e, limit) if display is not None else show(e)
-        return sp.latex(shown) if latex else sp.sstr(shown)
+        return _latex(shown) if latex else _str(shown)
 
     if latex:
-        lines.append(r"M = " + sp.latex(sp.Matrix(system.M).applyfunc(show)))
-        lines.append(r"F = " + sp.latex(sp.Matrix(system.F).applyfunc(show)))
+        lines.append(r"M = " + _latex(sp.Matrix(system.M).applyfunc(show)))
+        lines.append(r"F = " + _latex(sp.Matrix(system.F).applyfunc(show)))
     else:
         lines.append("M(x, p) xdot = F(x, u, p, t):")
         for i in range(n):
@@ -109,6 +112,95 @@ def format_system(system, latex: bool = False, outputs: bool = True) -> str:
         lines.append(c + f"(display simplification stopped after {SIMPLIFY_SECONDS:g} s of CPU "
                          "time: later entries are shown as derived)")
     return "\n".join(lines)
+
+
+def _str(e) -> str:
+    """sympy's text form with the terms in their stored order (sorting them for print
+    took half the time of writing the text of a large model)."""
+    return sp.sstr(e, order="none")
+
+
+def _latex(e) -> str:
+    return sp.latex(e, order="none")
+
+
+def readable(e, size: Memo | None = None):
+    """A shorter form of a small expression for display, equal to it as a function.
+
+    Expands `e` and folds, in one pass over the terms (:func:`_fold`, twice):
+    ``r sin(a)^2 + r cos(a)^2 = r``; ``r (sin a cos b + cos a sin b) = r sin(a + b)``
+    and the three other angle sums and differences; then pulls common factors out
+    (``sympy.factor_terms``). Returns this or `e`, whichever has fewer tree nodes (the
+    folded form on a tie), or `e` when the expansion has more than :data:`EXPAND_NODES`.
+    Each step is an identity, so the result equals `e` for every value of its symbols.
+    """
+    size = Memo() if size is None else size
+    x = sp.expand(e)
+    if tree_size(x, size) > EXPAND_NODES:
+        return e
+    if x.is_Add and x.has(sp.sin, sp.cos):
+        for _ in range(2):
+            y = _fold(x)
+            done = y == x
+            x = y
+            if done or not x.is_Add:
+                break
+    f = sp.factor_terms(x)
+    return f if tree_size(f, size) <= tree_size(e, size) else e
+
+
+def _trig(f):
+    """``(kind, argument, power)`` of a factor ``sin(a)``, ``cos(a)`` or their squares."""
+    p = 1
+    if f.is_Pow and f.exp == 2:
+        f, p = f.base, 2
+    if isinstance(f, sp.sin):
+        return "s", f.args[0], p
+    if isinstance(f, sp.cos):
+        return "c", f.args[0], p
+    return None
+
+
+def _fold(x):
+    """One pass of the two trigonometric folds of :func:`readable` over the terms of an
+    expanded sum `x` (linear in its terms: they are grouped by the rest of each product)."""
+    keep, squares, pairs = [], {}, {}
+    for t in x.args:
+        c, r = t.as_coeff_Mul()
+        fac = sp.Mul.make_args(r)
+        trig = [(i, k) for i, k in enumerate(map(_trig, fac)) if k is not None]
+        if len(trig) == 1 and trig[0][1][2] == 2:  # c rest sin(a)^2 or c rest cos(a)^2
+            i, (kind, a, _) = trig[0]
+            rest = sp.Mul(*fac[:i], *fac[i + 1:])
+            squares.setdefault((rest, a), {}).setdefault(kind, []).append((c, t))
+            continue
+        if len(trig) == 2 and trig[0][1][2] == 1 and trig[1][1][2] == 1:
+            (i, (k1, a1, _)), (j, (k2, a2, _)) = trig
+            if a1 != a2:
+                if a2.compare(a1) < 0:  # (a, b) in sympy's canonical order
+                    k1, a1, k2, a2 = k2, a2, k1, a1
+                rest = sp.Mul(*[f for m, f in enumerate(fac) if m not in (i, j)])
+                pairs.setdefault((rest, a1, a2), {}).setdefault(k1 + k2, []).append((c, t))
+                continue
+        keep.append(t)
+    for (rest, _a), kinds in squares.items():
+        s, co = kinds.get("s", []), kinds.get("c", [])
+        if len(s) == 1 and len(co) == 1 and s[0][0] == co[0][0]:
+            keep.append(s[0][0] * rest)  # c r (sin^2 + cos^2)
+        else:
+            keep.extend(t for _, t in s + co)
+    for (rest, a, b), kinds in pairs.items():
+        one = {k: v[0][0] for k, v in kinds.items() if len(v) == 1}
+        used = set()
+        sc, cs, cc, ss = (one.get(k) for k in ("sc", "cs", "cc", "ss"))
+        if sc is not None and cs is not None and sc in (cs, -cs):
+            keep.append(sc * rest * (sp.sin(a + b) if sc == cs else sp.sin(a - b)))
+            used |= {"sc", "cs"}
+        if cc is not None and ss is not None and cc in (ss, -ss):
+            keep.append(cc * rest * (sp.cos(a - b) if cc == ss else sp.cos(a + b)))
+            used |= {"cc", "ss"}
+        keep.extend(t for k, v in kinds.items() if k not in used for _, t in v)
+    return sp.Add(*keep)
 
 
 class _Display:
@@ -133,9 +225,7 @@ class _Display:
             else:
                 t0 = time.process_time()
                 try:
-                    r = sp.trigsimp(e)
-                    if n <= FULL_SIMPLIFY_NODES:
-                        r = sp.simplify(r)
+                    r = readable(e, self.size)
                 except (TypeError, ValueError, RecursionError):
                     r = e
                 self.spent += time.process_time() - t0

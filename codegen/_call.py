@@ -104,7 +104,7 @@ class CallPlan:
 
     __slots__ = ("model", "names", "args", "outputs", "ny", "max_events", "info", "finfo",
                  "xf", "jac", "empty_t", "empty_x", "xshape", "pshape", "p_default", "y0",
-                 "output_names", "fn")
+                 "output_names", "fn", "te_ok")
 
     def __init__(self, model, named: dict, outputs: bool, want_y: bool, max_events: int, jac):
         self.model = model
@@ -122,6 +122,7 @@ class CallPlan:
         self.pshape = (model.n_params,) if model.n_params else (-1,)  # (-1,): never plain
         self.p_default = check_params(model, None)
         self.y0 = _empty((0, 0))
+        self.te_ok = None  # the bytes of the last grid (not of two points) that passed
         self.fn = None  # the compiled driver (integrators.entry compiles it on first use)
         self.output_names = model.output_names if self.outputs else ()
         # the event dicts of a run without events: empty read-only arrays, shared
@@ -150,11 +151,17 @@ class CallPlan:
         else:
             p = check_params(model, p)
         te = t_eval
-        if (type(te) is _ND and te.dtype is _F64 and te.shape == _TWO and te.strides == _S8
+        if (type(te) is _ND and te.dtype is _F64 and te.ndim == 1 and te.strides == _S8
                 and te.flags.writeable):
-            t0, t1 = te.tolist()
-            if not (t1 > t0 and isfinite(t0) and isfinite(t1)):
-                te = model._t_eval(te)  # raises, naming what is wrong
+            if te.shape == _TWO:
+                t0, t1 = te.tolist()
+                if not (t1 > t0 and isfinite(t0) and isfinite(t1)):
+                    te = model._t_eval(te)  # raises, naming what is wrong
+            else:  # the same values as the last grid checked pass (a repeated grid)
+                b = te.tobytes()
+                if b != self.te_ok:
+                    te = model._t_eval(te)
+                    self.te_ok = b
         else:
             te = model._t_eval(te)
         a = self.args

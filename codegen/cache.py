@@ -563,5 +563,7 @@ def get_or_derive(key: str, derive_fn):
             return system
     system = derive_fn()
     STATS["derived"] += 1
-    write_private(path, pickle.dumps(system, protocol=pickle.HIGHEST_PROTOCOL))
+    from ._sympickle import dumps  # loading rebuilds the expressions without evaluating them
+
+    write_private(path, dumps(system))
     return system

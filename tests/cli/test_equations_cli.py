@@ -136,3 +136,39 @@ def test_text_form_is_public_and_bounded():
     assert spent < text.SIMPLIFY_SECONDS + 3.0, spent
     eq = out.split("bond outputs:")[0]
     assert "sin(link1_theta)**2" not in eq  # folded with its cos**2 by trigsimp
+
+
+def test_text_form_equals_the_derivation_and_the_textbook():
+    """The displayed (simplified) entries of the small shipped models equal the derived ones
+    at seeded random points (1e-12), and the double pendulum's read as the textbook's:
+    M11 = J1 + m1 (l1/2)^2 + m2 l1^2, M12 = m2 l1 (l2/2) cos(th1 - th2), M22 = J2 + m2 (l2/2)^2."""
+    import numpy as np
+
+    from bondgraph import text
+    from bondgraph._symbolic import Memo, tree_size
+    from bondleg.runtime import load_model
+
+    rng = np.random.default_rng(11)
+    for name in ("double-pendulum", "compass-walker", "slip-runner", "pendulum", "msd"):
+        system = load_model(name).system()
+        size = Memo()
+        for e in [*system.M, *system.F, *system.outputs.values()]:
+            if not 1 < tree_size(e, size) <= text.SIMPLIFY_NODES:
+                continue
+            r = text.readable(e)
+            syms = sorted(e.free_symbols | r.free_symbols, key=str)
+            for _ in range(3):
+                v = {s: rng.uniform(0.2, 1.5) for s in syms}
+                a, b = complex(e.xreplace(v)), complex(r.xreplace(v))
+                assert abs(a - b) <= 1e-12 * (1 + abs(a)), (name, e, r)
+    system = load_model("double-pendulum").system()
+    s = {x.name: x for x in [*system.params, *system.states]}
+    th1, th2 = s["link1_theta"], s["link2_theta"]
+    want = {(0, 0): s["J1"] + s["m1"] * s["l1"]**2 / 4 + s["m2"] * s["l1"]**2,
+            (0, 1): s["m2"] * s["l1"] * s["l2"] / 2 * sp.cos(th1 - th2),
+            (1, 1): s["J2"] + s["m2"] * s["l2"]**2 / 4}
+    for (i, j), w in want.items():
+        assert sp.expand(text.readable(system.M[i, j]) - w) == 0, (i, j)
+        assert "sin" not in str(text.readable(system.M[i, j]))
+    out = text.format_system(system)
+    assert "cos(link1_theta - link2_theta)" in out and "stopped" not in out

@@ -98,6 +98,16 @@ def test_shapes_and_grids_checked_on_the_fast_path(dp):
         dp.simulate(x0, np.array([0.0, np.nan]), p)
     with pytest.raises(CodegenError, match="strictly increasing"):
         dp.simulate(x0, np.array([0.0, 0.0]), p)
+    grid = np.linspace(0.0, 0.01, 11)  # a longer grid passed once, then spoiled in place
+    dp.simulate(x0, grid, p)
+    grid[5] = grid[4]
+    with pytest.raises(CodegenError, match=r"t_eval\[4\] = .* >= t_eval\[5\]"):
+        dp.simulate(x0, grid, p)
+    grid[5] = np.inf
+    with pytest.raises(CodegenError, match="non-finite"):
+        dp.simulate(x0, grid, p)
+    with pytest.raises(CodegenError, match="non-empty"):
+        dp.simulate(x0, np.empty(0), p)
 
 
 def test_other_layouts_take_the_checked_path_without_compiling_again(dp):
