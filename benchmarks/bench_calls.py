@@ -95,7 +95,8 @@ def bench(rounds: int = 15, baseline_tree: str | None = None) -> dict:
         proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--json-only",
                                "--rounds", str(rounds)], env=env, cwd=baseline_tree,
                               capture_output=True, text=True, check=True)
-        r["baseline"] = {"tree": str(baseline_tree), "calls": json.loads(proc.stdout)}
+        # the baseline is named by its revision (a path outside the repository is not kept)
+        r["baseline"] = {"calls": json.loads(proc.stdout)}
         try:
             rev = subprocess.run(["git", "-C", baseline_tree, "rev-parse", "--short", "HEAD"],
                                  capture_output=True, text=True, check=True).stdout.strip()
