@@ -31,15 +31,21 @@ The map works on the state at the section crossing. What it cannot change is rem
 Each removed direction is a trivial multiplier, named in the results: 0 for the section, 1 for
 a cyclic coordinate and for a held quantity.
 
-Gait metadata of a model
-------------------------
-A model may declare its gait analysis in a ``gait`` attribute of its hybrid phase or of its
-:class:`~bondgraph.model.ModelSpec` (a mapping, or an object with these attributes)::
-
-    gait = {"section": "apex", "ignore": ("body_x",), "hold": {"energy": "body_vx"}}
-
-``section`` is the default section, ``ignore`` the cyclic coordinates, ``hold`` the coordinate
-each output is held by (``--hold energy`` then needs no ``:body_vx``).
+Declared sections
+-----------------
+A model may declare its sections (``[sections.NAME]`` of a model file,
+:class:`bondgraph.model.Section` in ``ModelSpec.sections``): the event crossed, the coordinates
+it fixes, the cyclic ones ignored, ``relation`` (outputs held at 0, each eliminating a state:
+the heel-strike plane of a walker, the closure of a loop), ``holds`` (the state a held output
+eliminates) and ``conserved`` (outputs whose multiplier 1 is trivial when not held).
+``--section NAME`` (or ``section=``) takes the declaration of that name, and with no section
+given the declaration whose event is the phase's section; its choices are then used instead of
+being found (``--detect``, ``declared=False``, finds them from the strides anyway). An ignored
+coordinate is checked on the probe strides: cyclic (its shift shifts the next crossing by the
+same amount: multiplier 1) or forgotten (the stride does not depend on it, such as a spring's
+deflection reset at touchdown: multiplier 0); a declared one that is neither is refused.
+When the section fixes a coordinate, its relations are constraints of the state (a closed
+loop) rather than the section, and give no multiplier.
 """
 
 from __future__ import annotations
@@ -52,16 +58,11 @@ import numpy as np
 
 from bondgraph.errors import ModelError
 
+from .gait_stride import DEFAULT_ATOL, DEFAULT_RTOL, HybridStride, LinearForm, SectionOutput
+
 __all__ = ["DEFAULT_RTOL", "DEFAULT_ATOL", "HybridStride", "SectionOutput", "LinearForm",
-           "GaitSetup", "GaitResult", "setup_gait", "analyse", "gait", "declared_gait",
+           "GaitSetup", "GaitResult", "setup_gait", "analyse", "gait", "declared_section",
            "parse_vary", "make_executor"]
-
-_STRIDES = 2  # codegen.status.Status.STRIDES: the n-th crossing was reached
-_INCOMPLETE = -15  # Status.STRIDES_INCOMPLETE
-
-#: Default tolerances of a gait's strides: fixed points and multipliers come from finite
-#: differences of whole strides, which need them tight.
-DEFAULT_RTOL, DEFAULT_ATOL = 1e-10, 1e-12
 
 
 def make_executor(workers):
@@ -69,139 +70,6 @@ def make_executor(workers):
     from reduction.executors import make_executor as _make
 
     return _make(workers, backend="processes") if workers else _make(None)
-
-
-# ----------------------------------------------------------------------------- callables
-class HybridStride:
-    """The batched stride ``(X, P) -> (X_next, period, status)`` of a compiled hybrid phase.
-
-    From states on the section to the ``n``-th next crossing; status 0 where it was reached,
-    else the run's status (:mod:`codegen.status`), whose message :meth:`message` gives.
-    Pickles with its :class:`~codegen.hybrid.CompiledHybrid` (for worker processes).
-    """
-
-    def __init__(self, hybrid, section: str, *, n: int = 1, t_max: float | None = None,
-                 rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
-                 method: str = "dopri5", max_steps: int = 1_000_000):
-        self.hybrid = hybrid
-        self.section = section
-        self.n = int(n)
-        self.t_max = float(hybrid.hybrid.t_max if t_max is None else t_max)
-        self.rtol, self.atol = float(rtol), float(atol)
-        self.method = method
-        self.max_steps = int(max_steps)
-        self.messages: dict = {}
-        self._prepared: dict = {}
-        self._codes: dict = {}  # raw driver status -> the status decoded from it
-
-    def __getstate__(self):
-        d = dict(self.__dict__)
-        d["messages"], d["_prepared"], d["_codes"] = {}, {}, {}
-        return d
-
-    def _prep(self, B: int):
-        prep = self._prepared.get(B)
-        if prep is None:
-            if len(self._prepared) > 16:
-                self._prepared.clear()
-            prep = self._prepared[B] = self.hybrid.prepare_strides(
-                B, n=self.n, section=self.section, t_max=self.t_max, rtol=self.rtol,
-                atol=self.atol, method=self.method, max_steps=self.max_steps)
-        return prep
-
-    def __call__(self, X, P):
-        X = np.asarray(X, dtype=float)
-        prep = self._prep(X.shape[0])
-        x, t, st = prep.run(X, P)
-        ok = st == _STRIDES
-        status = np.where(ok, 0, st)
-        if not ok.all():
-            # a failed run's message is decoded once per status (decoding costs ~0.1 ms)
-            for i in np.flatnonzero(~ok):
-                raw = int(st[i])
-                code = self._codes.get(raw)
-                if code is None:
-                    code, msg = prep.message(int(i))
-                    code = code if code != 0 else _INCOMPLETE
-                    self._codes[raw] = code
-                    self.messages.setdefault(code, msg)
-                status[i] = code
-        return x.copy(), t.copy(), status
-
-    def message(self, code: int) -> str:
-        from codegen.status import message
-
-        got = self.messages.get(int(code))
-        if got:
-            return got
-        try:
-            return message(int(code))
-        except (KeyError, ValueError):
-            return f"run status {int(code)}"
-
-
-class SectionOutput:
-    """One compiled output of the model at section states ``(X, P) -> (B,)``.
-
-    Evaluated in the hybrid phase's initial mode (its parameter values applied), as a stride
-    starting there sees it (:meth:`codegen.hybrid.CompiledHybrid.outputs_at`).
-    """
-
-    def __init__(self, hybrid, name: str):
-        self.hybrid = hybrid
-        self.name = name
-        self.index = hybrid.model.output_names.index(name)
-        self._prepared: dict = {}
-
-    def __getstate__(self):
-        d = dict(self.__dict__)
-        d["_prepared"] = {}
-        return d
-
-    def __call__(self, X, P):
-        X = np.asarray(X, dtype=float)
-        B = X.shape[0]
-        prep = self._prepared.get(B)
-        if prep is None:
-            if len(self._prepared) > 16:
-                self._prepared.clear()
-            prep = self._prepared[B] = self.hybrid.prepare_strides(B, outputs=True)
-        return prep.outputs(X, P)[:, self.index].copy()
-
-
-class LinearForm:
-    """``(X, P) -> X @ w``: a section that is a plane in the states."""
-
-    def __init__(self, w):
-        self.w = np.asarray(w, dtype=float)
-
-    def __call__(self, X, P):
-        return np.asarray(X, dtype=float) @ self.w
-
-
-# ----------------------------------------------------------------------------- metadata
-def declared_gait(spec, phase) -> dict:
-    """The gait metadata a model declares (module docstring): ``section``, ``ignore``, ``hold``.
-
-    The hybrid phase's declaration wins over the spec's, key by key.
-    """
-    out: dict = {}
-    for owner in (spec, phase):
-        meta = getattr(owner, "gait", None)
-        if not meta:
-            continue
-        get = meta.get if isinstance(meta, dict) or hasattr(meta, "get") else (
-            lambda k, d=None, m=meta: getattr(m, k, d))
-        for key in ("section", "ignore", "hold"):
-            v = get(key, None)
-            if v is not None:
-                out[key] = v
-    if "ignore" in out:
-        v = out["ignore"]
-        out["ignore"] = (v,) if isinstance(v, str) else tuple(str(x) for x in v)
-    if "hold" in out:
-        out["hold"] = {str(k): (None if v is None else str(v)) for k, v in dict(out["hold"]).items()}
-    return out
 
 
 # ----------------------------------------------------------------------------- setup
@@ -218,7 +86,8 @@ class GaitSetup:
     fixed : dict
         Section coordinate -> the value the section fixes.
     relation : tuple or None
-        ``(coordinate eliminated, weights w)`` of a section that is a plane ``w . x = c``.
+        ``(coordinate eliminated, weights w)`` of a found section that is a plane ``w . x = c``;
+        ``(coordinate eliminated, output)`` of a declared relation.
     ignore : tuple of str
     holds : tuple of (output, coordinate)
     trivial : tuple of (multiplier, label)
@@ -228,6 +97,11 @@ class GaitSetup:
     values : dict
         The parameter values of the run (names -> value).
     parameter_set : str
+    declared : bool
+        Whether the model's declared section chose the coordinates (else they were found).
+    constraints : tuple of (output, coordinate)
+        Outputs of the state held at 0 besides the section (a loop's closure), each giving
+        the coordinate eliminated; they remove no direction of the map's state space.
     """
 
     model: object
@@ -243,6 +117,8 @@ class GaitSetup:
     notes: tuple
     values: dict
     parameter_set: str
+    declared: bool = False
+    constraints: tuple = ()
 
     def __repr__(self) -> str:
         return (f"GaitSetup({self.model.name!r}, phase {self.phase!r}, section "
@@ -308,7 +184,7 @@ def _probe(stride, x, p):
 def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=None,
                overrides=None, x0=None, initial=None, zero=(), options=None, rtol=None,
                atol=None, method="dopri5", max_steps=1_000_000, t_max=None,
-               strides: int = 1) -> GaitSetup:
+               strides: int = 1, declared: bool = True) -> GaitSetup:
     """The return map of a model's hybrid phase on a section (module docstring).
 
     Parameters
@@ -318,7 +194,8 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
     phase : str, optional
         Default: the default phase if hybrid, else the first hybrid phase.
     section : str, optional
-        The section event (default: the model's declaration, else the phase's section).
+        A declared section's name, or an event (default: the declaration whose event is the
+        phase's section, else the phase's section event).
     ignore : sequence of str, optional
         Cyclic coordinates; None: the model's declaration, else those found; ``()``: none.
     hold : sequence of (output, coordinate or None)
@@ -332,6 +209,9 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
         The longest a stride may last (default the phase's ``t_max``).
     strides : int
         Section crossings per map step (2: the map of a period-two gait).
+    declared : bool
+        Use the model's declared section (module docstring); False: find its coordinates
+        from the strides (``--detect``).
 
     Returns
     -------
@@ -348,19 +228,25 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
     if not hasattr(model, "compiled"):
         raise TypeError(f"setup_gait takes a loaded model (bondleg.load_model(name) or "
                         f"Model.gait), not {type(model).__name__}")
+    if phase is None and section is not None and declared:
+        phase = next((s.phase for s in getattr(model.spec, "sections", {}).values()
+                      if s.name.replace("_", "-") == str(section).replace("_", "-")), None)
     ph = _hybrid_phase(model, phase)
     if options:
         raise ModelError(f"hybrid phase {ph.name!r} offers no options; got {sorted(options)}")
     strides = int(strides)
     if strides < 1:
         raise ModelError(f"`--strides {strides}`: a map step is at least one stride")
-    meta = declared_gait(model.spec, ph)
     cm = model.compiled()
-    sec = section if section is not None else meta.get("section", ph.section)
-    if sec is None:
-        raise ModelError(f"hybrid phase {ph.name!r} of {model.name!r} names no section; give "
-                         f"`--section EVENT` (events: {', '.join(cm.event_names)})")
-    sec = _section_name(cm, sec)
+    decl = declared_section(model.spec, ph, section) if declared else None
+    if decl is not None:
+        sec = _section_name(cm, decl.event)
+    else:
+        sec = section if section is not None else ph.section
+        if sec is None:
+            raise ModelError(f"hybrid phase {ph.name!r} of {model.name!r} names no section; "
+                             f"give `--section EVENT` (events: {', '.join(cm.event_names)})")
+        sec = _section_name(cm, sec)
     pset = model.parameter_set(params)
     values = model.values(ph.name, pset, zero=zero, overrides=overrides)
     p = cm.params(**values)
@@ -373,6 +259,7 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
     notes = []
     names = cm.state_names
     n = len(names)
+    where = f"section {decl.name!r} of {model.name!r}" if decl is not None else ""
     # ------------------------------------------------------------------ one probe batch
     X, Xn, T, st, d = _probe(stride, x_init, p)
     if st[0] != 0:
@@ -381,85 +268,90 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
                          "(--x0, --initial)")
     ok = st == 0
     # ------------------------------------------------------------------ cyclic coordinates
-    if ignore is None and "ignore" in meta:
-        ignore = meta["ignore"]
-        for c in ignore:
-            _state(cm, c, "gait metadata `ignore`")
+    if ignore is None and decl is not None:
+        ignore = tuple(_state(cm, c, f"{where}: `ignore`") for c in decl.ignore)
+        from_decl = True
+    else:
+        from_decl = False
+    ignore_kind = {}
     if ignore is None:
         found = []
         for c in range(n):
-            if not ok[1 + c]:
-                continue
-            shift = Xn[1 + c] - Xn[0]
-            shift[c] -= d[c]
-            if (np.max(np.abs(shift)) <= 1e-5 * d[c]
-                    and abs(T[1 + c] - T[0]) <= 1e-5 * d[c] * max(1.0, T[0])):
+            if ok[1 + c] and _shift_kind(Xn, T, d, c) == "cyclic":
                 found.append(names[c])
+                ignore_kind[names[c]] = "cyclic"
         ignore = tuple(found)
         if found:
             notes.append(f"ignoring {', '.join(found)}: the stride is invariant under shifts "
                          f"of {'it' if len(found) == 1 else 'them'} (--ignore to choose)")
     else:
         ignore = tuple(_state(cm, c, f"--ignore {c}") for c in ignore)
+        for c in ignore:
+            i = names.index(c)
+            kind = _shift_kind(Xn, T, d, i) if ok[1 + i] else None
+            if kind is None and from_decl:
+                raise ModelError(f"{where}: `ignore` names {c!r}, but the stride depends on "
+                                 "it (it is neither cyclic nor forgotten by the stride); "
+                                 "remove it from `ignore`")
+            ignore_kind[c] = kind or "cyclic"
     ign = {names.index(c) for c in ignore}
     # ------------------------------------------------------------------ the section's coordinates
     rows = [0] + [1 + c for c in range(n) if ok[1 + c] and c not in ign]
     C = Xn[rows]
-    fixed = {}
-    expr = getattr(model.spec.events.get(sec), "expr", "") or ""
-    for c in range(n):
-        if c in ign:
-            continue
-        spread = np.max(C[:, c]) - np.min(C[:, c])
-        if spread <= 1e-9 * max(1.0, abs(C[0, c])):
-            v = float(C[0, c])
-            if re.fullmatch(rf"\s*{re.escape(names[c])}\s*", expr) or abs(v) < 1e-12:
-                v = 0.0 if abs(v) < 1e-9 else v
-            fixed[names[c]] = v
     relation = None
+    constraints = []
     holds_user = []
     for out_name, coord in hold:
         if out_name not in cm.output_names:
             outs = ", ".join(cm.output_names) or "(none)"
             raise ModelError(f"`--hold {out_name}`: not an output of {model.name!r}; outputs: "
                              f"{outs}")
-        if coord is None:
-            coord = meta.get("hold", {}).get(out_name)
+        if coord is None and decl is not None:
+            coord = decl.holds.get(out_name)
         if coord is not None:
             _state(cm, coord, f"--hold {out_name}:{coord}")
         holds_user.append((out_name, coord))
-    taken = set(ignore) | set(fixed)
-    if not fixed:
-        cols = [c for c in range(n) if c not in ign]
-        D = (C[1:] - C[0])[:, cols] / d[[r - 1 for r in rows[1:]]][:, None]
-        if D.shape[0] < len(cols) - 1 or D.shape[0] == 0:
-            raise ModelError(f"cannot find the coordinates the section {sec!r} fixes: too many "
-                             "strides from states near the initial one failed")
-        U, s, Vt = np.linalg.svd(D)
-        planar = s.size >= len(cols) and s[-1] <= 1e-6 * s[0]
-        if not planar:
-            raise ModelError(f"the section {sec!r} fixes no coordinate and its crossings do not "
-                             "lie on a plane in the states: a curved section is not supported; "
-                             "choose a section event that is a coordinate or a linear relation")
-        w = np.zeros(n)
-        w[cols] = Vt[-1]  # the normal: D w = 0 (D's columns are the states, unscaled)
-        w /= np.max(np.abs(w))
-        cand = [c for c in cols if abs(w[c]) >= 0.5 and names[c] not in
-                {h[1] for h in holds_user}]
-        if not cand:
-            raise ModelError(f"the section {sec!r} relates states that are all held")
-        elim = cand[-1]
-        relation = (names[elim], w)
-        taken.add(names[elim])
-        notes.append(f"the section {sec!r} is the plane "
-                     + " ".join(f"{w[c]:+.6g} {names[c]}" for c in cols if abs(w[c]) > 1e-9)
-                     + f" = {float(C[0] @ w):.10g}; {names[elim]} follows from it")
+    if decl is not None:
+        fixed = {_state(cm, k, f"{where}: `fixed`"): float(v) for k, v in decl.fixed.items()}
+        rel = [(o, _state(cm, c, f"{where}: `relation`")) for o, c in decl.relation.items()]
+        for o, _c in rel:
+            if o not in cm.output_names:
+                raise ModelError(f"{where}: `relation` names {o!r}, which is not an output")
+        if not fixed and rel:
+            # one event cuts one direction: the first relation is the section itself
+            relation = rel[0]
+            rel = rel[1:]
+        constraints = rel
+        bad = [k for k, v in fixed.items()
+               if any(abs(C[r, names.index(k)] - v) > 1e-8 * max(1.0, abs(v))
+                      for r in range(C.shape[0]))]
+        if bad:
+            raise ModelError(f"{where}: `fixed` gives {', '.join(bad)}, but the crossings of "
+                             f"{sec!r} do not keep {'it' if len(bad) == 1 else 'them'} at "
+                             "the value given; correct `fixed`")
+        taken = set(ignore) | set(fixed) | {c for _o, c in rel}
+        if relation is not None:
+            taken.add(relation[1])
+    else:
+        fixed = _found_fixed(C, names, ign, model.spec.events.get(sec))
+        taken = set(ignore) | set(fixed)
+        if not fixed:
+            relation = _found_plane(C, d, rows, names, ign, holds_user, sec)
+            taken.add(relation[0])
+            w = relation[1]
+            notes.append(f"the section {sec!r} is the plane "
+                         + " ".join(f"{w[c]:+.6g} {names[c]}" for c in range(n)
+                                    if abs(w[c]) > 1e-9)
+                         + f" = {float(C[0] @ w):.10g}; {relation[0]} follows from it")
     # the reference state on the section: the initial state if it is on it, else its crossing
     x_ref = x_init.copy()
     on = all(abs(x_init[names.index(k)] - v) <= 1e-9 * max(1.0, abs(v)) for k, v in fixed.items())
-    if relation is not None:
+    if relation is not None and decl is None:
         w = relation[1]
         on = on and abs((x_init - Xn[0]) @ w) <= 1e-9 * max(1.0, abs(Xn[0] @ w))
+    elif relation is not None:
+        g = SectionOutput(hy, relation[0])(x_init[None], p[None])[0]
+        on = on and abs(g) <= 1e-9
     if not on:
         x_ref = Xn[0].copy()
         notes.append("the initial state is not on the section: starting from its first "
@@ -480,38 +372,135 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
                              + ("ignored" if coord in ignore else "fixed by the section"
                                 if coord in fixed else "eliminated")
                              + "; hold it by another coordinate")
-        # conserved from the initial state and from every perturbed probe (a periodic orbit
-        # returns to its own value of anything, conserved or not)
-        good = [r for r in range(X.shape[0]) if st[r] == 0]
-        h = fn(np.vstack([X[good], Xn[good]]), np.repeat(p[None], 2 * len(good), axis=0))
-        h0, h1 = h[:len(good)], h[len(good):]
-        worst = int(np.argmax(np.abs(h1 - h0) / np.maximum(1.0, np.abs(h0))))
-        if not (abs(h1[worst] - h0[worst]) <= 1e-6 * max(1.0, abs(h0[worst]))):
-            raise ModelError(f"`--hold {out_name}`: the stride does not conserve {out_name} "
-                             f"(from {h0[worst]:.10g} to {h1[worst]:.10g} over one stride "
-                             + ("from the initial state" if good[worst] == 0 else
-                                "from a state near the initial one")
-                             + "); hold only a conserved output")
+        _check_conserved(fn, out_name, X, Xn, st, p)
         taken.add(coord)
         hold_objs.append(Hold(out_name, fn, coord))
         holds.append((out_name, coord))
-    if relation is not None:
+    if relation is not None and decl is None:
         hold_objs.append(Hold(f"section {sec}", LinearForm(relation[1]), relation[0],
                               value=float(Xn[0] @ relation[1]), bounds=(-math.inf, math.inf)))
+    elif relation is not None:
+        hold_objs.append(Hold(relation[0], SectionOutput(hy, relation[0]), relation[1],
+                              value=0.0, bounds=(-math.inf, math.inf)))
+        relation = (relation[1], relation[0])
+    for o, c in constraints:
+        hold_objs.append(Hold(o, SectionOutput(hy, o), c, value=0.0,
+                              bounds=(-math.inf, math.inf)))
+    if constraints:
+        notes.append("the state's constraints " + ", ".join(f"{o} = 0" for o, _c in constraints)
+                     + " give " + ", ".join(c for _o, c in constraints))
+    conserved = {}
+    if decl is not None:
+        held = {o for o, _c in holds}
+        for o in decl.conserved:
+            if o not in held:
+                conserved[o] = SectionOutput(hy, o)
     trivial = ([(0.0, f"{k}: the section {sec}") for k in fixed]
                + ([(0.0, f"{relation[0]}: the section {sec}")] if relation else [])
-               + [(1.0, f"{c}: cyclic") for c in ignore]
-               + [(1.0, f"{o}: held") for o, _c in holds])
+               + [(1.0 if ignore_kind.get(c) == "cyclic" else 0.0,
+                   f"{c}: cyclic" if ignore_kind.get(c) == "cyclic"
+                   else f"{c}: forgotten by the stride") for c in ignore]
+               + [(1.0, f"{o}: held") for o, _c in holds]
+               + [(1.0, f"{o}: conserved") for o in conserved])
     left = [c for c in names if c not in taken]
     if not left:
         raise ModelError("no coordinate is left for the map: every state is fixed by the "
                          "section, ignored or held")
     rmap = ReturnMap(stride, names, x_ref, section=fixed, ignore=ignore, hold=tuple(hold_objs),
-                     param_names=cm.param_names, params=p, messages=stride.message,
-                     stride_tol=max(rtol, 1e-13))
-    return GaitSetup(model, ph.name, sec, rmap, stride, fixed, relation, tuple(ignore),
+                     conserved=conserved, param_names=cm.param_names, params=p,
+                     messages=stride.message, stride_tol=max(rtol, 1e-13))
+    name = decl.name if decl is not None else sec
+    return GaitSetup(model, ph.name, name, rmap, stride, fixed, relation, tuple(ignore),
                      tuple(holds), tuple(trivial), tuple(notes),
-                     dict(zip(cm.param_names, map(float, p))), pset.name)
+                     dict(zip(cm.param_names, map(float, p))), pset.name,
+                     decl is not None, tuple(constraints))
+
+
+def declared_section(spec, phase, name=None):
+    """The :class:`bondgraph.model.Section` a model declares for `phase` and `name`, or None.
+
+    `name` is a section's name (``"heel-strike"``; ``-`` and ``_`` alike) or None: then the
+    section whose event is the phase's own section event, if the model declares one.
+    """
+    secs = [s for s in getattr(spec, "sections", {}).values() if s.phase == phase.name]
+    if name is None:
+        if phase.section is None:
+            return secs[0] if len(secs) == 1 else None
+        return next((s for s in secs if s.event == phase.section), None)
+    key = str(name).replace("_", "-")
+    return next((s for s in secs if s.name.replace("_", "-") == key), None)
+
+
+def _shift_kind(Xn, T, d, c):
+    """How the stride answers a shift of coordinate `c` (probe row ``1 + c``).
+
+    ``"cyclic"``: the next crossing shifts by the same amount and nothing else changes;
+    ``"forgotten"``: nothing changes at all (the stride does not depend on it); else None.
+    """
+    diff = Xn[1 + c] - Xn[0]
+    dt = abs(T[1 + c] - T[0])
+    if dt > 1e-5 * d[c] * max(1.0, T[0]):
+        return None
+    same = np.max(np.abs(diff)) <= 1e-5 * d[c]
+    shift = diff.copy()
+    shift[c] -= d[c]
+    if np.max(np.abs(shift)) <= 1e-5 * d[c]:
+        return "cyclic"
+    return "forgotten" if same else None
+
+
+def _found_fixed(C, names, ign, event):
+    """The coordinates that take one value at every crossing of the probe (section fixes)."""
+    fixed = {}
+    expr = getattr(event, "expr", "") or ""
+    for c in range(len(names)):
+        if c in ign:
+            continue
+        spread = np.max(C[:, c]) - np.min(C[:, c])
+        if spread <= 1e-9 * max(1.0, abs(C[0, c])):
+            v = float(C[0, c])
+            if re.fullmatch(rf"\s*{re.escape(names[c])}\s*", expr) or abs(v) < 1e-12:
+                v = 0.0 if abs(v) < 1e-9 else v
+            fixed[names[c]] = v
+    return fixed
+
+
+def _found_plane(C, d, rows, names, ign, holds_user, sec):
+    """``(coordinate eliminated, weights w)``: the plane the probe's crossings lie on."""
+    n = len(names)
+    cols = [c for c in range(n) if c not in ign]
+    D = (C[1:] - C[0])[:, cols] / d[[r - 1 for r in rows[1:]]][:, None]
+    if D.shape[0] < len(cols) - 1 or D.shape[0] == 0:
+        raise ModelError(f"cannot find the coordinates the section {sec!r} fixes: too many "
+                         "strides from states near the initial one failed")
+    _U, s, Vt = np.linalg.svd(D)
+    planar = s.size >= len(cols) and s[-1] <= 1e-6 * s[0]
+    if not planar:
+        raise ModelError(f"the section {sec!r} fixes no coordinate and its crossings do not "
+                         "lie on a plane in the states: a curved section is not supported; "
+                         "choose a section event that is a coordinate or a linear relation")
+    w = np.zeros(n)
+    w[cols] = Vt[-1]  # the normal: D w = 0 (D's columns are the states, unscaled)
+    w /= np.max(np.abs(w))
+    cand = [c for c in cols if abs(w[c]) >= 0.5 and names[c] not in {h[1] for h in holds_user}]
+    if not cand:
+        raise ModelError(f"the section {sec!r} relates states that are all held")
+    return names[cand[-1]], w
+
+
+def _check_conserved(fn, out_name, X, Xn, st, p):
+    """Refuse to hold an output the stride does not conserve (initial and perturbed probes:
+    a periodic orbit returns to its own value of anything, conserved or not)."""
+    good = [r for r in range(X.shape[0]) if st[r] == 0]
+    h = fn(np.vstack([X[good], Xn[good]]), np.repeat(p[None], 2 * len(good), axis=0))
+    h0, h1 = h[:len(good)], h[len(good):]
+    worst = int(np.argmax(np.abs(h1 - h0) / np.maximum(1.0, np.abs(h0))))
+    if not (abs(h1[worst] - h0[worst]) <= 1e-6 * max(1.0, abs(h0[worst]))):
+        raise ModelError(f"`--hold {out_name}`: the stride does not conserve {out_name} "
+                         f"(from {h0[worst]:.10g} to {h1[worst]:.10g} over one stride "
+                         + ("from the initial state" if good[worst] == 0 else
+                            "from a state near the initial one")
+                         + "); hold only a conserved output")
 
 
 def _fmt(names, x) -> str:

@@ -424,20 +424,77 @@ class ReturnMap:
         if not self.hold:
             return X, status, msgs
         T = self.held_targets(P) if targets is None else np.asarray(targets, dtype=float)
-        sweeps = 1 if len(self.hold) == 1 else 20
-        for _ in range(sweeps):
-            worst = np.zeros(B)
-            for j in range(len(self.hold)):
-                ok = status == OK
-                self._solve_hold(X, P, j, T[:, j], ok, status, msgs)
-            if len(self.hold) == 1:
-                break
-            for j, h in enumerate(self.hold):
-                r = np.asarray(h.fn(X, P), dtype=float).reshape(-1) - T[:, j]
-                worst = np.maximum(worst, np.abs(r) / (h.tol * np.maximum(1.0, np.abs(T[:, j]))))
-            if np.all((worst <= 1.0) | (status != OK)):
-                break
+        if len(self.hold) == 1:
+            self._solve_hold(X, P, 0, T[:, 0], status == OK, status, msgs)
+        else:
+            self._solve_holds(X, P, T, status, msgs)
         return X, status, msgs
+
+    def _solve_holds(self, X, P, T, status, msgs):
+        """Several holds at once: Newton on the vector of quantities in their coordinates.
+
+        The held coordinates are coupled in general (the two closure equations of a loop in
+        two angles), so they are solved together: per iteration one call of each hold
+        function at the ``k + 1`` points ``s`` and ``s + d_j e_j`` (forward differences of
+        relative step 1e-7), a ``k x k`` solve per row, steps kept inside each coordinate's
+        bounds (halfway to a bound they would cross).
+        """
+        k = len(self.hold)
+        cols = self._hold_idx
+        rows = np.flatnonzero(status == OK)
+        if rows.size == 0:
+            return
+        Xs, Ps, tg = X[rows], P[rows], T[rows]
+        m = rows.size
+        bnds = [self._hold_bounds(j) for j in range(k)]
+        tol = np.array([h.tol for h in self.hold])[None, :] * np.maximum(1.0, np.abs(tg))
+        s = Xs[:, cols].copy()
+        s0 = s.copy()
+        Xk = np.tile(Xs, (k + 1, 1))
+        Pk = np.tile(Ps, (k + 1, 1))
+        max_iter = max(h.max_iter for h in self.hold)
+        done = np.zeros(m, dtype=bool)
+        r = np.full((m, k), np.nan)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for _ in range(max_iter):
+                d = 1e-7 * np.maximum(1.0, np.abs(s))
+                for b in range(k + 1):
+                    Xk[b * m:(b + 1) * m][:, cols] = s
+                    if b:
+                        Xk[b * m:(b + 1) * m, cols[b - 1]] += d[:, b - 1]
+                F = np.stack([np.asarray(h.fn(Xk, Pk), dtype=float).reshape(k + 1, m)
+                              for h in self.hold], axis=-1)  # (k+1, m, k)
+                r = F[0] - tg
+                done = np.all(np.abs(r) <= tol, axis=1)
+                if done.all():
+                    break
+                J = np.transpose((F[1:] - F[0][None]) / d.T[:, :, None], (1, 2, 0))  # (m, k, k)
+                step = np.full((m, k), np.nan)
+                good = np.all(np.isfinite(J), axis=(1, 2)) & np.all(np.isfinite(r), axis=1)
+                good &= np.abs(np.linalg.det(np.where(good[:, None, None], J, 1.0))) > 0
+                if good.any():
+                    step[good] = np.linalg.solve(J[good], r[good][..., None])[..., 0]
+                new = s - step
+                for j, (lo, hi) in enumerate(bnds):
+                    if math.isfinite(lo):
+                        new[:, j] = np.where(new[:, j] <= lo, 0.5 * (s[:, j] + lo), new[:, j])
+                    if math.isfinite(hi):
+                        new[:, j] = np.where(new[:, j] >= hi, 0.5 * (s[:, j] + hi), new[:, j])
+                stop = done | ~np.all(np.isfinite(new), axis=1)
+                s = np.where(stop[:, None], s, new)
+                if stop.all():
+                    break
+        Xs[:, cols] = s
+        X[rows] = Xs
+        names = ", ".join(f"`{h.name}`" for h in self.hold)
+        coords = ", ".join(f"`{h.solve_for}`" for h in self.hold)
+        for i in np.flatnonzero(~done):
+            g = rows[i]
+            status[g] = LEFT_DOMAIN
+            msgs[g] = (f"cannot hold {names} together: no {coords} reach them (Newton from "
+                       f"{np.array2string(s0[i], precision=6)} ended at "
+                       f"{np.array2string(s[i], precision=6)}, off by "
+                       f"{np.array2string(r[i], precision=3)})")
 
     def _solve_hold(self, X, P, j, target, ok, status, msgs):
         h = self.hold[j]

@@ -55,6 +55,9 @@ def register(sub) -> None:
                    help="keep a conserved output at the initial state's value by eliminating "
                    "STATE (repeatable), e.g. --hold energy:body_vx; default STATE: the model's "
                    "declaration, else the one that carries most of the output")
+    p.add_argument("--detect", action="store_true",
+                   help="find the section's coordinates from the strides, not from the "
+                   "model's declared section")
     p.add_argument("--vary", dest="vary", action="append", default=[], metavar="P=A:B:N",
                    help="vary a parameter over N values from A to B: once for a continuation, "
                    "twice for a stability map (the first along the rows)")
@@ -115,7 +118,8 @@ def _setup_from_args(args):
                       overrides=f["sets"], x0=f["x0"],
                       initial=args.initial, zero=f["zero"],
                       options=options or None, rtol=rtol, atol=atol, method=args.method,
-                      max_steps=args.max_steps, t_max=t_max, strides=max(args.strides, 1))
+                      max_steps=args.max_steps, t_max=t_max, strides=max(args.strides, 1),
+                      declared=not args.detect)
 
 
 def _progress(total, quiet):
@@ -184,7 +188,8 @@ def run(args) -> int:
                              f"{hint}; parameters: {', '.join(cm_names)}")
     rmap = setup.rmap
     kept = [f"{k} = {v:g} (section)" for k, v in setup.fixed.items()]
-    print(f"{setup.model.name}, phase {setup.phase}, section {setup.section}, parameters "
+    how = " (declared)" if setup.declared else ""
+    print(f"{setup.model.name}, phase {setup.phase}, section {setup.section}{how}, parameters "
           f"{setup.parameter_set}: map on {', '.join(rmap.reduced_names)}"
           + (f"; ignoring {', '.join(setup.ignore)}" if setup.ignore else "")
           + (f"; holding {', '.join(f'{o} by {c}' for o, c in setup.holds)}"

@@ -22,6 +22,7 @@ EXAMPLES = {
     "linkage-leg-file": "linkage_leg.toml",
     "slip-runner": "slip_runner.toml",
     "compass-walker": "compass_walker.toml",
+    "linkage-leg-hop": "linkage_leg_hop.toml",
 }
 
 
