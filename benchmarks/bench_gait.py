@@ -1,7 +1,6 @@
 """``python -m benchmarks.bench_gait``: the gait analysis of a compiled hybrid model, end to end.
 
-The spring-mass runner of tests/gait/models.py (k = 20 kN/m; the shipped ``slip-runner`` when
-it exists), measured in one process against baselines in the same process (medians of
+The shipped spring-mass runner ``slip-runner`` (k = 20 kN/m), measured in one process against baselines in the same process (medians of
 interleaved rounds; wall and CPU time, since the shared machine's load inflates wall time):
 
 - **one SLIP stride** (apex to apex, rtol 1e-8 as in bench_hybrid; target < 20 us): per run in
@@ -46,10 +45,8 @@ def _median(fn, repeat, rounds):
 
 def _model():
     from bondleg.runtime import load_model
-    from tests.gait.models import shipped, slip_runner
 
-    name = shipped("slip-runner")
-    return load_model(name if name else slip_runner()), name or "tests/gait/models.py"
+    return load_model("slip-runner"), "slip-runner"
 
 
 def bench_stride(model, rounds):

@@ -288,7 +288,7 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
         ignore = tuple(_state(cm, c, f"--ignore {c}") for c in ignore)
         for c in ignore:
             i = names.index(c)
-            kind = _shift_kind(Xn, T, d, i) if ok[1 + i] else None
+            kind = _shift_kind(Xn, T, d, i, 1e-2) if ok[1 + i] else None
             if kind is None and from_decl:
                 raise ModelError(f"{where}: `ignore` names {c!r}, but the stride depends on "
                                  "it (it is neither cyclic nor forgotten by the stride); "
@@ -431,22 +431,22 @@ def declared_section(spec, phase, name=None):
     return next((s for s in secs if s.name.replace("_", "-") == key), None)
 
 
-def _shift_kind(Xn, T, d, c):
+def _shift_kind(Xn, T, d, c, tol=1e-5):
     """How the stride answers a shift of coordinate `c` (probe row ``1 + c``).
 
     ``"cyclic"``: the next crossing shifts by the same amount and nothing else changes;
     ``"forgotten"``: nothing changes at all (the stride does not depend on it); else None.
+    `tol` is the slope (change over shift) counted as none: 1e-5 to find them, 1e-2 to check
+    a declared one (a stride sensitive to its own rounding must not refuse a true one).
     """
     diff = Xn[1 + c] - Xn[0]
-    dt = abs(T[1 + c] - T[0])
-    if dt > 1e-5 * d[c] * max(1.0, T[0]):
+    if abs(T[1 + c] - T[0]) > tol * d[c] * max(1.0, T[0]):
         return None
-    same = np.max(np.abs(diff)) <= 1e-5 * d[c]
     shift = diff.copy()
     shift[c] -= d[c]
-    if np.max(np.abs(shift)) <= 1e-5 * d[c]:
-        return "cyclic"
-    return "forgotten" if same else None
+    off = {"cyclic": np.max(np.abs(shift)), "forgotten": np.max(np.abs(diff))}
+    kind = min(off, key=off.get)
+    return kind if off[kind] <= tol * d[c] else None
 
 
 def _found_fixed(C, names, ign, event):

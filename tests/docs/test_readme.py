@@ -28,21 +28,6 @@ SMALL = {
 }
 
 
-#: models the README uses that other work ships; until their files are there, the same models
-#: built in Python for the tests stand in (tests/gait/models.py)
-STAND_INS = {"slip-runner": "slip_runner", "compass-walker": "compass_walker"}
-
-
-def _stand_in(argv):
-    from bondleg.models import list_models
-
-    known = {name for name, _ in list_models()}
-    for i, a in enumerate(argv[:-1]):
-        if a == "--model" and argv[i + 1] in STAND_INS and argv[i + 1] not in known:
-            argv[i + 1] = f"{ROOT / 'tests' / 'gait' / 'models.py'}:{STAND_INS[argv[i + 1]]}"
-    return argv
-
-
 def _blocks(text, lang):
     return re.findall(rf"```{lang}\n(.*?)```", text, flags=re.S)
 
@@ -100,7 +85,6 @@ def test_shell_lines_run(tmp_path):
         for prefix, extra in SMALL.items():
             if line.startswith(prefix):
                 argv += extra
-        argv = _stand_in(argv)
         r = subprocess.run([exe, *argv[1:]], cwd=tmp_path, env=_env(), capture_output=True,
                            text=True, timeout=1200)
         assert r.returncode == 0, (line, r.stderr[-2000:])

@@ -17,10 +17,9 @@ import numpy as np
 import pytest
 
 from bondleg.cli import main
-from tests.gait.models import builder_ref, shipped
 from tests.reference import slip_runner as ref
 
-SLIP = shipped("slip-runner") or builder_ref("slip_runner")
+SLIP = "slip-runner"
 DEG = math.pi / 180.0
 BANDS = {15000.0: (62.68074, 65.36731), 20000.0: (66.30550, 68.85360),
          30000.0: (70.53382, 72.87769)}

@@ -1,7 +1,6 @@
 """``bondleg gait`` on a spring-mass runner and a compass walker, against independent references.
 
-The models are the shipped ``slip-runner`` and ``compass-walker`` when they exist, else their
-Python-built equivalents in tests/gait/models.py. References (tests/reference, importing nothing
+The models are the shipped ``slip-runner`` and ``compass-walker``. References (tests/reference, importing nothing
 of the project): the fixed-energy apex map of the runner by ``solve_ivp`` with events
 (:mod:`tests.reference.slip_runner`), the walker's own Lagrangian and impact law
 (:mod:`tests.reference.compass_walker`).
@@ -18,13 +17,11 @@ import pytest
 
 from bondleg.cli import main
 from bondleg.commands._common import RUN_FLAGS
-from tests.gait.models import builder_ref, shipped
 from tests.reference import compass_walker as cw
 from tests.reference import slip_runner as ref
 
-SLIP = shipped("slip-runner") or builder_ref("slip_runner")
-SLIP_PLAIN = shipped("slip-runner") or builder_ref("slip_runner_plain")
-WALKER = shipped("compass-walker") or builder_ref("compass_walker")
+SLIP = "slip-runner"
+WALKER = "compass-walker"
 DEG = math.pi / 180.0
 
 
@@ -135,26 +132,63 @@ def test_compass_walker_period_one_gait(capsys, tmp_path):
     assert "the section" in row["trivial_multipliers"]
 
 
-def test_metadata_or_flags_choose_the_same_map(capsys, tmp_path):
-    """A model that declares its gait (ignore body_x, hold energy by body_vx) and the same model
-    given the flags find the same fixed point; without a declaration the choices are noted."""
-    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
-    if shipped("slip-runner") is None:
-        code, text, err = _run(capsys, "--model", builder_ref("slip_runner"), "--hold",
-                               "energy", "--out", str(a))
-        assert code == 0, err
-        assert "note" not in text
-        code, text, err = _run(capsys, "--model", builder_ref("slip_runner_plain"), "--hold",
-                               "energy", "--out", str(b))
-        assert code == 0, err
-        assert "ignoring body_x" in text and "holding energy by body_vx" in text
-        assert _rows(a) == _rows(b)
-    code, text, err = _run(capsys, "--model", SLIP_PLAIN, "--ignore", "body_x", "--hold",
-                           "energy:body_vx", "--out", str(b))
+def _compare(ra, rb, tol):
+    """Two CSV rows of the same gait agree: status, stability, numbers to `tol`."""
+    assert ra.keys() == rb.keys()
+    for k in ra:
+        if k.startswith("fp.") or k in ("period", "max_multiplier") or k.startswith("advance."):
+            assert abs(float(ra[k]) - float(rb[k])) <= tol, (k, ra[k], rb[k])
+        elif k == "multipliers":
+            a = np.sort_complex([complex(m) for m in ra[k].split(";")])
+            b = np.sort_complex([complex(m) for m in rb[k].split(";")])
+            assert np.max(np.abs(a - b)) <= tol, (a, b)
+        elif k != "trivial_multipliers":
+            assert ra[k] == rb[k], k
+
+
+@pytest.mark.parametrize("argv, declared, tol", [
+    # the runner: the same map either way (body_vy fixed, body_x cyclic, energy by body_vx)
+    (["--model", SLIP, "--section", "apex", "--hold", "energy"], "section apex (declared)", 0.0),
+    # the walker: the declared relation heel_strike_gap = 0 or the plane found from the probe
+    # strides eliminate swing_theta (measured: 1e-12 apart)
+    (["--model", WALKER, "--section", "heel-strike"], "section heel-strike (declared)", 1e-9),
+])
+def test_declared_and_detected_sections_give_the_same_gait(capsys, tmp_path, argv, declared,
+                                                           tol):
+    """The model's [sections] declaration (used by default) and the choices found from the
+    strides (--detect) give the same fixed point, period and multipliers; only the detected
+    run notes what it found."""
+    a, b = tmp_path / "declared.csv", tmp_path / "detected.csv"
+    code, text, err = _run(capsys, *argv, "--out", str(a))
     assert code == 0, err
-    assert "note" not in text
-    if shipped("slip-runner") is None:
-        assert _rows(a) == _rows(b)
+    assert declared in text and "note" not in text
+    code, text2, err = _run(capsys, *argv, "--detect", "--out", str(b))
+    assert code == 0, err
+    assert "(declared)" not in text2 and "note:" in text2
+    (ra,), (rb,) = _rows(a), _rows(b)
+    assert ra["status"] == "0" and ra["stable"] == "1"
+    _compare(ra, rb, tol)
+    # the flags give the same choices as the declaration
+    c = tmp_path / "flags.csv"
+    if "apex" in argv:
+        code, text3, err = _run(capsys, *argv[:-1], "energy:body_vx", "--ignore", "body_x",
+                                "--detect", "--out", str(c))
+        assert code == 0 and "note" not in text3, err
+        _compare(ra, _rows(c)[0], 0.0)
+
+
+def test_unheld_runner_names_its_conserved_energy(capsys, tmp_path):
+    """Without --hold the declared `conserved = ["energy"]` names the energy's multiplier 1
+    (measured 1 - 1e-6 from finite differences) among the trivial ones."""
+    out = tmp_path / "unheld.csv"
+    code, text, err = _run(capsys, "--model", SLIP, "--out", str(out))
+    assert code == 0, err
+    (row,) = _rows(out)
+    assert "1(energy: conserved)" in row["trivial_multipliers"]
+    mus = dict(reversed(m.rstrip(")").split("(")) if "(" in m else ("", m)
+               for m in row["multipliers"].split(";"))
+    assert abs(float(mus["energy"]) - 1.0) < 1e-5  # named by the map's conserved quantity
+    assert float(row["max_multiplier"]) == pytest.approx(abs(float(mus[""])), abs=0)
 
 
 @pytest.mark.parametrize("argv, expect", [
@@ -209,9 +243,8 @@ def test_model_gait_api_and_pickled_map():
 
     from bondleg.gait import setup_gait
     from bondleg.runtime import load_model
-    from tests.gait.models import slip_runner
 
-    model = load_model(shipped("slip-runner") or slip_runner())
+    model = load_model(SLIP)
     res = model.gait(hold=[("energy", None)], overrides={"alpha": 68 * DEG})
     fp = res.points[0]
     assert fp.ok and fp.stable

@@ -149,6 +149,50 @@ def test_hold_eliminates_a_coordinate_at_the_reference_value():
     assert st[0] == LEFT_DOMAIN and "cannot hold `E`" in msg[0] and "`y`" in msg[0]
 
 
+def _circle(X, P):
+    return X[:, 2] ** 2 + X[:, 3] ** 2 - X[:, 0] ** 2
+
+
+def _ray(X, P):
+    return X[:, 3] * np.cos(X[:, 1]) - X[:, 2] * np.sin(X[:, 1])
+
+
+def _shrink(X, P):
+    """A stride that halves r and theta towards (1, 0.3): fixed point r = 1, theta = 0.3."""
+    Xn = X.copy()
+    Xn[:, 0] = 1.0 + 0.5 * (X[:, 0] - 1.0)
+    Xn[:, 1] = 0.3 + 0.25 * (X[:, 1] - 0.3)
+    Xn[:, 2], Xn[:, 3] = Xn[:, 0] * np.cos(Xn[:, 1]), Xn[:, 0] * np.sin(Xn[:, 1])
+    return Xn, np.ones(X.shape[0]), np.zeros(X.shape[0], dtype=np.int64)
+
+
+def test_coupled_holds_are_solved_together():
+    """Two holds that share their coordinates (a circle of radius r and a ray at angle theta
+    in (a, b)): the closed form a = r cos theta, b = r sin theta, met to 1e-12 in one assemble
+    (one hold at a time would not converge: each moves the other's coordinate), and the
+    multipliers of the map on (r, theta) are its own, 0.5 and 0.25."""
+    free = (-math.inf, math.inf)
+    holds = (Hold("circle", _circle, "a", value=0.0, bounds=free),
+             Hold("ray", _ray, "b", value=0.0, bounds=free))
+    rm = ReturnMap(_shrink, ("r", "theta", "a", "b"), [1.0, 0.3, 0.9, 0.2], hold=holds,
+                   stride_tol=1e-14)
+    Z = np.array([[1.0, 0.3], [2.0, 1.2], [0.5, -0.7]])
+    X, st, msg = rm.assemble(Z, rm.params)
+    assert np.all(st == OK), msg
+    np.testing.assert_allclose(X[:, 2], Z[:, 0] * np.cos(Z[:, 1]), atol=1e-12, rtol=0)
+    np.testing.assert_allclose(X[:, 3], Z[:, 0] * np.sin(Z[:, 1]), atol=1e-12, rtol=0)
+    fp = find_fixed_point(rm, [1.4, 0.6])
+    assert fp.ok and abs(fp.value("r") - 1.0) < 1e-10 and abs(fp.value("theta") - 0.3) < 1e-10
+    np.testing.assert_allclose(np.sort(np.real(fp.multipliers)), [0.25, 0.5], atol=1e-8)
+    # the line meets the circle at +-(cos 2.5, sin 2.5): neither with a, b > 0; both named
+    rm2 = ReturnMap(_shrink, ("r", "theta", "a", "b"), [1.0, 0.3, 0.9, 0.2],
+                    hold=(Hold("circle", _circle, "a", value=0.0, bounds=(0.0, math.inf)),
+                          Hold("ray", _ray, "b", value=0.0, bounds=(0.0, math.inf))),
+                    stride_tol=1e-14)
+    X, st, msg = rm2.assemble(np.array([[1.0, 2.5]]), rm2.params)
+    assert st[0] == LEFT_DOMAIN and "`circle`, `ray` together" in msg[0]
+
+
 def test_analytic_jacobian_through_the_hold():
     fd = polar_map(hold=Hold("E", maps.radius2, "y"))
     an = polar_map(hold=Hold("E", maps.radius2, "y"), jacobian=maps.polar_jacobian)
