@@ -20,10 +20,11 @@ issue allows and one documented controller:
 For each case: the apexes of up to 30 strides from the default apex (1.5 m, 3 m/s, the leg at
 -45 / -102 deg at rest), and Newton (:func:`gaits.find_fixed_points`) from 12 guesses (apex
 heights 1.2, 1.4, 1.6 m times forward speeds 1, 2, 3, 4 m/s, the leg at the default posture at
-rest) and from the last apex reached. A converged fixed point is printed with its multipliers.
+rest) and from the last apex reached, at most 12 iterations each, strides capped at 3 s. A
+converged fixed point is printed with its multipliers.
 
-Run: ``python examples/linkage_leg_hop_search.py [--quick]`` (about 5 minutes on 2 cores;
-``--quick``: the reconstruction and one thrust only).
+Run: ``python examples/linkage_leg_hop_search.py [--quick] [CASE ...]`` (1-3 minutes per case
+on 2 cores; ``--quick``: the reconstruction and one thrust only; CASE: indices into `CASES`).
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ CASES = [
 ]
 QUICK = [CASES[0], CASES[7]]
 HEIGHTS, SPEEDS = (1.2, 1.4, 1.6), (1.0, 2.0, 3.0, 4.0)
+MAX_ITER = 12  # Newton iterations per guess
 
 
 def iterate(model, overrides, n=30):
@@ -74,7 +76,7 @@ def guesses(setup, last=None):
 def search(model, label, overrides, out=sys.stdout):
     """One case: iterates and multi-start Newton. Returns the converged fixed points."""
     from bondleg.gait import setup_gait
-    from gaits import find_fixed_points
+    from gaits import NewtonOptions, find_fixed_points
 
     t0 = time.perf_counter()
     xs, status, message = iterate(model, overrides)
@@ -89,9 +91,10 @@ def search(model, label, overrides, out=sys.stdout):
         print("    apex (y m, vx m/s, E J): " + "; ".join(
             f"{x[iy]:.3f}, {x[ivx]:.2f}, {e:.1f}" for x, e in zip(xs[:8], E[:8]))
             + (" ..." if len(xs) > 8 else ""), file=out)
-    setup = setup_gait(model, section="apex", overrides=overrides)
+    # a stride longer than 3 s is no hop (the default apex's strides last 0.6-0.8 s)
+    setup = setup_gait(model, section="apex", overrides=overrides, t_max=3.0)
     G = guesses(setup, xs[-1] if len(xs) else None)
-    fps = find_fixed_points(setup.rmap, G)
+    fps = find_fixed_points(setup.rmap, G, options=NewtonOptions(max_iter=MAX_ITER))
     found = [fp for fp in fps if fp.ok]
     reasons = sorted({fp.status_name for fp in fps if not fp.ok})
     print(f"    Newton from {len(G)} guesses: {len(found)} converged"
@@ -116,8 +119,11 @@ def main(argv=None, out=sys.stdout):
     argv = sys.argv[1:] if argv is None else argv
     model = load_model("linkage-leg-hop")
     results = {}
-    for label, ov in (QUICK if "--quick" in argv else CASES):
+    only = [a for a in argv if a.isdigit()]
+    cases = ([CASES[int(a)] for a in only] if only else QUICK if "--quick" in argv else CASES)
+    for label, ov in cases:
         results[label] = search(model, label, ov, out=out)
+        out.flush()
     total = sum(len(v) for v in results.values())
     print(f"fixed points found: {total} in {len(results)} cases", file=out)
     return results
