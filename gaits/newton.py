@@ -45,6 +45,7 @@ from .errors import (
     STRIDE_FAILED,
     GaitError,
 )
+from .jacobians import Evaluation, JacobianEvaluation
 from .multipliers import DEFAULT_MARGIN, Floquet, floquet, format_multiplier
 from .returnmap import ReturnMap
 
@@ -253,6 +254,18 @@ def _step_rows(A, F, singular_tol, n_conserved):
     return delta, singular, smin
 
 
+def _split(je: JacobianEvaluation, m: int):
+    """A JacobianEvaluation of stacked points as two: rows ``[:m]`` and ``[m:]``."""
+    out = []
+    for sl in (slice(None, m), slice(m, None)):
+        b = je.base
+        base = Evaluation(b.z[sl], b.z_next[sl], b.X[sl], b.X_next[sl], b.period[sl],
+                          b.status[sl], b.stride_status[sl], tuple(b.messages[sl]))
+        out.append(JacobianEvaluation(base, je.jacobian[sl], je.ok[sl], je.one_sided[sl],
+                                      tuple(je.messages[sl]), je.strides))
+    return out
+
+
 def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
                       options: NewtonOptions | None = None, **kw) -> list:
     """Fixed points for a batch: one Newton per row of `guess` / `params`, iterated in lockstep.
@@ -341,11 +354,32 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
                 return False
 
     targets = rmap.held_targets(P) if rmap.hold else np.zeros((B, 0))
+    # Richardson's half-step Jacobian is taken with the evaluation that will, by the last
+    # step's size, be the final one (quadratic convergence: a step below 1e-2 sqrt(xtol)
+    # leaves one below xtol): one call of the stride function fewer per fixed point
+    fd_rich = opt.richardson and rmap.jacobian is None
+    predict = 1e-2 * math.sqrt(opt.xtol)
+    half_J = np.full((B, n, n), np.nan)
+    half_at = np.full((B, n), np.nan)  # where half_J was taken (NaN: not taken)
     while not done.all():
         rows = np.flatnonzero(~done)
+        pre = rows[last_step[rows] <= predict] if fd_rich else rows[:0]
         # the held coordinates start from the last accepted iterate's (x_ref's at first)
-        je = rmap.evaluate_with_jacobian(cand[rows], P[rows], targets=targets[rows],
-                                         start=Xs[rows] if rmap.hold else None)
+        if pre.size:
+            zr, zp = cand[rows], cand[pre]
+            both = rmap.evaluate_with_jacobian(
+                np.vstack([zr, zp]), np.vstack([P[rows], P[pre]]),
+                steps=np.vstack([rmap.fd_steps(zr), 0.5 * rmap.fd_steps(zp)]),
+                finite_differences=True, targets=np.vstack([targets[rows], targets[pre]]),
+                start=np.vstack([Xs[rows], Xs[pre]]) if rmap.hold else None)
+            je, jh = _split(both, rows.size)
+            good = jh.ok & ~jh.one_sided
+            half_J[pre[good]] = jh.jacobian[good]
+            half_at[pre[good]] = zp[good]
+            strides[pre] += per_eval
+        else:
+            je = rmap.evaluate_with_jacobian(cand[rows], P[rows], targets=targets[rows],
+                                             start=Xs[rows] if rmap.hold else None)
         strides[rows] += per_eval
         s_c = np.maximum(np.abs(cand[rows]), scale)
         Fc = je.base.z_next - cand[rows]
@@ -438,18 +472,23 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
     # multipliers of the converged points
     conv = np.flatnonzero(status == OK)
     jac_err = np.full(B, np.nan)
-    if conv.size and opt.richardson and rmap.jacobian is None:
+    if conv.size and fd_rich:
         central = conv[~onesided[conv]]
-        if central.size:
-            zc = z[central]
-            half = rmap.evaluate_with_jacobian(zc, P[central], steps=0.5 * rmap.fd_steps(zc),
+        taken = np.all(half_at[central] == z[central], axis=1)
+        todo = central[~taken]
+        if todo.size:
+            zc = z[todo]
+            half = rmap.evaluate_with_jacobian(zc, P[todo], steps=0.5 * rmap.fd_steps(zc),
                                                finite_differences=True,
-                                               targets=targets[central],
-                                               start=Xs[central] if rmap.hold else None)
-            strides[central] += per_eval
+                                               targets=targets[todo],
+                                               start=Xs[todo] if rmap.hold else None)
+            strides[todo] += per_eval
             good = half.ok & ~half.one_sided
-            g = central[good]
-            Jh = half.jacobian[good]
+            half_J[todo[good]] = half.jacobian[good]
+            half_at[todo[good]] = zc[good]
+        g = central[np.all(half_at[central] == z[central], axis=1)]
+        if g.size:
+            Jh = half_J[g]
             jac_err[g] = np.max(np.abs(Jh - Jac[g]), axis=(1, 2)) / 3.0
             Jac[g] = (4.0 * Jh - Jac[g]) / 3.0
     grads = rmap.conserved_gradients(z[conv], P[conv]) if conv.size and n_cons else {}

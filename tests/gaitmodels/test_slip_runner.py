@@ -115,3 +115,35 @@ def test_stable_band_edges_at_20_kn_per_m(model):
     # the reference's edges (docs/gaits.md): 66.30550 and 68.85360 deg, by brentq
     assert abs(math.degrees(kinds["saddle-node"]) - 66.30550) < 0.01
     assert abs(math.degrees(kinds["period-doubling"]) - 68.85360) < 0.01
+
+
+def test_compiled_run_equals_the_mode_by_mode_run(model):
+    """The shipped runner's compiled hybrid run (modes, guards and the touchdown reset in
+    compiled code) equals the same run done mode by mode: each mode a plain compiled run
+    (``CompiledModel.simulate``, its guards as terminal events) and the reset, the foot
+    anchor at ``body + l0 (cos alpha, -sin alpha)``, applied in Python between them.
+    Same tolerances (1e-10 / 1e-12); measured: equal to 1e-15 over three strides."""
+    from tests.codegen.test_hybrid import _python_mode_by_mode
+
+    cm, hy = model.compiled(), model.hybrid("run")
+    p = cm.params(**model.values("run"))
+    x0 = model.initial_state("run")
+    te = np.linspace(0.0, 1.0, 101)
+    r = hy.simulate(x0, te, p, rtol=1e-10, atol=1e-12)
+    i = {n: k for k, n in enumerate(cm.state_names)}
+    l0, alpha = p[cm.param_index["l0"]], p[cm.param_index["alpha"]]
+
+    def reset(tr, xe, q):
+        q = q.copy()
+        if tr.name == "touchdown":
+            q[cm.param_index["leg_foot_x"]] = xe[i["body_x"]] + l0 * math.cos(alpha)
+            q[cm.param_index["leg_foot_y"]] = xe[i["body_y"]] - l0 * math.sin(alpha)
+        return xe.copy(), q
+
+    t, X, log = _python_mode_by_mode(cm, hy.hybrid, x0, te, p, 1e-10, 1e-12, reset)
+    names = [tr.name for tr in r.transitions]
+    assert names == [e[1] for e in log] and names[:4] == ["touchdown", "liftoff"] * 2
+    np.testing.assert_allclose([tr.t for tr in r.transitions], [e[0] for e in log],
+                               rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(r.t, t)
+    np.testing.assert_allclose(r.x, X, rtol=0, atol=1e-12)
