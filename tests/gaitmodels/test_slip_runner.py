@@ -122,7 +122,8 @@ def test_compiled_run_equals_the_mode_by_mode_run(model):
     compiled code) equals the same run done mode by mode: each mode a plain compiled run
     (``CompiledModel.simulate``, its guards as terminal events) and the reset, the foot
     anchor at ``body + l0 (cos alpha, -sin alpha)``, applied in Python between them.
-    Same tolerances (1e-10 / 1e-12); measured: equal to 1e-15 over three strides."""
+    Same tolerances (1e-10 / 1e-12); measured: bit for bit equal (states and the 7 transition
+    times over one second, three and a half strides); asserted to 1e-12."""
     from tests.codegen.test_hybrid import _python_mode_by_mode
 
     cm, hy = model.compiled(), model.hybrid("run")
