@@ -20,8 +20,8 @@ issue allows and one documented controller:
 For each case: the apexes of up to 30 strides from the default apex (1.5 m, 3 m/s, the leg at
 -45 / -102 deg at rest), and Newton (:func:`gaits.find_fixed_points`) from 12 guesses (apex
 heights 1.2, 1.4, 1.6 m times forward speeds 1, 2, 3, 4 m/s, the leg at the default posture at
-rest) and from the last apex reached, at most 12 iterations each, strides capped at 3 s. A
-converged fixed point is printed with its multipliers.
+rest) and from the last apex reached, at most 12 iterations each, strides capped at 3 s and
+50 000 steps. A converged fixed point is printed with its multipliers.
 
 Run: ``python examples/linkage_leg_hop_search.py [--quick] [CASE ...]`` (1-3 minutes per case
 on 2 cores; ``--quick``: the reconstruction and one thrust only; CASE: indices into `CASES`).
@@ -91,8 +91,11 @@ def search(model, label, overrides, out=sys.stdout):
         print("    apex (y m, vx m/s, E J): " + "; ".join(
             f"{x[iy]:.3f}, {x[ivx]:.2f}, {e:.1f}" for x, e in zip(xs[:8], E[:8]))
             + (" ..." if len(xs) > 8 else ""), file=out)
-    # a stride longer than 3 s is no hop (the default apex's strides last 0.6-0.8 s)
-    setup = setup_gait(model, section="apex", overrides=overrides, t_max=3.0)
+    # a stride longer than 3 s is no hop (the default apex's strides last 0.6-0.8 s), and one
+    # of more than 50 000 steps is a toe chattering on the ground (the default apex's takes
+    # 400-800 at these tolerances)
+    setup = setup_gait(model, section="apex", overrides=overrides, t_max=3.0,
+                       max_steps=50_000)
     G = guesses(setup, xs[-1] if len(xs) else None)
     fps = find_fixed_points(setup.rmap, G, options=NewtonOptions(max_iter=MAX_ITER))
     found = [fp for fp in fps if fp.ok]
