@@ -27,7 +27,7 @@ def _line_of(text, needle):
 def test_every_example_loads_and_lists_its_file():
     ex = list_examples()
     assert set(ex) == {"fourbar", "slider-crank", "jansen", "linkage-leg-file", "slip-runner",
-                       "compass-walker"}
+                       "compass-walker", "linkage-leg-hop"}
     for name, path in ex.items():
         assert path.is_file() and path.suffix == ".toml"
         m = load_example(name)
