@@ -155,7 +155,8 @@ def _point_line(res, fp) -> str:
     red = ", ".join(f"{nm}={fp.value(nm):.10g}" for nm in fp.reduced_names)
     mus = ", ".join(format_multiplier(m, 6) for m in fp.multipliers)
     verdict = "stable" if fp.stable else "unstable"
-    adv = "".join(f", {k} advances {v:.6g}" for k, v in fp.advance.items())
+    cyclic = {lab.split(":")[0] for _v, lab in res.setup.trivial if lab.endswith(": cyclic")}
+    adv = "".join(f", {k} advances {v:.6g}" for k, v in fp.advance.items() if k in cyclic)
     return (f"{head}fixed point {red}; period {fp.period:.6g} s{adv}; multipliers [{mus}], "
             f"max |mu| {fp.max_multiplier:.6g}: {verdict}")
 
