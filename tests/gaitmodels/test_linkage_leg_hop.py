@@ -4,8 +4,9 @@ Outside references: the first touchdown time from the default apex in closed for
 rest at its set angles falls with the body: no internal force acts in uniform gravity, so the
 toe falls from its height h0 in sqrt(2 h0 / g)); the parallelogram's closure in closed form
 (foot parallel to the thigh, tendon to the tibia). The documented search
-(examples/linkage_leg_hop_search.py, docs/gaits.md) is reproduced on its cheap part (the
-apexes from the default apex); its Newton part is slow.
+(examples/linkage_leg_hop_search.py, docs/gaits.md) is reproduced on its cheap parts (the
+apexes from the default apex; the thrust hop A from its documented values); the Newton search
+itself is slow.
 """
 
 from __future__ import annotations
@@ -103,3 +104,24 @@ def test_no_fixed_point_of_the_reconstruction_from_the_documented_guesses(model)
 
     found = search(model, *CASES[0], out=io.StringIO())
     assert found == []
+
+
+def test_the_documented_thrust_hop_reproduces(model):
+    """docs/gaits.md: with a stance thrust of -40 N m the search found a periodic hop (apex
+    1.2191289 m at 2.2522232 m/s, period 0.610462 s) whose largest multiplier is 2.06:
+    unstable. Newton from the documented (8-digit) values finds it again and its multipliers
+    within 1e-4 of the documented ones (2.06068, -1.32666, 0.930966, -0.0593408, two ~0)."""
+    s = setup_gait(model, section="apex", overrides={"tau_stance": -40.0})
+    doc = {"thigh_omega": 1.9666173, "tibia_omega": 1.0413441, "robot_vx": 2.2522232,
+           "thigh_theta": -0.99216074, "tibia_theta": -2.7686544, "robot_y": 1.2191289}
+    from gaits import find_fixed_point
+
+    fp = find_fixed_point(s.rmap, [doc[k] for k in s.rmap.reduced_names])
+    assert fp.ok, fp.message
+    for k, v in doc.items():
+        assert abs(fp.value(k) - v) < 1e-6, k
+    assert abs(fp.period - 0.610462) < 1e-6
+    mus = np.sort_complex(fp.multipliers)
+    want = np.sort_complex(np.array([2.06068, -1.32666, 0.930966, -0.0593408, 0.0, 0.0]))
+    assert np.max(np.abs(mus - want)) < 1e-4
+    assert not fp.stable and fp.max_multiplier > 2.0
