@@ -123,11 +123,18 @@ def bench_fixed_point(model, rounds):
     names = setup.rmap.param_names
     ref_p = ref.params(20000.0, 68 * DEG)
 
+    # ... and its states in its own order (the model's order may differ)
+    order = [setup.rmap.state_names.index(nm) for nm in ref.STATE_NAMES]
+    back = np.argsort(order)
+
     def ref_stride(X, P):
-        return ref.stride_batch(X, np.repeat(ref_p[None, :], X.shape[0], axis=0),
-                                rtol=1e-10, atol=1e-12)
+        xn, per, st = ref.stride_batch(X[:, order], np.repeat(ref_p[None, :], X.shape[0], axis=0),
+                                       rtol=1e-10, atol=1e-12)
+        return xn[:, back], per, st
 
     ref_map = replace(setup.rmap, stride=ref_stride, messages=ref.MESSAGES)
+    rfp = find_fixed_point(ref_map)  # the baseline finds the same gait (else it times nothing)
+    assert rfp.ok and abs(rfp.value("body_y") - fp.value("body_y")) < 1e-8, rfp
     rows = {k: [] for k in ("wall", "cpu", "strides_cpu", "scipy_cpu")}
     for _ in range(rounds):
         w, c = _median(lambda: analyse(setup), 20, 1)
