@@ -32,7 +32,10 @@ def _summary(nb):
         kinds, text = [], ""
         for o in c.outputs:
             if o.output_type == "stream":
-                kinds.append(f"stream:{o.name}")
+                # a stream's text may arrive in several chunks (timing; more under load):
+                # consecutive chunks of one stream count as one output
+                if not kinds or kinds[-1] != f"stream:{o.name}":
+                    kinds.append(f"stream:{o.name}")
                 text += o.text
             elif o.output_type == "error":
                 kinds.append(f"error:{o.ename}")
