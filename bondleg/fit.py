@@ -23,8 +23,12 @@ The conditioning is the 2-norm condition number of ``J`` with its columns
 scaled by the parameter values (relative changes), and the correlation matrix
 of the estimates.
 
-Parameters whose defaults are expressions of others (derived defaults) are held at
-their values at the start of the fit, so that the fitted ones change alone.
+Parameters whose defaults are expressions of others (derived defaults, such as a
+slender link's inertia ``J = m l^2 / 12``) follow the fitted parameters as they do
+under ``--set``: fitting ``m`` moves ``J`` with it, and the Jacobian is the total
+derivative (the sensitivities to ``J`` times ``dJ/dm``, the latter by central
+differences of the default expression). A derived parameter given a value (by the
+parameter set or ``--set``) is held at it.
 """
 
 from __future__ import annotations
@@ -85,6 +89,7 @@ class FitResult:
     success: bool
     message: str
     sigma: dict = field(default_factory=dict)
+    follow: tuple = ()
 
     def to_dict(self) -> dict:
         """The JSON form (``bondleg fit --out fit.json``)."""
@@ -101,15 +106,18 @@ class FitResult:
                 "correlation": [[num(v) for v in row] for row in self.correlation],
                 "columns": list(self.columns), "sigma": dict(self.sigma),
                 "n_points": int(self.n_points), "success": bool(self.success),
-                "message": self.message}
+                "message": self.message, "follow": list(self.follow)}
 
     def to_text(self) -> str:
         lines = [f"fit of {self.model}, phase {self.phase}: {self.message} ({self.n_evals} runs, "
-                 f"{self.n_jac} sensitivity runs; {self.n_points} times x "
+                 f"{self.n_jac} sensitivity run{'' if self.n_jac == 1 else 's'}; {self.n_points} times x "
                  f"{len(self.columns)} columns: {', '.join(self.columns)})"]
         lines.append(f"  {'parameter':>14s} {'value':>14s} {'std. error':>12s} {'initial':>12s}")
         for k, v in self.params.items():
             lines.append(f"  {k:>14s} {v:14.8g} {self.stderr[k]:12.4g} {self.initial[k]:12.6g}")
+        if self.follow:
+            lines.append(f"  derived parameters following the fitted ones: "
+                         f"{', '.join(self.follow)}")
         lines.append(f"cost {self.cost:.6g} (0.5 sum r^2), rms residual {self.rms:.4g}, "
                      f"condition number {self.condition:.3g}")
         return "\n".join(lines) + "\n"
@@ -205,6 +213,14 @@ def read_target(source, model=None) -> dict:
                 raise ModelError(f"`--target {source}`, line {lineno}, column `{h}`: {v!r} is "
                                  "not finite")
             data[h].append(x)
+        tk = data["t"][-1]
+        if tk < 0:
+            raise ModelError(f"`--target {source}`, line {lineno}: t = {tk:g} is negative; the "
+                             "times run from the phase's start, t = 0")
+        if len(data["t"]) > 1 and not tk > data["t"][-2]:
+            raise ModelError(f"`--target {source}`, line {lineno}: t = {tk:g} is not after the "
+                             f"previous row's t = {data['t'][-2]:g}; the rows must be in "
+                             "strictly increasing time")
     if len(data["t"]) < 1:
         raise ModelError(f"`--target {source}`: no data rows")
     return {h: np.array(v) for h, v in data.items()}
@@ -250,15 +266,22 @@ def fit(model, target, fit, phase=None, params=None, *, zero=(), overrides=None,
     T = np.asarray(tgt["t"], dtype=float)
     if T.size < 1 or not np.all(np.isfinite(T)) or np.any(np.diff(T) <= 0) or T[0] < 0:
         raise ModelError("the target's `t` must be non-negative and strictly increasing")
-    usable = [c for c in tgt if c != "t" and (c in cm.state_index or c in cm.output_names)]
+    known = set(cm.state_index) | set(cm.output_names)
     if columns is not None:
         cols = tuple(columns)
-        bad = [c for c in cols if c not in usable]
-        if bad:
-            raise ModelError(f"column {bad[0]!r} is not in the target or not a state or output "
-                             f"of {model.name!r}")
+        for c in cols:
+            if c not in tgt:
+                raise ModelError(f"`--columns {c}`: the target has no column {c!r}; it has: "
+                                 f"{', '.join(k for k in tgt if k != 't')}")
+            if c not in known:
+                raise ModelError(_not_a_column(model, cm, c, f"`--columns {c}`"))
     else:
-        cols = tuple(usable)
+        for c in tgt:
+            if c != "t" and c not in known:
+                raise ModelError(_not_a_column(model, cm, c, f"the target's column {c!r}")
+                                 + "; rename or drop it, or pick the columns to fit with "
+                                 "--columns")
+        cols = tuple(c for c in tgt if c != "t")
     if not cols:
         raise ModelError(f"the target has no column named after a state or output of "
                          f"{model.name!r} (it has: {', '.join(c for c in tgt if c != 't')})")
@@ -270,11 +293,15 @@ def fit(model, target, fit, phase=None, params=None, *, zero=(), overrides=None,
     names = tuple(bounds)
     start = dict(model.values(phase, params, zero=zero, overrides=overrides))
     full = dict(zip(cm.param_names, cm.params(**start)))
-    held = {k: full[k] for k in cm.spec["param_default_exprs"] if k not in names}
     theta0 = np.array([full[k] for k in names])
     lo = np.array([bounds[k][0] for k in names])
     hi = np.array([bounds[k][1] for k in names])
-    theta0 = np.clip(theta0, np.nextafter(lo, np.inf), np.nextafter(hi, -np.inf))
+    for k, v, a, b in zip(names, theta0, lo, hi):
+        if not a < v < b:
+            raise ModelError(f"`--fit {k}={_bound(a)}:{_bound(b)}`: the fit starts from {k} = "
+                             f"{v:g}, {'on' if v in (a, b) else 'outside'} the bounds; start "
+                             f"inside them with --set {k}=VALUE")
+    follow, dfollow = _following(cm, start, full, names)
     t_end = float(T[-1])
     te_zero = T[0] > 0
     counters = {"evals": 0, "jac": 0}
@@ -283,7 +310,6 @@ def fit(model, target, fit, phase=None, params=None, *, zero=(), overrides=None,
 
     def over(theta):
         o = dict(overrides or {})
-        o.update(held)
         o.update({k: float(v) for k, v in zip(names, theta)})
         return o
 
@@ -318,10 +344,16 @@ def fit(model, target, fit, phase=None, params=None, *, zero=(), overrides=None,
     def jac(theta):
         counters["jac"] += 1
         te = np.concatenate([[0.0], T]) if te_zero else T.copy()
-        sr = model.sensitivities(phase, params, wrt=names, overrides=over(theta), t_end=t_end,
-                                 dt=t_end, method=method, max_steps=max_steps,
+        sr = model.sensitivities(phase, params, wrt=names + follow, overrides=over(theta),
+                                 t_end=t_end, dt=t_end, method=method, max_steps=max_steps,
                                  outputs=out_cols or False, t_eval=te, **base_kw)
-        return _jac_rows(sr, T, cols, sig, cm, out_cols, te_zero, len(names))
+        S, dy = sr.S, sr.dy
+        if follow:  # the total derivative: through the derived parameters that follow
+            k = len(names)
+            S = S[..., :k] + S[..., k:] @ dfollow
+            if dy is not None:
+                dy = dy[..., :k] + dy[..., k:] @ dfollow
+        return _jac_rows(S, dy, sr, T, cols, sig, cm, te_zero, len(names))
 
     if jacobian == "sensitivities":
         jac_fn = jac
@@ -356,18 +388,50 @@ def fit(model, target, fit, phase=None, params=None, *, zero=(), overrides=None,
                      {k: bounds[k] for k in names}, float(sol.cost),
                      float(math.sqrt(2 * sol.cost / max(m_rows, 1))), counters["evals"],
                      counters["jac"], cond, corr, cols, int(T.size), bool(sol.success),
-                     str(sol.message), sig)
+                     str(sol.message), sig, follow)
 
 
-def _jac_rows(sr, T, cols, sig, cm, out_cols, te_zero, k):
+def _bound(v):
+    return "" if math.isinf(v) else f"{v:g}"
+
+
+def _not_a_column(model, cm, c, where):
+    import difflib
+
+    close = difflib.get_close_matches(c, list(cm.state_index) + list(cm.output_names), n=3)
+    return (f"{where} is not a state or output of model {model.name!r}"
+            + (f" (did you mean {', '.join(close)}?)" if close else "")
+            + f"; states: {', '.join(cm.state_names)}; outputs: those `bondleg simulate "
+            "--outputs` writes")
+
+
+def _following(cm, start, full, names):
+    """The derived parameters (defaults that are expressions, not given a value) that move
+    with the fitted `names`, and ``d(derived)/d(names)`` (len(follow), len(names)) by
+    central differences of their default expressions."""
+    derived = [k for k in cm.spec["param_default_exprs"] if k not in names and k not in start]
+    if not derived:
+        return (), np.zeros((0, len(names)))
+    idx = [cm.param_index[k] for k in derived]
+    D = np.zeros((len(derived), len(names)))
+    for j, k in enumerate(names):
+        h = 1e-6 * max(1.0, abs(full[k]))
+        up = cm.params(**{**start, k: full[k] + h})[idx]
+        dn = cm.params(**{**start, k: full[k] - h})[idx]
+        D[:, j] = (up - dn) / (2 * h)
+    keep = [i for i in range(len(derived)) if np.any(D[i] != 0.0)]
+    return tuple(derived[i] for i in keep), D[keep]
+
+
+def _jac_rows(S, dy, sr, T, cols, sig, cm, te_zero, k):
     off = 1 if te_zero else 0
     J = np.zeros((T.size, len(cols), k))
     n = min(len(sr.t) - off, T.size)
     for j, c in enumerate(cols):
         if c in cm.state_index:
-            J[:n, j, :] = sr.S[off:off + n, cm.state_index[c], :] / sig[c]
+            J[:n, j, :] = S[off:off + n, cm.state_index[c], :] / sig[c]
         else:
-            J[:n, j, :] = sr.dy[off:off + n, list(sr.output_names).index(c), :] / sig[c]
+            J[:n, j, :] = dy[off:off + n, list(sr.output_names).index(c), :] / sig[c]
     return J.reshape(T.size * len(cols), k)
 
 

@@ -86,3 +86,61 @@ def test_cli_errors(tmp_path):
     csv.write_text("time,x\n0.1,0.2\n")
     r = _cli("fit", "--model", "msd", "--target", str(csv), "--fit", "k")
     assert r.returncode == 2 and "has no `t` column" in r.stderr
+
+
+def test_derived_defaults_follow_the_fitted_parameter():
+    """Fitting the lower link's mass of the double pendulum moves its inertia J2 = m2 l2^2/12
+    with it (as `--set m2=...` does): the fit recovers the mass of data made at m2 = 0.7,
+    and its total-derivative Jacobian gives the same optimum as scipy's differences."""
+    dp = load_model("double-pendulum")
+    x0 = {"link1_theta": 0.4, "link2_theta": -0.3}
+    run = dp.simulate(overrides={"m2": 0.7}, x0=x0, t_end=1.0, dt=0.05, rtol=1e-11,
+                      atol=1e-12)
+    cm = dp.compiled()
+    data = {"t": run.t[1:], "link2_theta": run.x[1:, cm.state_index["link2_theta"]]}
+    f = dp.fit(data, ["m2=0.1:3"], x0=x0, rtol=1e-11, atol=1e-12)
+    assert f.follow == ("J2",)
+    # measured: 4e-10 off (the data are exact up to the integrator's error)
+    assert abs(f.params["m2"] - 0.7) < 1e-7
+    g = dp.fit(data, ["m2=0.1:3"], x0=x0, rtol=1e-11, atol=1e-12, jacobian="fd")
+    assert abs(g.params["m2"] - 0.7) < 1e-6
+    # held: with J2 given a value, the mass alone moves, and 0.7 no longer fits exactly
+    h = dp.fit(data, ["m2=0.1:3"], x0=x0, rtol=1e-11, atol=1e-12,
+               overrides={"J2": 0.5 * 0.56**2 / 12})
+    assert h.follow == () and h.cost > 1e3 * f.cost
+
+
+def test_target_errors(tmp_path, msd):
+    def err(text, *fit, **kw):
+        csv = tmp_path / "t.csv"
+        csv.write_text(text)
+        with pytest.raises(Exception) as e:
+            msd.fit(str(csv), list(fit) or ["k"], **kw)
+        return str(e.value)
+
+    assert "column 'x' is not a state or output of model 'msd'" in err(
+        "t,q_spring,x\n0.1,0.2,1\n")
+    assert "(did you mean q_spring," in err("t,q_sprin\n0.1,0.2\n")
+    assert "line 4: t = 0.2 is not after the previous row's t = 0.3" in err(
+        "t,q_spring\n0.1,0.2\n0.3,1\n0.2,2\n")
+    assert "line 2: t = -0.1 is negative" in err("t,q_spring\n-0.1,0.2\n")
+    assert "line 3, column `q_spring`: 'nan' is not finite" in err(
+        "t,q_spring\n0.1,0.2\n0.3,nan\n")
+    assert "line 3: 1 fields; the header has 2" in err("t,q_spring\n0.1,0.2\n0.3\n")
+    assert "the fit starts from k = 4, outside the bounds" in err(
+        "t,q_spring\n0.1,0.2\n", "k=5:9")
+    assert "`--columns v_mass`: the target has no column 'v_mass'" in err(
+        "t,q_spring\n0.1,0.2\n", columns=["v_mass"])
+
+
+def test_cli_target_errors(tmp_path):
+    csv = tmp_path / "t.csv"
+    csv.write_text("t,q_spring,x\n0.1,0.2,1\n")
+    r = _cli("fit", "--model", "msd", "--target", str(csv), "--fit", "k")
+    assert r.returncode == 2 and "error: the target's column 'x'" in r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith("bondleg fit: error: "), r.stderr
+    csv.write_text("t,q_spring\n0.1,0.2\n0.1,0.3\n")
+    r = _cli("fit", "--model", "msd", "--target", str(csv), "--fit", "k=a:1")
+    assert r.returncode == 2 and "`--fit k=a:1` (lower bound): 'a' is not a number" in r.stderr
+    r = _cli("fit", "--model", "msd", "--target", str(csv), "--fit", "k")
+    assert r.returncode == 2 and "line 3: t = 0.1 is not after" in r.stderr
