@@ -30,6 +30,9 @@ Kernels (the signature of every model kernel, ``int f(t, x, u, p, out)``):
     ``out[i n + j] = dxdot_i/dx_j`` (row major, ``n x n``): the integrators' slot.
 ``jac_all``
     ``out[i W + c]``, ``W = n + n_u + n_p``, the columns ``x, u, p``.
+``jac_xu``
+    ``out[i (n + n_u) + c]``: the columns ``x, u`` alone (``[A | B]``, the C export's
+    ``<model>_jacobian`` and the FMU's directional derivatives).
 ``jac_out`` / ``jac_ev``
     The same columns for the selected outputs / every event function.
 ``var``
@@ -65,7 +68,7 @@ from .errors import CodegenError
 __all__ = ["Differentiator", "JSolve", "plan_derivatives", "KINDS"]
 
 #: The derivative kernels a module may hold.
-KINDS = ("jac", "jac_all", "jac_out", "jac_ev", "sens", "var")
+KINDS = ("jac", "jac_all", "jac_out", "jac_ev", "sens", "var", "jac_xu")
 
 _ZERO = sp.Integer(0)
 
@@ -369,6 +372,8 @@ def plan_derivatives(plan: dict, events, kinds, *, outputs=None, sens_params=())
     need_cols = set()
     if "jac" in kinds:
         need_cols |= set(R.xs)
+    if "jac_xu" in kinds:
+        need_cols |= set(R.xs) | set(R.us)
     if any(k in kinds for k in ("jac_all", "jac_out", "jac_ev")):
         need_cols |= set(cols_all)
     sp_syms = [R.ps[i] for i in sens_params]
@@ -407,6 +412,8 @@ def plan_derivatives(plan: dict, events, kinds, *, outputs=None, sens_params=())
             result[kind] = _deriv_kernel(dag, ctx, list(R.xs), "xdot", None)
         elif kind == "jac_all":
             result[kind] = _deriv_kernel(dag, ctx, cols_all, "xdot", None)
+        elif kind == "jac_xu":
+            result[kind] = _deriv_kernel(dag, ctx, list(R.xs) + list(R.us), "xdot", None)
         elif kind == "jac_out":
             result[kind] = _deriv_kernel(dag, ctx, cols_all, "out", None)
         elif kind == "jac_ev":

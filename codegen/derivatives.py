@@ -15,6 +15,7 @@ kind       out (row major)              used by
 =========  ===========================  ================================================
 jac        n x n: dxdot/dx              Radau IIA and Rosenbrock (the ``K_JAC`` slot)
 jac_all    n x W                        linearisation, fits
+jac_xu     n x (n + n_u): [A | B]       the C export and the FMU (directional derivatives)
 jac_out    n_y x W (selected outputs)   linearisation (C, D), output sensitivities
 jac_ev     n_e x W (every event)        saltation matrices of hybrid runs
 sens       n (1 + k)                    forward sensitivities of k parameters
@@ -41,7 +42,7 @@ from . import _abi, cache, integrators
 from .errors import CodegenError
 
 __all__ = ["compile_derivatives", "load_derivatives", "derivative_key", "CompiledDerivatives",
-           "DERIVATIVE_VERSION"]
+           "DERIVATIVE_VERSION", "state_input_jacobian_c"]
 
 #: Bump when the text of generated derivative kernels changes (part of their cache key).
 DERIVATIVE_VERSION = "1.2"
@@ -164,7 +165,7 @@ def generate_derivatives(system, events, kinds, outputs, sens_params, key, model
     n, nu, np_ = system.n_states, system.n_inputs, system.n_params
     W = dplan["width"]
     k = len(sens_params)
-    sizes = {"jac": n * n, "jac_all": n * W, "jac_out": len(outputs) * W,
+    sizes = {"jac": n * n, "jac_all": n * W, "jac_xu": n * (n + nu), "jac_out": len(outputs) * W,
              "jac_ev": len(events) * W, "sens": n * (1 + k), "var": n * (1 + n)}
     nx = {kind: (n * (1 + k) if kind == "sens" else n * (1 + n) if kind == "var" else n)
           for kind in kinds}
@@ -175,6 +176,7 @@ def generate_derivatives(system, events, kinds, outputs, sens_params, key, model
             "sizes": {kd: sizes[kd] for kd in kinds}, "n_x": nx, "n_p": npx}
     what = {"jac": "dxdot/dx (n x n, row major)",
             "jac_all": "dxdot/d[x, u, p] (n x W, row major)",
+            "jac_xu": "dxdot/d[x, u] (n x (n + n_u), row major: [A | B])",
             "jac_out": "d(selected outputs)/d[x, u, p] (n_y x W)",
             "jac_ev": "d(events)/d[x, u, p] (n_e x W)",
             "sens": "[xdot, J_x S~ + J_p s]: forward sensitivities",
@@ -201,6 +203,39 @@ def generate_derivatives(system, events, kinds, outputs, sens_params, key, model
              f"C_SOURCE = {''.join(c_parts)!r}", "", ""]
     parts.extend(py_parts)
     return "\n".join(parts)
+
+
+def state_input_jacobian_c(system, events, prefix: str, plan=None) -> tuple:
+    """C text of ``int <prefix>_jacobian(t, x, u, p, out)``: ``dxdot/d[x, u]``, ``n x (n +
+    n_u)`` row major (``[A | B]``), for the C export and the FMU; and its structural
+    non-zeros (a set of ``(row, column)``).
+
+    `plan` is :func:`codegen.generate.plan_all`'s for `system` and `events` (made if not
+    given). The text uses the ``bl_dyn_rows`` table of the model's own source (the same
+    plan writes it there), so it belongs in the same file.
+    """
+    import sympy as sp
+
+    from ._jacobian import plan_derivatives
+    from ._jacobian_print import c_function, deriv_body
+    from .generate import plan_all
+
+    if plan is None:
+        plan = plan_all(system, events)
+    R = plan["renamed"]
+    evs = [sp.sympify(e.expr, strict=True).xreplace(R.subs) for e in events]
+    dplan = plan_derivatives(plan, evs, ("jac_xu",), outputs=(), sens_params=())
+    n, nu, np_ = system.n_states, system.n_inputs, system.n_params
+    kp = dplan["jac_xu"]
+    body = deriv_body(kp, dplan["names"], n, nu, np_, "c")
+    text = c_function(f"{prefix}_jacobian", "dxdot/d[x, u]: n x (n + n_u), row major ([A | B]);"
+                      " returns 0 or 1 + the singular state's index", body)
+    width = n + nu
+    nonzero = set()
+    for st in kp.statements:
+        if st[0] == "out" and not (getattr(st[2], "is_Number", False) and st[2] == 0):
+            nonzero.add(divmod(int(st[1]), width))
+    return text, nonzero
 
 
 class CompiledDerivatives:

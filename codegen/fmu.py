@@ -30,6 +30,12 @@ A parameter whose default is an expression of others (``J1 = m1*l1**2/12``) foll
 them until it is set itself, as :meth:`CompiledModel.params` does. Parameters are
 runtime values: a mass set to 0 with ``fmi2SetReal`` runs as in the sweep.
 
+``fmi2GetDirectionalDerivative`` (``providesDirectionalDerivative="true"``): the knowns
+are states and inputs; ``der(x)`` from the compiled exact Jacobian ``[dxdot/dx |
+dxdot/du]`` (``<id>_jacobian``, the same factorisation as the right-hand side; the
+ModelStructure lists each derivative's dependencies from its structural non-zeros), the
+outputs by one central difference of the outputs kernel along the direction.
+
 The FMI 2.0 headers (2-clause BSD licence, Modelica Association) are taken at build
 time from the installed fmpy package; they are not copied into the FMU (importers
 provide them, as the FMI standard allows).
@@ -222,7 +228,7 @@ def _fmt(v: float) -> str:
 
 
 def _model_description(system, events, ident, guid, starts_x, starts_u, tunable, derived_doc,
-                       description, plat_sources):
+                       description, plat_sources, jacobian_nonzero=None):
     units = getattr(system, "param_units", None) or {}
     vr = system.value_references()
     root = ET.Element("fmiModelDescription", {
@@ -237,7 +243,8 @@ def _model_description(system, events, ident, guid, starts_x, starts_u, tunable,
     common = {"modelIdentifier": ident, "needsExecutionTool": "false",
               "canBeInstantiatedOnlyOncePerProcess": "false",
               "canNotUseMemoryManagementFunctions": "false", "canGetAndSetFMUstate": "false",
-              "canSerializeFMUstate": "false", "providesDirectionalDerivative": "false"}
+              "canSerializeFMUstate": "false",
+              "providesDirectionalDerivative": "false" if jacobian_nonzero is None else "true"}
     me = ET.SubElement(root, "ModelExchange", {**common, "completedIntegratorStepNotNeeded": "true"})
     cs = ET.SubElement(root, "CoSimulation", {
         **common, "canHandleVariableCommunicationStepSize": "true",
@@ -290,9 +297,10 @@ def _model_description(system, events, ident, guid, starts_x, starts_u, tunable,
         var(p, vr["param"] + i, {"causality": "parameter",
                                  "variability": "tunable" if tunable[i] else "fixed",
                                  "initial": "exact"}, real, desc=derived_doc.get(p, "parameter"))
+    in_idx = []
     for i, u in enumerate(system.input_names):
-        var(u, vr["input"] + i, {"causality": "input", "variability": "continuous"},
-            {"start": _fmt(starts_u[i])}, desc="input")
+        in_idx.append(var(u, vr["input"] + i, {"causality": "input", "variability": "continuous"},
+                          {"start": _fmt(starts_u[i])}, desc="input"))
     out_idx = []
     for i, y in enumerate(system.outputs):
         out_idx.append(var(y, vr["output"] + i, {"causality": "output",
@@ -321,8 +329,15 @@ def _model_description(system, events, ident, guid, starts_x, starts_u, tunable,
         for i in out_idx:
             ET.SubElement(o, "Unknown", {"index": str(i)})
     d = ET.SubElement(ms, "Derivatives")
-    for i in der_idx:
-        ET.SubElement(d, "Unknown", {"index": str(i)})
+    n = system.n_states
+    for r, i in enumerate(der_idx):
+        attrs = {"index": str(i)}
+        if jacobian_nonzero is not None:
+            # the structural non-zeros of [dxdot/dx | dxdot/du]: the knowns it depends on
+            known = state_idx + in_idx
+            deps = [known[c] for c in range(n + len(in_idx)) if (r, c) in jacobian_nonzero]
+            attrs["dependencies"] = " ".join(map(str, deps))
+        ET.SubElement(d, "Unknown", attrs)
     iu = ET.SubElement(ms, "InitialUnknowns")
     for i in sorted(der_idx + out_idx):
         ET.SubElement(iu, "Unknown", {"index": str(i)})
@@ -331,7 +346,8 @@ def _model_description(system, events, ident, guid, starts_x, starts_u, tunable,
 
 
 def export_fmu(system, outdir, events=None, name: str | None = None, *, inputs=None, x0=None,
-               cc: str | None = None, description: str | None = None) -> FmuExport:
+               cc: str | None = None, description: str | None = None,
+               jacobian: bool = True) -> FmuExport:
     """Write ``<outdir>/<id>.fmu``, an FMI 2.0 FMU (Model Exchange and Co-Simulation).
 
     Parameters
@@ -353,6 +369,11 @@ def export_fmu(system, outdir, events=None, name: str | None = None, *, inputs=N
         The C compiler (default ``$CC``, else ``cc``, ``gcc`` or ``clang``).
     description : str, optional
         The FMU's description attribute.
+    jacobian : bool
+        Compile the exact Jacobian ``[dxdot/dx | dxdot/du]`` in, for
+        ``fmi2GetDirectionalDerivative`` (``providesDirectionalDerivative="true"``, and the
+        derivatives' dependencies in the ModelStructure from its structural non-zeros);
+        outputs' directional derivatives are a central difference along the direction.
 
     Returns
     -------
@@ -383,7 +404,8 @@ def export_fmu(system, outdir, events=None, name: str | None = None, *, inputs=N
     for p, u in units.items():
         if not isinstance(u, str) or not u.isprintable():
             raise CodegenError(f"the unit of parameter `{p}` ({u!r}) is not printable text")
-    gen = model_c_sources(system, events, name, descriptor=True, x0=starts_x)
+    gen = model_c_sources(system, events, name, descriptor=True, x0=starts_x, jacobian=jacobian)
+    nonzero = gen.get("jacobian_nonzero")
     evs = gen["events"]
     ident = gen["prefix"]
     names = [*system.state_names, *(f"der({s})" for s in system.state_names),
@@ -407,14 +429,14 @@ def export_fmu(system, outdir, events=None, name: str | None = None, *, inputs=N
         f"outputs, {len(evs)} events")
     # the GUID: a digest of the description (without GUID) and the model's sources
     root, _ = _model_description(system, evs, ident, "", starts_x, starts_u, tunable,
-                                 derived_doc, desc, c_files)
+                                 derived_doc, desc, c_files, nonzero)
     h = hashlib.sha256(ET.tostring(root))
     for k in sorted(sources):
         h.update(k.encode() + b"\0" + sources[k].encode())
     hx = h.hexdigest()
     guid = "{" + f"{hx[:8]}-{hx[8:12]}-{hx[12:16]}-{hx[16:20]}-{hx[20:32]}" + "}"
     root, _ = _model_description(system, evs, ident, guid, starts_x, starts_u, tunable,
-                                 derived_doc, desc, c_files)
+                                 derived_doc, desc, c_files, nonzero)
     xml = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
     sources[f"{ident}_fmu.c"] = f"""/* Generated by bondleg codegen {GENERATOR_VERSION}: the FMI 2.0 data of
  * {c_comment(system.name)}. Do not edit. */

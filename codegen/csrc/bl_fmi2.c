@@ -46,6 +46,7 @@ typedef struct {
     double last_ok;
     bl_dopri5 solver;
     void *work;
+    double *jwork;  /* fmi2GetDirectionalDerivative's buffers, allocated on first use */
 } Inst;
 
 static int n_real_vrs(const bl_model *m)
@@ -209,6 +210,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     double *d = (double *)functions->allocateMemory(nd, sizeof(double));
     int *iw = (int *)functions->allocateMemory((size_t)(m->n_params + 3 * ne + 1), sizeof(int));
     c->work = functions->allocateMemory(1, bl_dp_work_size(m));
+    c->jwork = NULL;
     if (!c->name || !d || !iw || !c->work) {
         if (c->name) functions->freeMemory(c->name);
         if (d) functions->freeMemory(d);
@@ -241,6 +243,7 @@ void fmi2FreeInstance(fmi2Component comp)
     fr(c->x);
     fr(c->given);
     fr(c->work);
+    if (c->jwork) fr(c->jwork);
     fr(c->name);
     fr(c);
 }
@@ -568,17 +571,93 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t s
     return unsupported(c, "fmi2DeSerializeFMUstate", "canSerializeFMUstate");
 }
 
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vu[],
+/* Directional derivatives dv_unknown = (d unknown / d known) dv_known.
+ *
+ * Knowns: states and inputs. Unknowns: der(x), exact from the model's compiled Jacobian
+ * [dxdot/dx | dxdot/du] (the same factorisation as the right-hand side), and outputs, by
+ * one central difference of the outputs along the direction (two output evaluations at
+ * z +- h dz, h = 6.06e-6 max(1, |z|) / |dz|, max norms; relative error about 1e-10 for
+ * smooth outputs). */
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference vu[],
                                         size_t nu, const fmi2ValueReference vk[], size_t nk,
                                         const fmi2Real dvk[], fmi2Real dvu[])
 {
-    (void)vu;
-    (void)nu;
-    (void)vk;
-    (void)nk;
-    (void)dvk;
-    (void)dvu;
-    return unsupported(c, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative");
+    static const char *fn = "fmi2GetDirectionalDerivative";
+    Inst *c = (Inst *)comp;
+    if (!c) return fmi2Error;
+    const bl_model *m = c->m;
+    if (!m->jacobian) return unsupported(comp, fn, "providesDirectionalDerivative");
+    if (c->mode == M_INSTANTIATED || c->mode == M_ERROR || c->mode == M_TERMINATED)
+        return fail(c, fn, "call it after fmi2EnterInitializationMode and before "
+                    "fmi2Terminate");
+    if ((nu && (!vu || !dvu)) || (nk && (!vk || !dvk)))
+        return fail(c, fn, "a value-reference or value array is NULL");
+    const int n = m->n_states, ni = m->n_inputs, ny = m->n_outputs, w = n + ni;
+    const unsigned der0 = (unsigned)n, par0 = (unsigned)(2 * n);
+    const unsigned in0 = par0 + (unsigned)m->n_params, out0 = in0 + (unsigned)ni;
+    if (!c->jwork) {
+        size_t sz = (size_t)n * (size_t)w + 3 * (size_t)w + 2 * (size_t)(ny > 0 ? ny : 1);
+        c->jwork = (double *)c->cb.allocateMemory(sz, sizeof(double));
+        if (!c->jwork) return fail(c, fn, "out of memory");
+    }
+    double *J = c->jwork, *dz = J + (size_t)n * w, *zp = dz + w, *zm = zp + w;
+    double *yp = zm + w, *ym = yp + (ny > 0 ? ny : 1);
+    for (int j = 0; j < w; ++j) dz[j] = 0.0;
+    for (size_t k = 0; k < nk; ++k) {
+        unsigned r = vk[k];
+        if (r < (unsigned)n) dz[r] += dvk[k];
+        else if (r >= in0 && r < out0) dz[n + (r - in0)] += dvk[k];
+        else
+            return fail(c, fn, "known %u is not a state or an input (the knowns of a "
+                        "directional derivative are states and inputs)", r);
+        if (!isfinite(dvk[k])) return fail(c, fn, "the seed of known %u is not finite", r);
+    }
+    int need_j = 0, need_y = 0;
+    for (size_t k = 0; k < nu; ++k) {
+        unsigned r = vu[k];
+        if (r >= der0 && r < par0) need_j = 1;
+        else if (r >= out0 && r < out0 + (unsigned)ny) need_y = 1;
+        else
+            return fail(c, fn, "unknown %u is not a state derivative or an output", r);
+    }
+    if (need_j) {
+        int st = m->jacobian(c->t, c->x, c->u, c->p, J);
+        if (st != 0) return singular(c, fn, st);
+    }
+    if (need_y) {
+        double zmax = 1.0, dmax = 0.0;
+        for (int j = 0; j < w; ++j) {
+            double z = j < n ? c->x[j] : c->u[j - n];
+            if (fabs(z) > zmax) zmax = fabs(z);
+            if (fabs(dz[j]) > dmax) dmax = fabs(dz[j]);
+        }
+        if (dmax > 0.0) {
+            double h = 6.06e-6 * zmax / dmax;
+            for (int j = 0; j < w; ++j) {
+                double z = j < n ? c->x[j] : c->u[j - n];
+                zp[j] = z + h * dz[j];
+                zm[j] = z - h * dz[j];
+            }
+            int st = m->outputs(c->t, zp, zp + n, c->p, yp);
+            if (st == 0) st = m->outputs(c->t, zm, zm + n, c->p, ym);
+            if (st != 0) return singular(c, fn, st);
+            for (int i = 0; i < ny; ++i) yp[i] = (yp[i] - ym[i]) / (2.0 * h);
+        } else {
+            for (int i = 0; i < ny; ++i) yp[i] = 0.0;
+        }
+    }
+    for (size_t k = 0; k < nu; ++k) {
+        unsigned r = vu[k];
+        if (r < par0) {
+            const double *row = J + (size_t)(r - der0) * w;
+            double acc = 0.0;
+            for (int j = 0; j < w; ++j) acc += row[j] * dz[j];
+            dvu[k] = acc;
+        } else {
+            dvu[k] = yp[r - out0];
+        }
+    }
+    return fmi2OK;
 }
 
 /* ------------------------------------------------------------- model exchange */

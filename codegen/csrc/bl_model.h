@@ -6,6 +6,7 @@
  *   M(x, p) xdot = F(x, u, p, t)     rhs(t, x, u, p, xdot)    -> 0 or 1 + state index
  *   y = g(x, xdot, u, p, t)          outputs(t, x, u, p, y)   -> 0 or 1 + state index
  *   g_k(x, xdot, u, p, t)            events(t, x, u, p, g)    -> 0 or 1 + state index
+ *   [dxdot/dx | dxdot/du]            jacobian(t, x, u, p, J)  -> 0 or 1 + state index
  *
  * A non-zero status means the mass-matrix pivot of that state's row is singular.
  * This file is part of bondleg (MIT licence); it holds no model data.
@@ -40,6 +41,9 @@ typedef struct bl_model {
     const int *event_direction;       /* -1 falling, +1 rising, 0 both */
     const double *state_defaults;     /* the model's default initial state */
     int n_named_outputs;              /* the first outputs, written by default (named ones) */
+    /* dxdot/d[x, u]: n_states x (n_states + n_inputs), row major ([A | B]), the same
+     * factorisation as rhs; 0 where the model was exported without it */
+    bl_kernel jacobian;
 } bl_model;
 
 #ifdef __cplusplus

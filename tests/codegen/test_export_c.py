@@ -63,6 +63,52 @@ def test_exported_c_matches_numba(name, S, compiled, tmp_path, rng):
                                        atol=1e-12 * max(1, abs(want_y).max()))
 
 
+@pytest.mark.parametrize("name", ["double_pendulum", "rlc", "nonsym"])
+def test_exported_jacobian(name, S, compiled, tmp_path, rng):
+    """`<prefix>_jacobian` ([dxdot/dx | dxdot/du]) against the Python derivative kernels and
+    central differences of the exported `<prefix>_rhs`."""
+    from codegen.derivatives import compile_derivatives
+
+    system = S.ALL[name]()
+    model = compiled(name)
+    lib, files = build(system, tmp_path)
+    pre = files["prefix"]
+    assert f"int {pre}_jacobian(" in files["header"].read_text()
+    jac, rhs = getattr(lib, f"{pre}_jacobian"), getattr(lib, f"{pre}_rhs")
+    for f in (jac, rhs):
+        f.restype = ctypes.c_int
+        f.argtypes = [ctypes.c_double, D, D, D, D]
+    n, nu = model.n_states, model.n_inputs
+    d = compile_derivatives(system, model, ("jac_all",))
+    worst = 0.0
+    for _ in range(10):
+        x = rng.uniform(-1.5, 1.5, n)
+        p = model.default_params() * rng.uniform(0.5, 1.5, model.n_params)
+        u = rng.uniform(-1, 1, max(nu, 1))
+        t = float(rng.uniform(0, 2))
+        J = np.zeros(n * (n + nu))
+        assert jac(t, ptr(x), ptr(u), ptr(p), ptr(J)) == 0
+        J = J.reshape(n, n + nu)
+        A, B, _P = d.rates(t, x, p, u[:nu])
+        np.testing.assert_allclose(J, np.hstack([A, B]), rtol=0,
+                                   atol=1e-13 * max(1, np.abs(J).max()))
+        z = np.concatenate([x, u[:nu]])
+        ref = np.zeros_like(J)
+        for j in range(n + nu):
+            cols = []
+            for s in (1, -1):
+                zz = z.copy()
+                zz[j] += s * 1e-6
+                xx, uu = zz[:n].copy(), np.concatenate([zz[n:], [0.0]])[:max(nu, 1)].copy()
+                out = np.zeros(n)
+                assert rhs(t, ptr(xx), ptr(uu), ptr(p), ptr(out)) == 0
+                cols.append(out)
+            ref[:, j] = (cols[0] - cols[1]) / 2e-6
+        worst = max(worst, np.abs(J - ref).max() / max(1, np.abs(J).max()))
+    # measured: 1.2e-10 to 1.8e-10 of the largest entry (the differences' error)
+    assert worst < 3e-9
+
+
 def test_exported_c_reports_singular_state(S, compiled, tmp_path):
     model = compiled("two_mass")
     lib, files = build(S.two_mass(), tmp_path)

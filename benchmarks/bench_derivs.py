@@ -1,0 +1,271 @@
+"""``python -m benchmarks.bench_derivs``: the cost of the compiled derivatives, against baselines
+measured in the same process.
+
+1. **Jacobian cost**: one evaluation of the Linkage Leg's ``dxdot/dx`` (kernel ``jac``) and of
+   ``dxdot/d[x, u, p]`` (``jac_all``) per point, against one right-hand side, both through
+   the same batched evaluator over the states of a stance and a swing run (target: ``jac``
+   at most 3 right-hand sides; forward differences cost ``n + 1 = 14``).
+2. **Implicit methods with the analytic Jacobian**: Radau IIA 5 and Rosenbrock 2(3) on the
+   stiff leg cases, with the compiled Jacobian against their finite differences: the study's
+   element sweep (case 3, both phases, every subset of S zeroed, its own set-up) and the
+   same subsets made light (scaled by 1e-3), keeping the runs the explicit method finds
+   stiff (Dormand-Prince at the sweep's tolerance needs more than :data:`STIFF` times the
+   full leg's right-hand sides: the toe-ground contact against a light foot).
+   Steps, right-hand sides, Jacobians, time (one ``simulate_batch`` of those runs) and the
+   error against a tight reference (Radau with differences at rtol 1e-12; max over the
+   runs of the hip and knee angle error, rad), at rtol 1e-6 and 1e-8 (target: 2x faster at
+   equal accuracy).
+3. **Sensitivities**: the Linkage Leg swing (case 3) with its sensitivities to 10
+   parameters (compiled variational system, ``Model.sensitivities``' kernel) against the
+   plain run at the same tolerance (target: at most 4x), and against the cheapest
+   difference alternative (11 runs, forward differences).
+
+Writes ``--out`` (default ``results/bench_derivs.json``); ``--update-committed`` also rewrites
+``benchmarks/derivs_results.json``, which the README's table quotes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+#: a subset is stiff when Dormand-Prince needs this many times the full leg's right-hand sides
+STIFF = 3.0
+#: the parameters of the sensitivity benchmark (the masses, inertias, knee spring and the hip law)
+SENS_PARAMS = ("m1", "m2", "m3", "m4", "I1", "I2", "I3", "I4", "k_knee", "J_hip")
+
+
+def _best(k, fn, *args, **kwargs):
+    """(min seconds of k calls of fn(*args, **kwargs), the last result)."""
+    best, out = np.inf, None
+    for _ in range(k):
+        t0 = time.perf_counter()
+        out = fn(*args, **kwargs)
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def _leg():
+    from bondleg import leg
+
+    return leg.leg_model()  # the one the study's set-up compiles
+
+
+def jacobian_cost(rounds: int = 7, points: int = 2000) -> dict:
+    leg = _leg()
+    cm = leg.compiled()
+    d = leg.derivatives(("jac", "jac_all"))
+    out = {"n_states": cm.n_states, "width": d.width, "phases": {}}
+    for phase in ("stance", "swing"):
+        run = leg.prepare(phase, 3, outputs=False)
+        r = leg.simulate(phase, 3, dt=None)
+        idx = np.linspace(0, len(r.t) - 1, points).astype(int)
+        T = np.ascontiguousarray(r.t[idx])
+        X = np.ascontiguousarray(r.x[idx])
+        p, u = run["p"], run["u"]
+        cm.rhs(T, X, p, u)
+        d.evaluate("jac", T, X, p, u)
+        d.evaluate("jac_all", T, X, p, u)
+        t_rhs = _best(rounds, cm.rhs, T, X, p, u)[0] / points
+        t_jac = _best(rounds, d.evaluate, "jac", T, X, p, u)[0] / points
+        t_all = _best(rounds, d.evaluate, "jac_all", T, X, p, u)[0] / points
+        out["phases"][phase] = {"points": points, "rhs_ns": t_rhs * 1e9, "jac_ns": t_jac * 1e9,
+                                "jac_all_ns": t_all * 1e9, "jac_vs_rhs": t_jac / t_rhs,
+                                "jac_all_vs_rhs": t_all / t_rhs,
+                                "forward_differences_vs_rhs": cm.n_states + 1}
+    worst = max(v["jac_vs_rhs"] for v in out["phases"].values())
+    out.update(worst_jac_vs_rhs=worst, target=3.0, met=bool(worst <= 3.0))
+    return out
+
+
+def _stiff_rows(cm, rtol, atol):
+    """The stiff runs of the leg's element sweep: (label, x0, te, P, u) per phase and kind."""
+    from bondleg.study import step1
+    from bondleg.study.setup import StudyConfig, resolve_cases
+    from leg_models import linkage_leg as LL
+
+    case = next(c for c in resolve_cases(StudyConfig(cases=("3",))))
+    groups = []
+    for phase in ("stance", "swing"):
+        cm_, pv, u, x0, te, events, adjust = step1.phase_setup(case, phase, 1e-3)
+        assert cm_ is cm
+        base = cm.params(**pv)
+        subs = [c for n in range(1, 7) for c in itertools.combinations(LL.ELEMENTS, n)]
+        for how, scale in (("zeroed", 0.0), ("light x1e-3", 1e-3)):
+            P = np.tile(base, (len(subs), 1))
+            for i, c in enumerate(subs):
+                for z in c:
+                    P[i, cm.param_index[z]] *= scale
+                if adjust:
+                    adjust(c, P[i])
+            b = cm.simulate_batch(x0, te, P, u=u, events=events, rtol=rtol, atol=atol,
+                                  method="dopri5", max_steps=400_000)
+            full = cm.simulate_batch(x0, te, base[None, :], u=u, events=events, rtol=rtol,
+                                     atol=atol, method="dopri5")
+            stiff = (b.n_rhs > STIFF * full.n_rhs[0]) & (b.status >= 0)
+            if stiff.any():
+                groups.append({"phase": phase, "subsets": how, "x0": x0, "te": te,
+                               "P": np.ascontiguousarray(P[stiff]), "u": u,
+                               "n": int(stiff.sum()), "of": len(subs),
+                               "dopri5_rhs_mean": float(b.n_rhs[stiff].mean()),
+                               "dopri5_rhs_full_leg": int(full.n_rhs[0])})
+    return groups
+
+
+def _angle_error(cm, b, ref):
+    i1, i2 = cm.state_index["thigh_theta"], cm.state_index["tibia_theta"]
+    ok = (b.status >= 0) & (ref.status >= 0)
+    m = min(b.x.shape[1], ref.x.shape[1])
+    e1 = np.abs(b.x[ok, :m, i1] - ref.x[ok, :m, i1])
+    e2 = np.abs((b.x[ok, :m, i2] - b.x[ok, :m, i1]) - (ref.x[ok, :m, i2] - ref.x[ok, :m, i1]))
+    return float(np.nanmax(np.maximum(e1, e2))) if ok.any() else float("nan")
+
+
+def implicit(rounds: int = 3, tols=(1e-6, 1e-8)) -> dict:
+    leg = _leg()
+    cm = leg.compiled()
+    d = leg.derivatives(("jac",))
+    groups = _stiff_rows(cm, 1e-8, 1e-10)
+    out = {"groups": [], "tolerances": list(tols)}
+    totals = {}
+    for g in groups:
+        x0, te, P, u = g["x0"], g["te"], g["P"], g["u"]
+        ref = cm.simulate_batch(x0, te, P, u=u, events=False, rtol=1e-12, atol=1e-14,
+                                method="radau5", max_steps=2_000_000, jacobian=False)
+        row = {k: g[k] for k in ("phase", "subsets", "n", "of", "dopri5_rhs_mean",
+                                 "dopri5_rhs_full_leg")}
+        for rtol in tols:
+            atol = rtol * 1e-2
+            for meth in ("radau5", "rosenbrock23"):
+                cell = {}
+                for label, jac in (("fd", False), ("analytic", d)):
+                    cm.simulate_batch(x0, te, P[:1], u=u, events=False, rtol=rtol, atol=atol,
+                                      method=meth, jacobian=jac)
+                    s, b = _best(rounds, cm.simulate_batch, x0, te, P, u=u, events=False,
+                                 rtol=rtol, atol=atol, method=meth, max_steps=1_000_000,
+                                 jacobian=jac)
+                    cell[label] = {"s": s, "steps": int(b.n_steps.sum()),
+                                   "rhs": int(b.n_rhs.sum()), "jac": int(b.n_jac.sum()),
+                                   "failed": int(np.sum(b.status < 0)),
+                                   "max_angle_err": _angle_error(cm, b, ref)}
+                    t = totals.setdefault(f"{meth} {rtol:g}", {"fd": 0.0, "analytic": 0.0})
+                    t[label] += s
+                cell["speedup"] = cell["fd"]["s"] / cell["analytic"]["s"]
+                row[f"{meth} {rtol:g}"] = cell
+        out["groups"].append(row)
+    out["totals"] = {k: {**v, "speedup": v["fd"] / v["analytic"]} for k, v in totals.items()}
+    best = max((v["speedup"] for v in out["totals"].values()), default=float("nan"))
+    out.update(target=2.0, best_speedup=best, met=bool(best >= 2.0))
+    return out
+
+
+def sensitivities(rounds: int = 7) -> dict:
+    from codegen.sensitivity import simulate_sensitivities
+
+    leg = _leg()
+    cm = leg.compiled()
+    d = leg.derivatives(("sens",), sens_params=SENS_PARAMS)
+    out = {"params": list(SENS_PARAMS), "cells": {}}
+    for rtol, atol in ((1e-6, 1e-8), (1e-8, 1e-10)):
+        run = leg.prepare("swing", 3, rtol=rtol, atol=atol, outputs=False)
+        x0, te, p, u = run["x0"], run["t_eval"], run["p"], run["u"]
+        S0 = np.zeros((cm.n_states, len(SENS_PARAMS)))
+        kw = dict(u=u, events=run["events"], rtol=run["rtol"], atol=run["atol"])
+        cm.simulate(x0, te, p, outputs=False, **kw)
+        simulate_sensitivities(d, x0, te, p, S0=S0, **kw)
+        t_plain, r = _best(rounds, cm.simulate, x0, te, p, outputs=False, **kw)
+        t_sens, s = _best(rounds, simulate_sensitivities, d, x0, te, p, S0=S0, **kw)
+
+        t_fd, _ = _best(max(2, rounds // 3), _differences, cm, x0, te, p, kw)
+        out["cells"][f"{rtol:g}"] = {
+            "plain_us": t_plain * 1e6, "sens_us": t_sens * 1e6, "ratio": t_sens / t_plain,
+            "forward_differences_us": (t_fd + t_plain) * 1e6,
+            "differences_vs_sens": (t_fd + t_plain) / t_sens,
+            "plain_steps": int(r.n_steps), "sens_steps": int(s.n_steps),
+            "plain_rhs": int(r.n_rhs), "sens_rhs": int(s.n_rhs), "status": int(s.status)}
+    worst = max(v["ratio"] for v in out["cells"].values())
+    out.update(worst_ratio=worst, target=4.0, met=bool(worst <= 4.0))
+    return out
+
+
+def _differences(cm, x0, te, p, kw):
+    """The runs forward differences of the swing to SENS_PARAMS need (besides the plain one)."""
+    for j in SENS_PARAMS:
+        q = p.copy()
+        q[cm.param_index[j]] *= 1 + 1e-6
+        cm.simulate(x0, te, q, outputs=False, **kw)
+
+
+def bench(rounds: int = 7) -> dict:
+    import numba
+    import scipy
+
+    return {
+        "machine": {"cpu": platform.processor() or platform.machine(),
+                    "cores": os.cpu_count(), "python": platform.python_version(),
+                    "numpy": np.__version__, "scipy": scipy.__version__,
+                    "numba": numba.__version__, "load": list(os.getloadavg())},
+        "date": time.strftime("%Y-%m-%d"),
+        "jacobian_cost": jacobian_cost(rounds),
+        "sensitivities": sensitivities(rounds),
+        "implicit": implicit(max(1, rounds // 2)),
+    }
+
+
+def format_table(r: dict) -> str:
+    jc, se, im = r["jacobian_cost"], r["sensitivities"], r["implicit"]
+    lines = ["Linkage Leg Jacobian per point (batched evaluator):"]
+    for ph, v in jc["phases"].items():
+        lines.append(f"  {ph:7s} rhs {v['rhs_ns']:7.0f} ns, jac {v['jac_ns']:7.0f} ns "
+                     f"({v['jac_vs_rhs']:.2f}x; target <= 3), jac_all {v['jac_all_ns']:7.0f} ns "
+                     f"({v['jac_all_vs_rhs']:.2f}x); differences {v['forward_differences_vs_rhs']}x")
+    lines.append(f"Linkage Leg swing with sensitivities to {len(se['params'])} parameters:")
+    for tol, v in se["cells"].items():
+        lines.append(f"  rtol {tol:>5s}: plain {v['plain_us']:7.0f} us ({v['plain_steps']} steps), "
+                     f"with sensitivities {v['sens_us']:7.0f} us ({v['sens_steps']} steps): "
+                     f"{v['ratio']:.2f}x (target <= 4); forward differences "
+                     f"{v['forward_differences_us']:.0f} us")
+    lines.append("stiff leg cases, implicit methods, analytic Jacobian vs differences:")
+    for g in im["groups"]:
+        lines.append(f"  {g['phase']} {g['subsets']}: {g['n']} of {g['of']} subsets stiff "
+                     f"(dopri5 {g['dopri5_rhs_mean']:.0f} rhs/run; the full leg "
+                     f"{g['dopri5_rhs_full_leg']})")
+        for tol in im["tolerances"]:
+            for meth in ("radau5", "rosenbrock23"):
+                c = g[f"{meth} {tol:g}"]
+                a, f = c["analytic"], c["fd"]
+                lines.append(
+                    f"    {meth:12s} rtol {tol:g}: fd {f['s'] * 1e3:8.1f} ms {f['rhs']:8d} rhs "
+                    f"{f['jac']:6d} jac err {f['max_angle_err']:.1e} | analytic "
+                    f"{a['s'] * 1e3:8.1f} ms {a['rhs']:8d} rhs {a['jac']:6d} jac err "
+                    f"{a['max_angle_err']:.1e} | {c['speedup']:.2f}x")
+    for k, v in im["totals"].items():
+        lines.append(f"  all groups, {k}: {v['speedup']:.2f}x (target >= 2)")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.bench_derivs",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--out", default="results/bench_derivs.json")
+    ap.add_argument("--update-committed", action="store_true",
+                    help="also rewrite the committed benchmarks/derivs_results.json")
+    args = ap.parse_args(argv)
+    from .run import write_results
+
+    r = bench(args.rounds)
+    outs = write_results(r, args.out, "derivs_results.json", args.update_committed, indent=1)
+    print(format_table(r))
+    print(f"results -> {', '.join(map(str, outs))}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
