@@ -11,7 +11,8 @@ measured in the same process.
    same subsets made light (scaled by 1e-3), keeping the runs the explicit method finds
    stiff (Dormand-Prince at the sweep's tolerance needs more than :data:`STIFF` times the
    full leg's right-hand sides: the toe-ground contact against a light foot).
-   Steps, right-hand sides, Jacobians, time (one ``simulate_batch`` of those runs) and the
+   Steps, right-hand sides, Jacobians, CPU time (one ``simulate_batch`` of those runs on one
+   thread, the two Jacobians interleaved, the best of the rounds) and the
    error against a tight reference (Radau with differences at rtol 1e-12; max over the
    runs of the hip and knee angle error, rad), at rtol 1e-6 and 1e-8 (target: 2x faster at
    equal accuracy).
@@ -19,6 +20,8 @@ measured in the same process.
    parameters (compiled variational system, ``Model.sensitivities``' kernel) against the
    plain run at the same tolerance (target: at most 4x), and against the cheapest
    difference alternative (11 runs, forward differences).
+4. **Stride Jacobians**: the spring-mass runner's apex return map, one Jacobian and the
+   whole fixed-point Newton, with the compiled stride Jacobian against gaits' differences.
 
 Writes ``--out`` (default ``results/bench_derivs.json``); ``--update-committed`` also rewrites
 ``benchmarks/derivs_results.json``, which the README's table quotes.
@@ -42,12 +45,14 @@ SENS_PARAMS = ("m1", "m2", "m3", "m4", "I1", "I2", "I3", "I4", "k_knee", "J_hip"
 
 
 def _best(k, fn, *args, **kwargs):
-    """(min seconds of k calls of fn(*args, **kwargs), the last result)."""
+    """(min CPU seconds of k calls of fn(*args, **kwargs), the last result). CPU time (of
+    every thread of the process): the machine is shared, and wall time counts the others'
+    work; a batch on two threads is charged for both."""
     best, out = np.inf, None
     for _ in range(k):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         out = fn(*args, **kwargs)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best, out
 
 
@@ -128,6 +133,20 @@ def _angle_error(cm, b, ref):
 
 
 def implicit(rounds: int = 3, tols=(1e-6, 1e-8)) -> dict:
+    """One thread per batch (``BONDLEG_THREADS=1`` while it runs), so that the CPU time is
+    the runs' alone."""
+    old = os.environ.get("BONDLEG_THREADS")
+    os.environ["BONDLEG_THREADS"] = "1"
+    try:
+        return _implicit(rounds, tols)
+    finally:
+        if old is None:
+            os.environ.pop("BONDLEG_THREADS", None)
+        else:
+            os.environ["BONDLEG_THREADS"] = old
+
+
+def _implicit(rounds, tols) -> dict:
     leg = _leg()
     cm = leg.compiled()
     d = leg.derivatives(("jac",))
@@ -144,12 +163,19 @@ def implicit(rounds: int = 3, tols=(1e-6, 1e-8)) -> dict:
             atol = rtol * 1e-2
             for meth in ("radau5", "rosenbrock23"):
                 cell = {}
-                for label, jac in (("fd", False), ("analytic", d)):
+                pair = (("fd", False), ("analytic", d))
+                for _label, jac in pair:
                     cm.simulate_batch(x0, te, P[:1], u=u, events=False, rtol=rtol, atol=atol,
                                       method=meth, jacobian=jac)
-                    s, b = _best(rounds, cm.simulate_batch, x0, te, P, u=u, events=False,
-                                 rtol=rtol, atol=atol, method=meth, max_steps=1_000_000,
-                                 jacobian=jac)
+                best = {}
+                for _ in range(rounds):  # the two interleaved, the best of each
+                    for label, jac in pair:
+                        s, b = _best(1, cm.simulate_batch, x0, te, P, u=u, events=False,
+                                     rtol=rtol, atol=atol, method=meth, max_steps=1_000_000,
+                                     jacobian=jac)
+                        if s < best.get(label, (np.inf,))[0]:
+                            best[label] = (s, b)
+                for label, (s, b) in best.items():
                     cell[label] = {"s": s, "steps": int(b.n_steps.sum()),
                                    "rhs": int(b.n_rhs.sum()), "jac": int(b.n_jac.sum()),
                                    "failed": int(np.sum(b.status < 0)),
@@ -194,6 +220,48 @@ def sensitivities(rounds: int = 7) -> dict:
     return out
 
 
+def stride(rounds: int = 5) -> dict:
+    """The spring-mass runner's apex return map (held energy, k = 20 kN/m, alpha = 68 deg):
+    one Jacobian of the map and the whole fixed-point Newton, with the compiled stride
+    Jacobian (variational equations with saltation, :func:`codegen.hybrid_jacobian.
+    stride_jacobian`) against gaits' central differences of whole strides (``2 n + 1``
+    strides per Jacobian), and the multipliers each finds."""
+    import math
+    from dataclasses import replace
+
+    from bondleg.gait import setup_gait
+    from bondleg.runtime import load_model
+    from codegen.hybrid_jacobian import stride_jacobian
+    from gaits import find_fixed_point
+    from gaits.jacobians import evaluate_with_jacobian
+    from tests.gait.models import shipped, slip_runner
+
+    name = shipped("slip-runner")
+    model = load_model(name if name else slip_runner())
+    setup = setup_gait(model, hold=[("energy", None)], overrides={"alpha": 68 * math.pi / 180})
+    fd = setup.rmap
+    hs = setup.stride
+    jac = stride_jacobian(hs.hybrid, model.system(), events=model.event_specs(),
+                          section=hs.section, rtol=hs.rtol, atol=hs.atol)
+    an = replace(fd, jacobian=jac)
+    fp = find_fixed_point(fd)
+    z = np.asarray(fp.z, dtype=float)[None, :]
+    out = {"model": name or "tests/gait/models.py", "rtol": hs.rtol,
+           "n_states": len(fd.state_names), "reduced": int(z.shape[1])}
+    for label, rmap in (("differences", fd), ("stride_jacobian", an)):
+        evaluate_with_jacobian(rmap, z)
+        t_j, je = _best(rounds, evaluate_with_jacobian, rmap, z)
+        t_n, sol = _best(rounds, find_fixed_point, rmap)
+        out[label] = {"jacobian_ms": t_j * 1e3, "newton_ms": t_n * 1e3,
+                      "iterations": int(sol.iterations),
+                      "multipliers": [[float(m.real), float(m.imag)] for m in sol.multipliers],
+                      "J": je.jacobian[0].tolist()}
+    out["jacobian_speedup"] = out["differences"]["jacobian_ms"] / out["stride_jacobian"][
+        "jacobian_ms"]
+    out["newton_speedup"] = out["differences"]["newton_ms"] / out["stride_jacobian"]["newton_ms"]
+    return out
+
+
 def _differences(cm, x0, te, p, kw):
     """The runs forward differences of the swing to SENS_PARAMS need (besides the plain one)."""
     for j in SENS_PARAMS:
@@ -215,6 +283,7 @@ def bench(rounds: int = 7) -> dict:
         "jacobian_cost": jacobian_cost(rounds),
         "sensitivities": sensitivities(rounds),
         "implicit": implicit(max(1, rounds // 2)),
+        "stride": stride(rounds),
     }
 
 
@@ -247,6 +316,14 @@ def format_table(r: dict) -> str:
                     f"{a['max_angle_err']:.1e} | {c['speedup']:.2f}x")
     for k, v in im["totals"].items():
         lines.append(f"  all groups, {k}: {v['speedup']:.2f}x (target >= 2)")
+    st = r["stride"]
+    lines.append(f"{st['model']} apex map ({st['reduced']} reduced coordinate(s)), rtol "
+                 f"{st['rtol']:g}:")
+    for label in ("differences", "stride_jacobian"):
+        v = st[label]
+        lines.append(f"  {label:16s} one Jacobian {v['jacobian_ms']:7.2f} ms, the fixed point "
+                     f"{v['newton_ms']:7.1f} ms ({v['iterations']} iterations), multiplier "
+                     f"{v['multipliers'][0][0]:.9f}")
     return "\n".join(lines)
 
 

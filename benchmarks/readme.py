@@ -130,10 +130,45 @@ def performance_lines() -> list:
                     f"{w.split('_')[1]} worker processes (target < 60 s) | "
                     f"{mp[w]['wall_s']:.1f} s | in one process: {mp['in_process']['wall_s']:.1f} s"
                     f" | |")
+    der = _load("derivs_results.json")
+    if der:
+        rows.extend(derivative_rows(der))
     if fmu:
         leg = fmu["models"]["linkage-leg"]
         rows.append(f"| Linkage Leg FMU (ME and CS): size, `export_fmu` time | "
                     f"{leg['fmu_bytes'] / 1000:.1f} kB, {leg['export_fmu_s']:.1f} s | | |")
+    return rows
+
+
+def derivative_rows(der) -> list:
+    """The rows of ``benchmarks/bench_derivs.py`` (CPU times)."""
+    rows = []
+    jc = der["jacobian_cost"]
+    ph, v = max(jc["phases"].items(), key=lambda kv: kv[1]["jac_vs_rhs"])
+    rows.append(f"| Linkage Leg `dxdot/dx` ({jc['n_states']} x {jc['n_states']}), one evaluation, "
+                f"{ph} states (target <= 3 rhs) | {v['jac_ns']:.0f} ns | one right-hand side: "
+                f"{v['rhs_ns']:.0f} ns (differences: {v['forward_differences_vs_rhs']}) | "
+                f"{v['jac_vs_rhs']:.1f}x |")
+    se = der["sensitivities"]
+    for tol, c in se["cells"].items():
+        rows.append(f"| Linkage Leg swing with sensitivities to {len(se['params'])} parameters, "
+                    f"rtol {float(tol):.0e} (target <= 4x) | {c['sens_us']:.0f} us | the plain "
+                    f"run: {c['plain_us']:.0f} us; forward differences: "
+                    f"{c['forward_differences_us']:.0f} us | {c['ratio']:.1f}x |")
+    im = der["implicit"]
+    n = sum(g["n"] for g in im["groups"])
+    for key, t in im["totals"].items():
+        meth, tol = key.split()
+        label = {"radau5": "Radau IIA 5", "rosenbrock23": "Rosenbrock 2(3)"}.get(meth, meth)
+        rows.append(f"| {label}, {n} stiff leg stances, rtol {float(tol):.0e}, analytic Jacobian "
+                    f"(target 2x faster) | {t['analytic'] * 1e3:.0f} ms | finite differences: "
+                    f"{t['fd'] * 1e3:.0f} ms | {t['speedup']:.2f}x faster |")
+    st = der.get("stride")
+    if st:
+        a, d = st["stride_jacobian"], st["differences"]
+        rows.append(f"| SLIP apex fixed point with the compiled stride Jacobian | "
+                    f"{a['newton_ms']:.1f} ms | gaits' differences of strides: "
+                    f"{d['newton_ms']:.1f} ms | {d['newton_ms'] / a['newton_ms']:.2f}x |")
     return rows
 
 

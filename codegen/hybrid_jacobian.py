@@ -118,7 +118,9 @@ class StrideJacobian:
         return st, out[:n].copy(), out[n:n + n_p].copy()
 
     def _reset_jacobian(self, j, t, x, p, u):
-        """``(R_x, R_p, Q_x, Q_p)`` by central differences of the reset kernel."""
+        """``(R_x, R_p, Q_x, Q_p)`` by central differences of the reset kernel. The columns of
+        ``R_p`` and ``Q_p`` are those of the parameters a reset writes (``sel``), the only
+        rows of ``Pi`` that are not zero; the others are left 0."""
         n, n_p = self.cm.n_states, max(self.cm.n_params, 1)
         Rx, Qx = np.zeros((n, n)), np.zeros((n_p, n))
         Rp, Qp = np.zeros((n, n_p)), np.zeros((n_p, n_p))
@@ -130,7 +132,7 @@ class StrideJacobian:
             _, xa, pa = self._reset_map(j, t, a, p, u)
             _, xb, pb = self._reset_map(j, t, b, p, u)
             Rx[:, c], Qx[:, c] = (xa - xb) / (2 * h), (pa - pb) / (2 * h)
-        for c in range(n_p):
+        for c in self.sel:
             h = self.reset_step * max(1.0, abs(p[c]))
             a, b = p.copy(), p.copy()
             a[c] += h

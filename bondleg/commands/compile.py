@@ -1,7 +1,8 @@
 """``bondleg compile --model MODEL --emit c|python|fmu --out DIR``: write a model's compiled code.
 
 ``--emit c`` writes standalone C99 ``<model>.c`` and ``<model>.h`` (see
-:func:`codegen.export_c`); with ``--with-integrator`` also bondleg's C Dormand-Prince
+:func:`codegen.export_c`), with the exact Jacobian ``<model>_jacobian`` unless
+``--no-jacobian``; with ``--with-integrator`` also bondleg's C Dormand-Prince
 5(4) with events and a command-line simulator ``<model>_sim``, built with the system C
 compiler, that writes the CSV of ``bondleg simulate``. ``--emit fmu`` writes an FMI 2.0
 FMU for Model Exchange and Co-Simulation (:func:`codegen.export_fmu`). ``--emit python``
@@ -32,6 +33,9 @@ def register(sub) -> None:
     p.add_argument("--with-integrator", action="store_true",
                    help="with --emit c: add the C Dormand-Prince 5(4) with events and build the "
                    "simulator <model>_sim (options: <model>_sim --help)")
+    p.add_argument("--no-jacobian", dest="jacobian", action="store_false",
+                   help="with --emit c or fmu: leave out the exact Jacobian [dxdot/dx | dxdot/du] "
+                   "(<model>_jacobian in C; the FMU's fmi2GetDirectionalDerivative)")
     p.add_argument("--cc", default=None,
                    help="C compiler for --emit fmu and --with-integrator (default $CC, cc, gcc)")
     p.set_defaults(func=run)
@@ -66,7 +70,8 @@ def run(args) -> int:
     if args.emit == "fmu":
         from codegen import export_fmu
 
-        r = export_fmu(system, out, events=events, name=args.name, cc=args.cc, x0=x0)
+        r = export_fmu(system, out, events=events, name=args.name, cc=args.cc, x0=x0,
+                       jacobian=args.jacobian)
         print(f"wrote {r.path} ({r.size_bytes / 1000:.1f} kB in {r.build_seconds:.1f} s): FMI 2.0 "
               f"Model Exchange and Co-Simulation, {system.n_states} states, "
               f"{system.n_params} parameters, {len(system.outputs)} outputs, "
@@ -78,8 +83,11 @@ def run(args) -> int:
         files = export_c(system, out, name=args.name, events=events,
                          with_integrator=args.with_integrator, build=args.with_integrator,
                          cc=args.cc, x0=x0, named_outputs=named,
-                         tolerances=_tolerances(model) if args.with_integrator else None)
-        print(f"wrote {files['source']} and {files['header']}")
+                         tolerances=_tolerances(model) if args.with_integrator else None,
+                         jacobian=args.jacobian)
+        print(f"wrote {files['source']} and {files['header']}"
+              + (f" (with {files['prefix']}_jacobian: [dxdot/dx | dxdot/du])"
+                 if args.jacobian else ""))
         if args.with_integrator:
             exe = files["executable"]
             print(f"built {exe} (sources, and a Makefile, in {out})")
