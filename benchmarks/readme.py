@@ -140,6 +140,10 @@ def performance_lines() -> list:
     return rows
 
 
+def _faster(r):
+    return f"{r:.2f}x faster" if r >= 1 else f"{1 / r:.2f}x slower"
+
+
 def derivative_rows(der) -> list:
     """The rows of ``benchmarks/bench_derivs.py`` (CPU times)."""
     rows = []
@@ -162,13 +166,13 @@ def derivative_rows(der) -> list:
         label = {"radau5": "Radau IIA 5", "rosenbrock23": "Rosenbrock 2(3)"}.get(meth, meth)
         rows.append(f"| {label}, {n} stiff leg stances, rtol {float(tol):.0e}, analytic Jacobian "
                     f"(target 2x faster) | {t['analytic'] * 1e3:.0f} ms | finite differences: "
-                    f"{t['fd'] * 1e3:.0f} ms | {t['speedup']:.2f}x faster |")
+                    f"{t['fd'] * 1e3:.0f} ms | {_faster(t['speedup'])} |")
     st = der.get("stride")
     if st:
         a, d = st["stride_jacobian"], st["differences"]
         rows.append(f"| SLIP apex fixed point with the compiled stride Jacobian | "
                     f"{a['newton_ms']:.1f} ms | gaits' differences of strides: "
-                    f"{d['newton_ms']:.1f} ms | {d['newton_ms'] / a['newton_ms']:.2f}x |")
+                    f"{d['newton_ms']:.1f} ms | {_faster(d['newton_ms'] / a['newton_ms'])} |")
     return rows
 
 
