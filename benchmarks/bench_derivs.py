@@ -256,6 +256,18 @@ def stride(rounds: int = 5) -> dict:
                       "iterations": int(sol.iterations),
                       "multipliers": [[float(m.real), float(m.imag)] for m in sol.multipliers],
                       "J": je.jacobian[0].tolist()}
+    # the reference multiplier: the stride Jacobian with strides at rtol 1e-12 (it agrees with
+    # itself at 1e-10 to about 4e-9; differences of strides to about 1e-6)
+    tight = setup_gait(model, hold=[("energy", None)], overrides={"alpha": 68 * math.pi / 180},
+                       rtol=1e-12, atol=1e-14)
+    ts = tight.stride
+    ref_map = replace(tight.rmap, jacobian=stride_jacobian(
+        ts.hybrid, model.system(), events=model.event_specs(), section=ts.section,
+        rtol=ts.rtol, atol=ts.atol))
+    ref = float(np.linalg.eigvals(evaluate_with_jacobian(ref_map, z).jacobian[0])[0].real)
+    out["reference_multiplier"] = ref
+    for label in ("differences", "stride_jacobian"):
+        out[label]["multiplier_rel_err"] = abs(out[label]["multipliers"][0][0] / ref - 1)
     out["jacobian_speedup"] = out["differences"]["jacobian_ms"] / out["stride_jacobian"][
         "jacobian_ms"]
     out["newton_speedup"] = out["differences"]["newton_ms"] / out["stride_jacobian"]["newton_ms"]
@@ -323,7 +335,7 @@ def format_table(r: dict) -> str:
         v = st[label]
         lines.append(f"  {label:16s} one Jacobian {v['jacobian_ms']:7.2f} ms, the fixed point "
                      f"{v['newton_ms']:7.1f} ms ({v['iterations']} iterations), multiplier "
-                     f"{v['multipliers'][0][0]:.9f}")
+                     f"{v['multipliers'][0][0]:.9f} (off by {v['multiplier_rel_err']:.1e})")
     return "\n".join(lines)
 
 

@@ -170,9 +170,15 @@ def derivative_rows(der) -> list:
     st = der.get("stride")
     if st:
         a, d = st["stride_jacobian"], st["differences"]
-        rows.append(f"| SLIP apex fixed point with the compiled stride Jacobian | "
-                    f"{a['newton_ms']:.1f} ms | gaits' differences of strides: "
-                    f"{d['newton_ms']:.1f} ms | {_faster(d['newton_ms'] / a['newton_ms'])} |")
+        if "multiplier_rel_err" in a:
+            rows.append(f"| SLIP apex fixed point with the compiled stride Jacobian (multiplier "
+                        f"error {a['multiplier_rel_err']:.0e}) | {a['newton_ms']:.1f} ms | "
+                        f"gaits' differences of strides (error {d['multiplier_rel_err']:.0e}): "
+                        f"{d['newton_ms']:.1f} ms | {_faster(d['newton_ms'] / a['newton_ms'])} |")
+        else:
+            rows.append(f"| SLIP apex fixed point with the compiled stride Jacobian | "
+                        f"{a['newton_ms']:.1f} ms | gaits' differences of strides: "
+                        f"{d['newton_ms']:.1f} ms | {_faster(d['newton_ms'] / a['newton_ms'])} |")
     return rows
 
 

@@ -256,7 +256,10 @@ def fit(model, target, fit, phase=None, params=None, *, zero=(), overrides=None,
     """
     from scipy.optimize import least_squares
 
+    from .derivs import smooth_phase
+
     bounds = parse_fit_spec(fit)
+    smooth_phase(model, phase, "a fit runs")
     tgt = read_target(target)
     cm = model.compiled()
     unknown = [k for k in bounds if k not in cm.param_index]

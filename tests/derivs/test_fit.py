@@ -144,3 +144,14 @@ def test_cli_target_errors(tmp_path):
     assert r.returncode == 2 and "`--fit k=a:1` (lower bound): 'a' is not a number" in r.stderr
     r = _cli("fit", "--model", "msd", "--target", str(csv), "--fit", "k")
     assert r.returncode == 2 and "line 3: t = 0.1 is not after" in r.stderr
+
+
+def test_hybrid_phases_and_sequences_are_refused(tmp_path):
+    csv = tmp_path / "t.csv"
+    csv.write_text("t,th1\n0.1,0.2\n")
+    with pytest.raises(Exception, match="phase 'step' of 'linkage-leg' is a phase sequence; a "
+                       "fit runs one smooth phase at a time: give --phase stance or swing"):
+        load_model("linkage-leg").fit(str(csv), ["kp"], "step")
+    with pytest.raises(Exception, match="phase 'step' of 'linkage-leg' is a phase sequence; "
+                       "sensitivities follow one smooth phase"):
+        load_model("linkage-leg").sensitivities("step", wrt=["kp"])
