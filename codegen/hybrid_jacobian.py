@@ -37,8 +37,10 @@ from .status import Status
 
 __all__ = ["stride_jacobian", "StrideJacobian"]
 
+# the reset kernel, its arrays passed as addresses (``ndarray.ctypes.data``: a pointer object
+# per argument costs more than the kernel)
 _RESET = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_long, ctypes.c_double,
-                          *(ctypes.POINTER(ctypes.c_double),) * 4)
+                          *(ctypes.c_void_p,) * 4)
 
 
 class StrideJacobian:
@@ -112,9 +114,7 @@ class StrideJacobian:
         xx = np.ascontiguousarray(x, dtype=float)
         pp = np.ascontiguousarray(p, dtype=float)
         uu = np.ascontiguousarray(u, dtype=float)
-        dp = ctypes.POINTER(ctypes.c_double)
-        st = self._reset(j, t, xx.ctypes.data_as(dp), uu.ctypes.data_as(dp),
-                         pp.ctypes.data_as(dp), out.ctypes.data_as(dp))
+        st = self._reset(j, t, xx.ctypes.data, uu.ctypes.data, pp.ctypes.data, out.ctypes.data)
         return st, out[:n].copy(), out[n:n + n_p].copy()
 
     def _reset_jacobian(self, j, t, x, p, u):
@@ -122,24 +122,34 @@ class StrideJacobian:
         ``R_p`` and ``Q_p`` are those of the parameters a reset writes (``sel``), the only
         rows of ``Pi`` that are not zero; the others are left 0."""
         n, n_p = self.cm.n_states, max(self.cm.n_params, 1)
+        cols = [("x", c) for c in range(n)] + [("p", c) for c in self.sel]
+        k = len(cols)
+        # every perturbed point in one pair of arrays, the kernel called on each row
+        Xs = np.repeat(np.ascontiguousarray(x, dtype=float)[None], 2 * k, axis=0)
+        Ps = np.repeat(np.ascontiguousarray(p, dtype=float)[None], 2 * k, axis=0)
+        H = np.empty(k)
+        for i, (kind, c) in enumerate(cols):
+            v = x[c] if kind == "x" else p[c]
+            H[i] = self.reset_step * max(1.0, abs(v))
+            A = Xs if kind == "x" else Ps
+            A[2 * i, c] += H[i]
+            A[2 * i + 1, c] -= H[i]
+        w = n + n_p + self.tables.reset_work
+        out = np.zeros((2 * k, w))
+        uu = np.ascontiguousarray(u, dtype=float)
+        ua = uu.ctypes.data
+        xa, pa, oa = Xs.ctypes.data, Ps.ctypes.data, out.ctypes.data
+        sx, sp_, so = Xs.strides[0], Ps.strides[0], out.strides[0]
+        for r in range(2 * k):
+            self._reset(j, t, xa + r * sx, ua, pa + r * sp_, oa + r * so)
+        D = (out[0::2] - out[1::2]) / (2 * H[:, None])  # (k, w)
         Rx, Qx = np.zeros((n, n)), np.zeros((n_p, n))
         Rp, Qp = np.zeros((n, n_p)), np.zeros((n_p, n_p))
-        for c in range(n):
-            h = self.reset_step * max(1.0, abs(x[c]))
-            a, b = x.copy(), x.copy()
-            a[c] += h
-            b[c] -= h
-            _, xa, pa = self._reset_map(j, t, a, p, u)
-            _, xb, pb = self._reset_map(j, t, b, p, u)
-            Rx[:, c], Qx[:, c] = (xa - xb) / (2 * h), (pa - pb) / (2 * h)
-        for c in self.sel:
-            h = self.reset_step * max(1.0, abs(p[c]))
-            a, b = p.copy(), p.copy()
-            a[c] += h
-            b[c] -= h
-            _, xa, pa = self._reset_map(j, t, x, a, u)
-            _, xb, pb = self._reset_map(j, t, x, b, u)
-            Rp[:, c], Qp[:, c] = (xa - xb) / (2 * h), (pa - pb) / (2 * h)
+        Rx[:, :] = D[:n, :n].T
+        Qx[:, :] = D[:n, n:n + n_p].T
+        for i, c in enumerate(self.sel):
+            Rp[:, c] = D[n + i, :n]
+            Qp[:, c] = D[n + i, n:n + n_p]
         return Rx, Rp, Qx, Qp
 
     def _guard(self, k, t, x, p, u):
