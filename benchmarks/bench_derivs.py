@@ -282,21 +282,28 @@ def _differences(cm, x0, te, p, kw):
         cm.simulate(x0, te, q, outputs=False, **kw)
 
 
-def bench(rounds: int = 7) -> dict:
+#: the parts of the benchmark, in the order they run
+PARTS = ("jacobian_cost", "sensitivities", "implicit", "stride")
+
+
+def bench(rounds: int = 7, parts=PARTS, base=None) -> dict:
+    """The results of `parts` (over `base`, the results of an earlier run, for the others)."""
     import numba
     import scipy
 
-    return {
+    out = dict(base or {})
+    out.update({
         "machine": {"cpu": platform.processor() or platform.machine(),
                     "cores": os.cpu_count(), "python": platform.python_version(),
                     "numpy": np.__version__, "scipy": scipy.__version__,
                     "numba": numba.__version__, "load": list(os.getloadavg())},
-        "date": time.strftime("%Y-%m-%d"),
-        "jacobian_cost": jacobian_cost(rounds),
-        "sensitivities": sensitivities(rounds),
-        "implicit": implicit(max(1, rounds // 2)),
-        "stride": stride(rounds),
-    }
+        "date": time.strftime("%Y-%m-%d")})
+    run = {"jacobian_cost": lambda: jacobian_cost(rounds),
+           "sensitivities": lambda: sensitivities(rounds),
+           "implicit": lambda: implicit(max(1, rounds // 2)), "stride": lambda: stride(rounds)}
+    for part in parts:
+        out[part] = run[part]()
+    return out
 
 
 def format_table(r: dict) -> str:
@@ -346,10 +353,23 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="results/bench_derivs.json")
     ap.add_argument("--update-committed", action="store_true",
                     help="also rewrite the committed benchmarks/derivs_results.json")
+    ap.add_argument("--parts", default=",".join(PARTS),
+                    help=f"comma-separated parts to run (default all: {','.join(PARTS)}); the "
+                    "others are kept from the committed results")
     args = ap.parse_args(argv)
-    from .run import write_results
+    from .run import HERE, write_results
 
-    r = bench(args.rounds)
+    parts = tuple(x.strip() for x in args.parts.split(",") if x.strip())
+    bad = [x for x in parts if x not in PARTS]
+    if bad:
+        ap.error(f"unknown part {bad[0]!r}; parts: {', '.join(PARTS)}")
+    base = None
+    committed = HERE / "derivs_results.json"
+    if set(parts) != set(PARTS) and committed.is_file():
+        import json
+
+        base = json.loads(committed.read_text())
+    r = bench(args.rounds, parts, base)
     outs = write_results(r, args.out, "derivs_results.json", args.update_committed, indent=1)
     print(format_table(r))
     print(f"results -> {', '.join(map(str, outs))}")
