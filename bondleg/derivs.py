@@ -13,7 +13,7 @@ import numpy as np
 
 from bondgraph.errors import ModelError
 
-__all__ = ["DerivativesMixin", "initial_state_sensitivity", "smooth_phase"]
+__all__ = ["DerivativesMixin", "initial_state_sensitivity"]
 
 
 class DerivativesMixin:
@@ -98,6 +98,8 @@ class DerivativesMixin:
         from codegen.sensitivity import simulate_sensitivities
 
         wrt = _names(wrt, "wrt")
+        from .smooth import smooth_phase
+
         smooth_phase(self, phase, "sensitivities follow")
         run = self.prepare(phase, params, zero=zero, overrides=overrides, x0=x0, t_end=t_end,
                            dt=dt, rtol=rtol, atol=atol, options=options, initial=initial,
@@ -143,23 +145,6 @@ class DerivativesMixin:
         from .fit import fit as run_fit
 
         return run_fit(self, target, fit, phase, params, **kwargs)
-
-
-def smooth_phase(model, phase, what: str):
-    """The phase `phase` of `model`, or a ModelError when it is a hybrid phase or a phase
-    sequence (`what` does not cross their modes)."""
-    from bondgraph.model import Hybrid, PhaseSequence
-
-    ph = model.spec.phase(phase)
-    if isinstance(ph, (Hybrid, PhaseSequence)):
-        kind = "a hybrid phase" if isinstance(ph, Hybrid) else "a phase sequence"
-        others = [n for n, q in model.spec.phases.items()
-                  if not isinstance(q, (Hybrid, PhaseSequence))]
-        raise ModelError(f"phase {ph.name!r} of {model.name!r} is {kind}; {what} one smooth "
-                         "phase at a time: "
-                         + (f"give --phase {' or '.join(others)}" if others else
-                            "this model has none (only its modes, which a hybrid run switches)"))
-    return ph
 
 
 def _names(items, what) -> tuple:

@@ -256,7 +256,7 @@ def fit(model, target, fit, phase=None, params=None, *, zero=(), overrides=None,
     """
     from scipy.optimize import least_squares
 
-    from .derivs import smooth_phase
+    from .smooth import smooth_phase
 
     bounds = parse_fit_spec(fit)
     smooth_phase(model, phase, "a fit runs")
