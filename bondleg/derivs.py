@@ -98,6 +98,9 @@ class DerivativesMixin:
         from codegen.sensitivity import simulate_sensitivities
 
         wrt = _names(wrt, "wrt")
+        from .smooth import smooth_phase
+
+        smooth_phase(self, phase, "sensitivities follow")
         run = self.prepare(phase, params, zero=zero, overrides=overrides, x0=x0, t_end=t_end,
                            dt=dt, rtol=rtol, atol=atol, options=options, initial=initial,
                            outputs=False)
