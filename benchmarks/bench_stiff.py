@@ -112,14 +112,15 @@ def classic(tols=(1e-4, 1e-6, 1e-8, 1e-10)) -> list:
 
 def leg_sweep(rtol=1e-8, atol=1e-10) -> list:
     from bondleg import study
+    from bondleg.study.setup import resolve_cases
+    from bondleg.study.step1 import phase_setup
     from leg_models import linkage_leg as LL
-    from leg_models.parameters import load_case
 
-    cfg = study.StudyConfig(rtol=rtol, atol=atol)
-    lp = load_case(3)
+    cfg = study.StudyConfig(rtol=rtol, atol=atol, cases=("case3",))
+    (case,) = resolve_cases(cfg)
     rows = []
     for phase in ("swing", "stance"):
-        cm, pv, u, x0, te, events, adjust = study._phase_setup(lp, phase, cfg.dt)
+        cm, pv, u, x0, te, events, adjust = phase_setup(case, phase, cfg.dt)
         base = cm.params(**pv)
         subs = [c for n in range(1, 7) for c in itertools.combinations(LL.ELEMENTS, n)]
         for how, scale in (("zeroed", 0.0), ("light, x1e-3", 1e-3)):
