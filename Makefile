@@ -44,7 +44,7 @@ bench: $(WARM)
 	$(PY) -m benchmarks.bench_mujoco
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check bondleg bondgraph codegen leg_models reduction gaits sweep tests benchmarks
+	$(VENV)/bin/ruff check bondleg bondgraph codegen mechanisms leg_models reduction gaits sweep tests benchmarks
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -18,7 +18,7 @@ median of ``--rounds``; baselines run in the same benchmark:
   target: within 1.2x of ``simulate``), in this process; with ``--baseline-rev``, the same in a process
   on that revision.
 
-* **scaling** (``--chains``): planar N-link chains (``leg_models.chain``), a never-seen
+* **scaling** (``--chains``): planar N-link chains (``mechanisms.chain``), a never-seen
   model file each, ``bondleg simulate --t-end 1`` from process start to CSV, and in
   another process its phases (derive, generate, compile the C kernels, first simulate)
   and the rhs time per call; the growth exponents are log-log fits over N. Jansen's
@@ -49,7 +49,7 @@ import math, sys, time
 t0 = time.perf_counter()
 import numpy as np
 from bondgraph import BondGraph, Se, derive
-from leg_models.rigid_body import pin_to_ground, planar_body, revolute
+from mechanisms.rigid_body import pin_to_ground, planar_body, revolute
 from codegen import compile_model
 t1 = time.perf_counter()
 g = BondGraph("fourbar")
@@ -156,7 +156,7 @@ CHAIN = r'''
 import sys, time
 t0 = time.perf_counter()
 import numpy as np
-from leg_models.model_file import load_model
+from mechanisms.model_file import load_model
 from codegen import compile_model
 t1 = time.perf_counter()
 mech = load_model(sys.argv[1])
@@ -194,8 +194,8 @@ def fit_exponent(ns, ts) -> float:
 
 
 def bench_chains(chains, rounds: int, integ: Path, base: Path) -> dict:
-    """N-link chains (leg_models.chain): whole `bondleg simulate` processes and their phases."""
-    from leg_models.chain import write_chain
+    """N-link chains (mechanisms.chain): whole `bondleg simulate` processes and their phases."""
+    from mechanisms.chain import write_chain
 
     py = sys.executable
     out = {}

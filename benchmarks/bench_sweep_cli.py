@@ -79,13 +79,17 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="results/bench_sweep_cli.json")
     ap.add_argument("--update-committed", action="store_true")
     args = ap.parse_args(argv)
+    load_start = os.getloadavg()
     b = batch_baseline(args.n)
     s = sweep_cli(args.n)
     cols = [s["head"].index(f"final.{k}") for k in b["state_names"]]
     F = np.array([[float(r[c]) for c in cols] for r in s["rows"]])
     same = bool(np.array_equal(F, b["finals"]))
     res = {"machine": {"python": platform.python_version(), "cores": os.cpu_count(),
-                       "load_1min": os.getloadavg()[0]},
+                       "load_1min": os.getloadavg()[0],
+                       # the machine is shared: the load average (1, 5, 15 min) at the start
+                       # and at the end of the run, for reading the ratio
+                       "load_start": list(load_start), "load_end": list(os.getloadavg())},
            "runs": args.n, "simulate_batch_s": b["s"], "bondleg_sweep_s": s["s"],
            "ratio": s["s"] / b["s"], "target_ratio": 1.5, "finals_bit_identical": same,
            "sweep_summary": s["summary"]}

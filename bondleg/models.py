@@ -219,7 +219,7 @@ def spec_from_mechanism(mech, *, key: str = "") -> ModelSpec:
               for k, v in mech.events().items()}
     units = mech.units()
     residuals = [k for k in mech.outputs() if k.startswith("loop_")]
-    from leg_models.hybrid_file import hybrid_phases, sections
+    from mechanisms.hybrid_file import hybrid_phases, sections
 
     hybrid = hybrid_phases(mech)  # the file's hybrid phases; the first is the default phase
     phases = {"default": Phase("default", doc="the mechanism from its initial state (give the "
@@ -240,14 +240,14 @@ def spec_from_mechanism(mech, *, key: str = "") -> ModelSpec:
 
 
 def _mechanism_roles(mech):
-    from leg_models.mechanism_energy import energy_roles
+    from mechanisms.energy import energy_roles
 
     return energy_roles(mech)
 
 
 def _mechanism_geometry(mech):
     def geometry(values):
-        from leg_models.mechanism_scene import MechanismGeometry
+        from mechanisms.scene import MechanismGeometry
 
         return MechanismGeometry(mech, values)
 
@@ -265,7 +265,7 @@ def _geometry(name):
 
 
 def _from_toml(ref: str) -> ModelSpec:
-    from leg_models.model_file import read_model_file
+    from mechanisms.model_file import read_model_file
 
     path = Path(ref)
     mech = read_model_file(path)
@@ -366,7 +366,7 @@ def _from_python(ref: str) -> ModelSpec:
     if isinstance(made, BondGraph):
         return replace(spec_from_graph(made, made.name, ref), rebuilt=True)
     from bondgraph import DerivedSystem
-    from leg_models.mechanism import Mechanism
+    from mechanisms.mechanism import Mechanism
 
     if isinstance(made, Mechanism):
         if made.source is None:

@@ -30,10 +30,11 @@ from bondgraph.errors import ModelError
 from bondgraph.expressions import as_expr, check_identifier, parse_expression
 
 from . import _symbolic as sym
-from ._printers import c_comment, c_kernel_body, dyn_rows_table, py_expr, py_kernel, py_kernel_body
+from ._printers import c_comment, c_kernel_body, dyn_rows_table, py_kernel, py_kernel_body
 from ._spec import EventSpec
 from ._versions import GENERATOR_VERSION, versions
 from .errors import CodegenError
+from .params import default_code
 
 __all__ = ["GENERATOR_VERSION", "EventSpec", "normalize_events", "model_key", "generate_module",
            "plan_all"]
@@ -215,23 +216,14 @@ def _unused_params(system, events) -> list:
 
 
 def _default_exprs(system, R):
-    """Derived parameter defaults as Python expressions in ``ps_i`` names."""
-    out = {}
-    index = system.param_index
-    for name, e in (system.param_default_exprs or {}).items():
-        if name not in index:
+    """Derived parameter defaults as Python expressions in ``ps_i`` names (:mod:`codegen.params`)."""
+    exprs = system.param_default_exprs or {}
+    for name in exprs:
+        if name not in system.param_index:
             raise CodegenError(
                 f"`param_default_exprs` names `{name}`, which is not a parameter of "
                 f"{system.name!r}; parameters: {', '.join(system.param_names)}")
-        e = sp.sympify(e, strict=True)
-        bad = sorted(s.name for s in e.free_symbols if s.name not in index)
-        if bad:
-            raise CodegenError(
-                f"derived default of `{name}` uses {', '.join(bad)}, which are not parameters")
-        e = e.xreplace({s: R.ps[index[s.name]] for s in e.free_symbols})
-        deps = sorted(int(s.name[3:]) for s in e.free_symbols)
-        out[name] = {"code": py_expr(e), "deps": deps}
-    return out
+    return default_code(system.param_names, exprs)
 
 
 _C_RHS_VOID = '''

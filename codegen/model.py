@@ -31,9 +31,9 @@ import numpy as np
 from . import _abi, _run, cache, integrators
 from . import status as _status
 from ._checks import METHODS, ArgumentChecks, _writeable
-from ._spec import dependency_order
 from .batch import PreparedBatch
 from .errors import CodegenError
+from .params import Defaults
 from .results import BatchResult, SimulationResult, _message
 from .status import Status
 
@@ -99,8 +99,9 @@ class CompiledModel(ArgumentChecks):
         self.state_index = {n: i for i, n in enumerate(self.state_names)}
         self.param_index = {n: i for i, n in enumerate(self.param_names)}
         self.path = Path(module.__file__)
-        self._derived_order = self._order_derived()
-        self._derived_code = {}  # name -> compiled code object of its default expression
+        #: the parameters' defaults and their evaluation (codegen.params, shared with mechanisms)
+        self._defaults = Defaults(self.param_names, self.spec["param_defaults"],
+                                  self.spec["param_default_exprs"])
         self._c_rhs = None
         self._cfuncs = {}  # "rhs_c" / "outputs_c" / "events_c" -> numba cfunc
         self._clibs = []  # the C kernel libraries (ctypes), when the kernels are built in C
@@ -195,11 +196,6 @@ class CompiledModel(ArgumentChecks):
         return kern
 
     # -- parameters ------------------------------------------------------------
-    def _order_derived(self):
-        exprs = self.spec["param_default_exprs"]
-        names = self.param_names
-        return dependency_order({name: [names[d] for d in exprs[name]["deps"]] for name in exprs})
-
     def default_params(self) -> np.ndarray:
         """Default parameter vector, shape (n_params,), derived defaults evaluated."""
         return self.params()
@@ -222,7 +218,7 @@ class CompiledModel(ArgumentChecks):
                 f"unknown parameter{'s' if len(unknown) > 1 else ''} "
                 f"{', '.join(f'`{k}`' for k in unknown)} for model {self.name!r}; valid "
                 f"parameters: {', '.join(self.param_names) or '(none)'}")
-        values = list(self.spec["param_defaults"])
+        given = {}
         for k, v in overrides.items():
             try:
                 fv = float(v)
@@ -230,23 +226,8 @@ class CompiledModel(ArgumentChecks):
                 raise CodegenError(f"parameter `{k}` must be a number; got {v!r}") from err
             if not math.isfinite(fv):
                 raise CodegenError(f"parameter `{k}` must be finite; got {fv!r}")
-            values[self.param_index[k]] = fv
-        exprs = self.spec["param_default_exprs"]
-        for name in self._derived_order:
-            if name in overrides:
-                continue
-            ns = {f"ps_{i}": v for i, v in enumerate(values)}
-            missing = [self.param_names[d] for d in exprs[name]["deps"] if values[d] is None]
-            if missing:
-                raise CodegenError(
-                    f"cannot compute the default of `{name}`: {', '.join(missing)} has no value; "
-                    f"pass it, e.g. model.params({missing[0]}=...)")
-            ns["math"] = math
-            code = self._derived_code.get(name)
-            if code is None:
-                code = compile(exprs[name]["code"], f"<default of {name}>", "eval")
-                self._derived_code[name] = code
-            values[self.param_index[name]] = float(eval(code, ns))  # noqa: S307
+            given[k] = fv
+        values = self._defaults.evaluate(given)  # codegen.params: the one evaluation
         missing = [self.param_names[i] for i, v in enumerate(values) if v is None]
         if missing:
             raise CodegenError(

@@ -16,8 +16,7 @@ causality), exactly as in the Linkage Leg.
 from __future__ import annotations
 
 from bondgraph import BondGraph
-
-from .rigid_body import pin_to_ground, planar_body, revolute
+from mechanisms.rigid_body import pin_to_ground, planar_body, revolute
 
 __all__ = ["double_pendulum"]
 

@@ -1,6 +1,6 @@
 """The Linkage Leg of Ragusila & Emami (2014) as a bond graph (their Fig. 3).
 
-Five planar rigid-body modules (:mod:`leg_models.rigid_body`) and a toe-ground model:
+Five planar rigid-body modules (:mod:`mechanisms.rigid_body`) and a toe-ground model:
 
 - ``thigh`` {O0 O1 O4}, ``tibia`` {O1 O2}, ``foot`` {O5 O2 O3} (a straight bar,
   parallel to the thigh), ``tendon`` {O4 O5} (parallel to the tibia): the

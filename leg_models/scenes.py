@@ -4,7 +4,7 @@ The Linkage Leg (its five bodies from the hip position and the four body
 angles; the toe-ground spring-damper in stance, from the toe's touchdown point),
 the double pendulum, the point-mass pendulum and the SLIP (the body on its leg
 spring from the toe anchor). Model files get theirs from
-:mod:`leg_models.mechanism_scene`.
+:mod:`mechanisms.scene`.
 """
 
 from __future__ import annotations

@@ -81,8 +81,7 @@ import numpy as np
 
 from bondgraph import MTF, BondGraph, C, One, Zero
 from bondgraph.errors import ModelError
-
-from .rigid_body import point_mass
+from mechanisms.rigid_body import point_mass
 
 __all__ = [
     "build_slip",

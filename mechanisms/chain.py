@@ -9,7 +9,7 @@ state ``default`` holds every bar at ``theta0`` (rad) at rest.
 
 Example
 -------
->>> from leg_models.chain import write_chain
+>>> from mechanisms.chain import write_chain
 >>> path = write_chain("chain8.toml", 8)        # doctest: +SKIP
 
 then ``bondleg simulate --model chain8.toml --t-end 1 --out c.csv``.

@@ -1,7 +1,7 @@
 """Unilateral parts of a mechanism: a point against a ground line, and a massless spring leg.
 
 Both push and never pull, both engage and release, and both are meant to run in a hybrid
-phase (:mod:`leg_models.hybrid_file`), whose guards locate the switches exactly:
+phase (:mod:`mechanisms.hybrid_file`), whose guards locate the switches exactly:
 
 - :class:`UnilateralContact`: a point of a body against the ground line through
   ``(0, height)`` at ``slope`` (rad, descending in +x for a positive slope). With the
@@ -26,7 +26,7 @@ phase (:mod:`leg_models.hybrid_file`), whose guards locate the switches exactly:
   placed by a touchdown) engages it.
 
 Every force is an effort source on the point's velocity ports: no extra state. The
-:class:`~leg_models.mechanism.Mechanism` calls the functions here (parameters, names,
+:class:`~mechanisms.mechanism.Mechanism` calls the functions here (parameters, names,
 graph elements, outputs, events, energy roles); the parts' fields are documented in
 ``docs/model-files.md``.
 """
@@ -40,6 +40,7 @@ import sympy as sp
 
 from bondgraph import Se
 from bondgraph.errors import ModelError
+from bondgraph.expressions import contract_str
 from bondgraph.graph import LAW_SYMBOLS
 
 __all__ = ["UnilateralContact", "SpringLeg", "FRICTION", "touchdown_resets"]
@@ -429,8 +430,6 @@ def energy_roles(mech, ns) -> tuple:
     dissipative. A linear leg's spring stores ``on * [pushing] * k (rest - L)^2 / 2``, its damper
     dissipates. A part given by a `law` is counted as power in.
     """
-    from bondgraph.expressions import contract_str
-
     pots, diss = {}, {}
     for c, nm in zip(mech.unilateral_contacts, mech._names_of["unilateral_contacts"]):
         geo = _contact(mech, c, nm, ns)

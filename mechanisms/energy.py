@@ -1,6 +1,6 @@
 """The energy roles of a mechanism's sources: weights and point springs are potentials.
 
-A mechanism's bond graph (:meth:`leg_models.mechanism.Mechanism.build_graph`)
+A mechanism's bond graph (:meth:`mechanisms.mechanism.Mechanism.build_graph`)
 puts every body's weight ``-m g`` as an effort source on its vertical velocity,
 and a spring or damper between two points as effort sources at the points. For
 the energy outputs (:mod:`bondgraph.energy`) the weights' work is the gravity
@@ -19,6 +19,8 @@ import sympy as sp
 
 from bondgraph.expressions import contract_str
 from bondgraph.graph import LAW_SYMBOLS
+
+from .contacts import energy_roles as part_roles
 
 __all__ = ["energy_roles"]
 
@@ -39,7 +41,7 @@ def energy_roles(mech) -> dict:
 
     Parameters
     ----------
-    mech : leg_models.mechanism.Mechanism
+    mech : mechanisms.mechanism.Mechanism
 
     Returns
     -------
@@ -72,8 +74,6 @@ def energy_roles(mech) -> dict:
     for d, nm in zip(mech.dampers, mech._names_of["dampers"]):
         if d.between is not None:
             diss[nm] = tuple(f"{nm}_{side}{ax}" for side, _ in _sides(d.between) for ax in "xy")
-    from .contacts import energy_roles as part_roles
-
     more_pots, more_diss = part_roles(mech, ns)
     pots.update(more_pots)
     diss.update(more_diss)

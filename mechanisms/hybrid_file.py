@@ -2,9 +2,9 @@
 
 A hybrid phase is a directed graph of modes (cycles allowed). Each mode is a choice of
 parameter values (``params``; ``engaged`` switches the unilateral parts of
-:mod:`leg_models.contacts` on and off) and the events watched in it; each transition
+:mod:`mechanisms.contacts` on and off) and the events watched in it; each transition
 leaves a mode on a guard event, sets new values (``reset``: expressions of the state just
-before the event), may derive a plastic impact (``impact``, :mod:`leg_models.impacts`),
+before the event), may derive a plastic impact (``impact``, :mod:`mechanisms.impacts`),
 may exchange the roles of two bodies (``swap``: a walker's legs), and enters its target
 mode. A touchdown of a unilateral part sets its stick point or foot by itself.
 
@@ -17,6 +17,7 @@ field and line), :func:`sections` onto :class:`bondgraph.model.Section`. The for
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -24,6 +25,10 @@ import sympy as sp
 
 from bondgraph.errors import ModelError
 from bondgraph.expressions import check_identifier, contract_str
+from bondgraph.model import Guard, Hybrid, LinearReset, Mode, Section
+
+from . import contacts
+from .impacts import plastic_impact
 
 __all__ = ["ModeDef", "TransitionDef", "ImpactDef", "HybridDef", "SectionDef", "SCHEMA",
            "read", "validate", "hybrid_phases", "sections", "state_names", "system_expression"]
@@ -132,8 +137,6 @@ def _fields(rd, d, kind, path):
     if not isinstance(d, dict):
         raise rd.err(path, "expected a table")
     schema = SCHEMA[kind]
-    import difflib
-
     for k, v in d.items():
         if k not in schema:
             close = difflib.get_close_matches(k, list(schema), n=2)
@@ -278,8 +281,6 @@ def _no_rates(mech, e, path):
 
 # ---------------------------------------------------------------------- validation
 def _events(mech) -> set:
-    from . import contacts
-
     return {e.name for e in mech.event_list} | {
         n for n, _p, what in contacts.part_names(mech) if what == "an event"}
 
@@ -291,8 +292,6 @@ def validate(mech) -> None:
     events = _events(mech)
     params = set(mech.param_defaults)
     states = set(state_names(mech))
-    from . import contacts
-
     parts = contacts.engaged_flags(mech)
     bodies = {b.name: b for b in mech.bodies}
     names = [h.name for h in mech.hybrid_defs]
@@ -370,8 +369,6 @@ def validate(mech) -> None:
 
 
 def _suggest(name, known) -> str:
-    import difflib
-
     close = difflib.get_close_matches(str(name), sorted(map(str, known)), n=2)
     return f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""
 
@@ -382,8 +379,6 @@ def _pairs(mech, body) -> list | None:
 
 
 def _impact_reset(mech, t):
-    from .impacts import plastic_impact
-
     imp = t.impact
     name = t.name or f"{t.source}->{t.target}"
     return plastic_impact(mech, imp.point, name=name, release=imp.release, slope=imp.slope,
@@ -393,8 +388,6 @@ def _impact_reset(mech, t):
 
 # ---------------------------------------------------------------------- conversion
 def _guard(mech, t, touch):
-    from bondgraph.model import Guard, LinearReset
-
     values = {}
     for k, v in t.reset.items():
         values[k] = ("expr", contract_str(system_expression(mech, v, f"{t.path}.reset.{k}")))
@@ -426,10 +419,6 @@ def _guard(mech, t, touch):
 
 def hybrid_phases(mech) -> dict:
     """``{name: bondgraph.model.Hybrid}`` of the mechanism's hybrid phases."""
-    from bondgraph.model import Hybrid, Mode
-
-    from . import contacts
-
     if not mech.hybrid_defs:
         return {}
     touch = contacts.touchdown_resets(mech, mech._quantities(rates=True))
@@ -471,8 +460,6 @@ def _number(mech, raw, path, pv) -> float:
 
 def sections(mech) -> dict:
     """``{name: bondgraph.model.Section}`` of the mechanism's sections."""
-    from bondgraph.model import Section
-
     events = _events(mech)
     out = {}
     pv = mech.param_values()

@@ -1,4 +1,4 @@
-"""Model files: a :class:`~leg_models.mechanism.Mechanism` written as TOML, or a Python builder.
+"""Model files: a :class:`~mechanisms.mechanism.Mechanism` written as TOML, or a Python builder.
 
 A model file is read with the standard library's :mod:`tomllib` (TOML 1.0);
 the format is documented in ``docs/model-files.md``. Reading one never runs
@@ -12,7 +12,7 @@ A Python builder reference ``path/to/module.py:function`` imports that file and
 calls ``function()``, which must return a :class:`Mechanism`: this **runs the
 user's Python code**, deliberately, unlike a TOML file.
 
->>> from leg_models.model_file import load_model
+>>> from mechanisms.model_file import load_model
 >>> m = load_model("leg_models/examples/fourbar.toml")   # doctest: +SKIP
 """
 
@@ -26,7 +26,9 @@ import tomllib
 from pathlib import Path
 
 from bondgraph.errors import ModelError
+from bondgraph.files import read_input
 
+from .hybrid_file import read as read_hybrid
 from .mechanism import (
     Body,
     Contact,
@@ -117,7 +119,7 @@ SCHEMA = {
         "tangential_stiffness": ("expr", "N/m"), "tangential_damping": ("expr", "N s/m"),
     },
     "spring_leg": {
-        "name": ("str", ""), "point": ("str", "\"body.P\": the hip"),
+        "name": ("str", ""), "point": ("str", "\"body.P\": where the leg is hinged"),
         "rest": ("expr", "rest length (m)"), "stiffness": ("expr", "N/m"),
         "law": ("expr", "force in q = L - rest"), "damping": ("expr", "N s/m"),
         "angle": ("expr", "angle of attack in flight (rad from the horizontal)"),
@@ -436,8 +438,6 @@ class _Reader:
         for key in ("inputs", "drivers"):
             for i, x in enumerate(doc.get(key, [])):
                 self.check(x, "str", f"{key}[{i}]")
-        from .hybrid_file import read as read_hybrid
-
         hybrid, sections = read_hybrid(self, doc)
         return Mechanism(
             doc["name"], description=doc.get("description", ""), parameters=params,
@@ -497,8 +497,6 @@ def parse_model_text(text: str, source: str = "<model>") -> Mechanism:
 
 def read_model_file(path) -> Mechanism:
     """A :class:`Mechanism` from a TOML model file (never runs code)."""
-    from bondgraph.files import read_input
-
     text = read_input(path, "model file")  # a regular UTF-8 file of at most 16 MiB
     return parse_model_text(text, str(path))
 
@@ -543,7 +541,7 @@ def load_builder(ref: str) -> Mechanism:
         raise ModelError(f"builder {ref!r}: {func}() raised {type(err).__name__}: {err}") from err
     if not isinstance(out, Mechanism):
         raise ModelError(f"builder {ref!r}: {func}() returned {type(out).__name__}, not a "
-                         f"leg_models.mechanism.Mechanism")
+                         f"mechanisms.mechanism.Mechanism")
     if out.source is None:
         out.source = str(p)
     return out

@@ -30,7 +30,7 @@ The world velocity of ``P`` is then ``v_P = v_c + R(theta) (omega x r_P)``:
 ``<P>_sx`` sums ``vx`` and the rotated arm velocity. Because every transformer
 runs from the angular velocity towards the points, a body pinned at a point
 gets its centre velocity from a plain sum (no division) and its translational
-inertias take derivative causality: the pattern the Linkage Leg uses.
+inertias take derivative causality.
 
 Arm components that are exactly zero are left out (no zero-modulus TF).
 Orientation of power: from the body out through its ports.
@@ -40,10 +40,10 @@ from __future__ import annotations
 
 import sympy as sp
 
-from bondgraph import MTF, TF, BondGraph, I, One, Se, Zero
+from bondgraph import MTF, TF, BondGraph, I, One, Se, Sf, Zero
 from bondgraph.errors import ModelError
 
-__all__ = ["planar_body", "point_mass", "revolute", "pin_to_ground", "joint_torque", "hip_motor"]
+__all__ = ["planar_body", "point_mass", "revolute", "pin_to_ground", "joint_torque"]
 
 
 def _is_zero(v) -> bool:
@@ -192,38 +192,22 @@ def point_mass(*, translation: str | None = "state", gravity: bool = True, name:
 
 
 def revolute(g: BondGraph, a: str, b: str) -> None:
-    """A revolute joint: point port ``a`` (e.g. ``"thigh.O1"``) shares its velocity with ``b``."""
+    """A revolute joint: point port ``a`` (e.g. ``"crank.B"``) shares its velocity with ``b``."""
     g.bond(f"{a}_x", f"{b}_x")
     g.bond(f"{a}_y", f"{b}_y")
 
 
 def pin_to_ground(g: BondGraph, point: str, name: str) -> None:
     """Pin a point port to the ground: zero-velocity flow sources on both components."""
-    from bondgraph import Sf
-
     g.add(Sf(f"{name}_x", 0), Sf(f"{name}_y", 0))
     g.bond(f"{name}_x", f"{point}_x")
     g.bond(f"{name}_y", f"{point}_y")
 
 
-def hip_motor(g: BondGraph, body: str, name: str = "hip_motor") -> None:
-    """The hip torque on `body` (the robot body's pitch is held fixed, so the reaction does no work).
-
-    ``tau = J_hip (kp (th_td - theta) - kd omega) + u_scale u_hip`` with the body's angle
-    ``theta`` and rate ``omega``; the parameters ``J_hip, kp, kd, th_td, u_scale`` and the
-    input ``u_hip`` must already be declared in `g`.
-    """
-    th = g.symbol(f"{body}.theta")
-    w = g.flow_of(f"{body}.J")
-    P = {k: g.symbol(k) for k in ("J_hip", "kp", "kd", "th_td", "u_scale", "u_hip")}
-    g.add(Se(name, P["J_hip"] * (P["kp"] * (P["th_td"] - th) - P["kd"] * w) + P["u_scale"] * P["u_hip"]))
-    g.bond(name, f"{body}.omega")
-
-
 def joint_torque(g: BondGraph, parent: str, child: str, name: str, elements=()) -> str:
     """A 1-junction carrying the relative angular velocity ``omega_child - omega_parent``.
 
-    `parent` and `child` are rotational ports (``"thigh.omega"``). The given
+    `parent` and `child` are rotational ports (``"crank.omega"``). The given
     one-port elements (springs, dampers, torque sources) are bonded to it, so a
     C with stiffness ``k`` there is a torsional spring on the joint angle.
     Returns the name of the relative-velocity junction.

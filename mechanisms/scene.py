@@ -1,7 +1,7 @@
 """A planar mechanism's geometry for ``bondleg animate``: its bodies, joints, pins and contacts.
 
 :class:`MechanismGeometry` evaluates the mechanism's position level
-(:class:`leg_models.kinematics.NumericKinematics`) at every row of a run: each
+(:class:`mechanisms.kinematics.NumericKinematics`) at every row of a run: each
 body is the polygon of its points in the order the model declares them, each
 revolute joint between two bodies a joint, each joint to the ground a pin, each
 contact a spring-damper from its anchor (the point minus the contact's state)
@@ -30,7 +30,7 @@ def _collinear(xy: np.ndarray) -> bool:
 
 
 class MechanismGeometry:
-    """The geometry of a :class:`~leg_models.mechanism.Mechanism` at given parameter values.
+    """The geometry of a :class:`~mechanisms.mechanism.Mechanism` at given parameter values.
 
     Parameters
     ----------

@@ -16,16 +16,18 @@ import networkx as nx
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("bondgraph", "codegen", "sweep", "reduction", "leg_models", "gaits", "bondleg")
+PACKAGES = ("bondgraph", "codegen", "sweep", "mechanisms", "reduction", "leg_models", "gaits",
+            "bondleg")
 #: what each package may import of the project (one-way layers, bondgraph at the bottom)
 ALLOWED = {
     "bondgraph": set(),
     "codegen": {"bondgraph"},
     "sweep": {"bondgraph", "codegen"},
     "reduction": {"bondgraph", "codegen", "sweep"},
-    "leg_models": {"bondgraph", "codegen"},
+    "mechanisms": {"bondgraph", "codegen"},
+    "leg_models": {"bondgraph", "codegen", "mechanisms"},
     "gaits": {"bondgraph", "codegen", "sweep"},
-    "bondleg": {"bondgraph", "codegen", "sweep", "reduction", "leg_models", "gaits"},
+    "bondleg": {"bondgraph", "codegen", "sweep", "mechanisms", "reduction", "leg_models", "gaits"},
 }
 
 
@@ -135,11 +137,17 @@ def _code_words(path: Path):
             yield node.lineno, node.value
 
 
-@pytest.mark.parametrize("pkg", ["bondgraph", "codegen", "sweep"])
+#: the words of legged locomotion that the model-file format itself uses: a unilateral
+#: contact's events are ``<name>_touchdown`` and ``<name>_liftoff`` whatever the model
+FORMAT_WORDS = {"mechanisms": ("touchdown", "liftoff")}
+
+
+@pytest.mark.parametrize("pkg", ["bondgraph", "codegen", "sweep", "mechanisms"])
 def test_no_leg_names_in_generic_layers(pkg):
     """No name of the paper's leg in the code of the generic layers: they take what a model
     declares (its parameter-set names, phases, options, bounds), whichever model it is."""
-    pattern = re.compile(r"(?<![a-z])(" + "|".join(LEG_WORDS) + r")(?![a-z])", re.IGNORECASE)
+    words = [w for w in LEG_WORDS if w not in FORMAT_WORDS.get(pkg, ())]
+    pattern = re.compile(r"(?<![a-z])(" + "|".join(words) + r")(?![a-z])", re.IGNORECASE)
     hits = []
     for f in sorted((ROOT / pkg).rglob("*.py")):
         for line, text in _code_words(f):
@@ -156,7 +164,7 @@ def test_leg_names_are_found():
 
 
 #: packages whose modules keep to 800 lines (leg_models is being extended elsewhere)
-SIZED = ("bondgraph", "codegen", "sweep", "reduction", "gaits", "bondleg")
+SIZED = ("bondgraph", "codegen", "sweep", "mechanisms", "reduction", "gaits", "bondleg")
 
 
 def test_modules_at_most_800_lines():

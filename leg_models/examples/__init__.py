@@ -1,7 +1,7 @@
 """The example model files shipped with bondleg (TOML, see docs/model-files.md).
 
 ``list_examples()`` maps each example's name to its file; ``load_example(name)``
-reads it into a :class:`~leg_models.mechanism.Mechanism`.
+reads it into a :class:`~mechanisms.mechanism.Mechanism`.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def example_path(name: str) -> Path:
 
 
 def load_example(name: str):
-    """The :class:`~leg_models.mechanism.Mechanism` of an example."""
-    from ..model_file import read_model_file
+    """The :class:`~mechanisms.mechanism.Mechanism` of an example."""
+    from mechanisms.model_file import read_model_file
 
     return read_model_file(example_path(name))

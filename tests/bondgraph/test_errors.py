@@ -19,7 +19,7 @@ from bondgraph import (
     assign_causality,
     derive,
 )
-from leg_models.rigid_body import planar_body
+from mechanisms.rigid_body import planar_body
 
 
 def small():

@@ -13,7 +13,7 @@ import numpy as np
 import sympy as sp
 
 from bondgraph import BondGraph, Se, derive
-from leg_models.rigid_body import pin_to_ground, planar_body, revolute
+from mechanisms.rigid_body import pin_to_ground, planar_body, revolute
 
 
 def fourbar():

@@ -108,7 +108,7 @@ def test_python_builder(tmp_path):
     (tmp_path / "fourbar.toml").write_text(FOURBAR)
     (tmp_path / "build.py").write_text(
         "from pathlib import Path\n"
-        "from leg_models.model_file import read_model_file\n"
+        "from mechanisms.model_file import read_model_file\n"
         "def make():\n"
         "    return read_model_file(Path(__file__).with_name('fourbar.toml'))\n")
     out = tmp_path / "p.csv"

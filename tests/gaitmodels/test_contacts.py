@@ -1,4 +1,4 @@
-"""Unilateral contacts (leg_models/contacts.py) as model-file parts, against closed forms.
+"""Unilateral contacts (mechanisms/contacts.py) as model-file parts, against closed forms.
 
 - A point mass bouncing on a Kelvin-Voigt contact (tests/reference/bouncing_contact.py): contact
   time, release state (released where the force, not the penetration, reaches zero), deepest
@@ -18,7 +18,7 @@ import pytest
 
 from bondleg.models import spec_from_mechanism
 from bondleg.runtime import Model
-from leg_models.model_file import parse_model_text
+from mechanisms.model_file import parse_model_text
 from tests.reference import bouncing_contact as bc
 
 BOUNCER = """

@@ -5,7 +5,7 @@ import pytest
 
 from bondgraph.errors import ModelError
 from leg_models.examples import example_path
-from leg_models.model_file import parse_model_text
+from mechanisms.model_file import parse_model_text
 
 SLIP = example_path("slip-runner").read_text()
 WALKER = example_path("compass-walker").read_text()

@@ -3,7 +3,7 @@
 import pytest
 
 from leg_models.examples import example_path
-from leg_models.model_file import load_model
+from mechanisms.model_file import load_model
 
 
 @pytest.fixture(scope="session")

@@ -9,7 +9,7 @@ The check, usable on any mechanism and its derived system:
    and near-zero minima of its magnitude, refined by a bounded minimiser);
 4. at each zero, compute the constraint Jacobian ``J = dPhi/dq`` by central finite differences
    of the loop residuals (independently of the bond graph, and of the analytic Jacobian of
-   leg_models.kinematics), and its block ``J_D`` in the dependent coordinates: the zero is
+   mechanisms.kinematics), and its block ``J_D`` in the dependent coordinates: the zero is
    admissible only if ``J_D`` is singular there (``sigma_min / sigma_max < SINGULAR``).
 """
 

@@ -1,4 +1,4 @@
-"""Planar N-link chains (leg_models.chain model files) against an independent Lagrangian.
+"""Planar N-link chains (mechanisms.chain model files) against an independent Lagrangian.
 
 Reference: tests/reference/chain_lagrangian.py (hand-derived closed form, itself checked
 here against sympy.physics.mechanics.LagrangesMethod for three links). For eight links
@@ -24,8 +24,8 @@ N = 8
 @pytest.fixture(scope="module")
 def chain(tmp_path_factory):
     from codegen import compile_model
-    from leg_models.chain import write_chain
-    from leg_models.model_file import load_model
+    from mechanisms.chain import write_chain
+    from mechanisms.model_file import load_model
 
     path = write_chain(tmp_path_factory.mktemp("chain") / "chain8.toml", N)
     mech = load_model(path)

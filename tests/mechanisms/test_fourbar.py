@@ -15,7 +15,7 @@ from scipy.optimize import brentq
 
 from codegen import compile_model
 from leg_models.examples import example_path
-from leg_models.mechanism import Body, InitialState, Joint, Mechanism, Torque
+from mechanisms.mechanism import Body, InitialState, Joint, Mechanism, Torque
 
 from . import denominators
 from .reference import PHI, PHID, OneDofLagrangian, fourbar_bodies, wrap

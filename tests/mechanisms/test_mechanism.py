@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 
 from bondgraph.errors import ModelError
 from codegen import compile_model
-from leg_models.mechanism import (
+from mechanisms.mechanism import (
     Body,
     Contact,
     Damper,

@@ -7,8 +7,8 @@ import pytest
 
 from bondgraph.errors import ModelError
 from leg_models.examples import example_path, list_examples, load_example
-from leg_models.mechanism import Mechanism
-from leg_models.model_file import line_map, load_model, parse_model_text
+from mechanisms.mechanism import Mechanism
+from mechanisms.model_file import line_map, load_model, parse_model_text
 
 BASE = example_path("fourbar").read_text()
 
@@ -128,7 +128,7 @@ def test_a_linkage_that_cannot_close_says_so():
 def test_python_builder(tmp_path):
     mod = tmp_path / "my_leg.py"
     mod.write_text(
-        "from leg_models.model_file import read_model_file\n"
+        "from mechanisms.model_file import read_model_file\n"
         "from leg_models.examples import example_path\n"
         "def build():\n"
         "    return read_model_file(example_path('fourbar')).replace(name='mine')\n"

@@ -12,7 +12,7 @@ import pytest
 import sympy as sp
 
 from codegen import compile_model
-from leg_models.mechanism import Body, InitialState, Joint, Mechanism, Torque
+from mechanisms.mechanism import Body, InitialState, Joint, Mechanism, Torque
 
 from . import denominators
 from .reference import PHI, PHID, OneDofLagrangian, slider_crank_bodies, wrap
