@@ -57,8 +57,12 @@ def performance_lines() -> list:
                     f"{rb['extrapolated_762_s']:.0f} s | {sweep['ratio']:.0f}x faster |")
     cli = _load("sweep_cli_results.json")
     if cli:
+        mc = cli.get("machine", {})
+        load = (f", load average {mc['load_start'][0]:.1f} at the start, {mc['load_end'][0]:.1f} "
+                "at the end" if "load_start" in mc and "load_end" in mc else "")
         rows.append(f"| `bondleg sweep` of {cli['runs']:,} Linkage Leg swings (LHS over kp, kd), "
-                    f"whole process, table written (target <= 1.5x) | {cli['bondleg_sweep_s']:.3g} s"
+                    f"whole process, table written (target <= 1.5x{load}) | "
+                    f"{cli['bondleg_sweep_s']:.3g} s"
                     f" | `simulate_batch` of the same runs, warm: {cli['simulate_batch_s']:.3g} s | "
                     f"{cli['ratio']:.2f}x |")
     if comp:

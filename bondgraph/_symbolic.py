@@ -8,9 +8,13 @@ shared subtree; these versions visit each distinct subexpression once.
 
 from __future__ import annotations
 
+import hashlib
+import sys
+
 import sympy as sp
 
 from .errors import DerivationError
+from .expressions import contract_str
 
 __all__ = ["Memo", "memo_xreplace", "memo_free_symbols", "time_derivative", "linear_split"]
 
@@ -183,8 +187,6 @@ def dag_digest(exprs, h=None):
     post-order: class name, atom text or argument ids), without expanding the
     shared subexpressions into a tree as ``srepr`` does.
     """
-    import hashlib
-
     h = h or hashlib.sha256()
     ids: dict = {}
 
@@ -203,8 +205,6 @@ def dag_digest(exprs, h=None):
         h.update(text.encode())
         h.update(b";")
         return k
-
-    import sys
 
     old = sys.getrecursionlimit()
     sys.setrecursionlimit(max(old, 100000))
@@ -245,8 +245,6 @@ def fast_str(expr, cache: Memo | None = None, names: dict | None = None) -> str:
         cache = Memo()
     names = names or {}
     root = sp.sympify(expr, strict=True)
-
-    from .expressions import contract_str
 
     def atom_str(e):
         if e.is_Rational and not e.is_Integer:

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .errors import CausalityConflict
+from .errors import CausalityConflict, ModelError
 from .graph import FrozenGraph
 
 __all__ = ["Causality", "assign_causality"]
@@ -191,8 +191,6 @@ def assign_causality(
         A source pair, a preference or the structure over-determines a junction;
         the message names the junction (or element) and both bonds.
     """
-    from .errors import ModelError
-
     st = _State(fg)
     queue: list = []
     states = list(states or [])

@@ -39,6 +39,7 @@ from __future__ import annotations
 import sympy as sp
 
 from .errors import ModelError
+from .expressions import parse_expression
 from .graph import LAW_SYMBOLS, sanitize
 
 __all__ = ["energy_outputs", "ENERGY_NAMES", "EnergyUnavailable", "parse_roles"]
@@ -109,8 +110,6 @@ def _stored(el, system, state_of):
 
 def parse_roles(roles, system, model_name: str = "") -> dict:
     """Parse the potential expressions of `roles` (text) in the system's names."""
-    from .expressions import parse_expression
-
     roles = dict(roles or {})
     names = {s.name: s for s in (*system.states, *system.inputs, *system.params, *system.rates)}
     names[system.t.name] = system.t

@@ -21,7 +21,9 @@ clear :class:`~bondgraph.errors.ModelError` instead of a hang or a MemoryError.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
+import re
 import stat
 import tempfile
 from pathlib import Path
@@ -205,8 +207,6 @@ def loads_json(text: str, what: str, *, parse_int=None):
     ModelError
         Also for invalid JSON (with its line and column) and nesting too deep.
     """
-    import json
-
     def pairs(items):
         seen = {}
         for k, v in items:
@@ -216,8 +216,6 @@ def loads_json(text: str, what: str, *, parse_int=None):
         return seen
 
     def constant(name):
-        import re
-
         m = re.search(r"(?<![\w\"])" + re.escape(name) + r"(?![\w\"])", text)
         at = f" (line {text.count(chr(10), 0, m.start()) + 1})" if m else ""
         raise ValueError(f"{name} is not a number{at}; give a finite number")
@@ -247,8 +245,6 @@ class _Duplicate(ValueError):
 
 def _line_of_second(text: str, key: str) -> int | None:
     """The line of the second `key` when the text has it as a key exactly twice."""
-    import json
-    import re
 
     hits = [m.start() for m in re.finditer(re.escape(json.dumps(key)) + r"\s*:", text)]
     return text.count("\n", 0, hits[1]) + 1 if len(hits) == 2 else None

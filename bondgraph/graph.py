@@ -35,6 +35,7 @@ from .elements import (
     ONE_PORT_KINDS,
     TWO_PORT_KINDS,
     Element,
+    _check_name,
 )
 from .errors import ModelError, ValidationError
 from .expressions import check_identifier, parse_expression
@@ -321,8 +322,6 @@ class BondGraph:
         """
         if not isinstance(sub, BondGraph):
             raise ModelError(f"add_submodel {name!r}: expected a BondGraph, got {type(sub).__name__}")
-        from .elements import _check_name
-
         _check_name(name, "submodel")
         params = dict(params or {})
         inputs = dict(inputs or {})

@@ -20,11 +20,18 @@ and ``t``; :meth:`DerivedSystem.from_json_dict` does that.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
+import math
+import re
 from dataclasses import dataclass, field
 
 import sympy as sp
+
+from ._symbolic import Memo, dag_digest, fast_str, name_shared, tree_size
+from .errors import ModelError
+from .expressions import RESERVED, check_identifier, parse_expression
 
 __all__ = ["DerivedSystem", "StateInfo"]
 
@@ -204,8 +211,6 @@ class DerivedSystem:
             instead of ``sympy.sstr``. Default: only for large models (over 20,000
             tree nodes in all).
         """
-        from ._symbolic import Memo, fast_str, name_shared, tree_size
-
         exprs = list(self.M) + list(self.F) + list(self.outputs.values())
         if fast is None:
             cache = Memo()
@@ -254,12 +259,7 @@ class DerivedSystem:
             Naming the field (``M[1][0]``, ``outputs.P_mass``) that is missing,
             malformed, or holds an expression that is refused.
         """
-        import difflib
-        import math
-        import re
 
-        from .errors import ModelError
-        from .expressions import RESERVED, check_identifier, parse_expression
 
         if not isinstance(d, dict):
             raise ModelError(f"equations JSON: expected an object, got {type(d).__name__}")
@@ -395,8 +395,6 @@ class DerivedSystem:
         Expressions are hashed as DAGs (each distinct subexpression once), so this
         stays fast for models whose expressions share large subexpressions.
         """
-        from ._symbolic import dag_digest
-
         h = hashlib.sha256()
         head = {
             "name": self.name,

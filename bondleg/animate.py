@@ -19,8 +19,10 @@ the phase.
 
 from __future__ import annotations
 
+import difflib
 import json
 import shutil
+from html import escape
 from pathlib import Path
 
 import numpy as np
@@ -64,8 +66,6 @@ def trace_points(run, scene, names) -> dict:
         elif name in scene.points:
             out[name] = np.asarray(scene.points[name])
         else:
-            import difflib
-
             pairs = sorted({c[:-2] for c in cols if c.endswith("_x") and f"{c[:-2]}_y" in cols})
             known = pairs + sorted(scene.points)
             close = difflib.get_close_matches(name, known, n=3)
@@ -222,8 +222,6 @@ def _html(run, scene, traces, rows, fps, speed) -> str:
         "fps": fps, "speed": speed,
     }
     payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
-    from html import escape
-
     return _HTML.replace("@TITLE@", escape(_title(run))).replace("@DATA@", payload)
 
 

@@ -31,7 +31,9 @@ The figure carries what was drawn (for tests and for the reduction's figures):
 
 from __future__ import annotations
 
+import difflib
 import math
+import textwrap
 from pathlib import Path
 
 import networkx as nx
@@ -383,8 +385,6 @@ def _bond_set(fg, names, what: str) -> set:
         else:
             bad.append(n)
     if bad:
-        import difflib
-
         hint = difflib.get_close_matches(str(bad[0]), list(index), n=3)
         raise ModelError(
             f"`{what}`: no bond {', '.join(repr(b) for b in bad)} in graph {fg.name!r}"
@@ -725,8 +725,6 @@ def draw_bond_graph(graph_or_frozen, ax=None, causality=True, highlight=None, gr
             key += "   |   grey: reduced bonds"
         if bond_numbers:
             key += "   |   small numbers: bond indices"
-        import textwrap
-
         kfs = max(6.0, fs - 2.5)
         width = max(20, int(fig.get_figwidth() * 72 / (kfs * 0.54)) - 4)
         parts = key.split("   |   ")

@@ -10,8 +10,11 @@ closes, and :func:`energy_figure` draws it (``--plot-energy``).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from bondgraph import DerivedSystem
 from bondgraph.energy import ENERGY_NAMES, EnergyUnavailable, energy_outputs, parse_roles
 from bondgraph.errors import ModelError
 
@@ -31,8 +34,6 @@ def with_energy(system, graph, spec):
     """
     if graph is None:
         return system
-    from dataclasses import replace
-
     try:
         extra = energy_outputs(graph.freeze(), system, parse_roles(_roles(spec), system, spec.name))
     except EnergyUnavailable:
@@ -62,8 +63,6 @@ def require_energy(model) -> None:
     cm = model.compiled()
     if energy_names(cm.output_names):
         return
-    from bondgraph import DerivedSystem
-
     made = model.spec.build()
     if isinstance(made, DerivedSystem):
         raise ModelError(f"model {model.name!r} is given as equations ({model.spec.source}), not "

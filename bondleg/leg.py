@@ -22,7 +22,7 @@ with ``hip="closed"``, runs the law with its own ``J_hip``.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from leg_models import linkage_leg as LL
 from leg_models.linkage_leg import LIFTOFF, TOUCHDOWN  # noqa: F401 - re-exported
 from leg_models.parameters import LegParameters
 
-from .runtime import grid
+from .runtime import grid, load_model
 
 __all__ = [
     "LegRun",
@@ -51,8 +51,6 @@ __all__ = [
 @functools.lru_cache(maxsize=1)
 def leg_model():
     """The built-in ``linkage-leg`` :class:`~bondleg.runtime.Model` (one per process)."""
-    from .runtime import load_model
-
     return load_model("linkage-leg")
 
 
@@ -361,8 +359,6 @@ def simulate_step(case=3, *, dt: float = 1e-3, rtol: float = 1e-10, atol: float 
     parts = []
     for k, name in enumerate(run.segments):
         sel = run.segment == k
-        from dataclasses import replace
-
         part = replace(run, phase=name, t=run.t[sel], x=run.x[sel],
                        y=None if run.y is None else run.y[sel], segment=run.segment[sel])
         parts.append(part)

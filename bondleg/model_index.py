@@ -26,6 +26,8 @@ import json
 import warnings
 from pathlib import Path
 
+from codegen.errors import CodegenCacheWarning, CodegenError
+
 __all__ = ["read", "write", "FORMAT"]
 
 FORMAT = 2
@@ -56,7 +58,6 @@ def write(idx: Path, source_key: str, cm, model: str) -> None:
 def _check(idx: Path, source_key: str):
     """``(compiled model, None)`` or ``(None, the problem)``."""
     from codegen import load_cached
-    from codegen.errors import CodegenError
 
     try:
         entry = json.loads(idx.read_text(encoding="utf-8"))
@@ -90,8 +91,6 @@ def read(idx: Path, source_key: str, model: str):
     if cm is not None:
         return cm
     if problem is not None:
-        from codegen.errors import CodegenCacheWarning
-
         warnings.warn(f"kernel cache index entry `{idx}` of model {model!r} is not valid "
                       f"({problem}); rebuilding it", CodegenCacheWarning, stacklevel=3)
     try:

@@ -19,11 +19,16 @@
 
 from __future__ import annotations
 
+import difflib
 import hashlib
+import importlib.util
+import sys
+from dataclasses import replace
 from pathlib import Path
 
 from bondgraph.errors import ModelError
 from bondgraph.model import NONNEGATIVE, POSITIVE, EventDef, ModelSpec, ParameterSet, Phase
+from leg_models.examples import list_examples
 
 __all__ = ["BUILTINS", "list_models", "resolve_spec", "get_graph", "spec_from_graph"]
 
@@ -158,8 +163,6 @@ def list_models() -> list:
     """``[(name, description), ...]`` of the built-in models and the example model files."""
     rows = [(n, _DESCRIPTIONS[n]) for n in BUILTINS]
     import tomllib
-
-    from leg_models.examples import list_examples
 
     for name, path in list_examples().items():
         try:
@@ -310,8 +313,6 @@ def spec_from_graph(graph_or_fn, name: str, source: str, key: str = "") -> Model
 
 
 def _from_python(ref: str) -> ModelSpec:
-    import importlib.util
-
     path_text, _, func = ref.rpartition(":")
     path = Path(path_text)
     if not func.isidentifier():
@@ -319,8 +320,6 @@ def _from_python(ref: str) -> ModelSpec:
                          f"{path_text}:build")
     if not path.is_file():
         raise ModelError(f"`--model {ref}`: no such file {path}")
-    import sys
-
     folder = str(path.resolve().parent)
     # run afresh every time, with the modules it imports from its own folder (as a script
     # would find them), imported afresh too: nothing it builds can come from an old import
@@ -355,8 +354,6 @@ def _from_python(ref: str) -> ModelSpec:
             sys.path.remove(folder)
         except ValueError:
             pass
-    from dataclasses import replace
-
     from bondgraph import BondGraph
 
     # run on every load: what it built now is what runs (rebuilt=True: no look-up by source;
@@ -387,8 +384,6 @@ def resolve_spec(ref: str) -> ModelSpec:
         raise ModelError(f"`--model`: expected a model name or file, got {ref!r}")
     if ref in BUILTINS:
         return BUILTINS[ref]()
-    from leg_models.examples import list_examples
-
     examples = list_examples()
     if ref in examples:
         return _from_toml(str(examples[ref]))
@@ -398,8 +393,6 @@ def resolve_spec(ref: str) -> ModelSpec:
         return _from_toml(ref)
     if ref.endswith(".json"):
         return _from_json(ref)
-    import difflib
-
     known = list(BUILTINS) + list(examples)
     close = difflib.get_close_matches(ref, known, n=2)
     hint = f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""

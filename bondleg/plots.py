@@ -6,7 +6,11 @@ global pyplot state), and ``save(fig, path)`` writes PNG or SVG.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+
+from bondgraph.errors import ModelError
 
 __all__ = ["angles_figure", "step_figure", "run_figure", "save", "guess_unit", "point_pairs"]
 
@@ -74,8 +78,6 @@ def step_figure(step, title: str = "Linkage Leg: one step"):
 
 def save(fig, path) -> None:
     """Write a figure to PNG or SVG (by the file extension)."""
-    from bondgraph.errors import ModelError
-
     path = str(path)
     if not path.lower().endswith((".png", ".svg", ".pdf")):
         raise ModelError(f"`--plot {path}`: the file must end in .png, .svg or .pdf")
@@ -85,8 +87,6 @@ def save(fig, path) -> None:
 def save_figure(fig, path, **kw) -> None:
     """``fig.savefig`` through a temporary file renamed over `path` on success
     (:func:`bondgraph.files.atomic_path`); the format is the extension's."""
-    from pathlib import Path
-
     from bondgraph.files import atomic_path
 
     path = Path(path)

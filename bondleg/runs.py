@@ -5,12 +5,16 @@ Split from :mod:`bondleg.runtime`, which makes the runs; everything here is data
 
 from __future__ import annotations
 
+import difflib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from bondgraph.errors import ModelError
+
+from . import plots
+from .notebook import run_html
 
 __all__ = ["Run", "grid", "MAX_OUTPUT_VALUES"]
 
@@ -108,8 +112,6 @@ class Run:
         `columns` default to the model's plot columns; `paths` adds a panel of x
         against y for every point output pair (``toe_x``, ``toe_y``).
         """
-        from . import plots
-
         spec = self._model(model).spec if (model is not None or self.model_ref) else None
         return plots.run_figure(self, spec, columns=columns, paths=paths)
 
@@ -129,8 +131,6 @@ class Run:
         return pd.DataFrame(data)
 
     def _repr_html_(self) -> str:
-        from .notebook import run_html
-
         return run_html(self)
 
     def column(self, name: str) -> np.ndarray:
@@ -140,8 +140,6 @@ class Run:
         if self.y is not None and name in self.output_names:
             return self.y[:, self.output_names.index(name)]
         known = list(self.state_names) + list(self.output_names)
-        import difflib
-
         close = difflib.get_close_matches(name, known, n=3)
         hint = f" (did you mean {', '.join(close)}?)" if close else ""
         raise ModelError(f"run of {self.model!r}: no state or output {name!r}{hint}")
@@ -190,8 +188,6 @@ def grid(t0: float, t1: float, dt: float, *, n_values: int = 1) -> np.ndarray:
 
 
 def _replace(run: Run, **kw) -> Run:
-    from dataclasses import replace
-
     return replace(run, **kw)
 
 

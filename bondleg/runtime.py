@@ -29,34 +29,42 @@ every load, and its kernels are found by the content of its equations
 
 from __future__ import annotations
 
+import difflib
 import hashlib
+import importlib.util
 import json
 import math
+import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+import codegen
 from bondgraph.errors import ModelError
-from bondgraph.model import Hybrid, ModelSpec, Phase, PhaseSequence
+from bondgraph.model import Hybrid, ModelSpec, ParameterSet, Phase, PhaseSequence
+from codegen import EventSpec
+from codegen.interrupt import call
 from codegen.status import Status, should_retry
 
+from . import model_index
 from . import runs as _runs
+from .announce import compile_notice, delayed_notice
 from .derivs import DerivativesMixin
 from .models import resolve_spec
+from .notebook import model_html, model_latex
 from .runs import MAX_OUTPUT_VALUES, Run, _join, _replace, grid
 
 __all__ = ["Model", "Run", "load_model", "MAX_OUTPUT_VALUES", "package_digest", "grid"]
 
 _DEFAULT_RTOL, _DEFAULT_ATOL = 1e-6, 1e-9
-_PACKAGES = ("bondgraph", "codegen", "leg_models", "bondleg", "reduction")
+_PACKAGES = ("bondgraph", "codegen", "mechanisms", "leg_models", "bondleg", "reduction")
 _DIGEST: dict = {}
 
 
 def package_digest() -> str:
     """A hash of the source of the packages that build and compile models (once per process)."""
     if "d" not in _DIGEST:
-        import importlib.util
-
         h = hashlib.sha256()
         for pkg in _PACKAGES:
             spec = importlib.util.find_spec(pkg)
@@ -125,10 +133,6 @@ class Model(DerivativesMixin):
     def system(self):
         """The derived equations, with the model's named outputs added (cached on disk)."""
         if self._system is None:
-            import codegen
-
-            from .announce import delayed_notice
-
             with delayed_notice(f"deriving the equations of model {self.name!r} (first use; "
                                 "cached afterwards)"):
                 if self.spec.rebuilt and not self.spec.key:
@@ -152,25 +156,17 @@ class Model(DerivativesMixin):
         return with_energy(system, graph, self.spec)
 
     def event_specs(self):
-        from codegen import EventSpec
-
         return [EventSpec(k, e.expr, e.terminal, e.direction) for k, e in self.spec.events.items()]
 
     def compiled(self):
         """The compiled model (kernels and integrators), from the cache when it is there."""
         if self._compiled is not None:
             return self._compiled
-        import codegen
-
-        from .announce import compile_notice
-
         if self.spec.rebuilt:  # a Python builder: found by the content of its equations only
             system = self.system()
             with compile_notice(self.name, system):
                 self._compiled = codegen.compile_model(system, events=self.event_specs())
             return self._compiled
-        from . import model_index
-
         idx = self._index_path()
         cm = model_index.read(idx, self.source_key(), self.name)
         if cm is not None:
@@ -186,8 +182,6 @@ class Model(DerivativesMixin):
     # ------------------------------------------------------------------ parameters and states
     def parameter_set(self, ref=None):
         """A parameter set by name, number or file (cached per reference)."""
-        from bondgraph.model import ParameterSet
-
         if isinstance(ref, ParameterSet):
             return ref
         key = str(ref)
@@ -230,8 +224,6 @@ class Model(DerivativesMixin):
         unused = set(cm.spec.get("unused_params", ()))
         for k, v in (overrides or {}).items():
             if k not in cm.param_index:
-                import difflib
-
                 close = difflib.get_close_matches(k, cm.param_names, n=3)
                 hint = f" (did you mean {', '.join(close)}?)" if close else ""
                 raise ModelError(f"model {self.name!r}: unknown parameter `{k}`{hint}; parameters: "
@@ -378,13 +370,9 @@ class Model(DerivativesMixin):
         return run
 
     def _repr_html_(self) -> str:
-        from .notebook import model_html
-
         return model_html(self)
 
     def _repr_latex_(self) -> str:
-        from .notebook import model_latex
-
         return model_latex(self)
 
     def _output_selection(self, outputs):
@@ -520,8 +508,6 @@ class Model(DerivativesMixin):
 
         Each run goes through :func:`codegen.interrupt.call`: Ctrl-C stops it at once.
         """
-        from codegen.interrupt import call
-
         r = call(cm.simulate, x_init, te, p, u=u, events=events, outputs=bool(want), rtol=rtol,
                  atol=atol, method=method, max_steps=max_steps, jacobian=jacobian)
         if retry_stiff and method == "dopri5" and should_retry(r.status):
@@ -543,8 +529,6 @@ class Model(DerivativesMixin):
             found = self.spec.diagnose(dict(zip(cm.state_names, map(float, x_init))),
                                        dict(zip(cm.param_names, map(float, p))))
             if found:
-                from dataclasses import replace
-
                 r = replace(r, message=f"{'; '.join(found)}: the run cannot start there (fix "
                             "the expression or the initial state)")
         y = None
@@ -579,7 +563,7 @@ class Model(DerivativesMixin):
         are those of :func:`bondleg.gait.setup_gait` (``section``, ``ignore``, ``hold``,
         ``params``, ``overrides``, ``x0``, ``rtol``, ...).
         """
-        from .gait import gait
+        from .gait import gait  # bondleg.gait is loaded by the commands that find gaits
 
         return gait(self, phase, vary=vary, workers=workers, progress=progress,
                     options=options, **kw)
@@ -684,8 +668,6 @@ def _frozen(d):
 
 def _file_signature(source: str):
     """``(mtime_ns, size)`` of a parameter set's file, None when it is not a file."""
-    import os
-
     try:
         st = os.stat(source)
     except (OSError, ValueError, TypeError):
@@ -725,8 +707,6 @@ def with_outputs(system, outputs: dict, model_name: str = ""):
     """
     if not outputs:
         return system
-    from dataclasses import replace
-
     from bondgraph.expressions import check_identifier, parse_expression
 
     names = {s.name: s for s in (*system.states, *system.inputs, *system.params, *system.rates)}

@@ -31,6 +31,8 @@ import math
 import re
 
 import sympy as sp
+from sympy.printing.codeprinter import PrintMethodNotImplementedError
+from sympy.printing.pycode import PythonCodePrinter
 
 from .errors import CodegenError
 
@@ -295,8 +297,6 @@ class _Renderer:
     def fallback(self, e):
         """A node this module does not write: sympy's printer over its named arguments."""
         from sympy.printing.c import C99CodePrinter
-        from sympy.printing.codeprinter import PrintMethodNotImplementedError
-        from sympy.printing.pycode import PythonCodePrinter
 
         args = []
         for a in e.args:

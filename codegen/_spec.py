@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .errors import CodegenError
+
 __all__ = ["EventSpec", "dependency_order"]
 
 
@@ -39,8 +41,6 @@ def dependency_order(deps: dict) -> list:
     CodegenError
         On a cycle, naming a parameter on it.
     """
-    from .errors import CodegenError
-
     order, done, busy = [], set(), set()
 
     def visit(name):

@@ -29,6 +29,7 @@ expression is checked to hold only generated names (:func:`codegen._printers.c_e
 
 from __future__ import annotations
 
+import tempfile
 from importlib import resources
 from pathlib import Path
 
@@ -342,8 +343,6 @@ def check_outdir(outdir) -> None:
     Nothing is left behind: the check opens (and at once removes) a temporary file in
     ``outdir``, or in its nearest existing parent when ``outdir`` does not exist yet.
     """
-    import tempfile
-
     p = Path(outdir)
     while not p.exists():
         if p.parent == p:

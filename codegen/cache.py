@@ -51,6 +51,7 @@ from pathlib import Path
 
 from bondgraph.files import atomic_write
 
+from . import interrupt
 from .errors import CodegenCacheError, CodegenCacheWarning, CodegenError
 
 __all__ = ["cache_dir", "get_or_derive", "load_module", "load_existing", "load_source",
@@ -302,8 +303,6 @@ def guard_numba(build, module_file: Path, what: str, py_func=None):
     :class:`CodegenCacheWarning` and calls ``build()`` again, which compiles
     afresh. Other errors propagate.
     """
-    from . import interrupt
-
     def private_build():
         with private_umask():  # numba writes its cache files
             return build()

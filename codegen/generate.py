@@ -28,6 +28,7 @@ import sympy as sp
 
 from bondgraph.errors import ModelError
 from bondgraph.expressions import as_expr, check_identifier, parse_expression
+from bondgraph.symbolic import Memo, memo_free_symbols
 
 from . import _symbolic as sym
 from ._printers import c_comment, c_kernel_body, dyn_rows_table, py_kernel, py_kernel_body
@@ -196,8 +197,6 @@ def plan_all(system, events, *, unroll_max: int | None = None):
 
 def _unused_params(system, events) -> list:
     """Parameters that no equation, output, event or used default expression reads."""
-    from bondgraph.symbolic import Memo, memo_free_symbols
-
     cache = Memo()
     used = set()
     for e in (*system.M, *system.F, *system.outputs.values(), *(ev.expr for ev in events)):

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from . import _abi, _run, cache
+from . import _abi, _run, cache, integrators
 from .errors import CodegenError
 from .results import StridesResult
 from .status import Status
@@ -430,8 +430,6 @@ class PreparedStrides:
         self._slog = named["slog"]
         call = tuple(named.values())
         self.args = (*call, 0, B)
-        from . import integrators
-
         self._fn = (integrators.READY.get("integrate_batch")
                     or integrators.entry("integrate_batch", self.args))
         # output evaluations cost next to nothing per row: never worth waking threads; nor

@@ -25,6 +25,7 @@ one line on stderr says so and roughly how long it takes; ``bondleg warmup``
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import hashlib
 import signal
@@ -69,8 +70,6 @@ def source() -> str:
 
 def _joinable(text: str) -> str:
     """``text`` without its imports from the other parts (they share one module when joined)."""
-    import ast
-
     parts = {f"codegen.{name[:-3]}" for name in SOURCE_PARTS}
     lines = text.split("\n")
     for node in reversed(ast.parse(text).body):

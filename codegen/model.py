@@ -33,6 +33,7 @@ from . import status as _status
 from ._checks import METHODS, ArgumentChecks, _writeable
 from .batch import PreparedBatch
 from .errors import CodegenError
+from .hybrid import _strides_batch
 from .params import Defaults
 from .results import BatchResult, SimulationResult, _message
 from .status import Status
@@ -649,8 +650,6 @@ class CompiledModel(ArgumentChecks):
                                   atol=atol, method=method, max_steps=max_steps,
                                   max_step=max_step, first_step=first_step, zeno_dt=zeno_dt,
                                   max_zeno=max_zeno)
-        from .hybrid import _strides_batch
-
         return _strides_batch(self, None, X0, P, n=n, section=section, t_max=t_max, u=u,
                               rtol=rtol, atol=atol, method=method, max_steps=max_steps,
                               max_step=max_step, first_step=first_step, max_events=16,
@@ -705,7 +704,7 @@ def _restore(key, source, jacobian=None):
     mod = cache.load_source(key, source)
     cm = CompiledModel(mod, key, True, source)
     if jacobian is not None:
-        from .derivatives import _restore as restore_derivatives
+        from .derivatives import _restore as restore_derivatives  # only models with Jacobians
 
         cm.jacobian = restore_derivatives(cm, *jacobian)
     return cm

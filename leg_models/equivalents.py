@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 from bondgraph import BondGraph
+from bondgraph.errors import ModelError
 
 from .rigid_body import hip_motor, planar_body, point_mass, revolute
 
@@ -71,8 +72,6 @@ def dp_params_from_leg(lp, level: int) -> dict:
     elif level == 5:
         base.update(m1=0.0, m2=lp.m2, c2=lp.a4 / 2)
     else:
-        from bondgraph.errors import ModelError
-
         raise ModelError(f"`level` must be 4 or 5 (the paper's swing levels), got {level}")
     return base
 

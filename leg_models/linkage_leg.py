@@ -38,6 +38,23 @@ import math
 
 import numpy as np
 
+from bondgraph.errors import ModelError
+from bondgraph.model import (
+    NONNEGATIVE,
+    POSITIVE,
+    Bound,
+    EventDef,
+    ModelSpec,
+    ParameterSet,
+    Phase,
+    PhaseSequence,
+    Transition,
+)
+
+from .parameters import PARALLELOGRAM_TOLERANCE_M as tol
+from .parameters import PARAMS_DIR, load_case
+from .scenes import LinkageLegGeometry
+
 __all__ = [
     "build",
     "model_spec",
@@ -75,7 +92,6 @@ def build(name: str = "linkage-leg", *, without: tuple = ()):
         rotational inertia). For checking that zeroing them at run time is the same.
     """
     from bondgraph import BondGraph, C, R
-    from bondgraph.errors import ModelError
 
     from .rigid_body import hip_motor, joint_torque, planar_body, point_mass, revolute
 
@@ -154,8 +170,6 @@ def param_values(lp, phase: str, *, j_hip: float | None = None) -> dict:
         swing initial configuration, ``lp.swing_j_hip``).
     """
     if phase not in PHASES:
-        from bondgraph.errors import ModelError
-
         raise ModelError(f"phase {phase!r}: must be one of {PHASES}")
     v = {k: getattr(lp, k) for k in GEOMETRY}
     v.update(lp.masses)
@@ -181,8 +195,6 @@ def initial_state(lp, phase: str, state_names) -> np.ndarray:
     values = initial_state_values(lp, phase)
     missing = [n for n in state_names if n not in values]
     if missing:
-        from bondgraph.errors import ModelError
-
         raise ModelError(f"initial_state: unknown states {missing} (is this the Linkage Leg model?)")
     return np.array([values[n] for n in state_names], dtype=float)
 
@@ -276,8 +288,6 @@ LOOP_TOLERANCE = 1e-9
 
 def parameter_set(lp):
     """The :class:`~bondgraph.model.ParameterSet` of a :class:`LegParameters` (one case file)."""
-    from bondgraph.model import ParameterSet
-
     stance, swing = param_values(lp, "stance"), param_values(lp, "swing")
     common = {k: v for k, v in stance.items() if swing.get(k) == v}
     return ParameterSet(
@@ -292,8 +302,6 @@ def parameter_set(lp):
 
 def _relations(v: dict) -> list:
     """The parallelogram: tibia = tendon (a4 = a8), O1O4 = O2O5 (a1 - a3 = a6), 0 <= x3 <= a7."""
-    from .parameters import PARALLELOGRAM_TOLERANCE_M as tol
-
     out = []
     if abs(v["a4"] - v["a8"]) > tol:
         out.append(f"`a8` (tendon O4O5) = {v['a8']:g} must equal `a4` (tibia O1O2) = {v['a4']:g} "
@@ -371,19 +379,6 @@ def swing_torque_history(model, pset, rtol: float = 1e-10, atol: float = 1e-12):
 
 def model_spec():
     """The Linkage Leg as a :class:`~bondgraph.model.ModelSpec`: phases stance, swing, step."""
-    from bondgraph.model import (
-        NONNEGATIVE,
-        POSITIVE,
-        Bound,
-        EventDef,
-        ModelSpec,
-        Phase,
-        PhaseSequence,
-        Transition,
-    )
-
-    from .parameters import PARAMS_DIR, load_case
-
     sets = {}
     for path in sorted(PARAMS_DIR.glob("case*.json")):
         ps = parameter_set(load_case(path))
@@ -441,6 +436,4 @@ GRAVITY = {
 
 
 def _geometry(values):
-    from .scenes import LinkageLegGeometry
-
     return LinkageLegGeometry(values)

@@ -135,7 +135,7 @@ class AssemblyMixin:
         ----------
         values : dict
             Coordinates (``crank_theta``, ``robot_x``), rates (``crank_omega``,
-            ``robot_vx``) or spring/contact states (``q_knee``), numbers or
+            ``robot_vx``) or spring/contact states (``q_<spring>``), numbers or
             expressions of parameters. Coordinates not given are solved from the
             loops (Newton); floating-base positions not given start at 0. Rates
             of given coordinates default to 0; the rates of solved coordinates

@@ -95,7 +95,7 @@ class SpringLeg:
     Parameters
     ----------
     point : str
-        ``"body.P"``, where the leg is hinged (the hip).
+        ``"body.P"``, where the leg is hinged.
     rest : number or str
         Rest length (m).
     stiffness : number or str

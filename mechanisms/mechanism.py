@@ -20,7 +20,7 @@ A :class:`Mechanism` is a list of parts:
 - **torques** (motors) on a body or a joint and **forces** at points:
   expressions of the states, rates, time, inputs and parameters;
 - **contacts**: a point held to a ground anchor by springs and dampers in x and
-  y (the Linkage Leg's toe), states ``q_<name>_x, q_<name>_y`` = point - anchor;
+  y, states ``q_<name>_x, q_<name>_y`` = point - anchor;
 - gravity ``-g`` along world y (parameter ``g``).
 
 Expressions (strings) are read only by :func:`bondgraph.expressions.parse_expression`;

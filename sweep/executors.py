@@ -53,13 +53,20 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import hashlib
+import importlib.util
+import json
+import logging
 import math
 import os
 import pickle
+import re
 import shutil
 import tempfile
 import threading
+import warnings
 from typing import Callable, Sequence
+
+from bondgraph.files import atomic_write, read_input
 
 from .errors import SweepError
 
@@ -105,15 +112,11 @@ def check_scheduler(address: str) -> str:
     ``address``. Anything else (``/etc/passwd``) is refused at once, before a connection is
     tried.
     """
-    import json
-    import re
 
     text = str(address).strip()
     if re.fullmatch(r"(tcp|tls|ucx|ws|wss|inproc)://[^\s/]+(/[^\s]*)?", text):
         return text
     if text.endswith(".json"):
-        from bondgraph.files import read_input
-
         raw = read_input(text, "scheduler file `--scheduler`")
         try:
             info = json.loads(raw)
@@ -131,8 +134,6 @@ def check_scheduler(address: str) -> str:
 
 def dask_available() -> bool:
     """Whether ``dask.distributed`` can be imported (``pip install 'bondleg[dask]'``)."""
-    import importlib.util
-
     return importlib.util.find_spec("distributed") is not None
 
 
@@ -336,8 +337,6 @@ class ProcessExecutor(Executor):
         token = hashlib.sha256(blob).hexdigest()
         path = os.path.join(self._tmp, f"shared_{token[:32]}.pkl")
         if not os.path.exists(path):
-            from bondgraph.files import atomic_write
-
             atomic_write(path, blob, perm=0o600)
         while True:
             todo = [i for i in range(len(chunks)) if not tr.finished[i]]
@@ -405,8 +404,6 @@ class DaskExecutor(Executor):
             raise SweepError(
                 "the Dask executor needs dask.distributed: pip install 'bondleg[dask]' "
                 "(or use local worker processes without Dask)")
-        import logging
-
         from distributed import Client, LocalCluster
 
         self.address = address
@@ -415,8 +412,6 @@ class DaskExecutor(Executor):
             workers = int(workers)
             if workers < 1:
                 raise SweepError(f"`workers` must be at least 1, got {workers}")
-            import warnings
-
             with warnings.catch_warnings():
                 # the scheduler's HTTP server moves to a free port when 8787 is taken
                 warnings.filterwarnings("ignore", message="Port .* is already in use")

@@ -30,7 +30,9 @@ from pathlib import Path
 import numpy as np
 
 from bondgraph.files import atomic_output, atomic_write
+from bondleg.runtime import package_digest
 
+from . import core, report
 from .core import CLAIM_IDS, DEFAULT_RANGES, RobustnessConfig, draw, evaluate_set, load_ranges
 
 __all__ = ["RobustnessConfig", "run_robustness", "load_ranges", "draw", "evaluate_set",
@@ -43,8 +45,6 @@ CLUSTER_N = 4096
 
 
 def _key(ranges, cfg, x) -> str:
-    from bondleg.runtime import package_digest
-
     payload = {"ranges": ranges.digest, "cfg": dataclasses.asdict(cfg), "x": x.tolist(),
                "packages": package_digest(), "format": "bondleg.robustness/1"}
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
@@ -54,8 +54,6 @@ def run_robustness(cfg: RobustnessConfig, out, *, ranges=None, executor=None, pr
                    resume: bool = True) -> dict:
     """Run the robustness study into the directory `out`; returns the ``robustness.json`` data."""
     from reduction.executors import InProcessExecutor
-
-    from . import core, report
 
     t0 = time.perf_counter()
     rng = ranges if isinstance(ranges, core.Ranges) else load_ranges(ranges)

@@ -35,6 +35,9 @@ from pathlib import Path
 import numpy as np
 
 from bondgraph.errors import ModelError
+from bondgraph.files import read_input
+from leg_models import linkage_leg as LL
+from leg_models.parameters import case_path, parse_parameters
 
 __all__ = ["Ranges", "load_ranges", "DEFAULT_RANGES", "draw", "cases_for", "evaluate_set",
            "CLAIM_IDS", "RobustnessConfig"]
@@ -91,8 +94,6 @@ def load_ranges(path=None) -> Ranges:
         undrawn names, or orderings the ranges do not guarantee.
     """
     path = Path(path) if path is not None else DEFAULT_RANGES
-    from bondgraph.files import read_input
-
     try:
         raw = read_input(path, "ranges file", binary=True)
         data = tomllib.loads(raw.decode("utf-8"))
@@ -178,15 +179,11 @@ def draw(ranges: Ranges, n: int, seed: int = 0) -> np.ndarray:
 
 
 def _case_data(case: str) -> dict:
-    from leg_models.parameters import case_path
-
     return json.loads(case_path(case).read_text(encoding="utf-8"))
 
 
 def cases_for(ranges: Ranges, x, label: str = "draw"):
     """The three :class:`bondleg.study.setup.Case` objects of one draw (checked on reading)."""
-    from leg_models import linkage_leg as LL
-    from leg_models.parameters import parse_parameters
 
     from ..study.setup import Case
 

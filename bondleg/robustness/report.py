@@ -25,6 +25,8 @@ interval), and its shape the holding fraction along the deciding parameters.
 from __future__ import annotations
 
 import math
+import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -54,8 +56,6 @@ def _indices(ranges, X, Y, seed=0):
     from SALib.analyze import rbd_fast
 
     problem = {"num_vars": len(ranges.names), "names": list(ranges.names), "bounds": ranges.bounds}
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a bootstrap resample without variance
         res = rbd_fast.analyze(problem, X[ok], Y[ok], M=min(10, max(1, (int(ok.sum()) - 1) // 4)),
@@ -150,8 +150,6 @@ def _fmt_ci(c):
 
 def write_report(result: dict, out, meta: dict) -> list:
     """``robustness.md``, ``robustness.png`` and ``table4_region.png`` into `out`."""
-    from pathlib import Path
-
     import matplotlib
 
     matplotlib.use("Agg")

@@ -25,10 +25,14 @@ import dataclasses
 import time
 from pathlib import Path
 
+import numpy as np
+
 from bondgraph.errors import ModelError
+from leg_models import linkage_leg as LL
 
 from . import claims as claims_mod
 from . import equivalents, figures, reduced, report, step1, step2
+from .html import write_html
 from .setup import ANALYSED_LEVELS, Parts, Progress, StudyConfig, focus_case, resolve_cases
 
 __all__ = ["StudyConfig", "Progress", "run_study", "validate_summary", "ANALYSED_LEVELS"]
@@ -186,18 +190,13 @@ def run_study(cfg: StudyConfig, progress: Progress | None = None) -> dict:
                         "rejected": parts.rejected}
     report.write(summary, out, cfg, [c.label for c in cases])
     if cfg.html:
-        from .html import write_html
-
         write_html(summary, out, cfg, [c.label for c in cases])
     return summary
 
 
 def _warm(cm, case):
     """Load (or JIT-compile) the batch integrators, so step-1 timings are the simulations'."""
-    import numpy as np
-
     from bondleg import leg
-    from leg_models import linkage_leg as LL
 
     x_w = LL.initial_state(case.lp, "stance", cm.state_names)[None, :]
     p_w = cm.params(**leg.phase_inputs(case.pset, "stance")[0])[None, :]

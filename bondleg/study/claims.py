@@ -13,6 +13,10 @@ import math
 
 from leg_models import linkage_leg as LL
 
+from . import step1
+from .equivalents import double_pendulum_vs_leg, slip_vs_leg
+from .setup import Case
+
 __all__ = ["evaluate", "sensitivity", "SENSITIVITY_VARIANTS"]
 
 
@@ -200,9 +204,6 @@ SENSITIVITY_VARIANTS = {
 
 def sensitivity(focus, cfg, progress=None) -> dict:
     """Claims 1, 3, 4, 5, 8, 9 re-checked on the focus case with perturbed reconstructed parameters."""
-    from . import step1
-    from .equivalents import double_pendulum_vs_leg, slip_vs_leg
-    from .setup import Case
 
     out = {}
     for k, (name, fn) in enumerate(SENSITIVITY_VARIANTS.items()):

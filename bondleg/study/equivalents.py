@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+import codegen
 from leg_models import linkage_leg as LL
 
 __all__ = ["double_pendulum_vs_leg", "slip_vs_leg"]
@@ -25,7 +26,6 @@ __all__ = ["double_pendulum_vs_leg", "slip_vs_leg"]
 
 @functools.lru_cache(maxsize=1)
 def _dp_model():
-    import codegen
     from bondgraph import derive
     from leg_models.equivalents import floating_double_pendulum
 
@@ -34,7 +34,6 @@ def _dp_model():
 
 @functools.lru_cache(maxsize=1)
 def _slip_model():
-    import codegen
     from bondgraph import derive
     from leg_models.slip import build_slip, liftoff_event
 

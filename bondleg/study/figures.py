@@ -13,11 +13,15 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 from bondleg.plots import save_figure
+from leg_models import linkage_leg as LL
+
+from .reduced import PROTECTED
 
 __all__ = ["write_all", "FIGURE_DPI", "GRAPH_DPI", "MIN_TEXT_PX"]
 
@@ -84,8 +88,6 @@ def levels_figure(traj: dict, phase: str, case: str, num: int, window_note: str 
         a.grid(True, alpha=0.3)
     title = f"{phase}, {case}: best subset per simplification level (cf. Fig. {num})"
     if window_note:
-        import textwrap
-
         title += "\n" + textwrap.fill(window_note, 110)
     fig.suptitle(title, fontsize="medium")
     fig.tight_layout()
@@ -143,9 +145,6 @@ def write_all(s: dict, out: Path, cfg, focus) -> list:
     """Every figure the summary has data for; returns the file names written."""
     from bondleg import leg
     from bondleg.draw import draw_bond_graph
-    from leg_models import linkage_leg as LL
-
-    from .reduced import PROTECTED
 
     made = []
 

@@ -14,6 +14,7 @@ import re
 from html import escape
 from pathlib import Path
 
+from .report import equivalents_md, method_finding, table4_md
 from .setup import atomic_write
 
 __all__ = ["write_html", "markdown_html"]
@@ -104,8 +105,6 @@ def _claims_table(claims) -> str:
 
 def write_html(s: dict, out: Path, cfg, case_labels) -> Path:
     """Write ``report.html`` into `out` from the study summary `s`; returns its path."""
-    from .report import equivalents_md, method_finding, table4_md
-
     out = Path(out)
     figures = []
     for name in s.get("figures", []):

@@ -25,6 +25,10 @@ import re
 
 import numpy as np
 
+import codegen
+from bondgraph.errors import BondGraphError
+from leg_models import linkage_leg as LL
+
 __all__ = ["PROTECTED", "RULES", "run", "reduced_bonds"]
 
 #: elements no reduced graph cuts
@@ -62,11 +66,8 @@ def reduced_bonds(ranking: dict, rule: str, element_names) -> list:
 
 def run(case, phase: str, removed, ranking: dict, cfg, rule: str = "energy") -> dict:
     """Cut the reduced bonds, compile the reduced graph, compare it with the leg at the same level."""
-    import codegen
     from bondgraph import derive
-    from bondgraph.errors import BondGraphError
     from bondleg import leg
-    from leg_models import linkage_leg as LL
     from reduction import reduce_graph
 
     g = LL.build()

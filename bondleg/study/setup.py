@@ -16,6 +16,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -220,8 +221,6 @@ class Parts:
         value = fn()
         text = json.dumps({"key": key, "value": value}, default=json_default)
         if path.is_dir():
-            import shutil
-
             shutil.rmtree(path)
         atomic_write(path, text)
         self.computed.append(name)

@@ -6,6 +6,7 @@ reads it into a :class:`~mechanisms.mechanism.Mechanism`.
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 
 from bondgraph.errors import ModelError
@@ -33,8 +34,6 @@ def list_examples() -> dict:
 def example_path(name: str) -> Path:
     """The path of an example's model file."""
     if name not in EXAMPLES:
-        import difflib
-
         close = difflib.get_close_matches(name, list(EXAMPLES), n=2)
         hint = f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""
         raise ModelError(f"no example model {name!r}{hint}; examples: {', '.join(EXAMPLES)}")

@@ -315,3 +315,35 @@ def test_complete_state_and_state_problems_for_a_model_description():
     assert done["crank_theta"] == 1.0 and m.state_problems(done) == []
     ref = m.assemble({"crank_theta": 1.0}, assembly={"C": "elbow-up"})  # same branch as before
     assert abs(done["rocker_theta"] - ref.coordinates["rocker_theta"]) < 1e-13
+
+
+def test_joint_types_each_class_does_its_own_part():
+    """One class per joint type (mechanisms.joints): the Grübler count 3 n - sum of the
+    constraints (Kutzbach's formula for planar linkages: 2 per revolute or prismatic joint,
+    1 per prismatic joint between bodies that do not turn), the rows of the loop each closes,
+    and the one-line errors for an unknown type or a prismatic joint slid on the ground."""
+    from mechanisms.joints import JOINT_TYPES, Prismatic, Revolute
+
+    assert isinstance(Joint("a.A", "b.B").kind, Revolute)
+    assert isinstance(Joint("a.A", "b.B", type="prismatic").kind, Prismatic)
+    assert set(JOINT_TYPES) == {"revolute", "prismatic"}
+    m = fourbar()
+    assert m.grubler() == 3 * 3 - 2 * 4 == 1
+    assert m.loops[0].rows == ("loop_D_x", "loop_D_y")
+    # a slider-crank: 3 bodies, 3 revolute joints and one prismatic: 9 - 8 = 1
+    sc = Mechanism(
+        "slider", ground={"O": (0, 0), "G": (0, 0)},
+        bodies=[Body("crank", 1.0, "slender", {"O": (0, 0), "A": (0.1, 0)}),
+                Body("rod", 1.0, "slender", {"A": (0, 0), "B": (0.3, 0)}),
+                Body("piston", 1.0, 0.01, {"B": (0, 0)})],
+        joints=[Joint("ground.O", "crank.O"), Joint("crank.A", "rod.A"),
+                Joint("rod.B", "piston.B"), Joint("piston.B", "ground.G", type="prismatic",
+                                                   name="guide")],
+        initial_states=[InitialState(values={"crank_theta": 0.3})])
+    assert sc.grubler() == 3 * 3 - 2 * 4 == 1
+    assert sc.loops[0].rows == ("loop_guide_n", "loop_guide_angle")
+    with pytest.raises(ModelError, match=r"`joints\[3\].type`: unknown joint type 'ball'; use "
+                                         r"\"revolute\" or \"prismatic\""):
+        fourbar(joints=[*fourbar().joints[:3], Joint("rocker.D", "ground.D", type="ball")])
+    with pytest.raises(ModelError, match=r"`joints\[0\].a`: the sliding point `a` of a prismatic"):
+        fourbar(joints=[Joint("ground.A", "crank.A", type="prismatic"), *fourbar().joints[1:]])
