@@ -20,8 +20,10 @@ the phase.
 
 from __future__ import annotations
 
+import difflib
 import json
 import shutil
+from html import escape
 from pathlib import Path
 
 import numpy as np
@@ -82,8 +84,6 @@ def trace_points(run, scene, names) -> dict:
         elif name in scene.points:
             out[name] = np.asarray(scene.points[name])
         else:
-            import difflib
-
             pairs = sorted({c[:-2] for c in cols if c.endswith("_x") and f"{c[:-2]}_y" in cols})
             known = pairs + sorted(scene.points)
             close = difflib.get_close_matches(name, known, n=3)
@@ -275,8 +275,6 @@ def _html(run, scene, traces, rows, fps, speed) -> str:
     if view is not None:
         data["follow"] = {"cx": np.round(view[0][rows], 5).tolist(), "w": float(view[1])}
     payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
-    from html import escape
-
     return _HTML.replace("@TITLE@", escape(_title(run))).replace("@DATA@", payload)
 
 

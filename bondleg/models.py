@@ -19,11 +19,16 @@
 
 from __future__ import annotations
 
+import difflib
 import hashlib
+import importlib.util
+import sys
+from dataclasses import replace
 from pathlib import Path
 
 from bondgraph.errors import ModelError
 from bondgraph.model import NONNEGATIVE, POSITIVE, EventDef, ModelSpec, ParameterSet, Phase
+from leg_models.examples import list_examples
 
 __all__ = ["BUILTINS", "list_models", "resolve_spec", "get_graph", "spec_from_graph"]
 
@@ -159,8 +164,6 @@ def list_models() -> list:
     rows = [(n, _DESCRIPTIONS[n]) for n in BUILTINS]
     import tomllib
 
-    from leg_models.examples import list_examples
-
     for name, path in list_examples().items():
         try:
             desc = str(tomllib.loads(path.read_text(encoding="utf-8")).get("description", ""))
@@ -219,7 +222,7 @@ def spec_from_mechanism(mech, *, key: str = "") -> ModelSpec:
               for k, v in mech.events().items()}
     units = mech.units()
     residuals = [k for k in mech.outputs() if k.startswith("loop_")]
-    from leg_models.hybrid_file import hybrid_phases, sections
+    from mechanisms.hybrid_file import hybrid_phases, sections
 
     hybrid = hybrid_phases(mech)  # the file's hybrid phases; the first is the default phase
     phases = {"default": Phase("default", doc="the mechanism from its initial state (give the "
@@ -240,14 +243,14 @@ def spec_from_mechanism(mech, *, key: str = "") -> ModelSpec:
 
 
 def _mechanism_roles(mech):
-    from leg_models.mechanism_energy import energy_roles
+    from mechanisms.energy import energy_roles
 
     return energy_roles(mech)
 
 
 def _mechanism_geometry(mech):
     def geometry(values):
-        from leg_models.mechanism_scene import MechanismGeometry
+        from mechanisms.scene import MechanismGeometry
 
         return MechanismGeometry(mech, values)
 
@@ -265,7 +268,7 @@ def _geometry(name):
 
 
 def _from_toml(ref: str) -> ModelSpec:
-    from leg_models.model_file import read_model_file
+    from mechanisms.model_file import read_model_file
 
     path = Path(ref)
     mech = read_model_file(path)
@@ -310,8 +313,6 @@ def spec_from_graph(graph_or_fn, name: str, source: str, key: str = "") -> Model
 
 
 def _from_python(ref: str) -> ModelSpec:
-    import importlib.util
-
     path_text, _, func = ref.rpartition(":")
     path = Path(path_text)
     if not func.isidentifier():
@@ -319,8 +320,6 @@ def _from_python(ref: str) -> ModelSpec:
                          f"{path_text}:build")
     if not path.is_file():
         raise ModelError(f"`--model {ref}`: no such file {path}")
-    import sys
-
     folder = str(path.resolve().parent)
     # run afresh every time, with the modules it imports from its own folder (as a script
     # would find them), imported afresh too: nothing it builds can come from an old import
@@ -355,8 +354,6 @@ def _from_python(ref: str) -> ModelSpec:
             sys.path.remove(folder)
         except ValueError:
             pass
-    from dataclasses import replace
-
     from bondgraph import BondGraph
 
     # run on every load: what it built now is what runs (rebuilt=True: no look-up by source;
@@ -366,7 +363,7 @@ def _from_python(ref: str) -> ModelSpec:
     if isinstance(made, BondGraph):
         return replace(spec_from_graph(made, made.name, ref), rebuilt=True)
     from bondgraph import DerivedSystem
-    from leg_models.mechanism import Mechanism
+    from mechanisms.mechanism import Mechanism
 
     if isinstance(made, Mechanism):
         if made.source is None:
@@ -387,8 +384,6 @@ def resolve_spec(ref: str) -> ModelSpec:
         raise ModelError(f"`--model`: expected a model name or file, got {ref!r}")
     if ref in BUILTINS:
         return BUILTINS[ref]()
-    from leg_models.examples import list_examples
-
     examples = list_examples()
     if ref in examples:
         return _from_toml(str(examples[ref]))
@@ -398,8 +393,6 @@ def resolve_spec(ref: str) -> ModelSpec:
         return _from_toml(ref)
     if ref.endswith(".json"):
         return _from_json(ref)
-    import difflib
-
     known = list(BUILTINS) + list(examples)
     close = difflib.get_close_matches(ref, known, n=2)
     hint = f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""

@@ -1,11 +1,12 @@
 """The example model files shipped with bondleg (TOML, see docs/model-files.md).
 
 ``list_examples()`` maps each example's name to its file; ``load_example(name)``
-reads it into a :class:`~leg_models.mechanism.Mechanism`.
+reads it into a :class:`~mechanisms.mechanism.Mechanism`.
 """
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 
 from bondgraph.errors import ModelError
@@ -34,8 +35,6 @@ def list_examples() -> dict:
 def example_path(name: str) -> Path:
     """The path of an example's model file."""
     if name not in EXAMPLES:
-        import difflib
-
         close = difflib.get_close_matches(name, list(EXAMPLES), n=2)
         hint = f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""
         raise ModelError(f"no example model {name!r}{hint}; examples: {', '.join(EXAMPLES)}")
@@ -43,7 +42,7 @@ def example_path(name: str) -> Path:
 
 
 def load_example(name: str):
-    """The :class:`~leg_models.mechanism.Mechanism` of an example."""
-    from ..model_file import read_model_file
+    """The :class:`~mechanisms.mechanism.Mechanism` of an example."""
+    from mechanisms.model_file import read_model_file
 
     return read_model_file(example_path(name))
