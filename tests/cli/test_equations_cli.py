@@ -123,23 +123,25 @@ def test_text_form_of_a_closed_chain_names_shared_subexpressions(capsys):
             assert abs(a - b) < 1e-12 * (1 + abs(b))
 
 
-def test_text_form_is_public_and_bounded():
+def test_text_form_is_public_and_bounded(monkeypatch):
     """The text form lives in bondgraph.text (below the CLI) and simplifies within its budget:
-    the double pendulum's M and F are shown simplified (sin^2 + cos^2 folded), and the
-    simplification time is capped (it took 45 s of CPU before the bound)."""
-    import time
-
+    the double pendulum's M and F are shown simplified (sin^2 + cos^2 folded) within the
+    default budget, and with no budget left the display stops simplifying, says so, and still
+    shows every equation (the bound is the budget's mechanism, not a timing of this machine)."""
     from bondgraph import text
     from bondleg.runtime import load_model
 
     system = load_model("double-pendulum").system()
-    t0 = time.process_time()
     out = text.format_system(system)
-    spent = time.process_time() - t0
     assert "M(x, p) xdot = F(x, u, p, t):" in out and "bond outputs:" in out
-    assert spent < text.SIMPLIFY_SECONDS + 3.0, spent
+    assert "stopped" not in out
     eq = out.split("bond outputs:")[0]
-    assert "sin(link1_theta)**2" not in eq  # folded with its cos**2 by trigsimp
+    assert "sin(link1_theta)**2" not in eq  # folded with its cos**2
+    monkeypatch.setattr(text, "SIMPLIFY_SECONDS", 0.0)
+    capped = text.format_system(system)
+    assert "display simplification stopped after 0 s" in capped
+    assert "M(x, p) xdot = F(x, u, p, t):" in capped and "bond outputs:" in capped
+    assert capped.count("\n") >= out.count("\n") - 2
 
 
 def test_text_form_equals_the_derivation_and_the_textbook():
