@@ -132,6 +132,9 @@ def test_text_form_is_public_and_bounded(monkeypatch):
     from bondleg.runtime import load_model
 
     system = load_model("double-pendulum").system()
+    # a budget no machine's load can exhaust here (the default is CPU time: a cold process
+    # may spend it on sympy's first calls)
+    monkeypatch.setattr(text, "SIMPLIFY_SECONDS", 60.0)
     out = text.format_system(system)
     assert "M(x, p) xdot = F(x, u, p, t):" in out and "bond outputs:" in out
     assert "stopped" not in out
@@ -144,7 +147,7 @@ def test_text_form_is_public_and_bounded(monkeypatch):
     assert capped.count("\n") >= out.count("\n") - 2
 
 
-def test_text_form_equals_the_derivation_and_the_textbook():
+def test_text_form_equals_the_derivation_and_the_textbook(monkeypatch):
     """The displayed (simplified) entries of the small shipped models equal the derived ones
     at seeded random points (1e-12), and the double pendulum's read as the textbook's:
     M11 = J1 + m1 (l1/2)^2 + m2 l1^2, M12 = m2 l1 (l2/2) cos(th1 - th2), M22 = J2 + m2 (l2/2)^2."""
@@ -176,5 +179,6 @@ def test_text_form_equals_the_derivation_and_the_textbook():
     for (i, j), w in want.items():
         assert sp.expand(text.readable(system.M[i, j]) - w) == 0, (i, j)
         assert "sin" not in str(text.readable(system.M[i, j]))
+    monkeypatch.setattr(text, "SIMPLIFY_SECONDS", 60.0)  # the display, not the budget, here
     out = text.format_system(system)
     assert "cos(link1_theta - link2_theta)" in out and "stopped" not in out
