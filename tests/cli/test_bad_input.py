@@ -128,6 +128,7 @@ def test_bad_parameter_file(edit, text, tmp_path):
     assert "Traceback" not in r.stderr
 
 
+@pytest.mark.slow  # 46 s on a quiet 2-core machine (many subprocesses): `make test-slow`
 def test_many_unknown_fields_give_a_short_warning(tmp_path):
     def edit(d):
         d["swing"].update({f"extra_{i}": i for i in range(20000)})

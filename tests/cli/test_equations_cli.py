@@ -23,7 +23,9 @@ def test_models_lists_the_examples(capsys):
         assert name in out
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+# Jansen's linkage takes 37 s on a quiet 2-core machine: in `make test-slow`
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n == "jansen" else n
+                                  for n in MODEL_NAMES])
 def test_equations_json_contract(name, capsys):
     assert main(["equations", "--model", name, "--format", "json"]) == 0
     text = capsys.readouterr().out
