@@ -23,6 +23,9 @@ from .errors import CodegenError
 
 __all__ = ["Defaults", "DefaultError", "default_code"]
 
+#: the builtins the printer's Python text uses (abs, min, max); eval sees no others
+_BUILTINS = {"abs": abs, "min": min, "max": max}
+
 
 class DefaultError(CodegenError):
     """A derived default that is not a finite real number at the values it reads.
@@ -138,7 +141,8 @@ class Defaults:
                     f"cannot compute the default of `{name}`: {', '.join(missing)} has no value; "
                     f"pass it, e.g. model.params({missing[0]}=...)")
             ns = {f"ps_{i}": v for i, v in enumerate(values)}
-            ns["math"] = math
+            # only what the printer emits: math.* and three builtins (no other builtins)
+            ns.update(math=math, __builtins__=_BUILTINS)
             code = self._code.get(name)
             if code is None:
                 code = compile(self.exprs[name]["code"], f"<default of {name}>", "eval")
