@@ -18,7 +18,7 @@ subset are prepared together:
    vectors, and the bounds of the varied parameters are compared as arrays;
    a run outside them is prepared on its own, for its exact message.
 
-Both ways give the same numbers (tests/cli/test_sweep_rows.py compares them).
+Both ways give the same numbers (tests/bondleg/commands/test_sweep_rows.py compares them).
 """
 
 from __future__ import annotations

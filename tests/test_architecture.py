@@ -163,14 +163,44 @@ def test_leg_names_are_found():
     assert any(re.search(r"(?<![a-z])thigh(?![a-z])", w, re.IGNORECASE) for w in words)
 
 
-#: packages whose modules keep to 800 lines (leg_models is being extended elsewhere)
-SIZED = ("bondgraph", "codegen", "sweep", "mechanisms", "reduction", "gaits", "bondleg")
+#: every Python file of the repository keeps to 800 lines: the packages, tests and benchmarks
+SIZED_TREES = (*PACKAGES, "tests", "benchmarks")
 
 
 def test_modules_at_most_800_lines():
-    big = [f"{p.relative_to(ROOT)}: {n} lines" for name, p in MODULES.items()
-           if name.split(".")[0] in SIZED and (n := len(p.read_text().splitlines())) > 800]
+    files = [f for tree in SIZED_TREES for f in sorted((ROOT / tree).rglob("*.py"))]
+    assert len(files) > len(MODULES)  # the tests and benchmarks were read too
+    big = [f"{f.relative_to(ROOT)}: {n} lines" for f in files
+           if (n := len(f.read_text().splitlines())) > 800]
     assert not big, "\n".join(big)
+
+
+#: test folders that serve every package rather than mirror one
+CROSS_CUTTING = {"reference", "docs", "property", "__pycache__"}
+
+
+def _subpackages(pkg: Path) -> set[str]:
+    return {d.name for d in pkg.iterdir() if d.is_dir() and (d / "__init__.py").exists()}
+
+
+def test_tests_mirror_the_package_layout():
+    """tests/<package>/ for each package (and tests/<package>/<subpackage>/ below it), so a
+    module's tests are found where the module is; only the shared folders stand apart."""
+    stray = []
+    for d in sorted(p for p in (ROOT / "tests").iterdir() if p.is_dir()):
+        if d.name in CROSS_CUTTING:
+            continue
+        if d.name not in (*PACKAGES, "benchmarks"):
+            stray.append(f"tests/{d.name}/ mirrors no package")
+            continue
+        subs = _subpackages(ROOT / d.name)
+        for s in sorted(p for p in d.iterdir() if p.is_dir() and p.name != "__pycache__"):
+            if s.name not in subs:
+                stray.append(f"tests/{d.name}/{s.name}/ mirrors no subpackage of {d.name}")
+    assert not stray, "\n".join(stray)
+    for pkg in PACKAGES:  # every package has its tests
+        assert list((ROOT / "tests" / pkg).glob("test_*.py")) or list(
+            (ROOT / "tests" / pkg).rglob("test_*.py")), f"tests/{pkg}/ has no tests"
 
 
 def test_the_graph_sees_known_edges():

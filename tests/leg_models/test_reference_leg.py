@@ -49,6 +49,8 @@ MASSES = {1: (0.8, 0.6, 0.3, 0.1), 2: (0.8, 0.4, 0.4, 0.1), 3: (0.5, 0.5, 0.5, 0
 LENGTHS = (0.45, 0.56, 0.70, 0.56)
 ROOT = Path(__file__).resolve().parents[2]
 REFERENCE = ROOT / "tests" / "reference" / "leg_mechanics.py"
+#: The reference's own parts (its parameter-file reader), the one import it makes of tests/.
+REFERENCE_PARTS = {"tests.reference.leg_cases": ROOT / "tests" / "reference" / "leg_cases.py"}
 PROJECT_PACKAGES = ("bondgraph", "codegen", "leg_models", "reduction", "bondleg")
 
 
@@ -79,6 +81,8 @@ def _imports(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             if node.level:  # a relative import reaches into the tests package
                 found.add("." * node.level + (node.module or ""))
+            elif node.module in REFERENCE_PARTS:
+                found.add(node.module)
             else:
                 found.add(node.module.split(".")[0])
         elif isinstance(node, ast.Call) and getattr(node.func, "id", "") in ("__import__",):
@@ -91,9 +95,11 @@ def _imports(path: Path) -> set[str]:
 def test_reference_imports_only_the_standard_library_numpy_sympy_scipy():
     allowed = {"__future__", "functools", "json", "math", "dataclasses", "pathlib", "typing",
                "numpy", "sympy", "scipy"}
-    found = _imports(REFERENCE)
-    assert found <= allowed, f"the reference imports {sorted(found - allowed)}"
-    assert not found & set(PROJECT_PACKAGES)
+    for path in (REFERENCE, *REFERENCE_PARTS.values()):
+        found = _imports(path)
+        assert found <= allowed | set(REFERENCE_PARTS), f"{path.name} imports {sorted(found - allowed)}"
+        assert not found & set(PROJECT_PACKAGES)
+    assert set(REFERENCE_PARTS) <= _imports(REFERENCE)  # the check above saw the split
     for init in (ROOT / "tests" / "__init__.py", ROOT / "tests" / "reference" / "__init__.py"):
         assert _imports(init) == set(), init  # importing the package brings in nothing
 

@@ -25,7 +25,7 @@ import codegen  # noqa: E402
 from bondleg.runtime import get_model  # noqa: E402
 from codegen import export_fmu  # noqa: E402
 from codegen.derivatives import compile_derivatives  # noqa: E402
-from tests.export.test_fmu import forced_oscillator  # noqa: E402
+from tests.codegen.test_fmu import forced_oscillator  # noqa: E402
 
 PTR = ctypes.POINTER(ctypes.c_double)
 

@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 
 from bondleg.cli import main
 from codegen import CodegenError, export_c
-from tests.export.test_fmu import forced_oscillator
+from tests.codegen.test_fmu import forced_oscillator
 
 
 @pytest.fixture(scope="module")

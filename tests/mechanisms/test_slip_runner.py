@@ -2,7 +2,7 @@
 
 The model is a mechanism (a floating point mass) with a massless spring leg part, run by the
 compiled hybrid engine; the return map is `gaits`' with a stride function built from
-``CompiledHybrid.strides`` (tests/gaitmodels/strides.py), on the section the file declares
+``CompiledHybrid.strides`` (tests/mechanisms/strides.py), on the section the file declares
 (apex: body_vy = 0, body_x ignored, a held energy eliminating body_vx).
 
 Measured at rtol = atol = 1e-12 (dopri5): at alpha = 68 deg the fixed point agrees with the
@@ -19,7 +19,7 @@ import pytest
 
 from bondleg.runtime import load_model
 from gaits import continuation, find_fixed_point
-from tests.gaitmodels.strides import HybridStride, OutputFn, map_for
+from tests.mechanisms.strides import HybridStride, OutputFn, map_for
 from tests.reference import slip_runner as ref
 
 ALPHA = math.radians(68.0)

@@ -3,7 +3,7 @@ outputs. Each case ends as a clear one-line message with its status, a recompute
 old file left untouched.
 
 References: closed forms (a mass pushed by a constant force from rest: v(t) = F t / m; the
-mass-spring-damper step response of tests/cli/test_sweep_cli.py for the sweep tables, which
+mass-spring-damper step response of tests/bondleg/commands/test_sweep_cli.py for the sweep tables, which
 are compared byte for byte with an undisturbed run).
 """
 

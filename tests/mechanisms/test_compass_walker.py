@@ -22,7 +22,7 @@ from bondleg.runtime import load_model
 from gaits import find_fixed_point
 from leg_models.examples import load_example
 from mechanisms.impacts import impact_matrices
-from tests.gaitmodels.strides import map_for
+from tests.mechanisms.strides import map_for
 from tests.reference import compass_walker as cw
 
 
