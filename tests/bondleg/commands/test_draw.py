@@ -162,7 +162,7 @@ def test_importing_and_drawing_leave_pyplot_alone(tmp_path):
         f"d.save_figure(d.draw_bond_graph(get_graph('msd')), {str(tmp_path / 'g.svg')!r})\n"
         "assert 'matplotlib.pyplot' not in sys.modules\n"
     )
-    root = Path(__file__).resolve().parents[2]
+    root = Path(__file__).resolve().parents[3]
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root)
     assert proc.returncode == 0, proc.stderr
 

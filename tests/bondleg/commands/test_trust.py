@@ -22,7 +22,7 @@ import pytest
 
 from bondleg.cli import main
 
-ROOT = Path(__file__).parents[2]
+ROOT = Path(__file__).parents[3]
 EXE = [sys.executable, "-m", "bondleg.cli"]
 
 BUILDER = '''
