@@ -64,6 +64,9 @@ class Scene:
         Revolute joints between moving bodies.
     pins : ndarray, shape (P, 2)
         Ground pins (fixed).
+    pins_from : ndarray of int, shape (P,)
+        The first frame of each pin: 0 for a fixed pin, the frame of the transition that
+        placed it for a pin that transitions move (a walker's footprints appear step by step).
     masses : dict of str -> ndarray, shape (n, 2)
         Point masses drawn as discs (a robot body, a pendulum bob).
     contacts : list of Contact
@@ -82,12 +85,22 @@ class Scene:
     links: list = field(default_factory=list)
     joints: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
     pins: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    pins_from: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     masses: dict = field(default_factory=dict)
     contacts: list = field(default_factory=list)
     springs: list = field(default_factory=list)
     points: dict = field(default_factory=dict)
     ground_y: float | None = None
     guides: list = field(default_factory=list)
+
+    def __post_init__(self):
+        n_pins = len(np.asarray(self.pins).reshape(-1, 2))
+        if len(self.pins_from) != n_pins:  # a scene built without them: every pin from the start
+            self.pins_from = np.zeros(n_pins, dtype=int)
+
+    def pins_at(self, i: int) -> np.ndarray:
+        """The pins shown at frame `i` (those placed by then), shape (P_i, 2)."""
+        return np.asarray(self.pins).reshape(-1, 2)[np.asarray(self.pins_from) <= i]
 
     def bounds(self, pad: float = 0.08):
         """``(xmin, xmax, ymin, ymax)`` around everything drawn, padded by `pad` of the size."""

@@ -159,11 +159,13 @@ class _Artist:
             ax.plot([a[0], b[0]], [a[1], b[1]], color="0.45", lw=3, alpha=0.5, zorder=1)
         span = max(x1 - x0, y1 - y0)
         self.r = 0.012 * span
-        for p in np.asarray(scene.pins).reshape(-1, 2):
+        self.pins = []  # (first frame, its artists): a footprint shows from the frame it is placed
+        for p, first in zip(np.asarray(scene.pins).reshape(-1, 2), scene.pins_from):
             tri = np.array([[0, 0], [-1.3, -2.0], [1.3, -2.0]]) * self.r + p
-            ax.fill(tri[:, 0], tri[:, 1], color="0.3", zorder=2)
-            ax.plot([p[0] - 2 * self.r, p[0] + 2 * self.r], [p[1] - 2 * self.r] * 2,
-                    color="0.3", lw=2, zorder=2)
+            arts = ax.fill(tri[:, 0], tri[:, 1], color="0.3", zorder=2)
+            arts += ax.plot([p[0] - 2 * self.r, p[0] + 2 * self.r], [p[1] - 2 * self.r] * 2,
+                            color="0.3", lw=2, zorder=2)
+            self.pins.append((int(first), arts))
         self.trace_lines = {k: ax.plot([], [], lw=1.4, color=_TRACE_COLORS[i % 5], label=k,
                                        zorder=3)[0] for i, k in enumerate(traces)}
         self.links = []
@@ -217,6 +219,10 @@ class _Artist:
             z = self._zigzag(np.asarray(a), np.asarray(b)) if on else np.zeros((0, 2))
             line.set_data(z[:, 0], z[:, 1])
             out.append(line)
+        for first, arts in self.pins:
+            for a in arts:
+                a.set_visible(first <= i)
+            out.extend(arts)
         j = sc.joints[i] if sc.joints.size else np.zeros((0, 2))
         self.joints.set_data(j[:, 0], j[:, 1])
         for k, m in self.masses.items():
@@ -262,6 +268,8 @@ def _html(run, scene, traces, rows, fps, speed) -> str:
         "links": [{"name": lk.name, "closed": lk.closed, "xy": pack(lk.xy)} for lk in scene.links],
         "joints": pack(scene.joints) if scene.joints.size else [],
         "pins": np.round(np.asarray(scene.pins).reshape(-1, 2), 5).tolist(),
+        # the first movie frame at or after each pin's first row (a footprint appears when placed)
+        "pins_from": [int(np.searchsorted(rows, f)) for f in scene.pins_from],
         "masses": {k: pack(v) for k, v in scene.masses.items()},
         "springs": [{"a": pack(c.anchor), "b": pack(c.point),
                      "on": np.asarray(c.active)[rows].astype(int).tolist()} for c in scene.contacts]
@@ -328,7 +336,9 @@ function draw(i) {
     cx.strokeStyle = "rgba(110,110,110,0.5)"; cx.lineWidth = 5; cx.beginPath();
     cx.moveTo(X(g[0][0]), Y(g[0][1])); cx.lineTo(X(g[1][0]), Y(g[1][1])); cx.stroke();
   }
-  for (const p of D.pins) {
+  for (let q = 0; q < D.pins.length; q++) {
+    const p = D.pins[q];
+    if (D.pins_from[q] > i) continue;  // not placed yet
     cx.fillStyle = "#4d4d4d"; cx.beginPath(); cx.moveTo(X(p[0]), Y(p[1]));
     cx.lineTo(X(p[0]) - 8, Y(p[1]) + 12); cx.lineTo(X(p[0]) + 8, Y(p[1]) + 12); cx.fill();
   }

@@ -67,12 +67,12 @@ class Status(IntEnum):
 #: Status -> the head of its message (like scipy's ``ivp.MESSAGES``); the model layer adds
 #: the details (which state, loop, mode, event or transition, and when).
 MESSAGES = {
-    Status.SUCCESS: "The solver successfully reached the end of `t_eval`.",
+    Status.SUCCESS: "The run reached its end time.",
     Status.EVENT: "A termination event occurred.",
     Status.STRIDES: "The requested number of section crossings was reached.",
     Status.SINGULAR_MASS_MATRIX: "Singular mass matrix",
     Status.STEP_COLLAPSE: "Step size collapsed: the required step is below 10 ulp of t.",
-    Status.MAX_STEPS: "Too many steps: `max_steps` reached.",
+    Status.MAX_STEPS: "Too many steps: the step cap (`--max-steps`, `max_steps=`) was reached.",
     Status.NONFINITE: "Non-finite state or derivative",
     Status.NONFINITE_TEST: "Non-finite test quantity",
     Status.SINGULAR_CONFIGURATION: "Singular configuration",

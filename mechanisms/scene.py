@@ -143,7 +143,7 @@ class MechanismGeometry:
         for p, full in short.items():
             if len(full) == 1 or len({tuple(np.round(points[f][0], 12)) for f in full}) == 1:
                 points.setdefault(p, points[full[0]])
-        joints, pins, guides = [], [], []
+        joints, pins, pins_from, guides = [], [], [], []
         for j in mech.joints:
             a_body, b_body = j.a.split(".")[0], j.b.split(".")[0]
             ground = "ground" in (a_body, b_body)
@@ -152,12 +152,19 @@ class MechanismGeometry:
                     ref = j.a if a_body == "ground" else j.b
                     if not n:
                         pins.append(np.zeros(2))
+                        pins_from.append(0)
                         continue
                     # a pin that transitions move (a walker's stance foot): one per place,
-                    # its footprints, and the ground line through them
-                    where = np.unique(np.round(points[ref], 12), axis=0)
+                    # its footprints (each from the frame it is placed), and the ground line
+                    # through them
+                    where, first = np.unique(np.round(points[ref], 12), axis=0,
+                                             return_index=True)
+                    order = np.argsort(first, kind="stable")
+                    where, first = where[order], first[order]
                     pins.extend(where)
+                    pins_from.extend(int(f) for f in first)
                     if len(where) >= 2:
+                        where = where[np.lexsort((where[:, 1], where[:, 0]))]
                         span = where[-1] - where[0]
                         guides.append((where[0] - 0.2 * span, where[-1] + 0.2 * span))
                 else:
@@ -188,7 +195,8 @@ class MechanismGeometry:
         phases = [run.segments[int(k)] for k in run.segment]
         return Scene(t=run.t, phase=phases, links=links,
                      joints=np.stack(joints, axis=1) if joints else np.zeros((n, 0, 2)),
-                     pins=np.array(pins).reshape(-1, 2), masses=masses, contacts=contacts,
+                     pins=np.array(pins).reshape(-1, 2),
+                     pins_from=np.array(pins_from, dtype=int), masses=masses, contacts=contacts,
                      springs=springs, points=points, ground_y=ground_y, guides=guides)
 
     def _unilateral(self, run, points, segs, row_seg, contacts) -> list:

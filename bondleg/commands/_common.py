@@ -183,9 +183,10 @@ def add_run_arguments(p, *, hybrid: bool = True) -> None:
     if hybrid:
         p.add_argument("--strides", type=flag_int, default=0, metavar="N",
                        help="a hybrid phase: end at the N-th crossing of its section (e.g. apex)")
-        p.add_argument("--section", default=None, metavar="EVENT",
-                       help="a hybrid phase: the section event --strides counts (default: the "
-                       "phase's)")
+        p.add_argument("--section", default=None, metavar="NAME",
+                       help="a hybrid phase: the Poincare section (a section the model declares, "
+                       "e.g. apex, or one of its events) that --strides counts and gait maps "
+                       "(default: the phase's)")
 
 
 def check_run_flags(args) -> dict:

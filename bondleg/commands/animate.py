@@ -61,8 +61,8 @@ def run(args) -> int:
     written = animate(res, model, out, trace=traces, fps=args.fps, speed=args.speed,
                       dpi=args.dpi, at=args.at,
                       progress=lambda s: print(f"bondleg animate: {s}", file=sys.stderr))
-    print(f"{model.name}, phase {res.phase}, parameters {res.parameter_set}: {res.message}; "
-          f"{len(res.t)} rows -> {written}")
+    print(f"{model.name}, phase {res.phase}, parameters {res.parameter_set}: "
+          f"{res.message.rstrip('.')}; {len(res.t)} rows -> {written}")
     if not res.success:
         print(f"bondleg animate: error: the integration failed: {res.message} (drawn up to "
               f"t = {res.t_end:.6g} s)", file=sys.stderr)

@@ -157,6 +157,40 @@ def test_a_plate_is_drawn_as_its_polygon(tmp_path):
     run.animate(tmp_path / "plate.png", trace=["C"])
 
 
+def test_walker_footprints_appear_when_the_foot_lands():
+    """Each footprint is shown from the first frame after the heel strike that placed it, not
+    from the start: at that row the stance foot stands on it, one row before on the previous
+    one; the strikes are one period of the gait apart (0.734346 s, within the 0.01 s grid);
+    the still frame and the HTML player show only the footprints placed by then."""
+    from matplotlib.figure import Figure
+
+    from bondleg.animate import _Artist, _html
+
+    model = load_model("compass-walker")
+    run = model.simulate(t_end=2.5, dt=0.01)
+    scene = scene_of(run, model)
+    pins, first = np.asarray(scene.pins), np.asarray(scene.pins_from)
+    assert len(pins) >= 3 and first[0] == 0 and np.all(np.diff(first) > 0)
+    foot = next(v for k, v in scene.points.items()
+                if k.startswith("ground.") and np.ptp(v[:, 0]) > 0.1)  # the moving pin
+    for k in range(1, len(pins)):
+        assert np.allclose(foot[first[k]], pins[k], atol=1e-12)
+        assert np.allclose(foot[first[k] - 1], pins[k - 1], atol=1e-12)
+    assert np.max(np.abs(np.diff(run.t[first[1:]]) - 0.734346391)) <= 0.0101
+    fig = Figure()
+    art = _Artist(fig.subplots(), scene, {})
+    for row in (0, first[1], len(run.t) - 1):
+        art.update(row)
+        shown = sum(arts[0].get_visible() for _f, arts in art.pins)
+        assert shown == np.count_nonzero(first <= row) == len(scene.pins_at(row))
+    rows = frame_rows(run.t, 30.0, 1.0)
+    data = json.loads(_html(run, scene, {}, rows, 30.0, 1.0).split(
+        '<script id="scene" type="application/json">')[1].split("</script>")[0])
+    assert data["pins_from"][0] == 0
+    for k, f in enumerate(data["pins_from"]):  # the first movie frame at or after its row
+        assert rows[f] >= first[k] and (f == 0 or rows[f - 1] < first[k])
+
+
 def test_gif_and_html_player(tmp_path):
     assert main(["animate", "--model", "fourbar", "--t-end", "0.5", "--out",
                  str(tmp_path / "f.gif"), "--fps", "10", "--trace", "coupler.C"]) == 0
