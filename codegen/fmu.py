@@ -4,8 +4,8 @@ The FMU (one zip, ``<id>.fmu``) holds::
 
     modelDescription.xml         variables, units, model structure, both interfaces
     sources/                     <id>.c/.h (kernels, as codegen.export_c), <id>_fmu.c (the
-                                 GUID and start values), bl_fmi2.c (the FMI functions),
-                                 bl_dopri5.c (the Co-Simulation solver), bl_*.h
+                                 GUID and start values), bl_fmi2.c and bl_fmi2_run.c (the FMI
+                                 functions), bl_dopri5.c (the Co-Simulation solver), bl_*.h
     binaries/<platform>/<id>.so  built from sources/ with the system C compiler
 
 The equations are ``M(x, p) xdot = F(x, u, p, t)`` (``xdot`` by the same cse'd code and
@@ -64,7 +64,8 @@ from .generate import GENERATOR_VERSION
 __all__ = ["export_fmu", "FmuExport", "fmi2_headers", "fmu_platform", "FMU_SOURCES"]
 
 #: The static C files of every FMU (codegen/csrc).
-FMU_SOURCES = ("bl_model.h", "bl_dopri5.h", "bl_dopri5.c", "bl_fmi2.h", "bl_fmi2.c")
+FMU_SOURCES = ("bl_model.h", "bl_dopri5.h", "bl_dopri5.c", "bl_fmi2.h", "bl_fmi2_inst.h",
+               "bl_fmi2.c", "bl_fmi2_run.c")
 _HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 _SOLVER_REALS = (
     ("solver.rtol", 1e-6, "Co-Simulation: relative tolerance of the Dormand-Prince 5(4) solver "
@@ -422,7 +423,7 @@ def export_fmu(system, outdir, events=None, name: str | None = None, *, inputs=N
         derived_doc[p] = f"parameter; its default follows {e} unless it is set"
     sources = {f"{ident}.h": gen["header"], f"{ident}.c": gen["source"],
                **csrc_files(FMU_SOURCES)}
-    c_files = [f"{ident}.c", f"{ident}_fmu.c", "bl_fmi2.c", "bl_dopri5.c"]
+    c_files = [f"{ident}.c", f"{ident}_fmu.c", "bl_fmi2.c", "bl_fmi2_run.c", "bl_dopri5.c"]
     desc = description if description is not None else (
         f"{system.name}: M(x, p) xdot = F(x, u, p, t) from bondleg's bond graph, "
         f"{system.n_states} states, {system.n_params} parameters, {len(system.outputs)} "

@@ -163,12 +163,14 @@ def test_leg_names_are_found():
     assert any(re.search(r"(?<![a-z])thigh(?![a-z])", w, re.IGNORECASE) for w in words)
 
 
-#: every Python file of the repository keeps to 800 lines: the packages, tests and benchmarks
+#: every Python file of the repository keeps to 800 lines (the packages, tests and benchmarks),
+#: and so does the C that the exports ship
 SIZED_TREES = (*PACKAGES, "tests", "benchmarks")
 
 
 def test_modules_at_most_800_lines():
     files = [f for tree in SIZED_TREES for f in sorted((ROOT / tree).rglob("*.py"))]
+    files += sorted((ROOT / "codegen" / "csrc").glob("*.[ch]"))  # the C the exports ship
     assert len(files) > len(MODULES)  # the tests and benchmarks were read too
     big = [f"{f.relative_to(ROOT)}: {n} lines" for f in files
            if (n := len(f.read_text().splitlines())) > 800]

@@ -1,4 +1,6 @@
 /* bondleg: FMI 2.0 Model Exchange and Co-Simulation for a generated model (see bl_fmi2.h).
+ * This file: instantiation, set-up, get/set and directional derivatives; bl_fmi2_run.c: the
+ * Model Exchange and Co-Simulation functions; bl_fmi2_inst.h: the instance they share.
  *
  * Model Exchange: the importer integrates xdot = M^-1 F (fmi2GetDerivatives); the event
  * indicators are the model's event functions (1.0 for an inactive event). At an event the
@@ -19,42 +21,14 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
+#include "bl_fmi2_inst.h"
 
-#include "bl_dopri5.h"
-#include "bl_fmi2.h"
-
-enum { M_INSTANTIATED, M_INIT, M_EVENT, M_CONT, M_STEP, M_TERMINATED, M_ERROR };
-
-typedef struct {
-    const bl_fmu_info *info;
-    const bl_model *m;
-    fmi2CallbackFunctions cb;
-    char *name;
-    fmi2Type type;
-    int log_on;
-    int mode;
-    double t, t_stop, tolerance;
-    int stop_defined, tol_defined;
-    double *x, *xdot, *p, *u, *y, *z, *z_pre;
-    int *given;
-    int xdot_ok, y_ok;
-    double rtol, atol, h_max;
-    int rtol_given;
-    int *ev_active, *ev_terminal, *ev_dir;
-    int terminated, started;
-    double last_ok;
-    bl_dopri5 solver;
-    void *work;
-    double *jwork;  /* fmi2GetDirectionalDerivative's buffers, allocated on first use */
-} Inst;
-
-static int n_real_vrs(const bl_model *m)
+int blfmi_n_real_vrs(const bl_model *m)
 {
     return 2 * m->n_states + m->n_params + m->n_inputs + m->n_outputs + 4;
 }
 
-static void logmsg(Inst *c, fmi2Status st, const char *category, const char *fmt, ...)
+void blfmi_logmsg(Inst *c, fmi2Status st, const char *category, const char *fmt, ...)
 {
     char buf[1024];
     va_list ap;
@@ -67,41 +41,41 @@ static void logmsg(Inst *c, fmi2Status st, const char *category, const char *fmt
     c->cb.logger(c->cb.componentEnvironment, c->name, st, category, "%s", buf);
 }
 
-static fmi2Status fail(Inst *c, const char *fn, const char *fmt, ...)
+fmi2Status blfmi_fail(Inst *c, const char *fn, const char *fmt, ...)
 {
     char buf[900];
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    logmsg(c, fmi2Error, "logStatusError", "%s: %s", fn, buf);
+    blfmi_logmsg(c, fmi2Error, "logStatusError", "%s: %s", fn, buf);
     return fmi2Error;
 }
 
-static const char *state_name(const bl_model *m, int i)
+const char *blfmi_state_name(const bl_model *m, int i)
 {
     return (i >= 0 && i < m->n_states) ? m->state_names[i] : "?";
 }
 
-static fmi2Status singular(Inst *c, const char *fn, int st)
+fmi2Status blfmi_singular(Inst *c, const char *fn, int st)
 {
     if (st - 1 >= c->m->n_states)  /* a closed chain's guard: 1 + n_states + loop */
-        return fail(c, fn, "singular configuration: closed loop %d lost rank at t = %.9g (its "
+        return blfmi_fail(c, fn, "singular configuration: closed loop %d lost rank at t = %.9g (its "
                     "determinant reached zero), such as a four-bar folding flat",
                     st - 1 - c->m->n_states, c->t);
-    return fail(c, fn, "singular mass matrix: the pivot of the row of state `%s` is below 1e-12 "
+    return blfmi_fail(c, fn, "singular mass matrix: the pivot of the row of state `%s` is below 1e-12 "
                 "times the largest diagonal entry at t = %.9g; a parameter that zeroes that row's "
                 "inertia (mass, inductance, ...) makes M singular, and so do inertias more than 12 "
-                "orders of magnitude apart (an extreme value)", state_name(c->m, st - 1), c->t);
+                "orders of magnitude apart (an extreme value)", blfmi_state_name(c->m, st - 1), c->t);
 }
 
-static void invalidate(Inst *c)
+void blfmi_invalidate(Inst *c)
 {
     c->xdot_ok = 0;
     c->y_ok = 0;
 }
 
-static void defaults(Inst *c)
+void blfmi_defaults(Inst *c)
 {
     const bl_model *m = c->m;
     for (int i = 0; i < m->n_states; ++i) c->x[i] = c->info->state_start[i];
@@ -126,33 +100,33 @@ static void defaults(Inst *c)
     c->terminated = c->started = 0;
     c->last_ok = 0.0;
     c->mode = M_INSTANTIATED;
-    invalidate(c);
+    blfmi_invalidate(c);
 }
 
-static fmi2Status need_xdot(Inst *c, const char *fn)
+fmi2Status blfmi_need_xdot(Inst *c, const char *fn)
 {
     if (c->xdot_ok) return fmi2OK;
     int st = c->m->rhs(c->t, c->x, c->u, c->p, c->xdot);
-    if (st != 0) return singular(c, fn, st);
+    if (st != 0) return blfmi_singular(c, fn, st);
     c->xdot_ok = 1;
     return fmi2OK;
 }
 
-static fmi2Status need_y(Inst *c, const char *fn)
+fmi2Status blfmi_need_y(Inst *c, const char *fn)
 {
     if (c->y_ok) return fmi2OK;
     int st = c->m->outputs(c->t, c->x, c->u, c->p, c->y);
-    if (st != 0) return singular(c, fn, st);
+    if (st != 0) return blfmi_singular(c, fn, st);
     c->y_ok = 1;
     return fmi2OK;
 }
 
-static fmi2Status eval_z(Inst *c, const char *fn, double *z)
+fmi2Status blfmi_eval_z(Inst *c, const char *fn, double *z)
 {
     const bl_model *m = c->m;
     if (m->n_events == 0) return fmi2OK;
     int st = m->events(c->t, c->x, c->u, c->p, z);
-    if (st != 0) return singular(c, fn, st);
+    if (st != 0) return blfmi_singular(c, fn, st);
     for (int k = 0; k < m->n_events; ++k)
         if (!c->ev_active[k]) z[k] = 1.0;
     return fmi2OK;
@@ -231,7 +205,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->ev_active = iw; iw += ne;
     c->ev_terminal = iw; iw += ne;
     c->ev_dir = iw;
-    defaults(c);
+    blfmi_defaults(c);
     return (fmi2Component)c;
 }
 
@@ -255,12 +229,12 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
     Inst *c = (Inst *)comp;
     if (!c) return fmi2Error;
     if (c->mode != M_INSTANTIATED)
-        return fail(c, "fmi2SetupExperiment", "only allowed after fmi2Instantiate");
-    if (!isfinite(startTime)) return fail(c, "fmi2SetupExperiment", "startTime is not finite");
+        return blfmi_fail(c, "fmi2SetupExperiment", "only allowed after fmi2Instantiate");
+    if (!isfinite(startTime)) return blfmi_fail(c, "fmi2SetupExperiment", "startTime is not finite");
     if (toleranceDefined && !(tolerance > 0.0 && isfinite(tolerance)))
-        return fail(c, "fmi2SetupExperiment", "tolerance must be positive; got %g", tolerance);
+        return blfmi_fail(c, "fmi2SetupExperiment", "tolerance must be positive; got %g", tolerance);
     if (stopTimeDefined && !(stopTime >= startTime))
-        return fail(c, "fmi2SetupExperiment", "stopTime %g is before startTime %g", stopTime,
+        return blfmi_fail(c, "fmi2SetupExperiment", "stopTime %g is before startTime %g", stopTime,
                     startTime);
     c->t = startTime;
     c->tol_defined = toleranceDefined ? 1 : 0;
@@ -268,7 +242,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
     c->stop_defined = stopTimeDefined ? 1 : 0;
     c->t_stop = stopTime;
     c->last_ok = startTime;
-    invalidate(c);
+    blfmi_invalidate(c);
     return fmi2OK;
 }
 
@@ -277,7 +251,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
     Inst *c = (Inst *)comp;
     if (!c) return fmi2Error;
     if (c->mode != M_INSTANTIATED)
-        return fail(c, "fmi2EnterInitializationMode", "only allowed after fmi2Instantiate");
+        return blfmi_fail(c, "fmi2EnterInitializationMode", "only allowed after fmi2Instantiate");
     c->mode = M_INIT;
     return fmi2OK;
 }
@@ -287,15 +261,15 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     Inst *c = (Inst *)comp;
     if (!c) return fmi2Error;
     if (c->mode != M_INIT)
-        return fail(c, "fmi2ExitInitializationMode", "not in initialization mode");
+        return blfmi_fail(c, "fmi2ExitInitializationMode", "not in initialization mode");
     const bl_model *m = c->m;
     for (int i = 0; i < m->n_params; ++i)
         if (!isfinite(c->p[i]))
-            return fail(c, "fmi2ExitInitializationMode", "parameter `%s` is not finite (%g)",
+            return blfmi_fail(c, "fmi2ExitInitializationMode", "parameter `%s` is not finite (%g)",
                         m->param_names[i], c->p[i]);
-    invalidate(c);
+    blfmi_invalidate(c);
     if (c->type == fmi2ModelExchange) {
-        if (eval_z(c, "fmi2ExitInitializationMode", c->z_pre) != fmi2OK) return fmi2Error;
+        if (blfmi_eval_z(c, "fmi2ExitInitializationMode", c->z_pre) != fmi2OK) return fmi2Error;
         c->mode = M_EVENT;
     } else {
         c->mode = M_STEP;
@@ -317,7 +291,7 @@ fmi2Status fmi2Reset(fmi2Component comp)
 {
     Inst *c = (Inst *)comp;
     if (!c) return fmi2Error;
-    defaults(c);
+    blfmi_defaults(c);
     return fmi2OK;
 }
 
@@ -334,19 +308,19 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     int v_time = v_out + m->n_outputs;
     for (size_t j = 0; j < nvr; ++j) {
         int r = (int)vr[j];
-        if (r < 0 || r >= n_real_vrs(m))
-            return fail(c, "fmi2GetReal", "no Real variable has value reference %u", vr[j]);
+        if (r < 0 || r >= blfmi_n_real_vrs(m))
+            return blfmi_fail(c, "fmi2GetReal", "no Real variable has value reference %u", vr[j]);
         if (r < n) {
             value[j] = c->x[r];
         } else if (r < v_par) {
-            if (need_xdot(c, "fmi2GetReal") != fmi2OK) return fmi2Error;
+            if (blfmi_need_xdot(c, "fmi2GetReal") != fmi2OK) return fmi2Error;
             value[j] = c->xdot[r - n];
         } else if (r < v_in) {
             value[j] = c->p[r - v_par];
         } else if (r < v_out) {
             value[j] = c->u[r - v_in];
         } else if (r < v_time) {
-            if (need_y(c, "fmi2GetReal") != fmi2OK) return fmi2Error;
+            if (blfmi_need_y(c, "fmi2GetReal") != fmi2OK) return fmi2Error;
             value[j] = c->y[r - v_out];
         } else if (r == v_time) {
             value[j] = c->t;
@@ -376,20 +350,20 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     for (size_t j = 0; j < nvr; ++j) {
         int r = (int)vr[j];
         double v = value[j];
-        if (r < 0 || r >= n_real_vrs(m))
-            return fail(c, "fmi2SetReal", "no Real variable has value reference %u", vr[j]);
+        if (r < 0 || r >= blfmi_n_real_vrs(m))
+            return blfmi_fail(c, "fmi2SetReal", "no Real variable has value reference %u", vr[j]);
         if (r < n) {
             if (!before)
-                return fail(c, "fmi2SetReal", "state `%s` can be set only before the end of "
+                return blfmi_fail(c, "fmi2SetReal", "state `%s` can be set only before the end of "
                             "initialization (use fmi2SetContinuousStates)", m->state_names[r]);
             c->x[r] = v;
         } else if (r < v_par) {
-            return fail(c, "fmi2SetReal", "der(%s) is computed, not settable",
+            return blfmi_fail(c, "fmi2SetReal", "der(%s) is computed, not settable",
                         m->state_names[r - n]);
         } else if (r < v_in) {
             int i = r - v_par;
             if (!isfinite(v))
-                return fail(c, "fmi2SetReal", "parameter `%s` must be finite; got %g",
+                return blfmi_fail(c, "fmi2SetReal", "parameter `%s` must be finite; got %g",
                             m->param_names[i], v);
             if (before) {
                 c->p[i] = v;
@@ -398,41 +372,41 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
             } else if (c->info->param_tunable[i] && (c->mode == M_EVENT || c->mode == M_STEP)) {
                 c->p[i] = v;
             } else {
-                return fail(c, "fmi2SetReal", "parameter `%s` is %s; set it before "
+                return blfmi_fail(c, "fmi2SetReal", "parameter `%s` is %s; set it before "
                             "fmi2ExitInitializationMode", m->param_names[i],
                             c->info->param_tunable[i] ? "tunable only in event mode or between "
                             "co-simulation steps" : "fixed (other defaults derive from it)");
             }
         } else if (r < v_out) {
             if (!(before || running))
-                return fail(c, "fmi2SetReal", "input `%s` cannot be set now",
+                return blfmi_fail(c, "fmi2SetReal", "input `%s` cannot be set now",
                             m->input_names[r - v_in]);
             c->u[r - v_in] = v;
         } else if (r <= v_time) {
-            return fail(c, "fmi2SetReal", "%s is computed, not settable",
+            return blfmi_fail(c, "fmi2SetReal", "%s is computed, not settable",
                         r == v_time ? "time" : m->output_names[r - v_out]);
         } else {
             if (!before)
-                return fail(c, "fmi2SetReal", "solver settings are fixed after initialization");
+                return blfmi_fail(c, "fmi2SetReal", "solver settings are fixed after initialization");
             if (r == v_time + 1) {
                 if (!(v > 0.0 && isfinite(v)))
-                    return fail(c, "fmi2SetReal", "solver.rtol must be positive; got %g", v);
+                    return blfmi_fail(c, "fmi2SetReal", "solver.rtol must be positive; got %g", v);
                 c->rtol = v;
                 c->rtol_given = 1;
             } else if (r == v_time + 2) {
                 if (!(v >= 0.0 && isfinite(v)))
-                    return fail(c, "fmi2SetReal", "solver.atol must be >= 0; got %g", v);
+                    return blfmi_fail(c, "fmi2SetReal", "solver.atol must be >= 0; got %g", v);
                 c->atol = v;
             } else {
                 if (!(v >= 0.0))
-                    return fail(c, "fmi2SetReal", "solver.max_step must be >= 0 (0: no limit); "
+                    return blfmi_fail(c, "fmi2SetReal", "solver.max_step must be >= 0 (0: no limit); "
                                 "got %g", v);
                 c->h_max = v;
             }
         }
     }
     if (derived && m->derived_defaults) m->derived_defaults(c->p, c->given);
-    invalidate(c);
+    blfmi_invalidate(c);
     return fmi2OK;
 }
 
@@ -443,7 +417,7 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     if (!c) return fmi2Error;
     for (size_t j = 0; j < nvr; ++j) {
         if ((int)vr[j] >= c->m->n_events)
-            return fail(c, "fmi2GetInteger", "no Integer variable has value reference %u", vr[j]);
+            return blfmi_fail(c, "fmi2GetInteger", "no Integer variable has value reference %u", vr[j]);
         value[j] = c->ev_dir[vr[j]];
     }
     return fmi2OK;
@@ -455,12 +429,12 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     Inst *c = (Inst *)comp;
     if (!c) return fmi2Error;
     if (c->mode != M_INSTANTIATED && c->mode != M_INIT)
-        return fail(c, "fmi2SetInteger", "event settings are fixed after initialization");
+        return blfmi_fail(c, "fmi2SetInteger", "event settings are fixed after initialization");
     for (size_t j = 0; j < nvr; ++j) {
         if ((int)vr[j] >= c->m->n_events)
-            return fail(c, "fmi2SetInteger", "no Integer variable has value reference %u", vr[j]);
+            return blfmi_fail(c, "fmi2SetInteger", "no Integer variable has value reference %u", vr[j]);
         if (value[j] < -1 || value[j] > 1)
-            return fail(c, "fmi2SetInteger", "event `%s`: direction must be -1, 0 or +1; got %d",
+            return blfmi_fail(c, "fmi2SetInteger", "event `%s`: direction must be -1, 0 or +1; got %d",
                         c->m->event_names[vr[j]], (int)value[j]);
         c->ev_dir[vr[j]] = value[j];
     }
@@ -475,7 +449,7 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     for (size_t j = 0; j < nvr; ++j) {
         int k = (int)(vr[j] / 2);
         if (k >= c->m->n_events)
-            return fail(c, "fmi2GetBoolean", "no Boolean variable has value reference %u", vr[j]);
+            return blfmi_fail(c, "fmi2GetBoolean", "no Boolean variable has value reference %u", vr[j]);
         value[j] = (vr[j] % 2 == 0 ? c->ev_active[k] : c->ev_terminal[k]) ? fmi2True : fmi2False;
     }
     return fmi2OK;
@@ -487,11 +461,11 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     Inst *c = (Inst *)comp;
     if (!c) return fmi2Error;
     if (c->mode != M_INSTANTIATED && c->mode != M_INIT)
-        return fail(c, "fmi2SetBoolean", "event settings are fixed after initialization");
+        return blfmi_fail(c, "fmi2SetBoolean", "event settings are fixed after initialization");
     for (size_t j = 0; j < nvr; ++j) {
         int k = (int)(vr[j] / 2);
         if (k >= c->m->n_events)
-            return fail(c, "fmi2SetBoolean", "no Boolean variable has value reference %u", vr[j]);
+            return blfmi_fail(c, "fmi2SetBoolean", "no Boolean variable has value reference %u", vr[j]);
         if (vr[j] % 2 == 0)
             c->ev_active[k] = value[j] ? 1 : 0;
         else
@@ -507,7 +481,7 @@ fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size
     (void)vr;
     (void)value;
     if (!c) return fmi2Error;
-    return nvr == 0 ? fmi2OK : fail(c, "fmi2GetString", "this FMU has no String variables");
+    return nvr == 0 ? fmi2OK : blfmi_fail(c, "fmi2GetString", "this FMU has no String variables");
 }
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
@@ -517,41 +491,41 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
     (void)vr;
     (void)value;
     if (!c) return fmi2Error;
-    return nvr == 0 ? fmi2OK : fail(c, "fmi2SetString", "this FMU has no String variables");
+    return nvr == 0 ? fmi2OK : blfmi_fail(c, "fmi2SetString", "this FMU has no String variables");
 }
 
 /* ------------------------------------------------------------- not supported */
 
-static fmi2Status unsupported(fmi2Component comp, const char *fn, const char *flag)
+fmi2Status blfmi_unsupported(fmi2Component comp, const char *fn, const char *flag)
 {
     Inst *c = (Inst *)comp;
     if (!c) return fmi2Error;
-    return fail(c, fn, "not supported (%s is false in modelDescription.xml)", flag);
+    return blfmi_fail(c, fn, "not supported (%s is false in modelDescription.xml)", flag);
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
 {
     (void)s;
-    return unsupported(c, "fmi2GetFMUstate", "canGetAndSetFMUstate");
+    return blfmi_unsupported(c, "fmi2GetFMUstate", "canGetAndSetFMUstate");
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
 {
     (void)s;
-    return unsupported(c, "fmi2SetFMUstate", "canGetAndSetFMUstate");
+    return blfmi_unsupported(c, "fmi2SetFMUstate", "canGetAndSetFMUstate");
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s)
 {
     (void)s;
-    return unsupported(c, "fmi2FreeFMUstate", "canGetAndSetFMUstate");
+    return blfmi_unsupported(c, "fmi2FreeFMUstate", "canGetAndSetFMUstate");
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size)
 {
     (void)s;
     (void)size;
-    return unsupported(c, "fmi2SerializedFMUstateSize", "canSerializeFMUstate");
+    return blfmi_unsupported(c, "fmi2SerializedFMUstateSize", "canSerializeFMUstate");
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size)
@@ -559,7 +533,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], 
     (void)s;
     (void)b;
     (void)size;
-    return unsupported(c, "fmi2SerializeFMUstate", "canSerializeFMUstate");
+    return blfmi_unsupported(c, "fmi2SerializeFMUstate", "canSerializeFMUstate");
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size,
@@ -568,7 +542,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t s
     (void)s;
     (void)b;
     (void)size;
-    return unsupported(c, "fmi2DeSerializeFMUstate", "canSerializeFMUstate");
+    return blfmi_unsupported(c, "fmi2DeSerializeFMUstate", "canSerializeFMUstate");
 }
 
 /* Directional derivatives dv_unknown = (d unknown / d known) dv_known.
@@ -586,19 +560,19 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
     Inst *c = (Inst *)comp;
     if (!c) return fmi2Error;
     const bl_model *m = c->m;
-    if (!m->jacobian) return unsupported(comp, fn, "providesDirectionalDerivative");
+    if (!m->jacobian) return blfmi_unsupported(comp, fn, "providesDirectionalDerivative");
     if (c->mode == M_INSTANTIATED || c->mode == M_ERROR || c->mode == M_TERMINATED)
-        return fail(c, fn, "call it after fmi2EnterInitializationMode and before "
+        return blfmi_fail(c, fn, "call it after fmi2EnterInitializationMode and before "
                     "fmi2Terminate");
     if ((nu && (!vu || !dvu)) || (nk && (!vk || !dvk)))
-        return fail(c, fn, "a value-reference or value array is NULL");
+        return blfmi_fail(c, fn, "a value-reference or value array is NULL");
     const int n = m->n_states, ni = m->n_inputs, ny = m->n_outputs, w = n + ni;
     const unsigned der0 = (unsigned)n, par0 = (unsigned)(2 * n);
     const unsigned in0 = par0 + (unsigned)m->n_params, out0 = in0 + (unsigned)ni;
     if (!c->jwork) {
         size_t sz = (size_t)n * (size_t)w + 3 * (size_t)w + 2 * (size_t)(ny > 0 ? ny : 1);
         c->jwork = (double *)c->cb.allocateMemory(sz, sizeof(double));
-        if (!c->jwork) return fail(c, fn, "out of memory");
+        if (!c->jwork) return blfmi_fail(c, fn, "out of memory");
     }
     double *J = c->jwork, *dz = J + (size_t)n * w, *zp = dz + w, *zm = zp + w;
     double *yp = zm + w, *ym = yp + (ny > 0 ? ny : 1);
@@ -608,9 +582,9 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
         if (r < (unsigned)n) dz[r] += dvk[k];
         else if (r >= in0 && r < out0) dz[n + (r - in0)] += dvk[k];
         else
-            return fail(c, fn, "known %u is not a state or an input (the knowns of a "
+            return blfmi_fail(c, fn, "known %u is not a state or an input (the knowns of a "
                         "directional derivative are states and inputs)", r);
-        if (!isfinite(dvk[k])) return fail(c, fn, "the seed of known %u is not finite", r);
+        if (!isfinite(dvk[k])) return blfmi_fail(c, fn, "the seed of known %u is not finite", r);
     }
     int need_j = 0, need_y = 0;
     for (size_t k = 0; k < nu; ++k) {
@@ -618,11 +592,11 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
         if (r >= der0 && r < par0) need_j = 1;
         else if (r >= out0 && r < out0 + (unsigned)ny) need_y = 1;
         else
-            return fail(c, fn, "unknown %u is not a state derivative or an output", r);
+            return blfmi_fail(c, fn, "unknown %u is not a state derivative or an output", r);
     }
     if (need_j) {
         int st = m->jacobian(c->t, c->x, c->u, c->p, J);
-        if (st != 0) return singular(c, fn, st);
+        if (st != 0) return blfmi_singular(c, fn, st);
     }
     if (need_y) {
         double zmax = 1.0, dmax = 0.0;
@@ -640,7 +614,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
             }
             int st = m->outputs(c->t, zp, zp + n, c->p, yp);
             if (st == 0) st = m->outputs(c->t, zm, zm + n, c->p, ym);
-            if (st != 0) return singular(c, fn, st);
+            if (st != 0) return blfmi_singular(c, fn, st);
             for (int i = 0; i < ny; ++i) yp[i] = (yp[i] - ym[i]) / (2.0 * h);
         } else {
             for (int i = 0; i < ny; ++i) yp[i] = 0.0;
@@ -658,291 +632,4 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
         }
     }
     return fmi2OK;
-}
-
-/* ------------------------------------------------------------- model exchange */
-
-fmi2Status fmi2EnterEventMode(fmi2Component comp)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    if (c->type != fmi2ModelExchange || (c->mode != M_CONT && c->mode != M_EVENT))
-        return fail(c, "fmi2EnterEventMode", "not in continuous-time mode");
-    c->mode = M_EVENT;
-    return fmi2OK;
-}
-
-fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *ev)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    const bl_model *m = c->m;
-    if (c->mode != M_EVENT) return fail(c, "fmi2NewDiscreteStates", "not in event mode");
-    ev->newDiscreteStatesNeeded = fmi2False;
-    ev->terminateSimulation = fmi2False;
-    ev->nominalsOfContinuousStatesChanged = fmi2False;
-    ev->valuesOfContinuousStatesChanged = fmi2False;
-    ev->nextEventTimeDefined = fmi2False;
-    ev->nextEventTime = 0.0;
-    if (m->n_events == 0) return fmi2OK;
-    if (eval_z(c, "fmi2NewDiscreteStates", c->z) != fmi2OK) return fmi2Error;
-    for (int k = 0; k < m->n_events; ++k) {
-        if (!c->ev_active[k]) continue;
-        double go = c->z_pre[k], gn = c->z[k];
-        int up = go <= 0.0 && gn >= 0.0;
-        int down = go >= 0.0 && gn <= 0.0;
-        if (go == 0.0 && gn == 0.0) continue;
-        if ((up && c->ev_dir[k] > 0) || (down && c->ev_dir[k] < 0)
-            || ((up || down) && c->ev_dir[k] == 0)) {
-            logmsg(c, fmi2OK, "logEvents", "event `%s` at t = %.17g%s", m->event_names[k], c->t,
-                   c->ev_terminal[k] ? " (terminal)" : "");
-            if (c->ev_terminal[k]) {
-                ev->terminateSimulation = fmi2True;
-                c->terminated = 1;
-            }
-        }
-    }
-    for (int k = 0; k < m->n_events; ++k) c->z_pre[k] = c->z[k];
-    return fmi2OK;
-}
-
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    if (c->mode != M_EVENT) return fail(c, "fmi2EnterContinuousTimeMode", "not in event mode");
-    c->mode = M_CONT;
-    return fmi2OK;
-}
-
-fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp,
-                                       fmi2Boolean noSetFMUStatePriorToCurrentPoint,
-                                       fmi2Boolean *enterEventMode,
-                                       fmi2Boolean *terminateSimulation)
-{
-    Inst *c = (Inst *)comp;
-    (void)noSetFMUStatePriorToCurrentPoint;
-    if (!c) return fmi2Error;
-    *enterEventMode = fmi2False;
-    *terminateSimulation = fmi2False;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    c->t = time;
-    invalidate(c);
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    if ((int)nx != c->m->n_states)
-        return fail(c, "fmi2SetContinuousStates", "nx = %d; the model has %d states", (int)nx,
-                    c->m->n_states);
-    for (size_t i = 0; i < nx; ++i) c->x[i] = x[i];
-    invalidate(c);
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real dx[], size_t nx)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    if ((int)nx != c->m->n_states)
-        return fail(c, "fmi2GetDerivatives", "nx = %d; the model has %d states", (int)nx,
-                    c->m->n_states);
-    if (need_xdot(c, "fmi2GetDerivatives") != fmi2OK) return fmi2Error;
-    for (size_t i = 0; i < nx; ++i) dx[i] = c->xdot[i];
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real z[], size_t ni)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    if ((int)ni != c->m->n_events)
-        return fail(c, "fmi2GetEventIndicators", "ni = %d; the model has %d event indicators",
-                    (int)ni, c->m->n_events);
-    return eval_z(c, "fmi2GetEventIndicators", z);
-}
-
-fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    if ((int)nx != c->m->n_states)
-        return fail(c, "fmi2GetContinuousStates", "nx = %d; the model has %d states", (int)nx,
-                    c->m->n_states);
-    for (size_t i = 0; i < nx; ++i) x[i] = c->x[i];
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nominal[], size_t nx)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    for (size_t i = 0; i < nx; ++i) x_nominal[i] = 1.0;
-    return fmi2OK;
-}
-
-/* ------------------------------------------------------------- co-simulation */
-
-static void held_inputs(void *ctx, double t, double *u)
-{
-    const Inst *c = (const Inst *)ctx;
-    (void)t;
-    for (int j = 0; j < c->m->n_inputs; ++j) u[j] = c->u[j];
-}
-
-static fmi2Status solver_failed(Inst *c, const char *fn)
-{
-    bl_dopri5 *s = &c->solver;
-    c->t = s->t;
-    c->last_ok = s->t;
-    for (int i = 0; i < c->m->n_states; ++i) c->x[i] = s->y[i];
-    invalidate(c);
-    c->mode = M_ERROR;
-    if (s->status == BL_SINGULAR) return singular(c, fn, s->detail + 1);
-    if (s->status == BL_NONFINITE)
-        return fail(c, fn, "%s (state `%s`) near t = %.9g", bl_status_message(s->status),
-                    state_name(c->m, s->detail), s->t);
-    return fail(c, fn, "%s at t = %.9g", bl_status_message(s->status), s->t);
-}
-
-fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real tc, fmi2Real H,
-                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
-{
-    Inst *c = (Inst *)comp;
-    (void)noSetFMUStatePriorToCurrentPoint;
-    if (!c) return fmi2Error;
-    const bl_model *m = c->m;
-    bl_dopri5 *s = &c->solver;
-    if (c->type != fmi2CoSimulation || c->mode != M_STEP)
-        return fail(c, "fmi2DoStep", "not in step mode (call fmi2ExitInitializationMode first)");
-    if (c->terminated)
-        return fail(c, "fmi2DoStep", "the simulation was terminated by an event at t = %.17g",
-                    c->last_ok);
-    if (!(H >= 0.0) || !isfinite(H))
-        return fail(c, "fmi2DoStep", "communicationStepSize must be >= 0; got %g", H);
-    if (fabs(tc - c->t) > 1e-9 * (1.0 + fabs(c->t)))
-        return fail(c, "fmi2DoStep", "currentCommunicationPoint %.17g is not the FMU's time "
-                    "%.17g", tc, c->t);
-    if (H == 0.0) return fmi2OK;
-    double target = tc + H;
-    if (!c->started) {
-        bl_dp_setup(s, m, c->work);
-        s->p = c->p;
-        s->input = held_inputs;
-        s->input_ctx = c;
-        s->rtol = c->rtol_given ? c->rtol : (c->tol_defined ? c->tolerance : c->rtol);
-        if (s->rtol < 100 * 2.220446049250313e-16) s->rtol = 100 * 2.220446049250313e-16;
-        for (int i = 0; i < m->n_states; ++i) s->atol[i] = c->atol;
-        s->h_max = c->h_max > 0.0 ? c->h_max : INFINITY;
-        for (int k = 0; k < m->n_events; ++k) {
-            s->ev_act[k] = c->ev_active[k];
-            s->ev_term[k] = c->ev_terminal[k];
-            s->ev_dir[k] = c->ev_dir[k];
-        }
-        if (bl_dp_begin(s, c->t, c->x) != BL_SUCCESS) return solver_failed(c, "fmi2DoStep");
-        double span = (c->stop_defined && c->t_stop > c->t) ? c->t_stop - c->t : H;
-        if (bl_dp_start(s, span) != BL_SUCCESS) return solver_failed(c, "fmi2DoStep");
-        c->started = 1;
-    } else if (bl_dp_restart(s) != BL_SUCCESS) {
-        return solver_failed(c, "fmi2DoStep");
-    }
-    while (s->t < target) {
-        long n_before = s->n_events;
-        if (bl_dp_step(s, target) != BL_SUCCESS) return solver_failed(c, "fmi2DoStep");
-        if (s->n_events > n_before && !s->terminal)
-            logmsg(c, fmi2OK, "logEvents", "event `%s` between t = %.17g and %.17g",
-                   m->event_names[s->last_event], s->t, s->t_new);
-        if (s->terminal) {
-            bl_dp_stop_at_event(s);
-            c->t = s->t;
-            c->last_ok = s->t;
-            for (int i = 0; i < m->n_states; ++i) c->x[i] = s->y[i];
-            invalidate(c);
-            c->terminated = 1;
-            logmsg(c, fmi2OK, "logEvents", "terminal event `%s` at t = %.17g",
-                   m->event_names[s->last_event], s->t);
-            return fmi2Discard;
-        }
-        bl_dp_commit(s);
-    }
-    c->t = s->t;
-    c->last_ok = s->t;
-    for (int i = 0; i < m->n_states; ++i) c->x[i] = s->y[i];
-    invalidate(c);
-    return fmi2OK;
-}
-
-fmi2Status fmi2CancelStep(fmi2Component c)
-{
-    return unsupported(c, "fmi2CancelStep", "canRunAsynchronuously");
-}
-
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                       const fmi2Integer order[], const fmi2Real value[])
-{
-    (void)vr;
-    (void)nvr;
-    (void)order;
-    (void)value;
-    return unsupported(c, "fmi2SetRealInputDerivatives", "canInterpolateInputs");
-}
-
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
-                                        size_t nvr, const fmi2Integer order[], fmi2Real value[])
-{
-    (void)vr;
-    (void)nvr;
-    (void)order;
-    (void)value;
-    return unsupported(c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder > 0");
-}
-
-fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    if (s != fmi2DoStepStatus) return fmi2Discard;
-    *value = fmi2OK;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
-    *value = c->last_ok;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value)
-{
-    (void)s;
-    (void)value;
-    return comp ? fmi2Discard : fmi2Error;
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value)
-{
-    Inst *c = (Inst *)comp;
-    if (!c) return fmi2Error;
-    if (s != fmi2Terminated) return fmi2Discard;
-    *value = c->terminated ? fmi2True : fmi2False;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value)
-{
-    (void)s;
-    (void)value;
-    return comp ? fmi2Discard : fmi2Error;
 }

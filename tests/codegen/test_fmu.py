@@ -68,7 +68,8 @@ def test_double_pendulum_fmu_validates_and_describes_the_model(dp, dp_fmu):
         root = ET.fromstring(zf.read("modelDescription.xml"))
     ident = dp_fmu.model_identifier
     assert {"modelDescription.xml", f"binaries/linux64/{ident}.so", f"sources/{ident}.c",
-            "sources/bl_fmi2.c", "sources/bl_dopri5.c"} <= files
+            "sources/bl_fmi2.c", "sources/bl_fmi2_run.c", "sources/bl_fmi2_inst.h",
+            "sources/bl_dopri5.c"} <= files
     assert root.find("ModelExchange") is not None and root.find("CoSimulation") is not None
     md = read_model_description(str(dp_fmu.path))
     by_name = {v.name: v for v in md.modelVariables}
