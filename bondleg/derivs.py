@@ -73,7 +73,8 @@ class DerivativesMixin:
 
     def sensitivities(self, phase=None, params=None, *, wrt, zero=(), overrides=None, x0=None,
                       initial=None, t_end=None, dt=None, rtol=None, atol=None, method="dopri5",
-                      max_steps=1_000_000, outputs="named", options=None, t_eval=None):
+                      max_steps=1_000_000, outputs="named", options=None, t_eval=None,
+                      error_control="state"):
         """A run of a phase with the sensitivities of its states (and outputs) to `wrt`.
 
         Parameters
@@ -88,6 +89,10 @@ class DerivativesMixin:
             The outputs whose sensitivities to compute as well.
         t_eval : array_like, optional
             Report at these times (from the phase's start) instead of every `dt`.
+        error_control : {"state", "all"}
+            What the step-size control sees: the state alone (default: the plain run's
+            steps, as CVODES's ``errconS = SUNFALSE``) or the sensitivities as well
+            (:mod:`codegen.sensitivity`).
 
         Returns
         -------
@@ -98,6 +103,8 @@ class DerivativesMixin:
         from codegen.sensitivity import simulate_sensitivities
 
         wrt = _names(wrt, "wrt")
+        if error_control not in ("state", "all"):
+            raise ModelError(f"`error_control` must be 'state' or 'all', got {error_control!r}")
         from .smooth import smooth_phase
 
         smooth_phase(self, phase, "sensitivities follow")
@@ -119,7 +126,7 @@ class DerivativesMixin:
         te = run["t_eval"] if t_eval is None else np.asarray(t_eval, dtype=float)
         return call(simulate_sensitivities, d, run["x0"], te, run["p"], u=run["u"],
                     S0=S0, events=run["events"], rtol=run["rtol"], atol=run["atol"],
-                    method=method, max_steps=max_steps)
+                    method=method, max_steps=max_steps, error_control=error_control)
 
     def _sens_outputs(self, outputs):
         cm = self.compiled()

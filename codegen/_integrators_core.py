@@ -142,12 +142,18 @@ def f_at(kern, t, y, p, ut, uv, hint, u, out):
 
 @leaf_kernel
 def rms_norm(v, scale):
+    """rms(v / scale) over the entries whose scale is finite (an infinite absolute
+    tolerance takes an entry out of every norm: not error-controlled); 0 if none is."""
     n = v.shape[0]
     acc = 0.0
+    m = 0
     for i in range(n):
+        if scale[i] == math.inf:
+            continue
         r = v[i] / scale[i]
         acc += r * r
-    return math.sqrt(acc / n)
+        m += 1
+    return math.sqrt(acc / m) if m > 0 else 0.0
 
 
 @leaf_kernel

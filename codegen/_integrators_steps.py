@@ -68,6 +68,7 @@ from codegen._integrators_core import (
     jac_at,
     lu_factor,
     lu_solve,
+    rms_norm,
 )
 from codegen._jit import leaf_kernel
 
@@ -134,15 +135,19 @@ def radau_newton(kern, t, y, h, Z, W, Fs, dW, scale, newton_tol, LR, LC, piv_r, 
         lu_solve(LR, piv_r, vr)
         lu_solve(LC, piv_c, vc)
         acc = 0.0
+        m = 0
         for i in range(n):
             dW[0, i] = vr[i]
             dW[1, i] = vc[i].real
             dW[2, i] = vc[i].imag
+            if scale[i] == math.inf:  # not error-controlled
+                continue
             r0 = dW[0, i] / scale[i]
             r1 = dW[1, i] / scale[i]
             r2 = dW[2, i] / scale[i]
             acc += r0 * r0 + r1 * r1 + r2 * r2
-        dw = math.sqrt(acc / (3 * n))
+            m += 1
+        dw = math.sqrt(acc / (3 * m)) if m > 0 else 0.0
         if not math.isfinite(dw):
             break
         if dw_old >= 0.0:
@@ -259,14 +264,18 @@ def explicit_error(err, y, y_new, f_new, atol, rtol):
     """rms(err / scale), scale = atol + rtol max(|y|, |y_new|), and whether y_new, f_new are finite."""
     n = y.shape[0]
     acc = 0.0
+    m = 0
     all_finite = True
     for i in range(n):
+        if not (math.isfinite(y_new[i]) and math.isfinite(f_new[i])):
+            all_finite = False
+        if atol[i] == math.inf:  # not error-controlled
+            continue
         sc = atol[i] + max(abs(y[i]), abs(y_new[i])) * rtol
         r = err[i] / sc
         acc += r * r
-        if not (math.isfinite(y_new[i]) and math.isfinite(f_new[i])):
-            all_finite = False
-    return math.sqrt(acc / n), all_finite
+        m += 1
+    return (math.sqrt(acc / m) if m > 0 else 0.0), all_finite
 
 
 @leaf_kernel
@@ -641,16 +650,12 @@ def radau_step(kern, t, tf, h_max, min_step, rtol, atol, p, ut, uv, hint, u, n_k
             rd_safety = SAFETY * (2 * RD_NEWTON_MAXITER + 1) / (2 * RD_NEWTON_MAXITER
                                                                  + rd_n_iter)
             # f_new is evaluated after acceptance; finiteness of y_new only here
-            acc = 0.0
             all_finite = True
             for i in range(n):
-                sc = atol[i] + max(abs(y[i]), abs(y_new[i])) * rtol
-                scale[i] = sc
-                r = err[i] / sc
-                acc += r * r
+                scale[i] = atol[i] + max(abs(y[i]), abs(y_new[i])) * rtol
                 if not math.isfinite(y_new[i]):
                     all_finite = False
-            error_norm = math.sqrt(acc / n)
+            error_norm = rms_norm(err, scale)
             if rejected and error_norm > 1.0 and all_finite:
                 # a second, filtered estimate after a rejection (Hairer & Wanner)
                 for i in range(n):
@@ -661,11 +666,7 @@ def radau_step(kern, t, tf, h_max, min_step, rtol, atol, p, ut, uv, hint, u, n_k
                     for i in range(n):
                         err[i] = f1[i] + (f_new[i] - f[i])
                     lu_solve(LR, piv, err)
-                    acc = 0.0
-                    for i in range(n):
-                        r = err[i] / scale[i]
-                        acc += r * r
-                    error_norm = math.sqrt(acc / n)
+                    error_norm = rms_norm(err, scale)
             if st == 0:
                 if not (all_finite and math.isfinite(error_norm)):
                     finite = False

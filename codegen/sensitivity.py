@@ -8,15 +8,29 @@ kind ``sens``)::
     z' = [f(x, u, p, t),  J_x(x, u, p, t) S~ + J_p(x, u, p, t) s]
 
 integrated by the same compiled integrators as any model (the events and
-outputs kernels read ``x``, the leading part of ``z``), so the sensitivities
-are error-controlled with the state: the step-size control sees ``S~``, whose
-columns are the change of ``x`` for a relative change of each parameter and so
-share the units and tolerances of ``x`` (the scale keeps parameters of very
-different sizes on one footing; it is undone in the result). This is the
+outputs kernels read ``x``, the leading part of ``z``). The columns of ``S~``
+are the change of ``x`` for a relative change of each parameter, so they share
+the units and tolerances of ``x`` (the scale keeps parameters of very different
+sizes on one footing; it is undone in the result). This is the
 simultaneous-corrector approach of CVODES's forward sensitivities, with an
 explicit (or any) Runge-Kutta method. The staggered alternative (the
 sensitivities solved after each accepted state step) needs an implicit method's
 factorisation to pay off; the explicit methods have none.
+
+Error control (``error_control``, CVODES's ``errconS``):
+
+``"state"`` (the default, as CVODES's ``errconS = SUNFALSE``)
+    Only ``x`` enters the local error test (the sensitivities' absolute tolerance is
+    infinite, which the integrators read as "not error-controlled"): the run takes
+    exactly the steps of the plain run, and ``S`` is integrated on them by the same
+    Runge-Kutta formulas. The sensitivities' error is then that of the method on the
+    state's steps; the variational equations share the state's time scales, so it is
+    of the order of the state's (measured on the Linkage Leg swing and the
+    mass-spring-damper closed form: tests/derivs/test_sensitivity.py).
+``"all"`` (``errconS = SUNTRUE``)
+    ``S~`` is error-controlled with ``x`` (per state, the state's ``atol``): more steps
+    where the sensitivities vary faster than the state (on the leg swing 31 against
+    25 at rtol 1e-6), each error-controlled.
 
 Output sensitivities follow afterwards at the output times:
 ``dy/dp = (dy/dx) S + dy/dp|_x`` from the ``jac_out`` kernel.
@@ -78,7 +92,7 @@ class SensitivityResult:
 def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, events=None,
                            outputs=None, rtol=1e-6, atol=1e-9, method="dopri5",
                            max_steps=1_000_000, max_step=None, first_step=None,
-                           max_events=1000) -> SensitivityResult:
+                           max_events=1000, error_control="state") -> SensitivityResult:
     """Integrate the state and its sensitivities to ``derivs.sens_params``.
 
     Parameters
@@ -96,6 +110,10 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
     outputs : sequence of int, optional
         Outputs (indices into ``derivs.outputs``' model outputs) whose values and
         sensitivities to compute; default: those ``jac_out`` holds, when it is there.
+    error_control : {"state", "all"}
+        What the step-size control sees: the state alone (default, CVODES's
+        ``errconS = SUNFALSE``) or the state and the sensitivities (see the module
+        docstring).
 
     Returns
     -------
@@ -118,14 +136,17 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
     (te, ut, uv, term, dirs, act, rtol, atol_x, m, max_steps, h_max,
      h_first) = cm._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
                             first_step)
-    atol_z = np.concatenate([atol_x, np.repeat(atol_x, k)])
-    kern = cm._kern_for(False, act is not cm._no_events and bool(act.any())).copy()
-    kern[_abi.K_RHS] = derivs.address("sens")
-    kern[_abi.K_JAC] = 0
-    kern[_abi.K_OUTPUTS] = 0
+    if error_control == "state":
+        atol_s = np.full(n * k, np.inf)  # an infinite atol: not error-controlled
+    elif error_control == "all":
+        atol_s = np.repeat(atol_x, k)
+    else:
+        raise CodegenError(f"`error_control` must be 'state' or 'all', got {error_control!r}")
+    atol_z = np.concatenate([atol_x, atol_s])
+    kern = _kernels(derivs, act is not cm._no_events and bool(act.any()))
     max_events = max(int(max_events), 1)
     r = _run.execute(kern, z0, pv.copy(), te, ut, uv, atol_z, rtol, m, max_steps, h_max,
-                     h_first, _run.plain_tables(term, dirs, act, pv.shape[0]), want_y=False,
+                     h_first, cm._tables(term, dirs, act, pv.shape[0]), want_y=False,
                      n_outputs=0, max_events=max_events, max_transitions=1, max_sections=1)
     info, finfo = r["info"], r["finfo"]
     status = int(info[_abi.I_STATUS])
@@ -134,7 +155,10 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
     nout = int(info[_abi.I_NOUT])
     Z = r["out_x"][:nout]
     X = Z[:, :n].copy()
-    S = Z[:, n:].reshape(nout, n, k) / scale
+    # unscaled in place, in the run's own output array (rows of n k: one pass per row)
+    Zs = Z[:, n:]
+    Zs *= np.tile(1.0 / scale, n)
+    S = Zs.reshape(nout, n, k)
     nev = int(info[_abi.I_NEVENTS])
     td, xd = _run.event_dicts(cm.event_names, cm._all_events, cm._singular, r["elog"][:, :2 + n],
                               nev, max_events, n)
@@ -163,3 +187,17 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
         state_names=cm.state_names, y=y, dy=dy, output_names=onames, status=status,
         message=message, n_rhs=int(info[_abi.I_NRHS]), n_steps=int(info[_abi.I_NSTEPS]),
         t_reached=t_reached, t_events=td, x_events=xd)
+
+
+def _kernels(derivs, events: bool) -> np.ndarray:
+    """The kernel addresses of a sensitivity run (the ``sens`` kernel as the rhs, no
+    Jacobian, no outputs; the model's events when `events`), made once per derivatives."""
+    memo = derivs.__dict__.setdefault("_sens_kern", {})
+    kern = memo.get(events)
+    if kern is None:
+        kern = derivs.model._kern_for(False, events).copy()
+        kern[_abi.K_RHS] = derivs.address("sens")
+        kern[_abi.K_JAC] = 0
+        kern[_abi.K_OUTPUTS] = 0
+        memo[events] = kern
+    return kern

@@ -8,6 +8,7 @@ import sympy as sp
 from bondleg.runtime import load_model
 from codegen import compile_model
 from codegen.derivatives import compile_derivatives
+from codegen.errors import CodegenError
 from codegen.sensitivity import simulate_sensitivities
 from tests.codegen import systems as S
 
@@ -33,6 +34,42 @@ def test_msd_closed_form():
     # output sensitivity: F_spring = -k x -> d/dk = -x - k dx/dk
     i = r.output_names.index("F_spring")
     np.testing.assert_allclose(r.dy[:, i, 2], -r.x[:, 0] - 4.0 * r.S[:, 0, 2], atol=1e-12)
+
+
+@pytest.mark.parametrize("control", ["state", "all"])
+def test_msd_error_control(control):
+    """Both step-size controls against the closed form at rtol 1e-8; "state" takes the plain
+    run's steps exactly (the same states, bit for bit), "all" more steps."""
+    system = S.msd()
+    cm = compile_model(system)
+    d = compile_derivatives(system, cm, ("sens",), sens_params=("m", "c", "k"))
+    te = np.linspace(0, 5, 51)
+    kw = dict(rtol=1e-8, atol=1e-10)
+    r = simulate_sensitivities(d, [1.0, 0.0], te, error_control=control, **kw)
+    plain = cm.simulate([1.0, 0.0], te, **kw)
+    assert r.success
+    if control == "state":
+        assert r.n_steps == plain.n_steps
+        np.testing.assert_array_equal(r.x, plain.x)
+    else:
+        assert r.n_steps > plain.n_steps
+    t, m, c, k = sp.symbols("t m c k", positive=True)
+    a = c / (2 * m)
+    wd = sp.sqrt(k / m - a**2)
+    x = sp.exp(-a * t) * (sp.cos(wd * t) + a / wd * sp.sin(wd * t))
+    vals = {m: 1.0, c: 0.4, k: 4.0}
+    for j, q in enumerate((m, c, k)):
+        dx = sp.lambdify(t, sp.diff(x, q).subs(vals))(te)
+        # measured: "state" 2.3e-8 (m), 1.3e-8 (c), 6.0e-9 (k); "all" 1.3e-8, 7.7e-9, 3.4e-9
+        np.testing.assert_allclose(r.S[:, 0, j], dx, atol=1e-7)
+
+
+def test_bad_error_control():
+    system = S.msd()
+    cm = compile_model(system)
+    d = compile_derivatives(system, cm, ("sens",), sens_params=("k",))
+    with pytest.raises(CodegenError, match="error_control"):
+        simulate_sensitivities(d, [1.0, 0.0], [0.0, 1.0], error_control="none")
 
 
 def test_leg_swing_against_run_differences():
