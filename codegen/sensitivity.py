@@ -154,11 +154,10 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
     t_reached = float(finfo[_abi.FI_T])
     nout = int(info[_abi.I_NOUT])
     Z = r["out_x"][:nout]
+    # unscaled in place, in the run's own output array: one contiguous pass, x times 1
+    Z *= np.concatenate([np.ones(n), np.tile(1.0 / scale, n)])
     X = Z[:, :n].copy()
-    # unscaled in place, in the run's own output array (rows of n k: one pass per row)
-    Zs = Z[:, n:]
-    Zs *= np.tile(1.0 / scale, n)
-    S = Zs.reshape(nout, n, k)
+    S = Z[:, n:].reshape(nout, n, k)
     nev = int(info[_abi.I_NEVENTS])
     td, xd = _run.event_dicts(cm.event_names, cm._all_events, cm._singular, r["elog"][:, :2 + n],
                               nev, max_events, n)
