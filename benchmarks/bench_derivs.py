@@ -19,7 +19,10 @@ measured in the same process.
 3. **Sensitivities**: the Linkage Leg swing (case 3) with its sensitivities to 10
    parameters (compiled variational system, ``Model.sensitivities``' kernel) against the
    plain run at the same tolerance (target: at most 4x), and against the cheapest
-   difference alternative (11 runs, forward differences).
+   difference alternative (11 runs, forward differences); with the default step-size
+   control (``error_control="state"``: the state's steps) and with the sensitivities
+   error-controlled too (``"all"``); and where the time goes (the ``sens`` kernel's cost
+   per evaluation, the run without its output grid).
 4. **Stride Jacobians**: the spring-mass runner's apex return map, one Jacobian and the
    whole fixed-point Newton, with the compiled stride Jacobian against gaits' differences.
 
@@ -180,12 +183,24 @@ def _implicit(rounds, tols) -> dict:
                                    "rhs": int(b.n_rhs.sum()), "jac": int(b.n_jac.sum()),
                                    "failed": int(np.sum(b.status < 0)),
                                    "max_angle_err": _angle_error(cm, b, ref)}
-                    t = totals.setdefault(f"{meth} {rtol:g}", {"fd": 0.0, "analytic": 0.0})
+                    t = totals.setdefault(f"{meth} {rtol:g}",
+                                          {"fd": 0.0, "analytic": 0.0, "steps": 0, "jac": 0,
+                                           "rhs_fd": 0, "rhs_analytic": 0})
                     t[label] += s
+                    t[f"rhs_{label}"] += cell[label]["rhs"]
+                    if label == "fd":
+                        t["steps"] += cell[label]["steps"]
+                        t["jac"] += cell[label]["jac"]
                 cell["speedup"] = cell["fd"]["s"] / cell["analytic"]["s"]
                 row[f"{meth} {rtol:g}"] = cell
         out["groups"].append(row)
-    out["totals"] = {k: {**v, "speedup": v["fd"] / v["analytic"]} for k, v in totals.items()}
+    # how much the differences can cost: the share of the right-hand sides they take (the
+    # analytic run spends the others too), and the speedup bound if those were all the time
+    out["totals"] = {k: {**v, "speedup": v["fd"] / v["analytic"],
+                         "steps_per_jacobian": v["steps"] / max(v["jac"], 1),
+                         "fd_share_of_rhs": 1 - v["rhs_analytic"] / v["rhs_fd"],
+                         "bound_if_rhs_were_all": v["rhs_fd"] / v["rhs_analytic"]}
+                     for k, v in totals.items()}
     best = max((v["speedup"] for v in out["totals"].values()), default=float("nan"))
     out.update(target=2.0, best_speedup=best, met=bool(best >= 2.0))
     return out
@@ -205,8 +220,17 @@ def sensitivities(rounds: int = 7) -> dict:
         kw = dict(u=u, events=run["events"], rtol=run["rtol"], atol=run["atol"])
         cm.simulate(x0, te, p, outputs=False, **kw)
         simulate_sensitivities(d, x0, te, p, S0=S0, **kw)
+        simulate_sensitivities(d, x0, te, p, S0=S0, error_control="all", **kw)
         t_plain, r = _best(rounds, cm.simulate, x0, te, p, outputs=False, **kw)
         t_sens, s = _best(rounds, simulate_sensitivities, d, x0, te, p, S0=S0, **kw)
+        t_all, s_all = _best(rounds, simulate_sensitivities, d, x0, te, p, S0=S0,
+                             error_control="all", **kw)
+        # where the time goes: the sens kernel alone at the run's output states, and the
+        # run without its output grid (start and end only)
+        Z = np.hstack([s.x, s.S.reshape(len(s.t), -1)])
+        t_kern = _best(rounds, d.evaluate, "sens", s.t, Z, p, u)[0] / len(s.t)
+        te2 = np.array([te[0], te[-1]])
+        t_ends = _best(rounds, simulate_sensitivities, d, x0, te2, p, S0=S0, **kw)[0]
 
         t_fd, _ = _best(max(2, rounds // 3), _differences, cm, x0, te, p, kw)
         out["cells"][f"{rtol:g}"] = {
@@ -214,7 +238,14 @@ def sensitivities(rounds: int = 7) -> dict:
             "forward_differences_us": (t_fd + t_plain) * 1e6,
             "differences_vs_sens": (t_fd + t_plain) / t_sens,
             "plain_steps": int(r.n_steps), "sens_steps": int(s.n_steps),
-            "plain_rhs": int(r.n_rhs), "sens_rhs": int(s.n_rhs), "status": int(s.status)}
+            "plain_rhs": int(r.n_rhs), "sens_rhs": int(s.n_rhs), "status": int(s.status),
+            "error_control": "state",
+            "all": {"sens_us": t_all * 1e6, "ratio": t_all / t_plain,
+                    "sens_steps": int(s_all.n_steps), "sens_rhs": int(s_all.n_rhs)},
+            "sens_kernel_ns": t_kern * 1e9,
+            "sens_kernels_us": t_kern * int(s.n_rhs) * 1e6,
+            "kernels_vs_plain": t_kern * int(s.n_rhs) / t_plain,
+            "no_output_grid_us": t_ends * 1e6, "output_points": len(te)}
     worst = max(v["ratio"] for v in out["cells"].values())
     out.update(worst_ratio=worst, target=4.0, met=bool(worst <= 4.0))
     return out
@@ -229,16 +260,14 @@ def stride(rounds: int = 5) -> dict:
     import math
     from dataclasses import replace
 
-    from tests.gait.models import shipped, slip_runner
-
     from bondleg.gait import setup_gait
     from bondleg.runtime import load_model
     from codegen.hybrid_jacobian import stride_jacobian
     from gaits import find_fixed_point
     from gaits.jacobians import evaluate_with_jacobian
 
-    name = shipped("slip-runner")
-    model = load_model(name if name else slip_runner())
+    name = "slip-runner"
+    model = load_model(name)
     setup = setup_gait(model, hold=[("energy", None)], overrides={"alpha": 68 * math.pi / 180})
     fd = setup.rmap
     hs = setup.stride
@@ -247,7 +276,7 @@ def stride(rounds: int = 5) -> dict:
     an = replace(fd, jacobian=jac)
     fp = find_fixed_point(fd)
     z = np.asarray(fp.z, dtype=float)[None, :]
-    out = {"model": name or "tests/gait/models.py", "rtol": hs.rtol,
+    out = {"model": name, "rtol": hs.rtol,
            "n_states": len(fd.state_names), "reduced": int(z.shape[1])}
     for label, rmap in (("differences", fd), ("stride_jacobian", an)):
         evaluate_with_jacobian(rmap, z)
@@ -320,6 +349,13 @@ def format_table(r: dict) -> str:
                      f"with sensitivities {v['sens_us']:7.0f} us ({v['sens_steps']} steps): "
                      f"{v['ratio']:.2f}x (target <= 4); forward differences "
                      f"{v['forward_differences_us']:.0f} us")
+        if "all" in v:
+            a = v["all"]
+            lines.append(f"    error_control='all': {a['sens_us']:7.0f} us ({a['sens_steps']} "
+                         f"steps), {a['ratio']:.2f}x; the sens kernel {v['sens_kernel_ns']:.0f} "
+                         f"ns x {v['sens_rhs']} = {v['kernels_vs_plain']:.2f}x the plain run; "
+                         f"without the {v['output_points']}-point output grid "
+                         f"{v['no_output_grid_us']:.0f} us")
     lines.append("stiff leg cases, implicit methods, analytic Jacobian vs differences:")
     for g in im["groups"]:
         lines.append(f"  {g['phase']} {g['subsets']}: {g['n']} of {g['of']} subsets stiff "
@@ -335,7 +371,12 @@ def format_table(r: dict) -> str:
                     f"{a['s'] * 1e3:8.1f} ms {a['rhs']:8d} rhs {a['jac']:6d} jac err "
                     f"{a['max_angle_err']:.1e} | {c['speedup']:.2f}x")
     for k, v in im["totals"].items():
-        lines.append(f"  all groups, {k}: {v['speedup']:.2f}x (target >= 2)")
+        extra = ""
+        if "steps_per_jacobian" in v:
+            extra = (f"; a Jacobian every {v['steps_per_jacobian']:.1f} steps, differences "
+                     f"{100 * v['fd_share_of_rhs']:.1f} % of the rhs (bound "
+                     f"{v['bound_if_rhs_were_all']:.2f}x)")
+        lines.append(f"  all groups, {k}: {v['speedup']:.2f}x (target >= 2){extra}")
     st = r["stride"]
     lines.append(f"{st['model']} apex map ({st['reduced']} reduced coordinate(s)), rtol "
                  f"{st['rtol']:g}:")

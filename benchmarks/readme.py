@@ -178,10 +178,14 @@ def derivative_rows(der) -> list:
                 f"{v['jac_vs_rhs']:.1f}x |")
     se = der["sensitivities"]
     for tol, c in se["cells"].items():
+        also = ""
+        if "all" in c:
+            also = (f"; sensitivities error-controlled too: {c['all']['sens_us']:.0f} us "
+                    f"({c['all']['ratio']:.1f}x)")
         rows.append(f"| Linkage Leg swing with sensitivities to {len(se['params'])} parameters, "
                     f"rtol {float(tol):.0e} (target <= 4x) | {c['sens_us']:.0f} us | the plain "
                     f"run: {c['plain_us']:.0f} us; forward differences: "
-                    f"{c['forward_differences_us']:.0f} us | {c['ratio']:.1f}x |")
+                    f"{c['forward_differences_us']:.0f} us{also} | {c['ratio']:.1f}x |")
     im = der["implicit"]
     n = sum(g["n"] for g in im["groups"])
     for key, t in im["totals"].items():

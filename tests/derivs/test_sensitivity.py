@@ -28,7 +28,7 @@ def test_msd_closed_form():
     for j, q in enumerate((m, c, k)):
         dx = sp.lambdify(t, sp.diff(x, q).subs(vals))(te)
         dv = sp.lambdify(t, sp.diff(x, t, q).subs(vals))(te)
-        # measured: 1.2e-10 (m), 7e-11 (c), 3e-11 (k)
+        # measured (error_control "state"): 2.3e-10 (m), 1.2e-10 (c), 5.8e-11 (k)
         np.testing.assert_allclose(r.S[:, 0, j], dx, atol=5e-9)
         np.testing.assert_allclose(r.S[:, 1, j], dv, atol=5e-9)
     # output sensitivity: F_spring = -k x -> d/dk = -x - k dx/dk
