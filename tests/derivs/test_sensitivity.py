@@ -36,15 +36,25 @@ def test_msd_closed_form():
     np.testing.assert_allclose(r.dy[:, i, 2], -r.x[:, 0] - 4.0 * r.S[:, 0, 2], atol=1e-12)
 
 
+# measured largest errors against the closed form at rtol 1e-8 (m, c, k):
+#   dopri5        state 2.3e-8, 1.3e-8, 6.0e-9     all 1.3e-8, 7.7e-9, 3.4e-9
+#   radau5        state 1.9e-9, 6.4e-10, 4.7e-10   all 1.3e-9, 7.8e-10, 3.5e-10
+#   rosenbrock23  state 1.6e-5, 6.3e-6, 4.0e-6     all 1.2e-5, 4.7e-6, 3.1e-6
+# the tolerance is 5x the largest of each method
+_TOL = {"dopri5": 1.2e-7, "radau5": 1e-8, "rosenbrock23": 8e-5}
+
+
+@pytest.mark.parametrize("method", ["dopri5", "radau5", "rosenbrock23"])
 @pytest.mark.parametrize("control", ["state", "all"])
-def test_msd_error_control(control):
-    """Both step-size controls against the closed form at rtol 1e-8; "state" takes the plain
-    run's steps exactly (the same states, bit for bit), "all" more steps."""
+def test_msd_error_control(control, method):
+    """Both step-size controls of every method against the closed form at rtol 1e-8;
+    "state" takes the plain run's steps exactly (the same states, bit for bit: the
+    integrators leave entries of infinite atol out of every norm), "all" more steps."""
     system = S.msd()
     cm = compile_model(system)
     d = compile_derivatives(system, cm, ("sens",), sens_params=("m", "c", "k"))
     te = np.linspace(0, 5, 51)
-    kw = dict(rtol=1e-8, atol=1e-10)
+    kw = dict(rtol=1e-8, atol=1e-10, method=method)
     r = simulate_sensitivities(d, [1.0, 0.0], te, error_control=control, **kw)
     plain = cm.simulate([1.0, 0.0], te, **kw)
     assert r.success
@@ -60,8 +70,7 @@ def test_msd_error_control(control):
     vals = {m: 1.0, c: 0.4, k: 4.0}
     for j, q in enumerate((m, c, k)):
         dx = sp.lambdify(t, sp.diff(x, q).subs(vals))(te)
-        # measured: "state" 2.3e-8 (m), 1.3e-8 (c), 6.0e-9 (k); "all" 1.3e-8, 7.7e-9, 3.4e-9
-        np.testing.assert_allclose(r.S[:, 0, j], dx, atol=1e-7)
+        np.testing.assert_allclose(r.S[:, 0, j], dx, atol=_TOL[method])
 
 
 def test_bad_error_control():
