@@ -43,6 +43,11 @@ behind one driver (:func:`drive`):
    predictive step-size control (Gustafsson), dense output on the collocation
    polynomial ``y(t + s h) = y + Q [s, s^2, s^3]`` with ``Q = Z^T P``.
 
+Every norm (the error test, the first step's estimate, Radau's Newton test) is taken
+over the entries whose absolute tolerance is finite: an infinite ``atol[i]`` means
+"not error-controlled" (the sensitivities of :mod:`codegen.sensitivity` with
+``error_control="state"``); with every ``atol`` finite the arithmetic is unchanged.
+
 Events ``g_k(t, x) = 0`` are checked after every accepted step with scipy's
 sign-change rule and located on the dense interpolant with Brent's method.
 
