@@ -4,13 +4,16 @@ The shipped spring-mass runner ``slip-runner`` (k = 20 kN/m), measured in one pr
 interleaved rounds; wall and CPU time, since the shared machine's load inflates wall time):
 
 - **one SLIP stride** (apex to apex, rtol 1e-8 as in bench_hybrid; target < 20 us): per run in
-  a batch of 1024 (``CompiledHybrid.strides``: CPU time per run, and wall time on the batch
-  threads), a prepared single call (``prepare_run``/``run_into``) and the gait analysis's own
-  single-row call (:class:`bondleg.gait.HybridStride` on ``prepare_strides``); baseline: the
-  scipy runner (tests/reference/slip_runner.py) at the same tolerance.
+  a batch of 4096 (``CompiledHybrid.strides``: CPU time per run, and wall time on the batch
+  threads) and a prepared single call (``prepare_run``/``run_into``), each judged against the
+  target; the gait analysis's own single-row call (:class:`bondleg.gait.HybridStride` on
+  ``prepare_strides``), and the stride's work (right-hand sides, steps, rejected steps);
+  baseline: the scipy runner (tests/reference/slip_runner.py) at the same tolerance.
 - **a fixed point with its multipliers** (alpha = 68 deg, the gait's default tolerances
-  1e-10 / 1e-12; target < 5 ms): :func:`bondleg.gait.analyse`; baselines: its strides called
-  directly with the same batch sizes, and the same Newton on the scipy runner's strides.
+  1e-10 / 1e-12; target < 5 ms): :func:`bondleg.gait.analyse`, and the same with the
+  multipliers from the compiled stride Jacobian (``multipliers="variational"``); baselines:
+  its strides called directly with the same batch sizes, and the same Newton on the scipy
+  runner's strides; the multipliers' distance from the scipy reference's.
 - **a 60 x 60 stability map over (k, alpha)** (k 10-35 kN/m, alpha 60-76 deg; target < 60 s on
   2 cores): in this process (the strides on the batch threads) and on 2 worker processes.
 
@@ -65,7 +68,7 @@ def bench_stride(model, rounds):
     one = HybridStride(hy, "apex", rtol=rtol, atol=atol)
     X1, P1 = x0[None, :].copy(), p[None, :].copy()
     assert one(X1, P1)[2][0] == 0
-    B = 1024
+    B = 4096
     X = np.tile(x0, (B, 1))
     X[:, cm.state_index["body_y"]] += np.linspace(0.0, 0.02, B)
     hy.strides(X, p, n=1, rtol=rtol, atol=atol)
@@ -80,9 +83,15 @@ def bench_stride(model, rounds):
         rows["scipy"].append(_median(lambda: ref.stride((0.0, 1.0, 5.0, 0.0), pr, rtol=rtol,
                                                         atol=atol), 3, 1)[1])
     us = {k: 1e6 * float(np.median(v)) for k, v in rows.items()}
-    return {"us": us, "threads": int(os.environ.get("BONDLEG_THREADS", 0)) or os.cpu_count(),
-            "speedup_vs_scipy": us["scipy"] / us["batch_cpu"], "target_us": 20.0,
-            "met": us["batch_cpu"] < 20.0}
+    info = prep.info
+    from codegen import _abi
+
+    work = {"rhs": int(info[_abi.I_NRHS]), "steps": int(info[_abi.I_NSTEPS]),
+            "rejected": int(info[_abi.I_NREJECT]), "transitions": int(info[_abi.I_NTRANS])}
+    return {"us": us, "batch": B,
+            "threads": int(os.environ.get("BONDLEG_THREADS", 0)) or os.cpu_count(),
+            "work": work, "speedup_vs_scipy": us["scipy"] / us["batch_cpu"], "target_us": 20.0,
+            "met": us["batch_cpu"] < 20.0, "met_single": us["prepared"] < 20.0}
 
 
 class _Counting:
@@ -135,17 +144,29 @@ def bench_fixed_point(model, rounds):
     ref_map = replace(setup.rmap, stride=ref_stride, messages=ref.MESSAGES)
     rfp = find_fixed_point(ref_map)  # the baseline finds the same gait (else it times nothing)
     assert rfp.ok and abs(rfp.value("body_y") - fp.value("body_y")) < 1e-8, rfp
-    rows = {k: [] for k in ("wall", "cpu", "strides_cpu", "scipy_cpu")}
+    var_setup = setup_gait(model, hold=[("energy", None)], overrides={"alpha": 68 * DEG},
+                           multipliers="variational")
+    vfp = analyse(var_setup).points[0]
+    assert vfp.ok and vfp.value("body_y") == fp.value("body_y"), vfp
+    want = ref.fixed_points(ref_p)[0]  # the reference's brentq fixed point and its multiplier
+    rows = {k: [] for k in ("wall", "cpu", "strides_cpu", "variational_cpu", "scipy_cpu")}
     for _ in range(rounds):
         w, c = _median(lambda: analyse(setup), 20, 1)
         rows["wall"].append(w)
         rows["cpu"].append(c)
         rows["strides_cpu"].append(_median(strides_only, 20, 1)[1])
+        rows["variational_cpu"].append(_median(lambda: analyse(var_setup), 10, 1)[1])
         rows["scipy_cpu"].append(_median(lambda: find_fixed_point(ref_map), 1, 1)[1])
     ms = {k: 1e3 * float(np.median(v)) for k, v in rows.items()}
     return {"ms": ms, "strides": int(fp.strides), "calls": len(sizes),
             "iterations": int(fp.iterations), "y": float(fp.value("body_y")),
-            "multiplier": float(fp.multipliers[0].real), "params": list(names),
+            "multiplier": float(fp.multipliers[0].real),
+            "multiplier_variational": float(vfp.multipliers[0].real),
+            "multiplier_reference": float(want.multiplier),
+            "multiplier_error": abs(float(fp.multipliers[0].real) - want.multiplier),
+            "multiplier_error_variational": abs(float(vfp.multipliers[0].real)
+                                                - want.multiplier),
+            "params": list(names),
             "speedup_vs_scipy": ms["scipy_cpu"] / ms["cpu"], "target_ms": 5.0,
             "met": ms["cpu"] < 5.0}
 
@@ -195,9 +216,11 @@ def format_table(r: dict) -> str:
     w = [k for k in m if k.startswith("workers_")][0]
     return "\n".join([
         f"one SLIP stride (apex to apex, rtol 1e-8), CPU time, load {r['machine']['load'][0]:.1f}:",
-        f"  per run in a batch of 1024        {s['batch_cpu']:9.2f} us  (target < 20 us; wall "
-        f"{s['batch_wall']:.2f} us on the batch threads)",
-        f"  prepared single call (run_into)   {s['prepared']:9.2f} us",
+        f"  per run in a batch of {r['stride']['batch']:<5d}       {s['batch_cpu']:9.2f} us  "
+        f"(target < 20 us; wall {s['batch_wall']:.2f} us on the batch threads)",
+        f"  prepared single call (run_into)   {s['prepared']:9.2f} us  (target < 20 us)",
+        "  its work: {rhs} right-hand sides, {steps} steps, {rejected} rejected".format(
+            **r["stride"]["work"]),
         f"  HybridStride, one row             {s['hybrid_stride']:9.2f} us",
         f"  scipy solve_ivp runner            {s['scipy']:9.2f} us  "
         f"({r['stride']['speedup_vs_scipy']:.0f}x the batch)",
@@ -206,6 +229,9 @@ def format_table(r: dict) -> str:
         "target < 5 ms)",
         f"  its {r['fixed_point']['strides']} strides in {r['fixed_point']['calls']} calls, "
         f"directly {f['strides_cpu']:7.3f} ms",
+        f"  multipliers from the stride Jacobian {f['variational_cpu']:6.3f} ms (multiplier "
+        f"error {r['fixed_point']['multiplier_error_variational']:.1e}; differences "
+        f"{r['fixed_point']['multiplier_error']:.1e})",
         f"  the same Newton on scipy strides  {f['scipy_cpu']:9.1f} ms  "
         f"({r['fixed_point']['speedup_vs_scipy']:.0f}x)",
         f"{m['n']} x {m['n']} stability map over (k, alpha):",

@@ -102,6 +102,8 @@ class GaitSetup:
     constraints : tuple of (output, coordinate)
         Outputs of the state held at 0 besides the section (a loop's closure), each giving
         the coordinate eliminated; they remove no direction of the map's state space.
+    multipliers : str
+        How the fixed points' multipliers are taken (:func:`setup_gait`).
     """
 
     model: object
@@ -119,6 +121,7 @@ class GaitSetup:
     parameter_set: str
     declared: bool = False
     constraints: tuple = ()
+    multipliers: str = "differences"
 
     def __repr__(self) -> str:
         return (f"GaitSetup({self.model.name!r}, phase {self.phase!r}, section "
@@ -184,7 +187,8 @@ def _probe(stride, x, p):
 def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=None,
                overrides=None, x0=None, initial=None, zero=(), options=None, rtol=None,
                atol=None, method="dopri5", max_steps=1_000_000, t_max=None,
-               strides: int = 1, declared: bool = True) -> GaitSetup:
+               strides: int = 1, declared: bool = True,
+               multipliers: str = "differences") -> GaitSetup:
     """The return map of a model's hybrid phase on a section (module docstring).
 
     Parameters
@@ -212,6 +216,13 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
     declared : bool
         Use the model's declared section (module docstring); False: find its coordinates
         from the strides (``--detect``).
+    multipliers : {"differences", "variational"}
+        The converged fixed points' Jacobian (``--multipliers``): Richardson-extrapolated
+        central differences of strides (default), or the stride's variational equations
+        with the saltation of every transition
+        (:func:`codegen.hybrid_jacobian.stride_jacobian`: more accurate, about a millisecond
+        more per fixed point; in this process only, one crossing per map step, and a section
+        that is no transition's guard). Newton iterates with the differences either way.
 
     Returns
     -------
@@ -406,14 +417,49 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
     if not left:
         raise ModelError("no coordinate is left for the map: every state is fixed by the "
                          "section, ignored or held")
+    mult_jac = _multiplier_jacobian(model, hy, stride, multipliers)
     rmap = ReturnMap(stride, names, x_ref, section=fixed, ignore=ignore, hold=tuple(hold_objs),
                      conserved=conserved, param_names=cm.param_names, params=p,
-                     messages=stride.message, stride_tol=max(rtol, 1e-13))
+                     messages=stride.message, stride_tol=max(rtol, 1e-13),
+                     multiplier_jacobian=mult_jac)
     name = decl.name if decl is not None else sec
     return GaitSetup(model, ph.name, name, rmap, stride, fixed, relation, tuple(ignore),
                      tuple(holds), tuple(trivial), tuple(notes),
                      dict(zip(cm.param_names, map(float, p))), pset.name,
-                     decl is not None, tuple(constraints))
+                     decl is not None, tuple(constraints), multipliers)
+
+
+#: the ways a fixed point's multipliers are taken (``--multipliers``)
+MULTIPLIERS = ("differences", "variational")
+
+
+def _multiplier_jacobian(model, hy, stride, multipliers):
+    """None (differences), or the compiled stride Jacobian of ``multipliers="variational"``."""
+    if multipliers not in MULTIPLIERS:
+        raise ModelError(f"`--multipliers {multipliers}`: choose one of "
+                         f"{', '.join(MULTIPLIERS)}")
+    if multipliers == "differences":
+        return None
+    if stride.n != 1:
+        raise ModelError(f"`--multipliers variational` takes one section crossing per map "
+                         f"step; this map takes {stride.n} (`--strides`): use differences")
+    guards = [t.name for t in hy.hybrid.transitions if t.event == stride.section]
+    if guards:  # checked before the derivative kernels are compiled
+        raise ModelError(f"`--multipliers variational` does not apply to section "
+                         f"{stride.section!r} of {model.name!r}: it is also the guard of "
+                         f"transition {guards[0]!r} (the variational stride needs a section "
+                         "inside a mode, such as an apex); use differences")
+    from codegen.errors import CodegenError
+    from codegen.hybrid_jacobian import stride_jacobian
+
+    try:
+        return stride_jacobian(hy, model.system(), events=model.event_specs(),
+                               section=stride.section, t_max=stride.t_max, rtol=stride.rtol,
+                               atol=stride.atol, method=stride.method,
+                               max_steps=stride.max_steps)
+    except CodegenError as e:
+        raise ModelError(f"`--multipliers variational` does not apply to section "
+                         f"{stride.section!r} of {model.name!r}: {e}") from None
 
 
 def declared_section(spec, phase, name=None):
@@ -673,6 +719,9 @@ def analyse(setup: GaitSetup, vary=(), *, workers=None, progress=None, options=N
             raise ModelError(f"`--vary {nm}`: the values must increase or decrease")
         cont = continuation(rmap, nm, vals, options=options, progress=progress)
         return GaitResult(setup, "continuation", cont, tuple(cont.points), (nm,))
+    if workers and setup.multipliers != "differences":
+        raise ModelError(f"`--multipliers {setup.multipliers}` runs in this process only; "
+                         "leave out `--workers` (or take the differences' multipliers)")
     ex = make_executor(workers)
     try:
         N = vary[0][1].size * vary[1][1].size

@@ -82,6 +82,18 @@ class JacobianEvaluation:
     strides: int
 
 
+_SIGNS: dict = {}
+
+
+def _signs(n: int) -> np.ndarray:
+    """``(2 n + 1, n)``: the rows 0, then e_j, then -e_j (the central differences' points)."""
+    e = _SIGNS.get(n)
+    if e is None:
+        e = _SIGNS[n] = np.concatenate((np.zeros((1, n)), np.eye(n), -np.eye(n)))
+        e.flags.writeable = False
+    return e
+
+
 def evaluate_with_jacobian(rmap, Z, P=None, *, steps=None, finite_differences: bool = False,
                            targets=None, start=None) -> JacobianEvaluation:
     """The map and ``DP`` at every row of `Z`: ``2 n_reduced + 1`` strides per row in one call
@@ -97,18 +109,19 @@ def evaluate_with_jacobian(rmap, Z, P=None, *, steps=None, finite_differences: b
     P = rmap.param_rows(P, B)
     if rmap.jacobian is not None and not finite_differences:
         return analytic_jacobian(rmap, Z, P, targets, start)
-    H = rmap.fd_steps(Z) if steps is None else np.broadcast_to(
-        np.asarray(steps, dtype=float), Z.shape)
+    if steps is None:
+        H = rmap.fd_steps(Z)
+    else:
+        H = np.asarray(steps, dtype=float)
+        if H.shape != Z.shape:
+            H = np.broadcast_to(H, Z.shape)
     k = 2 * n + 1
-    # blocks of B rows: the points, then + h_j e_j for every j, then - h_j e_j
-    Zb = np.repeat(Z[None, :, :], k, axis=0)
-    j = np.arange(n)
-    Zb[1 + j, :, j] += H.T
-    Zb[1 + n + j, :, j] -= H.T
-    Zall = Zb.reshape(k * B, n)
-    Pall = np.tile(P, (k, 1))
-    T = None if targets is None else np.tile(np.asarray(targets, float), (k, 1))
-    S = None if start is None else np.tile(np.asarray(start, float), (k, 1))
+    # blocks of B rows: the points, then + h_j e_j for every j, then - h_j e_j (z + 1 h,
+    # z + (-1) h and z + 0 h are exactly z + h, z - h and z)
+    Zall = (Z[None, :, :] + _signs(n)[:, None, :] * H[None, :, :]).reshape(k * B, n)
+    Pall = np.concatenate((P,) * k)  # np.tile(P, (k, 1)), without its Python-level overhead
+    T = None if targets is None else np.concatenate((np.asarray(targets, float),) * k)
+    S = None if start is None else np.concatenate((np.asarray(start, float),) * k)
     # perturbed points outside the bounds are not evaluated (their side is one-sided)
     inside = rmap.in_bounds(Zall)
     inside[:B] = True
@@ -184,7 +197,11 @@ def hold_jacobian(rmap, X, P):
     E[:, rmap._hold_idx, :] = dsdz
     return E
 
-def analytic_jacobian(rmap, Z, P, targets=None, start=None) -> JacobianEvaluation:
+def analytic_jacobian(rmap, Z, P, targets=None, start=None, jacobian=None
+                      ) -> JacobianEvaluation:
+    """The map and ``DP`` from a full-state stride Jacobian: `jacobian` (default
+    ``rmap.jacobian``; Newton passes ``rmap.multiplier_jacobian`` at converged points)."""
+    fn = rmap.jacobian if jacobian is None else jacobian
     B, n = Z.shape
     X, status, msgs = rmap.assemble(Z, P, targets, start)
     X_next = np.full_like(X, np.nan)
@@ -193,7 +210,7 @@ def analytic_jacobian(rmap, Z, P, targets=None, start=None) -> JacobianEvaluatio
     J = np.full((B, n, n), np.nan)
     go = np.flatnonzero(status == OK)
     if go.size:
-        out = rmap.jacobian(X[go], P[go])
+        out = fn(X[go], P[go])
         try:
             xn, Phi, per, st = out
         except (TypeError, ValueError):

@@ -45,7 +45,7 @@ from .errors import (
     STRIDE_FAILED,
     GaitError,
 )
-from .jacobians import Evaluation, JacobianEvaluation
+from .jacobians import Evaluation, JacobianEvaluation, analytic_jacobian
 from .multipliers import DEFAULT_MARGIN, Floquet, floquet, format_multiplier
 from .returnmap import ReturnMap
 
@@ -136,6 +136,12 @@ class FixedPoint:
         Held quantity -> the value held.
     jacobian_error : float
         Estimated error of the Jacobian's entries (Richardson; NaN when not estimated).
+    jacobian_source : str
+        Where the fixed point's Jacobian (and so its multipliers) came from:
+        ``"richardson"`` (extrapolated central differences of strides, the default),
+        ``"differences"`` (plain central differences: one-sided somewhere, or Richardson
+        off), ``"variational"`` (the map's ``multiplier_jacobian``) or ``"analytic"`` (its
+        ``jacobian``).
     """
 
     status: int
@@ -158,6 +164,7 @@ class FixedPoint:
     last: np.ndarray
     held: dict
     jacobian_error: float = math.nan
+    jacobian_source: str = "differences"
 
     @property
     def ok(self) -> bool:
@@ -234,8 +241,8 @@ def _step_rows(A, F, singular_tol, n_conserved):
         smin = np.abs(a)
         small = smin <= singular_tol
         singular = small & (n_conserved < 1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            delta = np.where(small, 0.0, F[:, 0] / a)[:, None]
+        # F / a where a is not small (no warning), 0 where it is
+        delta = np.divide(F[:, 0], a, out=np.zeros(B), where=~small)[:, None]
         delta[singular] = np.nan
         return delta, singular, smin
     sv = np.linalg.svd(A, compute_uv=False)
@@ -337,7 +344,8 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
         """Halve lam until z + lam delta is inside the bounds; False if it cannot be."""
         while True:
             c = z[i] + lam[i] * delta[i]
-            if rmap.in_bounds(c[None, :])[0] and np.all(np.isfinite(c)):
+            if (np.isfinite(c).all() if unbounded
+                    else rmap.in_bounds(c[None, :])[0] and np.isfinite(c).all()):
                 cand[i] = c
                 return True
             halv[i] += 1
@@ -354,16 +362,23 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
                 return False
 
     targets = rmap.held_targets(P) if rmap.hold else np.zeros((B, 0))
+    unbounded = rmap._unbounded
+    eye = np.eye(n)[None, :, :]
+    noise_factor = 100.0 * rmap.stride_tol
     # Richardson's half-step Jacobian is taken with the evaluation that will, by the last
     # step's size, be the final one (quadratic convergence: a step below 1e-2 sqrt(xtol)
     # leaves one below xtol): one call of the stride function fewer per fixed point
     fd_rich = opt.richardson and rmap.jacobian is None
+    # the converged points' Jacobian from the multiplier Jacobian (Richardson only where it fails)
+    var_mult = rmap.multiplier_jacobian is not None and rmap.jacobian is None
     predict = 1e-2 * math.sqrt(opt.xtol)
     half_J = np.full((B, n, n), np.nan)
     half_at = np.full((B, n), np.nan)  # where half_J was taken (NaN: not taken)
     while not done.all():
         rows = np.flatnonzero(~done)
-        pre = rows[last_step[rows] <= predict] if fd_rich else rows[:0]
+        # every row still iterating (always so for one point): slices, not gathers
+        sel = slice(None) if rows.size == B else rows
+        pre = rows[last_step[sel] <= predict] if fd_rich and not var_mult else rows[:0]
         # the held coordinates start from the last accepted iterate's (x_ref's at first)
         if pre.size:
             zr, zp = cand[rows], cand[pre]
@@ -378,17 +393,20 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
             half_at[pre[good]] = zp[good]
             strides[pre] += per_eval
         else:
-            je = rmap.evaluate_with_jacobian(cand[rows], P[rows], targets=targets[rows],
-                                             start=Xs[rows] if rmap.hold else None)
-        strides[rows] += per_eval
-        s_c = np.maximum(np.abs(cand[rows]), scale)
-        Fc = je.base.z_next - cand[rows]
-        with np.errstate(invalid="ignore"):
-            nc = np.linalg.norm(Fc / s_c, axis=1)
-        noise = 100.0 * rmap.stride_tol * np.linalg.norm(s_c, axis=1)
+            je = rmap.evaluate_with_jacobian(cand[sel], P[sel], targets=targets[sel],
+                                             start=Xs[sel] if rmap.hold else None)
+        strides[sel] += per_eval
+        c_r = cand[sel]
+        s_c = np.maximum(np.abs(c_r), scale)
+        Fc = je.base.z_next - c_r
+        q = Fc / s_c  # s_c > 0: no warning (NaN where a stride failed)
+        nc = np.sqrt((q * q).sum(axis=1))  # np.linalg.norm(q, axis=1)
+        noise = noise_factor * np.sqrt((s_c * s_c).sum(axis=1))
         accept_rows = []
-        for k, i in enumerate(rows):
-            okc = bool(je.ok[k]) and math.isfinite(nc[k])
+        je_ok = je.ok.tolist()
+        nc_l = nc.tolist()
+        for k, i in enumerate(rows.tolist()):
+            okc = je_ok[k] and math.isfinite(nc_l[k])
             if not okc:
                 bstat = int(je.base.status[k])
                 cand_status[i] = bstat if bstat != OK else STRIDE_FAILED
@@ -399,7 +417,7 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
                     continue
                 accept_rows.append(k)
                 continue
-            if okc and (nc[k] <= (1.0 - 1e-4 * lam[i]) * fnorm[i] or nc[k] <= noise[k]):
+            if okc and (nc_l[k] <= (1.0 - 1e-4 * lam[i]) * fnorm[i] or nc_l[k] <= noise[k]):
                 accept_rows.append(k)
                 continue
             halv[i] += 1
@@ -417,23 +435,31 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
             next_candidate(i)
         if not accept_rows:
             continue
-        acc = np.array(accept_rows, dtype=int)
-        ia = rows[acc]
+        if len(accept_rows) == rows.size:  # every row accepted: slices, not gathers
+            acc, ia = slice(None), sel
+            ia_list = rows.tolist()
+        else:
+            acc = np.array(accept_rows, dtype=int)
+            ia = rows[acc]
+            ia_list = ia.tolist()
         z[ia] = cand[ia]
         have[ia] = True
         halv[ia] = 0
         fnorm[ia] = nc[acc]
-        Xs[ia], Xn[ia], per[ia] = je.base.X[acc], je.base.X_next[acc], je.base.period[acc]
-        Jac[ia] = je.jacobian[acc]
+        base = je.base
+        Xs[ia], Xn[ia], per[ia] = base.X[acc], base.X_next[acc], base.period[acc]
+        Ja = je.jacobian[acc]
+        Jac[ia] = Ja
         onesided[ia] = je.one_sided[acc]
         F = Fc[acc]
-        A = np.eye(n)[None, :, :] - je.jacobian[acc]
+        A = eye - Ja
         d, singular, smin = _step_rows(A, F, opt.singular_tol, n_cons)
         s_a = s_c[acc]
-        with np.errstate(invalid="ignore"):
-            stepn = np.max(np.abs(d) / s_a, axis=1)
-        for k, i in enumerate(ia):
-            if singular[k]:
+        stepn = (np.abs(d) / s_a).max(axis=1)  # s_a > 0: no warning
+        stepn_l = stepn.tolist()
+        singular_l = singular.tolist()
+        for k, i in enumerate(ia_list):
+            if singular_l[k]:
                 mus = np.linalg.eigvals(Jac[i])
                 near = mus[np.argmin(np.abs(mus - 1.0))]
                 fail(i, SINGULAR, f"I - DP is singular (smallest singular value {smin[k]:.2g} <= "
@@ -442,13 +468,13 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
                                   "accuracy (a fold, or a conserved quantity neither held nor "
                                   "declared conserved)")
                 continue
-            last_step[i] = stepn[k]
-            if stepn[k] <= opt.xtol:
+            last_step[i] = stepn_l[k]
+            if stepn_l[k] <= opt.xtol:
                 done[i] = True
                 continue
             if iters[i] >= opt.max_iter:
                 fail(i, NO_CONVERGENCE, f"Newton did not converge in {opt.max_iter} iterations "
-                                        f"(last step {stepn[k]:.3g}, residual {fnorm[i]:.3g})")
+                                        f"(last step {stepn_l[k]:.3g}, residual {fnorm[i]:.3g})")
                 continue
             iters[i] += 1
             delta[i] = d[k]
@@ -472,8 +498,20 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
     # multipliers of the converged points
     conv = np.flatnonzero(status == OK)
     jac_err = np.full(B, np.nan)
+    source = np.array(["analytic" if rmap.jacobian is not None else "differences"] * B,
+                      dtype=object)
+    var_done = np.zeros(B, dtype=bool)
+    if conv.size and var_mult:
+        ve = analytic_jacobian(rmap, z[conv], P[conv], targets[conv],
+                               Xs[conv] if rmap.hold else None,
+                               jacobian=rmap.multiplier_jacobian)
+        strides[conv] += 1
+        good = ve.ok & np.all(np.isfinite(ve.jacobian), axis=(1, 2))
+        Jac[conv[good]] = ve.jacobian[good]
+        var_done[conv[good]] = True
+        source[conv[good]] = "variational"
     if conv.size and fd_rich:
-        central = conv[~onesided[conv]]
+        central = conv[~onesided[conv] & ~var_done[conv]]
         taken = np.all(half_at[central] == z[central], axis=1)
         todo = central[~taken]
         if todo.size:
@@ -491,6 +529,7 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
             Jh = half_J[g]
             jac_err[g] = np.max(np.abs(Jh - Jac[g]), axis=(1, 2)) / 3.0
             Jac[g] = (4.0 * Jh - Jac[g]) / 3.0
+            source[g] = "richardson"
     grads = rmap.conserved_gradients(z[conv], P[conv]) if conv.size and n_cons else {}
     out = []
     ci = {int(i): k for k, i in enumerate(conv)}
@@ -506,7 +545,8 @@ def find_fixed_points(rmap: ReturnMap, guess=None, params=None, *,
                                   rmap.param_names, P[i].copy(), Xs[i].copy(), float(per[i]),
                                   adv, Jac[i].copy(), fl, int(iters[i]), int(strides[i]),
                                   float(last_step[i]), float(fnorm[i]), bool(onesided[i]),
-                                  Z0[i].copy(), z[i].copy(), held, float(jac_err[i])))
+                                  Z0[i].copy(), z[i].copy(), held, float(jac_err[i]),
+                                  str(source[i])))
         else:
             out.append(FixedPoint(int(status[i]), msgs[i], rmap.state_names, rmap.reduced_names,
                                   rmap.param_names, P[i].copy(), nan_state.copy(), math.nan,

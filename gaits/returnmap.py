@@ -150,6 +150,12 @@ class ReturnMap:
     jacobian : callable (X, P) -> (X_next, Phi, period, status), optional
         The stride with its full-state Jacobian ``dX_next/dX`` (module docstring); used instead
         of finite differences when given.
+    multiplier_jacobian : callable (X, P) -> (X_next, Phi, period, status), optional
+        The same, used only at the converged fixed points, for their multipliers: Newton
+        iterates with central differences of strides (cheaper per step) and the fixed point's
+        Jacobian comes from this one (more accurate: variational equations, e.g.
+        :func:`codegen.hybrid_jacobian.stride_jacobian`) instead of Richardson's extrapolated
+        differences. Where it fails at a point, that point falls back to the differences.
     """
 
     stride: Callable
@@ -167,9 +173,14 @@ class ReturnMap:
     scale: Mapping = field(default_factory=dict)
     bounds: Mapping = field(default_factory=dict)
     jacobian: Callable | None = None
+    multiplier_jacobian: Callable | None = None
 
     # ------------------------------------------------------------------ construction checks
     def __post_init__(self):
+        for nm in ("jacobian", "multiplier_jacobian"):
+            if getattr(self, nm) is not None and not callable(getattr(self, nm)):
+                raise GaitError(f"`{nm}` must be callable (X, P) -> (X_next, Phi, period, "
+                                f"status), got {type(getattr(self, nm)).__name__}")
         if not callable(self.stride):
             raise GaitError(f"`stride` must be callable (X, P) -> (X_next, period, status), "
                             f"got {type(self.stride).__name__}")
@@ -415,9 +426,9 @@ class ReturnMap:
         P = self.param_rows(P, B)
         X = np.repeat(self.x_ref[None, :], B, axis=0)
         if start is not None and self.hold:
-            S = np.asarray(start, dtype=float)
-            for c in self._hold_idx:
-                X[:, c] = np.where(np.isnan(S[:, c]), X[:, c], S[:, c])
+            hc = self._hold_idx
+            Sh = np.asarray(start, dtype=float)[:, hc]
+            X[:, hc] = np.where(np.isnan(Sh), X[:, hc], Sh)
         X[:, self._red_idx] = Z
         status = np.zeros(B, dtype=np.int64)
         msgs = [""] * B
@@ -585,9 +596,9 @@ class ReturnMap:
         """
         m = s.size
         d = 1e-2 * np.maximum(1.0, np.abs(s))
-        X4 = np.tile(Xs, (4, 1))
-        X4[:, c] = (s[None, :] + d[None, :] * _QUAD_NODES[:, None]).reshape(-1)
-        f = np.asarray(h.fn(X4, np.tile(Ps, (4, 1))), dtype=float).reshape(4, m)
+        X4 = np.concatenate((Xs, Xs, Xs, Xs))
+        X4[:, c] = (s + d * _QUAD_NODES[:, None]).reshape(-1)
+        f = np.asarray(h.fn(X4, np.concatenate((Ps, Ps, Ps, Ps))), dtype=float).reshape(4, m)
         if not np.isfinite(f).all():
             return None
         fm, f0, f1, f2 = f
@@ -601,15 +612,18 @@ class ReturnMap:
         disc = g1 * g1 - 2.0 * g2 * r
         # the root of smaller modulus, in the stable form -2 r / (g1 + sign(g1) sqrt(disc))
         den = g1 + np.copysign(np.sqrt(np.abs(disc)), g1)
-        step = -2.0 * r / np.where(den != 0.0, den, np.inf)
+        nz = den != 0.0
+        step = -2.0 * r / np.where(nz, den, np.inf)
         new = s + step
-        ok = quad & (disc >= 0.0) & (den != 0.0) & (np.abs(step) <= 8.0 * d) & (new > lo) \
-            & (new < hi)
+        inside = (new > lo) & (new < hi)
+        ok = quad & (disc >= 0.0) & nz & (np.abs(step) <= 8.0 * d) & inside
+        if ok.all():  # the common case: every row has its root (nothing can be `none`)
+            return new, ok, ~ok
         # quadratic and no real root, or both roots outside the bounds: nothing can reach it
         # the other root: -den / g2 (den = g1 + sign(g1) sqrt(disc))
-        far = s - den / np.where(g2 != 0.0, g2, np.nan)
-        none = quad & ((disc < 0.0) | ((g2 != 0.0) & ~((new > lo) & (new < hi))
-                                       & ~((far > lo) & (far < hi))))
+        g2nz = g2 != 0.0
+        far = s - den / np.where(g2nz, g2, np.nan)
+        none = quad & ((disc < 0.0) | (g2nz & ~inside & ~((far > lo) & (far < hi))))
         if not (ok.any() or none.any()):
             return None
         return np.where(ok, new, s), ok, none & ~ok
@@ -632,8 +646,9 @@ class ReturnMap:
             raise GaitError("`stride` must return (X_next, period, status), got "
                             f"{type(out).__name__}") from None
         B = X.shape[0]
-        X_next = np.asarray(X_next, dtype=float)
-        period = np.asarray(period, dtype=float).reshape(-1)
+        # copies: a stride may return views of its own buffers, overwritten by its next call
+        X_next = np.array(X_next, dtype=float)
+        period = np.array(period, dtype=float).reshape(-1)
         status = np.asarray(status).reshape(-1)
         if X_next.shape != X.shape or period.shape != (B,) or status.shape != (B,):
             raise GaitError(f"`stride` returned X_next {X_next.shape}, period {period.shape}, "
@@ -655,12 +670,22 @@ class ReturnMap:
         B = Z.shape[0]
         P = self.param_rows(P, B)
         X, status, msgs = self.assemble(Z, P, targets, start)
+        if not status.any():  # every row assembled: one stride call on all, no gathers
+            go = None
+            xn, per, st = self._call_stride(X, P)
+            if not ((st != 0).any() or not np.isfinite(per).all() or not np.isfinite(xn).all()):
+                return Evaluation(Z, xn[:, self._red_idx], X, xn, per, status, st,
+                                  tuple(msgs))
+        else:
+            go = np.flatnonzero(status == OK)
         X_next = np.full_like(X, np.nan)
         period = np.full(B, np.nan)
         sstat = np.zeros(B, dtype=np.int64)
-        go = np.flatnonzero(status == OK)
-        if go.size:
-            xn, per, st = self._call_stride(X[go], P[go])
+        if go is None or go.size:
+            if go is None:
+                go = np.arange(B)
+            else:
+                xn, per, st = self._call_stride(X[go], P[go])
             X_next[go], period[go], sstat[go] = xn, per, st
             nonfinite = ~(np.all(np.isfinite(xn), axis=1) & np.isfinite(per))
             for k in np.flatnonzero((st != 0) | nonfinite):
@@ -716,6 +741,6 @@ def _replace(rmap: ReturnMap, **changes) -> ReturnMap:
     kw = {f: getattr(rmap, f) for f in ("stride", "state_names", "x_ref", "section", "ignore",
                                          "hold", "conserved", "param_names", "params",
                                          "messages", "stride_tol", "fd_step", "scale", "bounds",
-                                         "jacobian")}
+                                         "jacobian", "multiplier_jacobian")}
     kw.update(changes)
     return ReturnMap(**kw)

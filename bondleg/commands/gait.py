@@ -67,6 +67,12 @@ def register(sub) -> None:
                    "stability map (two --vary) or the branch (one)")
     p.add_argument("--workers", type=flag_int, default=None, metavar="N",
                    help="worker processes of a stability map (default: this process)")
+    p.add_argument("--multipliers", choices=("differences", "variational"),
+                   default="differences",
+                   help="the fixed points' multipliers from Richardson-extrapolated central "
+                   "differences of strides (default), or from the stride's variational "
+                   "equations with saltation at its transitions (more accurate; in this "
+                   "process only)")
     p.add_argument("--max-iter", type=flag_int, default=30, help="Newton iterations at most "
                    "(default 30)")
     p.add_argument("--dpi", type=flag_float, default=150.0, help="figure resolution "
@@ -119,7 +125,7 @@ def _setup_from_args(args):
                       initial=args.initial, zero=f["zero"],
                       options=options or None, rtol=rtol, atol=atol, method=args.method,
                       max_steps=args.max_steps, t_max=t_max, strides=max(args.strides, 1),
-                      declared=not args.detect)
+                      declared=not args.detect, multipliers=args.multipliers)
 
 
 def _progress(total, quiet):
