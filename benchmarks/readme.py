@@ -139,15 +139,23 @@ def performance_lines() -> list:
     gait = _load("gait_results.json")
     if gait:
         st, fp, mp = gait["stride"]["us"], gait["fixed_point"], gait["map"]
+        batch = gait["stride"].get("batch", 1024)
         rows.append(f"| one SLIP stride (apex to apex, rtol 1e-8), CPU per run in a batch of "
-                    f"1024 (target < 20 us) | {st['batch_cpu']:.1f} us | scipy `solve_ivp` "
+                    f"{batch} (target < 20 us) | {st['batch_cpu']:.1f} us | scipy `solve_ivp` "
                     f"runner: {st['scipy']:.0f} us | {gait['stride']['speedup_vs_scipy']:.0f}x "
                     f"faster |")
-        rows.append(f"| the same stride, one prepared call / one `HybridStride` row (CPU) | "
-                    f"{st['prepared']:.1f} us / {st['hybrid_stride']:.1f} us | | |")
+        rows.append(f"| the same stride, one prepared call (target < 20 us) / one "
+                    f"`HybridStride` row (CPU) | {st['prepared']:.1f} us / "
+                    f"{st['hybrid_stride']:.1f} us | | |")
         rows.append(f"| SLIP fixed point with its multipliers, rtol 1e-10, CPU (target < 5 ms) | "
                     f"{fp['ms']['cpu']:.2f} ms | the same Newton on the scipy runner's strides: "
                     f"{fp['ms']['scipy_cpu']:.0f} ms | {fp['speedup_vs_scipy']:.0f}x faster |")
+        if "variational_cpu" in fp["ms"]:
+            rows.append(f"| the same, multipliers from the compiled stride Jacobian "
+                        f"(`--multipliers variational`; multiplier error "
+                        f"{fp['multiplier_error_variational']:.0e}, differences "
+                        f"{fp['multiplier_error']:.0e}) | {fp['ms']['variational_cpu']:.2f} ms "
+                        f"| | |")
         w = next(k for k in mp if k.startswith("workers_"))
         rows.append(f"| SLIP stability map, {mp['n']} x {mp['n']} cells over (k, alpha), "
                     f"{w.split('_')[1]} worker processes (target < 60 s) | "

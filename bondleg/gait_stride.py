@@ -56,21 +56,22 @@ class HybridStride:
 
     def __call__(self, X, P):
         X = np.asarray(X, dtype=float)
-        prep = self._prep(X.shape[0])
+        prep = self._prepared.get(X.shape[0]) or self._prep(X.shape[0])
         x, t, st = prep.run(X, P)
         ok = st == _STRIDES
+        if ok.all():  # the common case: every crossing reached
+            return x.copy(), t.copy(), np.zeros(st.shape, dtype=np.int64)
         status = np.where(ok, 0, st)
-        if not ok.all():
-            # a failed run's message is decoded once per status (decoding costs ~0.1 ms)
-            for i in np.flatnonzero(~ok):
-                raw = int(st[i])
-                code = self._codes.get(raw)
-                if code is None:
-                    code, msg = prep.message(int(i))
-                    code = code if code != 0 else _INCOMPLETE
-                    self._codes[raw] = code
-                    self.messages.setdefault(code, msg)
-                status[i] = code
+        # a failed run's message is decoded once per status (decoding costs ~0.1 ms)
+        for i in np.flatnonzero(~ok):
+            raw = int(st[i])
+            code = self._codes.get(raw)
+            if code is None:
+                code, msg = prep.message(int(i))
+                code = code if code != 0 else _INCOMPLETE
+                self._codes[raw] = code
+                self.messages.setdefault(code, msg)
+            status[i] = code
         return x.copy(), t.copy(), status
 
     def message(self, code: int) -> str:
