@@ -75,7 +75,8 @@ class NewtonOptions:
         At a converged point, take the Jacobian once more with half the steps (``2 n + 1``
         more strides) and extrapolate, ``(4 J(h/2) - J(h)) / 3``: error ``O(h^4)`` instead of
         ``O(h^2)`` (module docstring); ``|J(h) - J(h/2)| / 3`` is reported as the Jacobian's
-        error estimate. Ignored with an analytic Jacobian.
+        error estimate. Ignored with an analytic Jacobian, and where the map's
+        ``multiplier_jacobian`` gives the converged point's Jacobian.
     closure_tol : float
         At a converged point every coordinate that is not ignored (the held and section ones
         too) must come back to within ``closure_tol * max(1, |x|)``; else ``NOT_PERIODIC``.

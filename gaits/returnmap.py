@@ -41,8 +41,9 @@ variational equations); the reduced ``DP`` is then ``Phi[red, :] @ dX/dz``, with
 coordinates' ``ds/dz = -(dh/ds)^-1 dh/dz`` from the implicit-function theorem (central
 differences of the hold functions, no strides).
 
-Picklability: to run on worker processes the stride, the hold functions and the messages must
-pickle (module-level functions, or objects such as a compiled model).
+Picklability: to run on worker processes the stride, the hold functions, the messages and the
+Jacobians (``jacobian``, ``multiplier_jacobian``) must pickle (module-level functions, or
+objects such as a compiled model).
 """
 
 from __future__ import annotations
