@@ -28,7 +28,7 @@ from .status import MESSAGES, Status
 __all__ = ["CallPlan", "check_state", "check_params"]
 
 _F64 = np.dtype(np.float64)
-_S8, _TWO = (8,), (2,)
+_TWO = (2,)
 _ND, _empty, isfinite = np.ndarray, np.empty, math.isfinite
 _STATUS, _NEVENTS, _NOUT, _NRHS, _NSTEPS, _NREJECT, _NJAC, _DETAIL, _MODE = (
     A.I_STATUS, A.I_NEVENTS, A.I_NOUT, A.I_NRHS, A.I_NSTEPS, A.I_NREJECT, A.I_NJAC,
@@ -37,7 +37,12 @@ _FI_T = A.FI_T
 _SUCCESS = MESSAGES[Status.SUCCESS]
 _READY = integrators.READY
 _IX0, _IP, _ITE = (A.INTEGRATE_ARGS.index(k) for k in ("x0", "p", "t_eval"))
-_IOX, _IOY, _IOM = (A.INTEGRATE_ARGS.index(k) for k in ("out_x", "out_y", "out_m"))
+_IOX, _IOY, _IOM, _IXF = (A.INTEGRATE_ARGS.index(k) for k in ("out_x", "out_y", "out_m", "xf"))
+_I64 = np.int64
+#: ndarray.flags bits NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED | NPY_ARRAY_WRITEABLE: the
+#: layout the driver was compiled for (one read of ``flags.num``; a 1-d C-contiguous array of
+#: the right length has unit stride, and numba types a length-1 array by the same flag)
+_CWA = 0x0001 | 0x0100 | 0x0400
 
 
 def _plain(a, n: int) -> bool:
@@ -104,7 +109,7 @@ class CallPlan:
 
     __slots__ = ("model", "names", "args", "outputs", "ny", "max_events", "info", "finfo",
                  "xf", "jac", "empty_t", "empty_x", "xshape", "pshape", "p_default", "y0",
-                 "output_names", "fn", "te_ok")
+                 "output_names", "fn", "te_ok", "ep", "p_plain")
 
     def __init__(self, model, named: dict, outputs: bool, want_y: bool, max_events: int, jac):
         self.model = model
@@ -116,7 +121,7 @@ class CallPlan:
         self.outputs = bool(outputs)
         self.ny = model.n_outputs if want_y else 0
         self.max_events = max_events
-        self.info, self.finfo, self.xf = named["info"], named["finfo"], named["xf"]
+        self.info, self.finfo = named["info"], named["finfo"]
         self.jac = jac
         self.xshape = (model.n_states,)
         self.pshape = (model.n_params,) if model.n_params else (-1,)  # (-1,): never plain
@@ -124,6 +129,9 @@ class CallPlan:
         self.y0 = _empty((0, 0))
         self.te_ok = None  # the bytes of the last grid (not of two points) that passed
         self.fn = None  # the compiled driver (integrators.entry compiles it on first use)
+        self.ep = None  # its overload for plain arguments (None: not looked up, False: none)
+        pd = self.p_default
+        self.p_plain = bool(pd.dtype == _F64 and pd.ndim == 1 and pd.flags.num & _CWA == _CWA)
         self.output_names = model.output_names if self.outputs else ()
         # the event dicts of a run without events: empty read-only arrays, shared
         e_t, e_x = np.empty(0), np.empty((0, model.n_states))
@@ -134,25 +142,32 @@ class CallPlan:
     def call(self, x0, t_eval, p) -> SimulationResult:
         """One run; the result owns its arrays.
 
-        A writeable C-contiguous float64 ``x0``/``p`` of the right length (``p``
-        finite) and a float64 ``t_eval`` of two increasing finite times are checked
-        inline; anything else goes through the model's checks, which name what is wrong.
+        A writeable, aligned, C-contiguous float64 ``x0``/``p`` of the right length (``p``
+        finite) and such a ``t_eval`` of two increasing finite times (or the values of the
+        last longer grid that passed) are checked inline and go to the driver's compiled
+        overload directly (:func:`codegen._jit.entry_point`: these are the types it was
+        compiled for); anything else goes through the model's checks, which name what is
+        wrong, and through numba's dispatcher.
         """
         model = self.model
+        plain = True  # every argument of the plain layout: the compiled overload takes them
         if not (type(x0) is _ND and x0.dtype is _F64 and x0.shape == self.xshape
-                and x0.strides == _S8 and x0.flags.writeable):
+                and x0.flags.num & _CWA == _CWA):
             x0 = check_state(model, x0)
+            plain = False
         if p is None or p is self.p_default:
             p = self.p_default
+            plain = plain and self.p_plain
         elif (type(p) is _ND and p.dtype is _F64 and p.shape == self.pshape
-              and p.strides == _S8 and p.flags.writeable):
+              and p.flags.num & _CWA == _CWA):
             if not isfinite(sum(p.tolist())):
                 p = check_params(model, p)
         else:
             p = check_params(model, p)
+            plain = False
         te = t_eval
-        if (type(te) is _ND and te.dtype is _F64 and te.ndim == 1 and te.strides == _S8
-                and te.flags.writeable):
+        if (type(te) is _ND and te.dtype is _F64 and te.ndim == 1
+                and te.flags.num & _CWA == _CWA):
             if te.shape == _TWO:
                 t0, t1 = te.tolist()
                 if not (t1 > t0 and isfinite(t0) and isfinite(t1)):
@@ -162,8 +177,10 @@ class CallPlan:
                 if b != self.te_ok:
                     te = model._t_eval(te)
                     self.te_ok = b
+                    plain = False
         else:
             te = model._t_eval(te)
+            plain = False
         a = self.args
         n_t = te.shape[0]
         a[_IX0] = x0
@@ -171,13 +188,21 @@ class CallPlan:
         a[_ITE] = te
         out_x = a[_IOX] = _empty((n_t, self.xshape[0]))
         out_y = a[_IOY] = _empty((n_t, self.ny)) if self.outputs else self.no_y(n_t)
-        out_m = a[_IOM]
-        if out_m.shape[0] != n_t:
-            out_m = a[_IOM] = _empty(n_t, dtype=np.int64)
-        fn = self.fn
+        out_m = a[_IOM] = _empty(n_t, dtype=_I64)
+        xf = a[_IXF] = _empty(self.xshape[0])
+        fn = self.ep if plain else None
         if fn is None:
-            fn = self.fn = _READY.get("integrate") or integrators.entry("integrate", tuple(a))
-        fn(*a)
+            fn = self.fn
+            if fn is None:
+                fn = self.fn = (_READY.get("integrate")
+                                or integrators.entry("integrate", tuple(a)))
+            fn(*a)
+            if plain and self.ep is None:  # compiled for these types now: found once
+                from ._jit import entry_point
+
+                self.ep = entry_point(fn, a) or False
+        else:
+            fn(*a)
         iv = self.info.tolist()
         if iv[_STATUS] != 0 or iv[_NEVENTS] != 0 or iv[_NOUT] != n_t:
             # a failure, a terminal event or events recorded: the general decoding
@@ -186,8 +211,7 @@ class CallPlan:
             te.copy(), out_x, out_y if self.outputs else None, 0, _SUCCESS,
             self.empty_t.copy(), self.empty_x.copy(), iv[_NRHS], iv[_NSTEPS], iv[_NREJECT],
             iv[_NJAC], self.finfo.item(_FI_T), model.state_names,
-            self.output_names, iv[_DETAIL], out_m.copy(), (), (), None, None, self.xf.copy(),
-            iv[_MODE])
+            self.output_names, iv[_DETAIL], out_m, (), (), None, None, xf, iv[_MODE])
 
     def no_y(self, n_t: int) -> np.ndarray:
         """The (n_t, 0) outputs buffer of a run without outputs (holds nothing: shared)."""

@@ -29,7 +29,7 @@ from numba.extending import intrinsic
 
 __all__ = ["kernel", "leaf_kernel", "inline_kernel", "parallel_kernel", "prange", "carray",
            "call_kernel", "call_reset", "kernel_cfunc", "reset_cfunc", "stack_array", "cache_path_of", "no_loop_vectorize", "c_rhs_callback", "c_rhs_u_callback",
-           "C_KERNEL_SIG", "NUMBA_VERSION", "np"]
+           "C_KERNEL_SIG", "NUMBA_VERSION", "np", "entry_point"]
 
 NUMBA_VERSION = numba.__version__
 
@@ -202,6 +202,24 @@ def cache_path_of(py_func):
         return FunctionCache(py_func)._cache_path
     except Exception:  # noqa: BLE001 - an uncacheable function or another numba layout
         return None
+
+
+def entry_point(dispatcher, args):
+    """The compiled overload of `dispatcher` for the numba types of `args`, callable directly.
+
+    Calling it skips the dispatcher's type resolution (``typeof`` of every argument and
+    the signature lookup: measured 0.5 us of a 4.3 us driver call with 22 array
+    arguments). The caller must pass arguments of exactly these types afterwards (the
+    overload unboxes them as typed, it does not check); a call plan does so only for
+    arguments it has checked to be plain arrays (C-contiguous, aligned, writeable float64
+    or its own buffers). Returns None when `dispatcher` has no overload for them yet.
+    """
+    try:
+        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+        cres = dispatcher.overloads.get(sig)
+    except Exception:  # noqa: BLE001 - not a numba dispatcher, or an argument numba cannot type
+        return None
+    return None if cres is None else cres.entry_point
 
 
 def reset_cfunc(fn):

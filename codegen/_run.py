@@ -312,6 +312,7 @@ class PreparedRun:
         self.x0, self.p = named["x0"], named["p"]
         self.t_eval, self.x, self.y = named["t_eval"], named["out_x"], named["out_y"]
         self.info, self.finfo = named["info"], named["finfo"]
+        self._ep = None  # fn's overload for these buffers (codegen._jit.entry_point)
 
     def run_into(self, x0=None, p=None) -> int:
         """Run from ``x0`` with ``p`` (None: the buffers' current values); returns the status.
@@ -322,8 +323,15 @@ class PreparedRun:
             self.x0[:] = x0
         if p is not None:
             self.p[:] = p
-        self.fn(*self.args)
-        return int(self.info[A.I_STATUS])
+        ep = self._ep
+        if ep is None:  # the buffers' types never change: the compiled overload, found once
+            from ._jit import entry_point
+
+            self.fn(*self.args)
+            self._ep = entry_point(self.fn, self.args) or self.fn
+        else:
+            ep(*self.args)
+        return self.info.item(A.I_STATUS)
 
     @property
     def n_out(self) -> int:
