@@ -127,15 +127,7 @@ def performance_lines() -> list:
                     + (f"; before: {b['overhead_simulate_us']:.1f} us above it" if b else "")
                     + f" | {c['simulate_over_driver']:.2f}x the driver |")
     if mj:
-        for tol, c in mj["cells"].items():
-            t = c["times_us"]
-            for kind, label in (("single", "single run"), ("batch", "batch of 256, 2 threads, per run")):
-                dt = c[f"mujoco_{kind}"]["dt"]
-                rows.append(
-                    f"| Linkage Leg swing within {float(tol):g} rad of the reference, {label} | "
-                    f"{t[f'bondleg_{kind}']:.0f} us | MuJoCo {mj.get('mujoco_version', '')} RK4, "
-                    f"dt {dt:.3g} s: {t[f'mujoco_{kind}']:.0f} us | "
-                    f"{t[f'mujoco_{kind}'] / t[f'bondleg_{kind}']:.1f}x faster |")
+        rows.extend(mujoco_rows(mj))
     gait = _load("gait_results.json")
     if gait:
         st, fp, mp = gait["stride"]["us"], gait["fixed_point"], gait["map"]
@@ -212,3 +204,29 @@ def main() -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def _us(v: float) -> str:
+    return f"{v:.0f} us" if v < 1e4 else f"{v / 1e3:.1f} ms"
+
+
+def mujoco_rows(mj: dict) -> list:
+    """The MuJoCo comparison's rows (benchmarks/bench_mujoco.py), one per model, target, kind."""
+    rows = []
+    labels = {"leg": ("Linkage Leg swing", "hip and knee"), "jansen": ("Jansen's linkage, 2 s",
+                                                                       "crank")}
+    for name, r in mj.get("models", {}).items():
+        what, angles = labels.get(name, (name, "angles"))
+        for tol, c in r.get("cells", {}).items():
+            t = c["times_us"]
+            for kind, label in (("single", "single run"),
+                                ("batch", "batch of 256, 2 threads, per run")):
+                mt = (min(t["mujoco_single"], t["mujoco_single_python_loop"]) if kind == "single"
+                      else t["mujoco_batch"])
+                m = c[f"mujoco_{kind}"]
+                rows.append(
+                    f"| {what}, {angles} within {float(tol):g} rad of the reference, {label} | "
+                    f"{_us(t[f'bondleg_{kind}'])} | MuJoCo {mj.get('mujoco_version', '')} RK4, "
+                    f"solref {r['solref_steps']} dt, {m['n_steps']} steps: {_us(mt)} | "
+                    f"{c[f'speedup_{kind}']:.1f}x faster |")
+    return rows

@@ -3,8 +3,9 @@
 The benchmark's speed ratios mean something only if its generated MJCF is the same mechanism as
 bondleg's swing. Checked here against bondleg's swing at rtol 1e-12 (itself within 1.3e-12 rad of
 the independent reference, tests/reference/leg_mechanics.py): at a 1 ms step the MuJoCo angles
-agree to 1e-6 rad and converge (second order: the stiffened ``connect`` has a time constant of 2
-steps), the parallelogram stays closed, and the hip actuator's affine bias is the hip law. MuJoCo
+agree to 1e-6 rad and converge (the stiffened ``connect`` has a time constant of 10 steps, so its
+error floor shrinks with the step), the parallelogram stays closed, and the hip actuator's affine
+bias is the hip law. MuJoCo
 is the optional ``bench`` extra: without it those tests skip; the input checks and the skip
 message of the benchmark are tested without it.
 """
@@ -56,13 +57,27 @@ def test_mjcf_leg_is_bondlegs_swing(prob, tight):
     pytest.importorskip("mujoco")
     n = len(prob.grid) - 1  # 630 steps of 1 ms
     e1, gap = _error_on_grid(prob, tight, n)
-    # measured: 1.34e-8 rad at dt = 1 ms, loop (ankle + knee, o4 - knee) 7.1e-8 rad
+    # measured (solref 10 dt): 2.35e-7 rad at dt = 1 ms, loop (ankle + knee, o4 - knee)
+    # 1.42e-6 rad
     assert e1 < 1e-6
     assert gap < 5e-6
-    # halving the step divides the error by ~4 (measured 3.73: 1.34e-8 -> 3.59e-9)
+    # halving the step divides the error by 3.27 (2.35e-7 -> 7.18e-8): the loop's time
+    # constant halves with it
     e2, _ = _error_on_grid(prob, tight, 2 * n)
-    assert 3.0 < e1 / e2 < 5.0
+    assert 2.8 < e1 / e2 < 4.0
     assert e2 < 3e-7
+
+
+def test_mjcf_leg_connect_is_tuned(prob):
+    """The connect's time constant is 10 steps (the benchmark's solref scan: 37 steps at
+    1e-5 rad against 43 at MuJoCo's floor of 2), solimp 0.9999."""
+    pytest.importorskip("mujoco")
+    leg = BM.MuJoCoLeg(prob, 630)
+    assert leg.model.eq_solref[0][0] == pytest.approx(10 * leg.dt, rel=1e-12)
+    assert leg.model.eq_solref[0][1] == 1.0
+    assert leg.model.eq_solimp[0][0] == pytest.approx(0.9999)
+    with pytest.raises(ModelError, match="`solref_steps`"):
+        BM.leg_mjcf(prob.values, 1e-3, solref_steps=1)
 
 
 def test_mujoco_default_connect_leaves_an_error_floor(prob, tight):
