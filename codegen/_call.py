@@ -46,10 +46,10 @@ _CWA = 0x0001 | 0x0100 | 0x0400
 
 
 def _plain(a, n: int) -> bool:
-    """Whether `a` is already what the driver takes: a writeable C-contiguous float64
-    vector of `n` entries (then it is passed as it is)."""
+    """Whether `a` is already what the driver takes: a writeable, aligned, C-contiguous
+    float64 vector of `n` entries (then it is passed as it is)."""
     return (type(a) is np.ndarray and a.dtype is _F64 and a.shape == (n,)
-            and a.strides == (8,) and a.flags.writeable)
+            and a.flags.num & _CWA == _CWA)
 
 
 def check_state(model, x0) -> np.ndarray:

@@ -25,9 +25,9 @@ _EPS = float(np.finfo(float).eps)
 
 
 def _writeable(a: np.ndarray) -> np.ndarray:
-    """`a`, copied if it is read-only: numba types a read-only array differently, so one
-    would compile the integrators again (about 40 s) for the same call."""
-    return a if a.flags.writeable else a.copy()
+    """`a`, copied if it is read-only or unaligned: numba types such an array differently,
+    so one would compile the integrators again (about 40 s) for the same call."""
+    return a if a.flags.writeable and a.flags.aligned else a.copy()
 
 
 def what_plural(what):

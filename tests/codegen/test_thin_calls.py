@@ -168,3 +168,34 @@ def test_threads_get_their_own_buffers(dp):
     for j in range(2):
         for k in range(len(starts)):
             np.testing.assert_array_equal(got[j][k], want[k])
+
+
+def _plan(dp, te):
+    """This thread's plan of the default options (made by the calls before)."""
+    return next(pl for pl in dp._local.plans.values() if pl.ep is not None)
+
+
+def test_plain_arguments_go_to_the_compiled_overload_others_to_the_dispatcher(dp):
+    """Checked plain arrays take the driver's compiled overload directly (no type dispatch);
+    an unaligned, read-only or strided one goes through numba's dispatcher, with the same
+    bits as the dispatcher's own call of a prepared run."""
+    x0, te, p = np.array([1.2, -0.4, 0.0, 0.3]), np.array([0.0, 0.02]), dp.default_params()
+    r1 = dp.simulate(x0, te, p)
+    r2 = dp.simulate(x0, te, p)
+    plan = _plan(dp, te)
+    assert callable(plan.ep) and plan.ep is not plan.fn
+    run = dp.prepare_run(te, p.copy())
+    run.x0[:] = x0
+    run.fn(*run.args)  # numba's dispatcher, as documented for PreparedRun.fn
+    np.testing.assert_array_equal(r1.x, run.x)
+    np.testing.assert_array_equal(r2.x, run.x)
+    # a float64 vector at an odd byte offset: C-contiguous and writeable, but not aligned
+    buf = np.zeros(4 * 8 + 1, dtype=np.uint8)
+    odd = buf[1:].view(np.float64)
+    odd[:] = x0
+    assert not odd.flags.aligned and odd.flags.writeable and odd.flags.c_contiguous
+    n_sigs = len(integrators.READY["integrate"].signatures)
+    np.testing.assert_array_equal(dp.simulate(odd, te, p).x, run.x)
+    assert len(integrators.READY["integrate"].signatures) == n_sigs  # copied, not retyped
+    assert run.run_into(x0, p) == 0 and run.run_into(x0 * 0.5, p) == 0  # found, then direct
+    np.testing.assert_array_equal(run.x, dp.simulate(x0 * 0.5, te, p).x)
