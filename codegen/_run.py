@@ -68,13 +68,16 @@ def plain_tables(term, dirs, act, n_p: int) -> Tables:
 def build_args(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_first, tables,
                *, want_y, n_outputs, dense=True, section=-1, strides=0, max_events=10_000,
                max_transitions=1000, max_sections=1000, zeno_dt=0.0, max_zeno=10, batch=False,
-               scratch=None):
+               scratch=None, nan_fill=True):
     """The driver's arguments by name (:data:`codegen._abi.INTEGRATE_ARGS`), outputs allocated.
 
     ``x0`` and ``p`` are 1-d for one run, 2-d (B rows) with ``batch=True``. ``scratch``
     (a dict, one per thread) keeps the event log, options and counters of one-run calls
     between calls: their results are copied out, and a fresh 10,000-row log per call costs
-    more than a short run (a large allocation is a fresh mapping of pages).
+    more than a short run (a large allocation is a fresh mapping of pages). A batch's
+    ``out_x``/``out_y`` start as NaN, unless ``nan_fill=False`` (for a caller that sets the
+    rows past each run's last output itself: filling 256 runs of the leg on a 1 ms grid,
+    17 MB, cost 11-50 ms under load, more than the runs).
     """
     n = x0.shape[-1]
     n_t = te.shape[0]
@@ -108,8 +111,10 @@ def build_args(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_
         kern = kern.copy()
         kern[A.K_RESET] = tables.reset
     ny = n_outputs if want_y else 0
-    if batch:  # a batch's rows past a failure are NaN, as the callers expect
+    if batch and nan_fill:  # a batch's rows past a failure are NaN, as the callers expect
         out_x, out_y = np.full((*lead, rows, n), np.nan), np.full((*lead, rows, ny), np.nan)
+    elif batch:
+        out_x, out_y = np.empty((*lead, rows, n)), np.empty((*lead, rows, ny))
     else:
         out_x, out_y = np.empty((rows, n)), np.empty((rows, ny))
     ne, nt, ns = max(int(max_events), 1), max(int(max_transitions), 1), max(int(max_sections), 1)

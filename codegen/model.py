@@ -521,24 +521,41 @@ class CompiledModel(ArgumentChecks):
                          X0, P, te, ut, uv, atol, rtol, m, max_steps, h_max, h_first,
                          self._tables(term, dirs, act, P.shape[1]), want_y=want_y,
                          n_outputs=self.n_outputs, max_events=max_events, max_transitions=1,
-                         max_sections=1, batch=True)
+                         max_sections=1, batch=True, nan_fill=False)
         return self._batch_result(te, r, bool(outputs), max_events)
 
     def _batch_result(self, te, r, outputs, max_events, hybrid=None):
+        """The :class:`BatchResult` of a batch's filled arrays; rows of ``x`` (and ``y``) past
+        a run's last output are set to NaN here (the driver leaves them as allocated)."""
         info, finfo, elog = r["info"], r["finfo"], r["elog"]
         out_x, out_y = r["out_x"], r["out_y"]
+        rows = out_x.shape[1]
         tds, xds, msgs = [], [], []
-        for b in range(info.shape[0]):
-            status, message, td, xd = self._decode(info[b], finfo[b], elog[b], max_events,
-                                                   hybrid=hybrid)
-            info[b, _abi.I_STATUS] = status
-            tds.append(td)
-            xds.append(xd)
-            msgs.append(message)
-            k = int(info[b, _abi.I_NOUT])
-            out_x[b, k:] = np.nan
-            if outputs:
-                out_y[b, k:] = np.nan
+        # a plain run that succeeded without events needs no decoding: the success message
+        # and the (shared, read-only) empty event arrays, as CallPlan gives a single run
+        e_t, e_x = np.empty(0), np.empty((0, self.n_states))
+        e_t.flags.writeable = e_x.flags.writeable = False
+        empty_t = {name: e_t for name in self.event_names}
+        empty_x = {name: e_x for name in self.event_names}
+        success = _status.message(0)  # what _decode says of status 0
+        i_st, i_nev, i_nout = _abi.I_STATUS, _abi.I_NEVENTS, _abi.I_NOUT
+        for b, iv in enumerate(info.tolist()):
+            if hybrid is None and iv[i_st] == 0 and iv[i_nev] == 0:
+                tds.append(empty_t.copy())
+                xds.append(empty_x.copy())
+                msgs.append(success)
+            else:
+                status, message, td, xd = self._decode(info[b], finfo[b], elog[b], max_events,
+                                                       hybrid=hybrid, iv=iv)
+                info[b, i_st] = status
+                tds.append(td)
+                xds.append(xd)
+                msgs.append(message)
+            k = iv[i_nout]
+            if k < rows:
+                out_x[b, k:] = np.nan
+                if outputs:
+                    out_y[b, k:] = np.nan
         return BatchResult(
             t=te.copy(), x=out_x, y=out_y if outputs else None,
             status=info[:, _abi.I_STATUS].copy(), status_detail=info[:, _abi.I_DETAIL].copy(),
