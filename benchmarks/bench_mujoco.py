@@ -40,8 +40,10 @@ Jansen: the Lagrangian of ``tests/mechanisms/reference.py``; both scipy DOP853 a
 The speed-up is MuJoCo's time over bondleg's (above 1: bondleg is faster); MuJoCo's single
 run is the faster of ``rollout`` and a Python loop of ``mj_step``. Also reported, as
 context: MuJoCo constrained to deliver the 1 ms output grid (its step must divide 1 ms);
-bondleg reporting only at MuJoCo's steps (the same output points); the errors of the timed
-batches at the grid's corners; the load average.
+bondleg reporting only at MuJoCo's steps (the same output points); bondleg writing into
+buffers made once (``prepare_run(...).run_into``, ``prepare_batch(...).run``), as
+MuJoCo's rollout writes into its preallocated array; the errors of the timed batches at
+the grid's corners; the load average.
 
 Writes ``results/bench_mujoco.json`` (or ``--out``; ``--update-committed`` also the
 committed ``benchmarks/mujoco_results.json``) and prints a table.
@@ -246,6 +248,17 @@ def _bondleg_calls(case, c) -> dict:
                                                               rtol=rt, atol=rt),
         "bondleg_batch": lambda: cm.simulate_batch(X0, grid, p, events=False, rtol=rb, atol=rb),
     }
+    # the thinnest calls, writing into buffers made once as MuJoCo's rollout writes into its
+    # preallocated array (context: the headline is simulate / simulate_batch)
+    run = cm.prepare_run(grid, p, events=False, rtol=rt, atol=rt)
+    if run.run_into(x0) != 0 or not np.array_equal(run.x, calls["bondleg_single"]().x):
+        raise RuntimeError("the prepared run differs from simulate")
+    pb = cm.prepare_batch(grid, rows=len(X0), events=False, rtol=rb, atol=rb)
+    PB = np.ascontiguousarray(np.broadcast_to(p, (len(X0), len(p))))
+    if not np.array_equal(pb.run(X0, PB)["out_x"], calls["bondleg_batch"]().x):
+        raise RuntimeError("the prepared batch differs from simulate_batch")
+    calls["bondleg_single_prepared"] = lambda: run.run_into(x0)
+    calls["bondleg_batch_prepared"] = lambda: pb.run(X0, PB)
     calls.update(case.extra_calls(rt))
     return calls
 
@@ -314,7 +327,7 @@ def time_cells(case, cells: dict, rounds: int, threads: int) -> tuple:
     out: dict = {}
     B = len(case.batch_x0)
     for (tgt, what), v in rows.items():
-        per_run = B if what.endswith("batch") else 1
+        per_run = B if "_batch" in what else 1
         out.setdefault(tgt, {})[what] = {"best_us": min(v) / per_run,
                                          "all_us": [x / per_run for x in v]}
     return out, checked
@@ -394,6 +407,9 @@ def bench_case(case, rounds: int = 7, threads: int = 2, scan: bool = True) -> di
                                         / t["bondleg_single"]["best_us"])
         c["speedup_single_same_points"] = (mj_single
                                            / t["bondleg_single_at_mujoco_steps"]["best_us"])
+        c["speedup_single_prepared"] = mj_single / t["bondleg_single_prepared"]["best_us"]
+        c["speedup_batch_prepared"] = (t["mujoco_batch"]["best_us"]
+                                       / t["bondleg_batch_prepared"]["best_us"])
     res["cells"] = cells
     res["target_speedup_1e-05_ge_10"] = {"single": cells["1e-05"]["speedup_single"] >= 10,
                                          "batch": cells["1e-05"]["speedup_batch"] >= 10}
@@ -466,6 +482,10 @@ def format_case(r) -> list:
                      f"{t['bondleg_single_at_mujoco_steps']:.1f} us, "
                      f"{c['bondleg_single_at_mujoco_steps_error']:.1e} rad "
                      f"({c['speedup_single_same_points']:.2f}x)")
+        lines.append(f"  {'':7s} into buffers made once (prepare_run / prepare_batch): single "
+                     f"{t['bondleg_single_prepared']:.1f} us ({c['speedup_single_prepared']:.2f}x),"
+                     f" batch {t['bondleg_batch_prepared']:.1f} us "
+                     f"({c['speedup_batch_prepared']:.2f}x)")
         ce = c["timed_batch_corner_error_rad"]
         lines.append(f"  {'':7s} the timed batches at the grid's corners: MuJoCo "
                      f"{ce['mujoco']:.1e}, bondleg {ce['bondleg']:.1e} rad")
