@@ -191,7 +191,7 @@ class CallPlan:
         out_m = a[_IOM] = _empty(n_t, dtype=_I64)
         xf = a[_IXF] = _empty(self.xshape[0])
         fn = self.ep if plain else None
-        if fn is None:
+        if not fn:  # not plain, not looked up yet (None) or no overload to call (False)
             fn = self.fn
             if fn is None:
                 fn = self.fn = (_READY.get("integrate")

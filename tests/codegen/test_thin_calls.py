@@ -199,3 +199,6 @@ def test_plain_arguments_go_to_the_compiled_overload_others_to_the_dispatcher(dp
     assert len(integrators.READY["integrate"].signatures) == n_sigs  # copied, not retyped
     assert run.run_into(x0, p) == 0 and run.run_into(x0 * 0.5, p) == 0  # found, then direct
     np.testing.assert_array_equal(run.x, dp.simulate(x0 * 0.5, te, p).x)
+    # without a compiled overload to call (entry_point found none), the dispatcher runs it
+    plan.ep = False
+    np.testing.assert_array_equal(dp.simulate(x0, te, p).x, r1.x)
