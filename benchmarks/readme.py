@@ -207,7 +207,7 @@ if __name__ == "__main__":
 
 
 def _us(v: float) -> str:
-    return f"{v:.0f} us" if v < 1e4 else f"{v / 1e3:.1f} ms"
+    return f"{v:.0f} us" if v < 1e3 else f"{v / 1e3:.3g} ms"
 
 
 def mujoco_rows(mj: dict) -> list:
