@@ -100,11 +100,11 @@ def test_jansen_mujoco_matches_bondleg(case):
     assert r.status == 0, r.message
     b = case.bondleg_angles(r.x)[:, 0]
     e_ref = float(np.abs(b - case.ref_angles(case.x0, case.grid)[:, 0]).max())
-    assert e_ref < 1e-9, e_ref  # bondleg and the Lagrangian (measured ~1e-11 rad)
+    assert e_ref < 1e-9, e_ref  # bondleg and the Lagrangian (measured 4.0e-11 rad)
     sim = case.mujoco(32000)
     c = sim.compared(sim.rollout(sim.state(case.x0)))[0, :, 0]
     err = float(np.abs(c[15::16] - b[1:]).max())
-    assert err < 1e-7, err
+    assert err < 1e-7, err  # measured 4.9e-8 rad (the stiff connects' floor at this step)
 
 
 def _inputs():
