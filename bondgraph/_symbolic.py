@@ -12,11 +12,12 @@ import hashlib
 import sys
 
 import sympy as sp
+from sympy.core.basic import _args_sortkey  # the key of sympy's canonical argument order
 
 from .errors import DerivationError
 from .expressions import contract_str
 
-__all__ = ["Memo", "memo_xreplace", "memo_free_symbols", "time_derivative", "linear_split"]
+__all__ = ["Memo", "memo_xreplace", "memo_rename", "memo_free_symbols", "time_derivative", "linear_split"]
 
 
 class Memo(dict):
@@ -46,6 +47,76 @@ def _xr(e, mapping, cache):
             r = e
         else:
             r = e.func(*args)
+    cache[e] = r
+    return r
+
+
+def memo_rename(expr, mapping: dict, cache: Memo | None = None):
+    """``expr.xreplace(mapping)`` for a one-to-one `mapping` of symbols to new symbols.
+
+    The same result as :func:`memo_xreplace` (equal expressions, the same arguments in the
+    same order) at a fraction of the cost: a renaming creates no new like terms or
+    powers, so a sum or product needs only its arguments sorted again in sympy's
+    canonical order (the names changed), not sympy's whole flattening, whose assumption
+    queries on every new node were 44 % of a 16-link chain's code generation. Sums and
+    products keep their numeric coefficient first and are rebuilt with ``_from_args``
+    after that sort (sympy's own ``_addsort``/``_mulsort`` key); powers are rebuilt
+    unevaluated; function applications (``sin(a - b)`` may change sign with the order of
+    ``a - b``), everything else, and any node one of whose arguments changed its kind
+    (``-sin(a - b)`` for ``sin(b - a)``) are rebuilt evaluated, as :func:`memo_xreplace`
+    does.
+
+    Only for a `mapping` whose keys and values are all plain ``Symbol`` objects, distinct
+    values for distinct keys, and values not in the expression already.
+    """
+    if cache is None:
+        cache = Memo()
+    if not mapping:
+        return expr
+    expr = sp.sympify(expr, strict=True)
+    try:
+        return _rn(expr, mapping, cache)
+    except _Unbounded:  # oo, zoo, nan absorb terms when evaluated: sympy's own way
+        return memo_xreplace(expr, mapping, Memo())
+
+
+class _Unbounded(Exception):
+    """An infinity or nan in a renamed expression."""
+
+
+_UNBOUNDED = frozenset((sp.S.Infinity, sp.S.NegativeInfinity, sp.S.ComplexInfinity, sp.S.NaN))
+
+
+def _rn(e, mapping, cache):
+    hit = cache.get(e)
+    if hit is not None:
+        return hit
+    r = mapping.get(e) if e.is_Symbol else None
+    if r is None:
+        if not e.args or e.is_Atom:
+            if e in _UNBOUNDED:
+                raise _Unbounded
+            r = e
+        else:
+            args = [_rn(a, mapping, cache) for a in e.args]
+            if all(a is b for a, b in zip(args, e.args)):
+                r = e
+            else:
+                t = type(e)
+                # an argument of another kind (sin(b - a) -> -sin(a - b)) needs sympy's own
+                # evaluation (-1 * -sin(..) is sin(..)); names alone change only the order
+                same = all(type(a) is type(b) for a, b in zip(args, e.args))
+                if not same:
+                    r = e.func(*args)
+                elif t is sp.Add or t is sp.Mul:
+                    k = 1 if args[0].is_Number else 0
+                    rest = args[k:]
+                    rest.sort(key=_args_sortkey)
+                    r = t._from_args(args[:k] + rest, e.is_commutative)
+                elif t is sp.Pow:
+                    r = sp.Pow(args[0], args[1], evaluate=False)
+                else:
+                    r = e.func(*args)
     cache[e] = r
     return r
 
@@ -149,7 +220,11 @@ def _lin(e, syms, cache, what):
             k = lin_idx[0]
             other = sp.Mul(*(a for i, a in enumerate(e.args) if i != k))
             a0, ac = parts[k]
-            r = (other * a0, {s: other * c for s, c in ac.items()})
+            # a0 is usually 0: sympy's 0 * other asks whether every factor of `other` is
+            # finite (a recursive assumptions query, 14 % of a chain's derivation); the
+            # product is 0 for the finite expressions derived here
+            r = (_ZERO if a0 is _ZERO else other * a0,
+                 {s: other * c for s, c in ac.items()})
     else:
         parts = [_lin(a, syms, cache, what) for a in e.args]
         if any(ac for _, ac in parts):

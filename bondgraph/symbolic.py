@@ -1,6 +1,13 @@
 """Sympy helpers shared with the code generator: memoised substitution and free symbols,
 time derivatives, linear splits (the public face of :mod:`bondgraph._symbolic`)."""
 
-from ._symbolic import Memo, linear_split, memo_free_symbols, memo_xreplace, time_derivative
+from ._symbolic import (
+    Memo,
+    linear_split,
+    memo_free_symbols,
+    memo_rename,
+    memo_xreplace,
+    time_derivative,
+)
 
-__all__ = ["Memo", "memo_xreplace", "memo_free_symbols", "time_derivative", "linear_split"]
+__all__ = ["Memo", "memo_xreplace", "memo_rename", "memo_free_symbols", "time_derivative", "linear_split"]

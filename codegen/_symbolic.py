@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from bondgraph.symbolic import Memo, memo_free_symbols, memo_xreplace
+from bondgraph.symbolic import Memo, memo_free_symbols, memo_rename, memo_xreplace
 
 from ._dag import Dag, evaluate
 from .errors import CodegenError
@@ -137,19 +137,24 @@ def rename(system) -> Renamed:
         check(F[i, 0], f"F[{i}]", base)
     allowed_out = set(with_rates)
     xr_cache = Memo()
+    # every free symbol is checked to be a key: a one-to-one renaming of symbols, rebuilt
+    # without sympy's flattening (memo_rename; the same expressions as memo_xreplace)
+    plain = all(type(k) is sp.Symbol for k in with_rates) \
+        and len(set(with_rates.values())) == len(with_rates)
+    xreplace = memo_rename if plain else memo_xreplace
     outs = []
     for name, e in system.outputs.items():
         e = sp.sympify(e, strict=True)
         check(e, f"output `{name}`", allowed_out)
-        outs.append(memo_xreplace(e, with_rates, xr_cache))
+        outs.append(xreplace(e, with_rates, xr_cache))
     # expressions share large subexpressions: visit each distinct one once
-    Mi = M.applyfunc(lambda e: memo_xreplace(e, with_rates, xr_cache))
-    Fi = F.applyfunc(lambda e: memo_xreplace(e, with_rates, xr_cache))
+    Mi = M.applyfunc(lambda e: xreplace(e, with_rates, xr_cache))
+    Fi = F.applyfunc(lambda e: xreplace(e, with_rates, xr_cache))
     guards = []
     for name, e, _doc in getattr(system, "singularities", ()):
         e = sp.sympify(e, strict=True)
         check(e, f"singularity `{name}`", base)
-        guards.append(memo_xreplace(e, with_rates, xr_cache))
+        guards.append(xreplace(e, with_rates, xr_cache))
     return Renamed(Mi, Fi, tuple(outs), xs, us, ps, rd, tt, with_rates, tuple(guards))
 
 

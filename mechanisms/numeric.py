@@ -206,9 +206,6 @@ class NumericKinematics:
         Newton (least-squares steps) until ``|Phi| < tol`` (default
         ``1e-13 * length scale``) or no progress.
         """
-        # scipy.optimize loads in ~0.3 s: only when Newton stalls
-        from scipy.optimize import least_squares
-
         tol = 1e-13 * self.length_scale if tol is None else tol
         q = np.array(q0, dtype=float)
         free = np.asarray(free, dtype=np.int64)
@@ -231,6 +228,9 @@ class NumericKinematics:
 
         r0 = self.phi(q)
         if np.max(np.abs(r0)) > tol:
+            # scipy.optimize loads in ~0.3 s of CPU: only when the loops are not closed already
+            from scipy.optimize import least_squares
+
             method = "lm" if self.n_rows >= free.size else "trf"
             try:
                 sol = least_squares(fun, q[free], jac=jac, method=method, xtol=1e-15,
