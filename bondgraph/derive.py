@@ -44,6 +44,8 @@ from .errors import DerivationError, ModelError
 from .graph import LAW_SYMBOLS, FrozenGraph, T, sanitize
 from .system import DerivedSystem, StateInfo
 
+_ZERO = sp.S.Zero
+
 __all__ = ["derive_equations", "derive"]
 
 
@@ -383,7 +385,8 @@ def derive_equations(
         f_ = memo_xreplace(value[Fv[b]], rate_known, ocache)
         outputs[f"e_{bsafe[b]}"] = e_
         outputs[f"f_{bsafe[b]}"] = f_
-        outputs[f"P_{bsafe[b]}"] = e_ * f_
+        # 0 * x asks sympy whether x is finite, recursively: a power is 0 when either is
+        outputs[f"P_{bsafe[b]}"] = _ZERO if e_ is _ZERO or f_ is _ZERO else e_ * f_
 
     # ---- parameters ----------------------------------------------------------------------------
     params = tuple(p.symbol for p in fg.params)
