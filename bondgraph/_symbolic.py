@@ -8,8 +8,10 @@ shared subtree; these versions visit each distinct subexpression once.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import sys
+import threading
 
 import sympy as sp
 from sympy.core.basic import _args_sortkey  # the key of sympy's canonical argument order
@@ -17,11 +19,50 @@ from sympy.core.basic import _args_sortkey  # the key of sympy's canonical argum
 from .errors import DerivationError
 from .expressions import contract_str
 
-__all__ = ["Memo", "memo_xreplace", "memo_rename", "memo_free_symbols", "time_derivative", "linear_split"]
+__all__ = ["Memo", "quick_float_zero", "memo_xreplace", "memo_rename", "memo_free_symbols", "time_derivative", "linear_split"]
 
 
 class Memo(dict):
     """A cache keyed by sympy expressions (structural hash)."""
+
+
+_QUICK = {"depth": 0, "saved": None}
+_QUICK_LOCK = threading.Lock()
+
+
+def _float_is_zero(self):
+    # sympy's own test (Float._eval_is_zero), without its assumption machinery
+    return self._eval_is_zero()
+
+
+@contextlib.contextmanager
+def quick_float_zero():
+    """Within the block, ``Float.is_zero`` is answered by sympy's own test directly.
+
+    Every product sympy builds asks whether its numeric coefficient is zero; a
+    coefficient with a decimal (the 0.5 of a half length) is a new ``Float`` each
+    time, with empty assumptions, and sympy's generic assumption machinery (its
+    fact deduction over ~60 facts) was 40 % of a 16-link chain's derivation. The
+    answer is the same (``Float._eval_is_zero``, the mpf compared with zero); it is
+    just not cached in the number's assumptions. Re-entrant and thread-safe; the
+    class attribute is restored when the outermost block ends.
+    """
+    with _QUICK_LOCK:
+        if _QUICK["depth"] == 0:
+            _QUICK["saved"] = sp.Float.__dict__.get("is_zero")
+            sp.Float.is_zero = property(_float_is_zero)
+        _QUICK["depth"] += 1
+    try:
+        yield
+    finally:
+        with _QUICK_LOCK:
+            _QUICK["depth"] -= 1
+            if _QUICK["depth"] == 0:
+                if _QUICK["saved"] is None:
+                    del sp.Float.is_zero
+                else:
+                    sp.Float.is_zero = _QUICK["saved"]
+                _QUICK["saved"] = None
 
 
 def memo_xreplace(expr, mapping: dict, cache: Memo | None = None):

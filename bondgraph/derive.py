@@ -38,7 +38,7 @@ import networkx as nx
 import sympy as sp
 from sympy.matrices.exceptions import NonInvertibleMatrixError
 
-from ._symbolic import Memo, linear_split, memo_xreplace, time_derivative
+from ._symbolic import Memo, linear_split, memo_xreplace, quick_float_zero, time_derivative
 from .causality import Causality, assign_causality
 from .errors import DerivationError, ModelError
 from .graph import LAW_SYMBOLS, FrozenGraph, T, sanitize
@@ -553,4 +553,5 @@ def derive(graph, *, states=None, dependent=None, simplify: bool = False) -> Der
     """Freeze, assign causality and derive in one call (``graph`` is a BondGraph or FrozenGraph)."""
     fg = graph if isinstance(graph, FrozenGraph) else graph.freeze()
     c = assign_causality(fg, states=states, dependent=dependent)
-    return derive_equations(fg, c, simplify=simplify)
+    with quick_float_zero():
+        return derive_equations(fg, c, simplify=simplify)

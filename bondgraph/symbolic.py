@@ -7,7 +7,8 @@ from ._symbolic import (
     memo_free_symbols,
     memo_rename,
     memo_xreplace,
+    quick_float_zero,
     time_derivative,
 )
 
-__all__ = ["Memo", "memo_xreplace", "memo_rename", "memo_free_symbols", "time_derivative", "linear_split"]
+__all__ = ["Memo", "quick_float_zero", "memo_xreplace", "memo_rename", "memo_free_symbols", "time_derivative", "linear_split"]

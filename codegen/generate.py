@@ -28,7 +28,7 @@ import sympy as sp
 
 from bondgraph.errors import ModelError
 from bondgraph.expressions import as_expr, check_identifier, parse_expression
-from bondgraph.symbolic import Memo, memo_free_symbols
+from bondgraph.symbolic import Memo, memo_free_symbols, quick_float_zero
 
 from . import _symbolic as sym
 from ._printers import c_comment, c_kernel_body, dyn_rows_table, py_kernel, py_kernel_body
@@ -184,6 +184,11 @@ def plan_all(system, events, *, unroll_max: int | None = None):
         ``renamed``, ``kin``, ``dyn``, ``symmetric``, ``numeric``, ``names`` and the
         :class:`~codegen._symbolic.KernelPlan` of ``rhs``, ``outputs``, ``events``.
     """
+    with quick_float_zero():
+        return _plan_all(system, events, unroll_max)
+
+
+def _plan_all(system, events, unroll_max):
     R = sym.rename(system)
     kin, dyn = sym.kinematic_and_dynamic(R.M)
     A = R.M.extract(list(dyn), list(dyn)) if dyn else sp.zeros(0, 0)

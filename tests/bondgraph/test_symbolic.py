@@ -73,3 +73,20 @@ def test_linear_split_matches_coefficients():
     assert sp.expand(co[v1] - sp.expand(e).coeff(v1)) == 0
     assert sp.expand(co[v2] - sp.expand(e).coeff(v2)) == 0
     assert sp.expand(c0 + co[v1] * v1 + co[v2] * v2 - e) == 0
+
+
+def test_quick_float_zero_answers_as_sympy_and_restores():
+    """Inside the block Float.is_zero is sympy's own answer (zero, non-zero, tiny, negative
+    zero, from arithmetic); nested blocks keep it; the class is as before afterwards."""
+    from bondgraph.symbolic import quick_float_zero
+
+    values = [sp.Float(0.0), sp.Float(-0.0), sp.Float(0.5), sp.Float(1e-300), sp.Float(-2.5),
+              sp.Float(0.1) * sp.Float(0.0), sp.Float(0.25) * sp.Float(2.0)]
+    expected = [sp.Float(v._mpf_, v._prec).is_zero for v in values]  # fresh objects
+    before = dict(sp.Float.__dict__)
+    with quick_float_zero():
+        with quick_float_zero():
+            assert [sp.Float(v._mpf_, v._prec).is_zero for v in values] == expected
+        assert (sp.Float(0.5) * sp.Symbol("x")).args[0] == sp.Float(0.5)
+    assert dict(sp.Float.__dict__) == before
+    assert expected == [True, True, False, False, False, True, False]
