@@ -81,7 +81,7 @@ def test_quick_float_zero_answers_as_sympy_and_restores():
     from bondgraph.symbolic import quick_float_zero
 
     values = [sp.Float(0.0), sp.Float(-0.0), sp.Float(0.5), sp.Float(1e-300), sp.Float(-2.5),
-              sp.Float(0.1) * sp.Float(0.0), sp.Float(0.25) * sp.Float(2.0)]
+              sp.Float("0.0", 30), sp.Float(0.25) * sp.Float(2.0)]
     expected = [sp.Float(v._mpf_, v._prec).is_zero for v in values]  # fresh objects
     before = dict(sp.Float.__dict__)
     with quick_float_zero():
