@@ -34,7 +34,8 @@ How it is formed:
 
 from __future__ import annotations
 
-import networkx as nx
+import graphlib
+
 import sympy as sp
 from sympy.matrices.exceptions import NonInvertibleMatrixError
 
@@ -294,17 +295,27 @@ def derive_equations(
     if len(allvars) != 2 * nb:
         missing = [str(v) for v in E + Fv if v not in rules]
         raise DerivationError(f"internal: bond variables without a causal rule: {missing[:6]}")
-    dep = nx.DiGraph()
-    dep.add_nodes_from(rules)
-    for v, r in rules.items():
-        for s_ in sp.sympify(r.expr, strict=True).free_symbols & allvars:
-            dep.add_edge(s_, v)  # s_ must be known before v
+    preds = {v: sp.sympify(r.expr, strict=True).free_symbols & allvars for v, r in rules.items()}
     value: dict = {}
     loops = []
     indicators = []  # (elements, det / scale) of every loop whose matrix moves
+    order = _acyclic_order(preds)
+    if order is not None:  # no algebraic loop: any causal order gives the same values
+        for v in order:
+            value[v] = sp.sympify(rules[v].expr, strict=True).xreplace(value)
+        order = ()
+    else:
+        import networkx as nx  # 0.15-0.25 s to import: only for the loops it tears
+
+        dep = nx.DiGraph()
+        dep.add_nodes_from(rules)
+        for v in rules:
+            for s_ in preds[v]:
+                dep.add_edge(s_, v)  # s_ must be known before v
+        cond = nx.condensation(dep)
+        order = nx.topological_sort(cond)
     moving = set(state_syms) | {T} | set(fg.inputs) | {pr[0] for pr in fg.probes}
-    cond = nx.condensation(dep)
-    for c in nx.topological_sort(cond):
+    for c in order:
         members = cond.nodes[c]["members"]
         if len(members) == 1:
             (v,) = members
@@ -475,8 +486,19 @@ def _param_defaults(fg: FrozenGraph):
     }
 
 
+def _acyclic_order(preds: dict):
+    """The variables in an order where each comes after those it reads (``preds``), or
+    None when some of them form an algebraic loop (a cycle, or a variable reading itself)."""
+    try:
+        return list(graphlib.TopologicalSorter(preds).static_order())
+    except graphlib.CycleError:
+        return None
+
+
 def _solve_loop(members, rules, dep, value, els, fg, moving=frozenset()):
     """Tear and solve one algebraic loop (a strongly connected set of bond variables)."""
+    import networkx as nx
+
     members = set(members)
     sub = dep.subgraph(members).copy()
     tears = [v for v in members if rules[v].divides]

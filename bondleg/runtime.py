@@ -122,9 +122,11 @@ class Model(DerivativesMixin):
     # ------------------------------------------------------------------ equations and kernels
     def graph(self):
         """The model's bond graph (built afresh)."""
+        return self._checked_graph(self.spec.build())
+
+    def _checked_graph(self, g):
         from bondgraph import BondGraph
 
-        g = self.spec.build()
         if not isinstance(g, BondGraph):
             raise ModelError(f"model {self.name!r} is given as equations ({type(g).__name__}), "
                              "not as a bond graph: there is no graph to draw or reduce")
@@ -146,7 +148,8 @@ class Model(DerivativesMixin):
         from bondgraph import DerivedSystem, derive
 
         made = self.spec.build()
-        graph = None if isinstance(made, DerivedSystem) else self.graph()
+        # the graph just built (derive() only freezes it: building it again cost as much)
+        graph = None if isinstance(made, DerivedSystem) else self._checked_graph(made)
         system = made if graph is None else derive(graph)
         if self.spec.transform is not None:
             system = self.spec.transform(system)

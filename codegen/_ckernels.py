@@ -19,7 +19,9 @@ compiler's path and version and the flags, with a checksum beside it
 (:func:`codegen.cache.load_binary`), and loaded from there only.
 
 Backend choice: ``$BONDLEG_KERNELS`` = ``auto`` (default: C when a compiler is
-found, numba otherwise), ``c`` (C or an error) or ``numba``.
+found, numba otherwise), ``c`` (C or an error) or ``numba``. Optimisation level:
+``$BONDLEG_KERNEL_OPT`` = ``auto`` (default: -O1, and -O0 for C text over
+:data:`LARGE_C_CHARS`, where -O1 took seconds), ``O0``, ``O1`` or ``O2``.
 """
 
 from __future__ import annotations
@@ -33,13 +35,25 @@ import warnings
 from . import _cbuild, cache
 from .errors import CodegenCacheWarning, CodegenError
 
-__all__ = ["backend", "load_kernels", "compiler_identity", "KERNEL_CFLAGS", "BACKENDS"]
+__all__ = ["backend", "load_kernels", "compiler_identity", "kernel_flags", "KERNEL_CFLAGS",
+           "LARGE_C_CHARS", "KERNEL_OPTS", "BACKENDS"]
 
 #: Flags of a kernel library: -O1 builds in about half the time of -O2 and the kernels
 #: run as fast (benchmarks/bench_compile.py, "flags"); no fast-math, no FMA contraction,
-#: so the results are those of the numba kernels.
+#: so the results are those of the numba kernels (and the same at every level).
 KERNEL_CFLAGS = ("-O1", "-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared",
                  "-Werror=implicit-function-declaration")
+#: C text above this many characters is built at -O0 (``$BONDLEG_KERNEL_OPT`` = ``auto``).
+#: gcc's register allocation on one long straight-line function grows faster than its
+#: length; measured on planar chains (gcc 12, 2-core Xeon, 2026-12-21, CPU s to build /
+#: ns per rhs call, -O1 against -O0): N = 8 (35 kB) 0.33 / 990 against 0.11 / 1690;
+#: N = 16 (141 kB) 2.49 / 6700 against 0.26 / 12700; N = 32 (794 kB) -O1 is out of reach
+#: of a first result in seconds. Every shipped model (Jansen's rhs 47 kB, its outputs
+#: 86 kB, the Linkage Leg 22 kB) stays below it, at -O1.
+LARGE_C_CHARS = 100_000
+#: Values of ``$BONDLEG_KERNEL_OPT``: ``auto`` (-O1, -O0 above :data:`LARGE_C_CHARS`) or
+#: a level for every kernel.
+KERNEL_OPTS = ("auto", "O0", "O1", "O2")
 
 #: Values of ``$BONDLEG_KERNELS``.
 BACKENDS = ("auto", "c", "numba")
@@ -94,20 +108,36 @@ def compiler_identity():
     return got
 
 
-def _library_name(source: str, ident: str) -> str:
+def kernel_flags(source: str) -> tuple:
+    """The compiler flags of the library of `source` (:data:`KERNEL_CFLAGS`, the level by
+    ``$BONDLEG_KERNEL_OPT`` and the size of the text).
+
+    Raises
+    ------
+    CodegenError
+        On an unknown ``$BONDLEG_KERNEL_OPT``.
+    """
+    want = os.environ.get("BONDLEG_KERNEL_OPT", "auto").strip() or "auto"
+    if want not in KERNEL_OPTS:
+        raise CodegenError(f"BONDLEG_KERNEL_OPT is {want!r}; use one of {', '.join(KERNEL_OPTS)}")
+    level = ("-O0" if len(source) > LARGE_C_CHARS else "-O1") if want == "auto" else f"-{want}"
+    return (level, *KERNEL_CFLAGS[1:])
+
+
+def _library_name(source: str, ident: str, flags: tuple) -> str:
     h = hashlib.sha256()
-    for part in (source, ident, " ".join(KERNEL_CFLAGS)):
+    for part in (source, ident, " ".join(flags)):
         h.update(part.encode())
         h.update(b"\0")
     return f"bl_{h.hexdigest()[:32]}.so"
 
 
-def _build(cc, source: str, what: str):
+def _build(cc, source: str, what: str, flags: tuple):
     def build(out):
         src = out.with_name(out.name + ".c")
         src.write_text(source)
         try:
-            cmd = [*cc, *KERNEL_CFLAGS, str(src), "-o", str(out), "-lm"]
+            cmd = [*cc, *flags, str(src), "-o", str(out), "-lm"]
             try:
                 proc = subprocess.run(cmd, capture_output=True, text=True)
             except OSError as err:
@@ -139,15 +169,16 @@ def load_kernels(source: str, what: str, functions=("rhs", "events")):
         raise CodegenError("no C compiler found for the kernels; install one (e.g. "
                            "`apt-get install gcc`) or set BONDLEG_KERNELS=numba")
     cc, text = ident
-    name = _library_name(source, text)
-    path = cache.load_binary(name) or cache.store_binary(name, _build(cc, source, what))
+    flags = kernel_flags(source)
+    name = _library_name(source, text, flags)
+    path = cache.load_binary(name) or cache.store_binary(name, _build(cc, source, what, flags))
     try:
         return _open(path, functions)
     except (OSError, AttributeError) as err:
         warnings.warn(f"kernel cache entry {path} does not load ({err}); rebuilding it",
                       CodegenCacheWarning, stacklevel=2)
         path.unlink(missing_ok=True)
-    path = cache.store_binary(name, _build(cc, source, what))
+    path = cache.store_binary(name, _build(cc, source, what, flags))
     try:
         return _open(path, functions)
     except (OSError, AttributeError) as err:

@@ -151,3 +151,33 @@ def test_unknown_backend_is_refused(S, compiled, monkeypatch):
     twin = CompiledModel(model.kernels, model.key, True, model.source)
     with pytest.raises(CodegenError, match="BONDLEG_KERNELS is 'fortran'; use one of auto, c, numba"):
         twin.rhs(0.0, [0.0, 0.0])
+
+
+@needs_cc
+def test_kernel_levels_agree_bit_for_bit(S, compiled, monkeypatch, rng, tmp_path):
+    """-O0 (what a large kernel is built with) and -O1: the same doubles, two libraries."""
+    from codegen import _ckernels
+
+    model = compiled("double_pendulum")
+    assert _ckernels.kernel_flags("x" * 10)[0] == "-O1"
+    assert _ckernels.kernel_flags("x" * (_ckernels.LARGE_C_CHARS + 1))[0] == "-O0"
+    monkeypatch.setenv("BONDLEG_CACHE_DIR", str(tmp_path / "cache"))
+    twins = {}
+    for level in ("O0", "O1"):
+        monkeypatch.setenv("BONDLEG_KERNEL_OPT", level)
+        twins[level] = _twin(model, monkeypatch, "c")
+    # rhs (with events) and outputs at each level
+    assert len(list((tmp_path / "cache" / "kernels").glob("bl_*.so"))) == 4
+    for t, x, p, u in _points(model, rng):
+        np.testing.assert_array_equal(twins["O0"].rhs(t, x, p=p, u=u),
+                                      twins["O1"].rhs(t, x, p=p, u=u))
+        np.testing.assert_array_equal(twins["O0"].outputs(t, x, p=p, u=u),
+                                      twins["O1"].outputs(t, x, p=p, u=u))
+
+
+def test_unknown_kernel_level_is_refused(monkeypatch):
+    from codegen import _ckernels
+
+    monkeypatch.setenv("BONDLEG_KERNEL_OPT", "O9")
+    with pytest.raises(CodegenError, match="BONDLEG_KERNEL_OPT is 'O9'; use one of auto, O0, O1, O2"):
+        _ckernels.kernel_flags("int x;")
