@@ -2,8 +2,8 @@
 
 Every compile still running after 2 s is announced then, with an estimate of its
 whole time from the size of its equations (the number of distinct nodes of M, F and
-the outputs, at about 3 ms each on this project's 2-core reference machine; much more for
-the largest models, which the notice says), and
+the outputs, at about 0.15 ms each on this project's 2-core reference machine; more under
+load, which the notice of the largest models says), and
 its time is reported when it ends; a derivation still running after 2 s likewise. A
 compile that finds its kernels in the cache, or is quick, says nothing.
 """
@@ -19,10 +19,12 @@ __all__ = ["delayed_notice", "compile_notice", "estimate_compile_s", "ANNOUNCE_A
 
 #: announce work that takes (or is expected to take) longer than this
 ANNOUNCE_AFTER_S = 2.0
-#: seconds per distinct expression node, and a fixed part (fit to fourbar, the Linkage Leg)
-_PER_NODE_S, _FIXED_S = 3.0e-3, 0.3
-#: above this estimate the compile time grows faster than the size (Jansen's leg, 3100 nodes:
-#: estimated 9.7 s, measured 170-300 s under load)
+#: seconds per distinct expression node, and a fixed part (the kernels' generation and the
+#: import of their module; measured 2026-12-21 on 2 cores, CPU: the Linkage Leg, 1573 nodes,
+#: 0.5 s; Jansen's linkage, 3137 nodes, 0.6-0.8 s; planar chains of 8, 16 and 32 links,
+#: 3844, 16950 and about 70000 nodes, 0.4, 1.3 and 6.0 s; wall times under load about 2x)
+_PER_NODE_S, _FIXED_S = 1.5e-4, 0.4
+#: above this estimate a load on the machine adds the most (a 32-link chain: 13.6 s wall)
 _LARGE_S = 8.0
 
 
@@ -78,8 +80,7 @@ def compile_notice(name: str, system):
     is quick) says nothing.
     """
     est = estimate_compile_s(system)
-    large = ("; a model this large (its loops solved symbolically) can take minutes"
-             if est > _LARGE_S else "")
+    large = ("; a model this large takes longer on a loaded machine" if est > _LARGE_S else "")
     with delayed_notice(f"compiling the kernels of model {name!r} ({len(system.states)} states, "
                         f"{len(system.outputs)} outputs): about {est:.0f} s in all on 2 "
                         f"cores{large} (cached afterwards)"):

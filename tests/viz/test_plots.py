@@ -66,7 +66,7 @@ def test_compile_notice_says_the_estimate(capsys, monkeypatch):
 
     system = load_model("linkage-leg").system()
     est = announce.estimate_compile_s(system)
-    assert 2.0 < est < 20.0  # measured 5 s on 2 cores
+    assert 0.3 < est < 3.0  # measured 0.5 s of CPU on 2 cores
     monkeypatch.setattr(announce, "ANNOUNCE_AFTER_S", 0.05)
     with announce.compile_notice("linkage-leg", system):
         time.sleep(0.3)  # a compile still running after the delay: announced, then timed
