@@ -19,7 +19,8 @@ from sympy.core.basic import _args_sortkey  # the key of sympy's canonical argum
 from .errors import DerivationError
 from .expressions import contract_str
 
-__all__ = ["Memo", "quick_float_zero", "memo_xreplace", "memo_rename", "memo_free_symbols", "time_derivative", "linear_split"]
+__all__ = ["Memo", "quick_float_zero", "memo_xreplace", "memo_rename", "memo_free_symbols",
+           "symbols_in", "time_derivative", "linear_split"]
 
 
 class Memo(dict):
@@ -294,6 +295,28 @@ def _fs(e, cache):
         r = frozenset().union(*(_fs(a, cache) for a in e.args))
     cache[e] = r
     return r
+
+
+def symbols_in(exprs) -> set:
+    """The union of ``e.free_symbols`` over `exprs`, each distinct subexpression visited once.
+
+    One walk with one set of visited nodes: :func:`memo_free_symbols` keeps a set per node
+    (what each subexpression reads), which for a 32-link chain's equations cost more than
+    the walk by the number of symbols.
+    """
+    seen: set = set()
+    out: set = set()
+    stack = [sp.sympify(e, strict=True) for e in exprs]
+    while stack:
+        e = stack.pop()
+        if e in seen:
+            continue
+        seen.add(e)
+        if e.is_Symbol:
+            out.add(e)
+        elif e.args:
+            stack.extend(e.args)
+    return out
 
 
 def dag_digest(exprs, h=None):

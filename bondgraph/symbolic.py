@@ -8,7 +8,9 @@ from ._symbolic import (
     memo_rename,
     memo_xreplace,
     quick_float_zero,
+    symbols_in,
     time_derivative,
 )
 
-__all__ = ["Memo", "quick_float_zero", "memo_xreplace", "memo_rename", "memo_free_symbols", "time_derivative", "linear_split"]
+__all__ = ["Memo", "quick_float_zero", "memo_xreplace", "memo_rename", "memo_free_symbols", "symbols_in",
+           "time_derivative", "linear_split"]

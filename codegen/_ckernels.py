@@ -21,7 +21,8 @@ compiler's path and version and the flags, with a checksum beside it
 Backend choice: ``$BONDLEG_KERNELS`` = ``auto`` (default: C when a compiler is
 found, numba otherwise), ``c`` (C or an error) or ``numba``. Optimisation level:
 ``$BONDLEG_KERNEL_OPT`` = ``auto`` (default: -O1, and -O0 for C text over
-:data:`LARGE_C_CHARS`, where -O1 took seconds), ``O0``, ``O1`` or ``O2``.
+:data:`LARGE_C_CHARS`, or :data:`LARGE_OUTPUTS_C_CHARS` for an outputs library, where
+-O1 took seconds), ``O0``, ``O1`` or ``O2``.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from . import _cbuild, cache
 from .errors import CodegenCacheWarning, CodegenError
 
 __all__ = ["backend", "load_kernels", "compiler_identity", "kernel_flags", "KERNEL_CFLAGS",
-           "LARGE_C_CHARS", "KERNEL_OPTS", "BACKENDS"]
+           "LARGE_C_CHARS", "LARGE_OUTPUTS_C_CHARS", "KERNEL_OPTS", "BACKENDS"]
 
 #: Flags of a kernel library: -O1 builds in about half the time of -O2 and the kernels
 #: run as fast (benchmarks/bench_compile.py, "flags"); no fast-math, no FMA contraction,
@@ -48,9 +49,13 @@ KERNEL_CFLAGS = ("-O1", "-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fP
 #: length; measured on planar chains (gcc 12, 2-core Xeon, 2026-12-21, CPU s to build /
 #: ns per rhs call, -O1 against -O0): N = 8 (35 kB) 0.33 / 990 against 0.11 / 1690;
 #: N = 16 (141 kB) 2.49 / 6700 against 0.26 / 12700; N = 32 (794 kB) -O1 is out of reach
-#: of a first result in seconds. Every shipped model (Jansen's rhs 47 kB, its outputs
-#: 86 kB, the Linkage Leg 22 kB) stays below it, at -O1.
+#: of a first result in seconds. The rhs of every shipped model (Jansen's 47 kB, the
+#: Linkage Leg's 22 kB) stays below it, at -O1.
 LARGE_C_CHARS = 100_000
+#: The same for an outputs library (``bl_outputs`` alone): it runs once per output time, not
+#: per stage of every step, and is often the largest (every bond's effort and flow).
+#: Jansen's outputs, 86 kB: gcc -O1 1.36 s, -O0 0.21 s; the Linkage Leg's, 42 kB, stays -O1.
+LARGE_OUTPUTS_C_CHARS = 60_000
 #: Values of ``$BONDLEG_KERNEL_OPT``: ``auto`` (-O1, -O0 above :data:`LARGE_C_CHARS`) or
 #: a level for every kernel.
 KERNEL_OPTS = ("auto", "O0", "O1", "O2")
@@ -108,9 +113,10 @@ def compiler_identity():
     return got
 
 
-def kernel_flags(source: str) -> tuple:
+def kernel_flags(source: str, hot: bool = True) -> tuple:
     """The compiler flags of the library of `source` (:data:`KERNEL_CFLAGS`, the level by
-    ``$BONDLEG_KERNEL_OPT`` and the size of the text).
+    ``$BONDLEG_KERNEL_OPT`` and the size of the text: :data:`LARGE_C_CHARS` for a library
+    with the rhs (`hot`), :data:`LARGE_OUTPUTS_C_CHARS` for the outputs alone).
 
     Raises
     ------
@@ -120,7 +126,8 @@ def kernel_flags(source: str) -> tuple:
     want = os.environ.get("BONDLEG_KERNEL_OPT", "auto").strip() or "auto"
     if want not in KERNEL_OPTS:
         raise CodegenError(f"BONDLEG_KERNEL_OPT is {want!r}; use one of {', '.join(KERNEL_OPTS)}")
-    level = ("-O0" if len(source) > LARGE_C_CHARS else "-O1") if want == "auto" else f"-{want}"
+    large = LARGE_C_CHARS if hot else LARGE_OUTPUTS_C_CHARS
+    level = ("-O0" if len(source) > large else "-O1") if want == "auto" else f"-{want}"
     return (level, *KERNEL_CFLAGS[1:])
 
 
@@ -169,7 +176,7 @@ def load_kernels(source: str, what: str, functions=("rhs", "events")):
         raise CodegenError("no C compiler found for the kernels; install one (e.g. "
                            "`apt-get install gcc`) or set BONDLEG_KERNELS=numba")
     cc, text = ident
-    flags = kernel_flags(source)
+    flags = kernel_flags(source, hot="rhs" in functions)
     name = _library_name(source, text, flags)
     path = cache.load_binary(name) or cache.store_binary(name, _build(cc, source, what, flags))
     try:

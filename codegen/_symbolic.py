@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from bondgraph.symbolic import Memo, memo_free_symbols, memo_rename, memo_xreplace
+from bondgraph.symbolic import Memo, memo_free_symbols, memo_rename, memo_xreplace, symbols_in
 
 from ._dag import Dag, evaluate
 from .errors import CodegenError
@@ -131,10 +131,12 @@ def rename(system) -> Renamed:
                 "which is not a state, input, parameter or t; declare it as a parameter "
                 "(or input) of the system")
 
-    for i in range(n):
-        for j in range(n):
-            check(M[i, j], f"M[{i}, {j}]", base)
-        check(F[i, 0], f"F[{i}]", base)
+    # one walk over all of M and F; entry by entry (to name the one) only when it fails
+    if not symbols_in([*M, *F]) <= base:
+        for i in range(n):
+            for j in range(n):
+                check(M[i, j], f"M[{i}, {j}]", base)
+            check(F[i, 0], f"F[{i}]", base)
     allowed_out = set(with_rates)
     xr_cache = Memo()
     # every free symbol is checked to be a key: a one-to-one renaming of symbols, rebuilt
@@ -143,9 +145,11 @@ def rename(system) -> Renamed:
         and len(set(with_rates.values())) == len(with_rates)
     xreplace = memo_rename if plain else memo_xreplace
     outs = []
-    for name, e in system.outputs.items():
-        e = sp.sympify(e, strict=True)
-        check(e, f"output `{name}`", allowed_out)
+    out_exprs = [sp.sympify(e, strict=True) for e in system.outputs.values()]
+    checked = symbols_in(out_exprs) <= allowed_out
+    for name, e in zip(system.outputs, out_exprs, strict=True):
+        if not checked:
+            check(e, f"output `{name}`", allowed_out)
         outs.append(xreplace(e, with_rates, xr_cache))
     # expressions share large subexpressions: visit each distinct one once
     Mi = M.applyfunc(lambda e: xreplace(e, with_rates, xr_cache))
@@ -347,9 +351,9 @@ def _kernel(dag, ctx, exprs, *, solve: bool, out_xdot: bool) -> KernelPlan:
         for j, e in enumerate(exprs):
             put(("out", j, e), e)
     st = _prune(st, names)
-    reads = set()
+    reads, memo = set(), {}  # one memo: the reads of a node do not depend on the statement
     for stmt in st:
-        reads |= _statement_reads(stmt, names, {})
+        reads |= _statement_reads(stmt, names, memo)
     reads = frozenset(r for r in reads if r == "tt" or r[:3] in ("xs_", "us_", "ps_"))
     return KernelPlan(tuple(st), reads)
 

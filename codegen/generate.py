@@ -28,7 +28,7 @@ import sympy as sp
 
 from bondgraph.errors import ModelError
 from bondgraph.expressions import as_expr, check_identifier, parse_expression
-from bondgraph.symbolic import Memo, memo_free_symbols, quick_float_zero
+from bondgraph.symbolic import quick_float_zero, symbols_in
 
 from . import _symbolic as sym
 from ._printers import c_comment, c_kernel_body, dyn_rows_table, py_kernel, py_kernel_body
@@ -202,10 +202,8 @@ def _plan_all(system, events, unroll_max):
 
 def _unused_params(system, events) -> list:
     """Parameters that no equation, output, event or used default expression reads."""
-    cache = Memo()
-    used = set()
-    for e in (*system.M, *system.F, *system.outputs.values(), *(ev.expr for ev in events)):
-        used |= {s.name for s in memo_free_symbols(e, cache)}
+    used = {s.name for s in symbols_in(
+        (*system.M, *system.F, *system.outputs.values(), *(ev.expr for ev in events)))}
     exprs = dict(system.param_default_exprs or {})
     changed = True
     while changed:  # a parameter read by the default of a used one is used

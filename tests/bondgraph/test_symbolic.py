@@ -90,3 +90,13 @@ def test_quick_float_zero_answers_as_sympy_and_restores():
         assert (sp.Float(0.5) * sp.Symbol("x")).args[0] == sp.Float(0.5)
     assert dict(sp.Float.__dict__) == before
     assert expected == [True, True, False, False, False, True, False]
+
+
+def test_symbols_in_is_the_union_of_free_symbols():
+    from bondgraph.symbolic import symbols_in
+
+    rng = random.Random(3)
+    syms = list(sp.symbols("a b c d e f"))
+    exprs = [_random_expr(rng, syms[:4], 3) for _ in range(40)] + [syms[5], sp.Integer(2)]
+    assert symbols_in(exprs) == set().union(*(e.free_symbols for e in exprs))
+    assert syms[4] not in symbols_in(exprs) and symbols_in([]) == set()

@@ -161,6 +161,9 @@ def test_kernel_levels_agree_bit_for_bit(S, compiled, monkeypatch, rng, tmp_path
     model = compiled("double_pendulum")
     assert _ckernels.kernel_flags("x" * 10)[0] == "-O1"
     assert _ckernels.kernel_flags("x" * (_ckernels.LARGE_C_CHARS + 1))[0] == "-O0"
+    mid = "x" * (_ckernels.LARGE_OUTPUTS_C_CHARS + 1)
+    assert _ckernels.kernel_flags(mid)[0] == "-O1"
+    assert _ckernels.kernel_flags(mid, hot=False)[0] == "-O0"
     monkeypatch.setenv("BONDLEG_CACHE_DIR", str(tmp_path / "cache"))
     twins = {}
     for level in ("O0", "O1"):
