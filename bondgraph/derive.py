@@ -516,7 +516,9 @@ def _solve_loop(members, rules, dep, value, els, fg, moving=frozenset()):
     local = dict(value)
     for v in nx.topological_sort(sub):
         local[v] = sp.sympify(rules[v].expr, strict=True).xreplace(local)
-    resid = [sp.sympify(rules[t].residual, strict=True).xreplace({k: w for k, w in local.items() if k not in tears}) for t in tears]
+    torn = set(tears)
+    known = {k: w for k, w in local.items() if k not in torn}  # once, not once per tear
+    resid = [sp.sympify(rules[t].residual, strict=True).xreplace(known) for t in tears]
     # every other variable of the loop is now in terms of the tears: R(T) = A T - b = 0
     elems = sorted({els[rules[v].element].label for v in members})
     lcache = Memo()
