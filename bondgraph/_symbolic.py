@@ -8,19 +8,62 @@ shared subtree; these versions visit each distinct subexpression once.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import sys
+import threading
 
 import sympy as sp
+from sympy.core.basic import _args_sortkey  # the key of sympy's canonical argument order
 
 from .errors import DerivationError
 from .expressions import contract_str
 
-__all__ = ["Memo", "memo_xreplace", "memo_free_symbols", "time_derivative", "linear_split"]
+__all__ = ["Memo", "quick_float_zero", "memo_xreplace", "memo_rename", "memo_free_symbols",
+           "symbols_in", "time_derivative", "linear_split"]
 
 
 class Memo(dict):
     """A cache keyed by sympy expressions (structural hash)."""
+
+
+_QUICK = {"depth": 0, "saved": None}
+_QUICK_LOCK = threading.Lock()
+
+
+def _float_is_zero(self):
+    # sympy's own test (Float._eval_is_zero), without its assumption machinery
+    return self._eval_is_zero()
+
+
+@contextlib.contextmanager
+def quick_float_zero():
+    """Within the block, ``Float.is_zero`` is answered by sympy's own test directly.
+
+    Every product sympy builds asks whether its numeric coefficient is zero; a
+    coefficient with a decimal (the 0.5 of a half length) is a new ``Float`` each
+    time, with empty assumptions, and sympy's generic assumption machinery (its
+    fact deduction over ~60 facts) was 40 % of a 16-link chain's derivation. The
+    answer is the same (``Float._eval_is_zero``, the mpf compared with zero); it is
+    just not cached in the number's assumptions. Re-entrant and thread-safe; the
+    class attribute is restored when the outermost block ends.
+    """
+    with _QUICK_LOCK:
+        if _QUICK["depth"] == 0:
+            _QUICK["saved"] = sp.Float.__dict__.get("is_zero")
+            sp.Float.is_zero = property(_float_is_zero)
+        _QUICK["depth"] += 1
+    try:
+        yield
+    finally:
+        with _QUICK_LOCK:
+            _QUICK["depth"] -= 1
+            if _QUICK["depth"] == 0:
+                if _QUICK["saved"] is None:
+                    del sp.Float.is_zero
+                else:
+                    sp.Float.is_zero = _QUICK["saved"]
+                _QUICK["saved"] = None
 
 
 def memo_xreplace(expr, mapping: dict, cache: Memo | None = None):
@@ -46,6 +89,76 @@ def _xr(e, mapping, cache):
             r = e
         else:
             r = e.func(*args)
+    cache[e] = r
+    return r
+
+
+def memo_rename(expr, mapping: dict, cache: Memo | None = None):
+    """``expr.xreplace(mapping)`` for a one-to-one `mapping` of symbols to new symbols.
+
+    The same result as :func:`memo_xreplace` (equal expressions, the same arguments in the
+    same order) at a fraction of the cost: a renaming creates no new like terms or
+    powers, so a sum or product needs only its arguments sorted again in sympy's
+    canonical order (the names changed), not sympy's whole flattening, whose assumption
+    queries on every new node were 44 % of a 16-link chain's code generation. Sums and
+    products keep their numeric coefficient first and are rebuilt with ``_from_args``
+    after that sort (sympy's own ``_addsort``/``_mulsort`` key); powers are rebuilt
+    unevaluated; function applications (``sin(a - b)`` may change sign with the order of
+    ``a - b``), everything else, and any node one of whose arguments changed its kind
+    (``-sin(a - b)`` for ``sin(b - a)``) are rebuilt evaluated, as :func:`memo_xreplace`
+    does.
+
+    Only for a `mapping` whose keys and values are all plain ``Symbol`` objects, distinct
+    values for distinct keys, and values not in the expression already.
+    """
+    if cache is None:
+        cache = Memo()
+    if not mapping:
+        return expr
+    expr = sp.sympify(expr, strict=True)
+    try:
+        return _rn(expr, mapping, cache)
+    except _Unbounded:  # oo, zoo, nan absorb terms when evaluated: sympy's own way
+        return memo_xreplace(expr, mapping, Memo())
+
+
+class _Unbounded(Exception):
+    """An infinity or nan in a renamed expression."""
+
+
+_UNBOUNDED = frozenset((sp.S.Infinity, sp.S.NegativeInfinity, sp.S.ComplexInfinity, sp.S.NaN))
+
+
+def _rn(e, mapping, cache):
+    hit = cache.get(e)
+    if hit is not None:
+        return hit
+    r = mapping.get(e) if e.is_Symbol else None
+    if r is None:
+        if not e.args or e.is_Atom:
+            if e in _UNBOUNDED:
+                raise _Unbounded
+            r = e
+        else:
+            args = [_rn(a, mapping, cache) for a in e.args]
+            if all(a is b for a, b in zip(args, e.args)):
+                r = e
+            else:
+                t = type(e)
+                # an argument of another kind (sin(b - a) -> -sin(a - b)) needs sympy's own
+                # evaluation (-1 * -sin(..) is sin(..)); names alone change only the order
+                same = all(type(a) is type(b) for a, b in zip(args, e.args))
+                if not same:
+                    r = e.func(*args)
+                elif t is sp.Add or t is sp.Mul:
+                    k = 1 if args[0].is_Number else 0
+                    rest = args[k:]
+                    rest.sort(key=_args_sortkey)
+                    r = t._from_args(args[:k] + rest, e.is_commutative)
+                elif t is sp.Pow:
+                    r = sp.Pow(args[0], args[1], evaluate=False)
+                else:
+                    r = e.func(*args)
     cache[e] = r
     return r
 
@@ -149,7 +262,11 @@ def _lin(e, syms, cache, what):
             k = lin_idx[0]
             other = sp.Mul(*(a for i, a in enumerate(e.args) if i != k))
             a0, ac = parts[k]
-            r = (other * a0, {s: other * c for s, c in ac.items()})
+            # a0 is usually 0: sympy's 0 * other asks whether every factor of `other` is
+            # finite (a recursive assumptions query, 14 % of a chain's derivation); the
+            # product is 0 for the finite expressions derived here
+            r = (_ZERO if a0 is _ZERO else other * a0,
+                 {s: other * c for s, c in ac.items()})
     else:
         parts = [_lin(a, syms, cache, what) for a in e.args]
         if any(ac for _, ac in parts):
@@ -178,6 +295,28 @@ def _fs(e, cache):
         r = frozenset().union(*(_fs(a, cache) for a in e.args))
     cache[e] = r
     return r
+
+
+def symbols_in(exprs) -> set:
+    """The union of ``e.free_symbols`` over `exprs`, each distinct subexpression visited once.
+
+    One walk with one set of visited nodes: :func:`memo_free_symbols` keeps a set per node
+    (what each subexpression reads), which for a 32-link chain's equations cost more than
+    the walk by the number of symbols.
+    """
+    seen: set = set()
+    out: set = set()
+    stack = [sp.sympify(e, strict=True) for e in exprs]
+    while stack:
+        e = stack.pop()
+        if e in seen:
+            continue
+        seen.add(e)
+        if e.is_Symbol:
+            out.add(e)
+        elif e.args:
+            stack.extend(e.args)
+    return out
 
 
 def dag_digest(exprs, h=None):

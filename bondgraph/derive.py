@@ -34,15 +34,18 @@ How it is formed:
 
 from __future__ import annotations
 
-import networkx as nx
+import graphlib
+
 import sympy as sp
 from sympy.matrices.exceptions import NonInvertibleMatrixError
 
-from ._symbolic import Memo, linear_split, memo_xreplace, time_derivative
+from ._symbolic import Memo, linear_split, memo_xreplace, quick_float_zero, time_derivative
 from .causality import Causality, assign_causality
 from .errors import DerivationError, ModelError
 from .graph import LAW_SYMBOLS, FrozenGraph, T, sanitize
 from .system import DerivedSystem, StateInfo
+
+_ZERO = sp.S.Zero
 
 __all__ = ["derive_equations", "derive"]
 
@@ -292,17 +295,27 @@ def derive_equations(
     if len(allvars) != 2 * nb:
         missing = [str(v) for v in E + Fv if v not in rules]
         raise DerivationError(f"internal: bond variables without a causal rule: {missing[:6]}")
-    dep = nx.DiGraph()
-    dep.add_nodes_from(rules)
-    for v, r in rules.items():
-        for s_ in sp.sympify(r.expr, strict=True).free_symbols & allvars:
-            dep.add_edge(s_, v)  # s_ must be known before v
+    preds = {v: sp.sympify(r.expr, strict=True).free_symbols & allvars for v, r in rules.items()}
     value: dict = {}
     loops = []
     indicators = []  # (elements, det / scale) of every loop whose matrix moves
+    order = _acyclic_order(preds)
+    if order is not None:  # no algebraic loop: any causal order gives the same values
+        for v in order:
+            value[v] = sp.sympify(rules[v].expr, strict=True).xreplace(value)
+        order = ()
+    else:
+        import networkx as nx  # 0.15-0.25 s to import: only for the loops it tears
+
+        dep = nx.DiGraph()
+        dep.add_nodes_from(rules)
+        for v in rules:
+            for s_ in preds[v]:
+                dep.add_edge(s_, v)  # s_ must be known before v
+        cond = nx.condensation(dep)
+        order = nx.topological_sort(cond)
     moving = set(state_syms) | {T} | set(fg.inputs) | {pr[0] for pr in fg.probes}
-    cond = nx.condensation(dep)
-    for c in nx.topological_sort(cond):
+    for c in order:
         members = cond.nodes[c]["members"]
         if len(members) == 1:
             (v,) = members
@@ -383,7 +396,8 @@ def derive_equations(
         f_ = memo_xreplace(value[Fv[b]], rate_known, ocache)
         outputs[f"e_{bsafe[b]}"] = e_
         outputs[f"f_{bsafe[b]}"] = f_
-        outputs[f"P_{bsafe[b]}"] = e_ * f_
+        # 0 * x asks sympy whether x is finite, recursively: a power is 0 when either is
+        outputs[f"P_{bsafe[b]}"] = _ZERO if e_ is _ZERO or f_ is _ZERO else e_ * f_
 
     # ---- parameters ----------------------------------------------------------------------------
     params = tuple(p.symbol for p in fg.params)
@@ -472,8 +486,19 @@ def _param_defaults(fg: FrozenGraph):
     }
 
 
+def _acyclic_order(preds: dict):
+    """The variables in an order where each comes after those it reads (``preds``), or
+    None when some of them form an algebraic loop (a cycle, or a variable reading itself)."""
+    try:
+        return list(graphlib.TopologicalSorter(preds).static_order())
+    except graphlib.CycleError:
+        return None
+
+
 def _solve_loop(members, rules, dep, value, els, fg, moving=frozenset()):
     """Tear and solve one algebraic loop (a strongly connected set of bond variables)."""
+    import networkx as nx
+
     members = set(members)
     sub = dep.subgraph(members).copy()
     tears = [v for v in members if rules[v].divides]
@@ -491,7 +516,9 @@ def _solve_loop(members, rules, dep, value, els, fg, moving=frozenset()):
     local = dict(value)
     for v in nx.topological_sort(sub):
         local[v] = sp.sympify(rules[v].expr, strict=True).xreplace(local)
-    resid = [sp.sympify(rules[t].residual, strict=True).xreplace({k: w for k, w in local.items() if k not in tears}) for t in tears]
+    torn = set(tears)
+    known = {k: w for k, w in local.items() if k not in torn}  # once, not once per tear
+    resid = [sp.sympify(rules[t].residual, strict=True).xreplace(known) for t in tears]
     # every other variable of the loop is now in terms of the tears: R(T) = A T - b = 0
     elems = sorted({els[rules[v].element].label for v in members})
     lcache = Memo()
@@ -550,4 +577,5 @@ def derive(graph, *, states=None, dependent=None, simplify: bool = False) -> Der
     """Freeze, assign causality and derive in one call (``graph`` is a BondGraph or FrozenGraph)."""
     fg = graph if isinstance(graph, FrozenGraph) else graph.freeze()
     c = assign_causality(fg, states=states, dependent=dependent)
-    return derive_equations(fg, c, simplify=simplify)
+    with quick_float_zero():
+        return derive_equations(fg, c, simplify=simplify)

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from bondgraph.symbolic import Memo, memo_free_symbols, memo_xreplace
+from bondgraph.symbolic import Memo, memo_free_symbols, memo_rename, memo_xreplace, symbols_in
 
 from ._dag import Dag, evaluate
 from .errors import CodegenError
@@ -131,25 +131,34 @@ def rename(system) -> Renamed:
                 "which is not a state, input, parameter or t; declare it as a parameter "
                 "(or input) of the system")
 
-    for i in range(n):
-        for j in range(n):
-            check(M[i, j], f"M[{i}, {j}]", base)
-        check(F[i, 0], f"F[{i}]", base)
+    # one walk over all of M and F; entry by entry (to name the one) only when it fails
+    if not symbols_in([*M, *F]) <= base:
+        for i in range(n):
+            for j in range(n):
+                check(M[i, j], f"M[{i}, {j}]", base)
+            check(F[i, 0], f"F[{i}]", base)
     allowed_out = set(with_rates)
     xr_cache = Memo()
+    # every free symbol is checked to be a key: a one-to-one renaming of symbols, rebuilt
+    # without sympy's flattening (memo_rename; the same expressions as memo_xreplace)
+    plain = all(type(k) is sp.Symbol for k in with_rates) \
+        and len(set(with_rates.values())) == len(with_rates)
+    xreplace = memo_rename if plain else memo_xreplace
     outs = []
-    for name, e in system.outputs.items():
-        e = sp.sympify(e, strict=True)
-        check(e, f"output `{name}`", allowed_out)
-        outs.append(memo_xreplace(e, with_rates, xr_cache))
+    out_exprs = [sp.sympify(e, strict=True) for e in system.outputs.values()]
+    checked = symbols_in(out_exprs) <= allowed_out
+    for name, e in zip(system.outputs, out_exprs, strict=True):
+        if not checked:
+            check(e, f"output `{name}`", allowed_out)
+        outs.append(xreplace(e, with_rates, xr_cache))
     # expressions share large subexpressions: visit each distinct one once
-    Mi = M.applyfunc(lambda e: memo_xreplace(e, with_rates, xr_cache))
-    Fi = F.applyfunc(lambda e: memo_xreplace(e, with_rates, xr_cache))
+    Mi = M.applyfunc(lambda e: xreplace(e, with_rates, xr_cache))
+    Fi = F.applyfunc(lambda e: xreplace(e, with_rates, xr_cache))
     guards = []
     for name, e, _doc in getattr(system, "singularities", ()):
         e = sp.sympify(e, strict=True)
         check(e, f"singularity `{name}`", base)
-        guards.append(memo_xreplace(e, with_rates, xr_cache))
+        guards.append(xreplace(e, with_rates, xr_cache))
     return Renamed(Mi, Fi, tuple(outs), xs, us, ps, rd, tt, with_rates, tuple(guards))
 
 
@@ -342,9 +351,9 @@ def _kernel(dag, ctx, exprs, *, solve: bool, out_xdot: bool) -> KernelPlan:
         for j, e in enumerate(exprs):
             put(("out", j, e), e)
     st = _prune(st, names)
-    reads = set()
+    reads, memo = set(), {}  # one memo: the reads of a node do not depend on the statement
     for stmt in st:
-        reads |= _statement_reads(stmt, names, {})
+        reads |= _statement_reads(stmt, names, memo)
     reads = frozenset(r for r in reads if r == "tt" or r[:3] in ("xs_", "us_", "ps_"))
     return KernelPlan(tuple(st), reads)
 
