@@ -8,8 +8,8 @@ function around the body.
 
 from __future__ import annotations
 
-from ._printers import _body, _row_status, _unpack
-from ._symbolic import PIVOT_RTOL, KernelPlan
+from ._printers import _body, _row_status, _unpack, emit_ldlt_solve, emit_pivot_tolerance
+from ._symbolic import KernelPlan
 
 __all__ = ["deriv_body", "py_function", "c_function"]
 
@@ -140,69 +140,9 @@ def _factor_lines(js, py, put, out):
     """Factor A in place (pivots kept in JPIV for LU), solve b, name xdot's dynamic entries."""
     m = js.m
     status = _row_status(js.rows, "jj" if js.kind == "LDLT" else "kk", "py" if py else "c")
-    if py:
-        put(0, "piv_tol = 0.0")
-        put(0, f"for ii in range({m}):")
-        put(1, f"piv_tol = max(piv_tol, abs(A[ii * {m + 1}]))")
-        put(0, f"piv_tol = {PIVOT_RTOL!r} * piv_tol")
-    else:
-        put(0, "double piv_tol = 0.0;")
-        put(0, f"for (int ii = 0; ii < {m}; ++ii) piv_tol = fmax(piv_tol, fabs(A[ii * {m + 1}]));")
-        put(0, f"piv_tol = {PIVOT_RTOL!r} * piv_tol;")
+    emit_pivot_tolerance(put, m, py)
     if js.kind == "LDLT":
-        if py:
-            put(0, f"for jj in range({m}):")
-            put(1, f"dd = A[jj * {m} + jj]")
-            put(1, "for kk in range(jj):")
-            put(2, f"lk = A[jj * {m} + kk] * A[kk * {m + 1}]")
-            put(2, f"A[kk * {m} + jj] = lk")
-            put(2, f"dd -= A[jj * {m} + kk] * lk")
-            put(1, "if abs(dd) <= piv_tol:")
-            put(2, f"return {status}")
-            put(1, f"A[jj * {m + 1}] = dd")
-            put(1, "idd = 1.0 / dd")
-            put(1, f"for ii in range(jj + 1, {m}):")
-            put(2, f"ss = A[ii * {m} + jj]")
-            put(2, "for kk in range(jj):")
-            put(3, f"ss -= A[ii * {m} + kk] * A[kk * {m} + jj]")
-            put(2, f"A[ii * {m} + jj] = ss * idd")
-            put(0, f"for ii in range({m}):")
-            put(1, "ss = b[ii]")
-            put(1, "for kk in range(ii):")
-            put(2, f"ss -= A[ii * {m} + kk] * b[kk]")
-            put(1, "b[ii] = ss")
-            put(0, f"for ii in range({m - 1}, -1, -1):")
-            put(1, f"ss = b[ii] / A[ii * {m + 1}]")
-            put(1, f"for kk in range(ii + 1, {m}):")
-            put(2, f"ss -= A[kk * {m} + ii] * b[kk]")
-            put(1, "b[ii] = ss")
-        else:
-            put(0, f"for (int jj = 0; jj < {m}; ++jj) {{")
-            put(1, f"double dd = A[jj * {m} + jj];")
-            put(1, "for (int kk = 0; kk < jj; ++kk) {")
-            put(2, f"const double lk = A[jj * {m} + kk] * A[kk * {m + 1}];")
-            put(2, f"A[kk * {m} + jj] = lk;")
-            put(2, f"dd -= A[jj * {m} + kk] * lk;")
-            put(1, "}")
-            put(1, f"if (fabs(dd) <= piv_tol) return {status};")
-            put(1, f"A[jj * {m + 1}] = dd;")
-            put(1, "const double idd = 1.0 / dd;")
-            put(1, f"for (int ii = jj + 1; ii < {m}; ++ii) {{")
-            put(2, f"double ss = A[ii * {m} + jj];")
-            put(2, f"for (int kk = 0; kk < jj; ++kk) ss -= A[ii * {m} + kk] * A[kk * {m} + jj];")
-            put(2, f"A[ii * {m} + jj] = ss * idd;")
-            put(1, "}")
-            put(0, "}")
-            put(0, f"for (int ii = 0; ii < {m}; ++ii) {{")
-            put(1, "double ss = b[ii];")
-            put(1, f"for (int kk = 0; kk < ii; ++kk) ss -= A[ii * {m} + kk] * b[kk];")
-            put(1, "b[ii] = ss;")
-            put(0, "}")
-            put(0, f"for (int ii = {m - 1}; ii >= 0; --ii) {{")
-            put(1, f"double ss = b[ii] / A[ii * {m + 1}];")
-            put(1, f"for (int kk = ii + 1; kk < {m}; ++kk) ss -= A[kk * {m} + ii] * b[kk];")
-            put(1, "b[ii] = ss;")
-            put(0, "}")
+        emit_ldlt_solve(put, m, status, py)
     else:
         # P A = L U, whole rows swapped (L below the diagonal, U on and above), pivots kept
         if py:

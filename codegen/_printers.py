@@ -123,6 +123,78 @@ def _row_status(rows, var, lang):
     return f"1 + {table}[{var}]"
 
 
+def emit_pivot_tolerance(put, m: int, py: bool) -> None:
+    """Lines setting ``piv_tol``: PIVOT_RTOL times the largest diagonal entry of the m x m ``A``."""
+    if py:
+        put(0, "piv_tol = 0.0")
+        put(0, f"for ii in range({m}):")
+        put(1, f"piv_tol = max(piv_tol, abs(A[ii * {m + 1}]))")
+        put(0, f"piv_tol = {PIVOT_RTOL!r} * piv_tol")
+    else:
+        put(0, "double piv_tol = 0.0;")
+        put(0, f"for (int ii = 0; ii < {m}; ++ii) piv_tol = fmax(piv_tol, fabs(A[ii * {m + 1}]));")
+        put(0, f"piv_tol = {PIVOT_RTOL!r} * piv_tol;")
+
+
+def emit_ldlt_solve(put, m: int, status: str, py: bool) -> None:
+    """Lines factoring the m x m ``A = L D L^T`` in place (L below the diagonal, D on it,
+    L_jk D_k above it) and solving ``b`` with it; a pivot at or below ``piv_tol`` returns
+    ``status``. Shared by the right-hand side's solve and the Jacobian's."""
+    if py:
+        put(0, f"for jj in range({m}):")
+        put(1, f"dd = A[jj * {m} + jj]")
+        put(1, "for kk in range(jj):")
+        put(2, f"lk = A[jj * {m} + kk] * A[kk * {m + 1}]")
+        put(2, f"A[kk * {m} + jj] = lk")
+        put(2, f"dd -= A[jj * {m} + kk] * lk")
+        put(1, "if abs(dd) <= piv_tol:")
+        put(2, f"return {status}")
+        put(1, f"A[jj * {m + 1}] = dd")
+        put(1, "idd = 1.0 / dd")
+        put(1, f"for ii in range(jj + 1, {m}):")
+        put(2, f"ss = A[ii * {m} + jj]")
+        put(2, "for kk in range(jj):")
+        put(3, f"ss -= A[ii * {m} + kk] * A[kk * {m} + jj]")
+        put(2, f"A[ii * {m} + jj] = ss * idd")
+        put(0, f"for ii in range({m}):")
+        put(1, "ss = b[ii]")
+        put(1, "for kk in range(ii):")
+        put(2, f"ss -= A[ii * {m} + kk] * b[kk]")
+        put(1, "b[ii] = ss")
+        put(0, f"for ii in range({m - 1}, -1, -1):")
+        put(1, f"ss = b[ii] / A[ii * {m + 1}]")
+        put(1, f"for kk in range(ii + 1, {m}):")
+        put(2, f"ss -= A[kk * {m} + ii] * b[kk]")
+        put(1, "b[ii] = ss")
+    else:
+        put(0, f"for (int jj = 0; jj < {m}; ++jj) {{")
+        put(1, f"double dd = A[jj * {m} + jj];")
+        put(1, "for (int kk = 0; kk < jj; ++kk) {")
+        put(2, f"const double lk = A[jj * {m} + kk] * A[kk * {m + 1}];")
+        put(2, f"A[kk * {m} + jj] = lk;")
+        put(2, f"dd -= A[jj * {m} + kk] * lk;")
+        put(1, "}")
+        put(1, f"if (fabs(dd) <= piv_tol) return {status};")
+        put(1, f"A[jj * {m + 1}] = dd;")
+        put(1, "const double idd = 1.0 / dd;")
+        put(1, f"for (int ii = jj + 1; ii < {m}; ++ii) {{")
+        put(2, f"double ss = A[ii * {m} + jj];")
+        put(2, f"for (int kk = 0; kk < jj; ++kk) ss -= A[ii * {m} + kk] * A[kk * {m} + jj];")
+        put(2, f"A[ii * {m} + jj] = ss * idd;")
+        put(1, "}")
+        put(0, "}")
+        put(0, f"for (int ii = 0; ii < {m}; ++ii) {{")
+        put(1, "double ss = b[ii];")
+        put(1, f"for (int kk = 0; kk < ii; ++kk) ss -= A[ii * {m} + kk] * b[kk];")
+        put(1, "b[ii] = ss;")
+        put(0, "}")
+        put(0, f"for (int ii = {m - 1}; ii >= 0; --ii) {{")
+        put(1, f"double ss = b[ii] / A[ii * {m + 1}];")
+        put(1, f"for (int kk = ii + 1; kk < {m}; ++kk) ss -= A[kk * {m} + ii] * b[kk];")
+        put(1, "b[ii] = ss;")
+        put(0, "}")
+
+
 def _solve_lines(sv, lang, ind):
     """The looped solve of a :class:`~codegen._symbolic.NumericSolve`, as source lines."""
     m = sv.m
@@ -134,70 +206,9 @@ def _solve_lines(sv, lang, ind):
 
     end = "" if py else ";"
     status = _row_status(sv.rows, "jj" if sv.kind == "LDLT" else "kk", lang)
-    if py:
-        put(0, "piv_tol = 0.0")
-        put(0, f"for ii in range({m}):")
-        put(1, f"piv_tol = max(piv_tol, abs(A[ii * {m + 1}]))")
-        put(0, f"piv_tol = {PIVOT_RTOL!r} * piv_tol")
-    else:
-        put(0, "double piv_tol = 0.0;")
-        put(0, f"for (int ii = 0; ii < {m}; ++ii) piv_tol = fmax(piv_tol, fabs(A[ii * {m + 1}]));")
-        put(0, f"piv_tol = {PIVOT_RTOL!r} * piv_tol;")
+    emit_pivot_tolerance(put, m, py)
     if sv.kind == "LDLT":
-        # A = L D L^T in place: L below the diagonal, D on it, L_jk D_k above it
-        if py:
-            put(0, f"for jj in range({m}):")
-            put(1, "dd = A[jj * %d + jj]" % m)
-            put(1, "for kk in range(jj):")
-            put(2, f"lk = A[jj * {m} + kk] * A[kk * {m + 1}]")
-            put(2, f"A[kk * {m} + jj] = lk")
-            put(2, f"dd -= A[jj * {m} + kk] * lk")
-            put(1, "if abs(dd) <= piv_tol:")
-            put(2, f"return {status}")
-            put(1, f"A[jj * {m + 1}] = dd")
-            put(1, "idd = 1.0 / dd")
-            put(1, f"for ii in range(jj + 1, {m}):")
-            put(2, f"ss = A[ii * {m} + jj]")
-            put(2, "for kk in range(jj):")
-            put(3, f"ss -= A[ii * {m} + kk] * A[kk * {m} + jj]")
-            put(2, f"A[ii * {m} + jj] = ss * idd")
-            put(0, f"for ii in range({m}):")
-            put(1, "ss = b[ii]")
-            put(1, "for kk in range(ii):")
-            put(2, f"ss -= A[ii * {m} + kk] * b[kk]")
-            put(1, "b[ii] = ss")
-            put(0, f"for ii in range({m - 1}, -1, -1):")
-            put(1, f"ss = b[ii] / A[ii * {m + 1}]")
-            put(1, f"for kk in range(ii + 1, {m}):")
-            put(2, f"ss -= A[kk * {m} + ii] * b[kk]")
-            put(1, "b[ii] = ss")
-        else:
-            put(0, f"for (int jj = 0; jj < {m}; ++jj) {{")
-            put(1, f"double dd = A[jj * {m} + jj];")
-            put(1, "for (int kk = 0; kk < jj; ++kk) {")
-            put(2, f"const double lk = A[jj * {m} + kk] * A[kk * {m + 1}];")
-            put(2, f"A[kk * {m} + jj] = lk;")
-            put(2, f"dd -= A[jj * {m} + kk] * lk;")
-            put(1, "}")
-            put(1, f"if (fabs(dd) <= piv_tol) return {status};")
-            put(1, f"A[jj * {m + 1}] = dd;")
-            put(1, "const double idd = 1.0 / dd;")
-            put(1, f"for (int ii = jj + 1; ii < {m}; ++ii) {{")
-            put(2, f"double ss = A[ii * {m} + jj];")
-            put(2, f"for (int kk = 0; kk < jj; ++kk) ss -= A[ii * {m} + kk] * A[kk * {m} + jj];")
-            put(2, f"A[ii * {m} + jj] = ss * idd;")
-            put(1, "}")
-            put(0, "}")
-            put(0, f"for (int ii = 0; ii < {m}; ++ii) {{")
-            put(1, "double ss = b[ii];")
-            put(1, f"for (int kk = 0; kk < ii; ++kk) ss -= A[ii * {m} + kk] * b[kk];")
-            put(1, "b[ii] = ss;")
-            put(0, "}")
-            put(0, f"for (int ii = {m - 1}; ii >= 0; --ii) {{")
-            put(1, f"double ss = b[ii] / A[ii * {m + 1}];")
-            put(1, f"for (int kk = ii + 1; kk < {m}; ++kk) ss -= A[kk * {m} + ii] * b[kk];")
-            put(1, "b[ii] = ss;")
-            put(0, "}")
+        emit_ldlt_solve(put, m, status, py)
     else:
         # A = P L U with partial pivoting, b eliminated alongside, then back substitution
         if py:
