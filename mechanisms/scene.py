@@ -170,10 +170,7 @@ class MechanismGeometry:
                 else:
                     joints.append(points[j.a])
             elif ground and n:  # prismatic on the ground: its guide line over the travel
-                moving = points[j.a]
-                lo, hi = moving.min(axis=0), moving.max(axis=0)
-                span = max(float(np.max(hi - lo)), 0.05)
-                guides.append((lo - 0.15 * span, hi + 0.15 * span))
+                guides.append(_guide(points[j.a], getattr(j, "axis", (1.0, 0.0))))
         contacts = []
         for c, nm in zip(mech.contacts, mech._names_of["contacts"]):
             pt = points[c.point]
@@ -226,3 +223,25 @@ class MechanismGeometry:
         for c in mech.unilateral_contacts:
             heights.append(value(c.height, segs[0][1], f"{c.path}.height"))
         return heights
+
+
+def _guide(moving: np.ndarray, axis) -> tuple:
+    """The two ends of a ground guide: the travel of `moving` (shape (n, 2)) along its line,
+    padded by 15 % of the travel (at least 0.05) at each end along the line, not across it.
+    The line is the travel's own direction, or `axis` when the point does not move."""
+    c = moving.mean(axis=0)
+    d = moving - c
+    try:
+        u = np.linalg.svd(d, full_matrices=False)[2][0] if np.ptp(d) > 1e-12 else None
+    except (np.linalg.LinAlgError, ValueError):
+        u = None
+    if u is None:
+        try:
+            u = np.array([float(axis[0]), float(axis[1])])
+        except (TypeError, ValueError, IndexError):
+            u = np.array([1.0, 0.0])
+        u = u / (np.hypot(*u) or 1.0)
+    s = d @ u
+    lo, hi = float(s.min()), float(s.max())
+    pad = 0.15 * max(hi - lo, 0.05)
+    return (c + (lo - pad) * u, c + (hi + pad) * u)

@@ -157,6 +157,25 @@ def test_a_plate_is_drawn_as_its_polygon(tmp_path):
     run.animate(tmp_path / "plate.png", trace=["C"])
 
 
+def test_slider_crank_guide_lies_along_the_piston_travel():
+    """The piston slides on y = e (the file's guide through ground E, e = 0.02 m): the drawn
+    guide is that horizontal line (both ends at y = e within 1e-9 m, the run's constraint drift
+    is about 1e-11 m), covering the piston's
+    whole travel, 2 r = 0.16 m for this crank (within 1 mm), padded along the line only."""
+    model = load_model("slider-crank")
+    run = model.simulate(t_end=1.0)
+    scene = scene_of(run, model)
+    (a, b), = scene.guides
+    piston = next(v for k, v in scene.points.items() if k.endswith(".B") and np.ptp(v[:, 0]) > 0.1
+                  and np.ptp(v[:, 1]) < 1e-9)
+    e = float(piston[0, 1])
+    assert abs(e - 0.02) < 1e-9
+    assert abs(a[1] - 0.02) < 1e-9 and abs(b[1] - 0.02) < 1e-9
+    lo, hi = sorted((a[0], b[0]))
+    assert lo < piston[:, 0].min() and hi > piston[:, 0].max()
+    assert abs(np.ptp(piston[:, 0]) - 0.16) < 1e-3
+
+
 def test_walker_footprints_appear_when_the_foot_lands():
     """Each footprint is shown from the first frame after the heel strike that placed it, not
     from the start: at that row the stance foot stands on it, one row before on the previous
