@@ -417,6 +417,9 @@ def animate(run, model, out, *, trace=(), fps: float = 30.0, speed: float = 1.0,
     traces = trace_points(run, scene, list(trace))
     say = progress or (lambda s: None)
     if suffix == ".png":
+        if at is not None and not (np.isfinite(at) and run.t[0] <= at <= run.t[-1]):
+            raise ModelError(f"`--at {at:g}`: the run covers t = {run.t[0]:g} to {run.t[-1]:g} s; "
+                             "give a time within it (or raise --t-end)")
         row = None if at is None else int(np.clip(np.searchsorted(run.t, at), 0, len(run.t) - 1))
         frame_figure(run, scene, traces, row).savefig(out, dpi=dpi)
         return out

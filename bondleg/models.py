@@ -393,6 +393,9 @@ def resolve_spec(ref: str) -> ModelSpec:
         return _from_toml(ref)
     if ref.endswith(".json"):
         return _from_json(ref)
+    if ref.endswith(".py"):
+        raise ModelError(f"`{ref}` is a Python file: name the function in it that builds the "
+                         f"model, as `{ref}:FUNCTION` (for example `{ref}:build`)")
     known = list(BUILTINS) + list(examples)
     close = difflib.get_close_matches(ref, known, n=2)
     hint = f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""

@@ -194,8 +194,12 @@ def check_run_flags(args) -> dict:
     (tuple), ``sets``, ``x0``, ``options`` (dicts)."""
     if args.max_steps < 1:
         raise ModelError(f"`--max-steps {args.max_steps}`: must be at least 1")
+    rtol = positive(args.rtol, "--rtol")
+    if rtol is not None and rtol >= 1.0:
+        raise ModelError(f"`--rtol {args.rtol}`: must be below 1 (it is a relative error: 1 "
+                         "allows 100 %); typical values are 1e-3 to 1e-10")
     return {"t_end": positive(args.t_end, "--t-end"), "dt": positive(args.dt, "--dt"),
-            "rtol": positive(args.rtol, "--rtol"),
+            "rtol": rtol,
             "atol": positive(args.atol, "--atol", zero=True),
             "zero": name_list(args.zero, "--zero"), "sets": pairs(args.sets, "--set"),
             "x0": pairs(args.x0, "--x0"), "options": pairs(args.options, "--option",

@@ -66,7 +66,7 @@ static double dmin(double a, double b) { return a < b ? a : (b < a ? b : a); }
 const char *bl_status_message(int status)
 {
     switch (status) {
-    case BL_SUCCESS: return "The solver successfully reached the end of `t_eval`.";
+    case BL_SUCCESS: return "The run reached its end time.";
     case BL_EVENT: return "A termination event occurred.";
     case BL_SINGULAR: return "Singular mass matrix";
     case BL_STEP_COLLAPSE: return "Step size collapsed: the required step is below 10 ulp of t.";
