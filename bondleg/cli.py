@@ -22,6 +22,25 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
 
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, with arguments a command does not know reported by that command,
+        with the nearest flag it does know (``--t-ned`` -> did you mean ``--t-end``?)."""
+        ns, extra = self.parse_known_args(args, namespace)
+        if extra:
+            import difflib
+
+            cmd = getattr(self, "commands", {}).get(getattr(ns, "command", None) or "", self)
+            flags = [s for a in cmd._actions for s in a.option_strings if s.startswith("--")]
+            hints = []
+            for word in extra:
+                close = difflib.get_close_matches(word.split("=")[0], flags, n=1) if \
+                    word.startswith("--") else []
+                if close:
+                    hints.append(f"{word.split('=')[0]}: did you mean {close[0]}?")
+            hint = f" ({'; '.join(hints)})" if hints else ""
+            cmd.error(f"unrecognized arguments: {' '.join(extra)}{hint}")
+        return ns
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
@@ -37,6 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
                 continue  # that subcommand is not part of this build
             raise
         mod.register(sub)
+    parser.commands = dict(sub.choices)  # name -> its parser, for errors in its own name
     return parser
 
 

@@ -78,6 +78,8 @@ CASES = [
     (["simulate", "--model", "x.py:build", "--out", "o.csv"], 2, "no such file x.py"),
     (["simulate", "--model", "x.py", "--out", "o.csv"], 2, "as `x.py:FUNCTION`"),
     (SIM + ["--rtol", "2"], 2, "`--rtol 2.0`: must be below 1"),
+    (["simulate", "--model", "pendulum", "--t-ned", "5", "--out", "o.csv"], 2,
+     "unrecognized arguments: --t-ned 5 (--t-ned: did you mean --t-end?)"),
     (["animate", "--model", "pendulum", "--t-end", "1", "--at", "5", "--out", "o.png"], 2,
      "`--at 5`: the run covers t = 0 to 1 s"),
     (["draw", "--model", "msd", "--out", "g.png", "--dpi", "-5"], 2, "`--dpi -5.0`"),
