@@ -184,6 +184,20 @@ def _probe(stride, x, p):
     return X, Xn, T, st, d
 
 
+
+def _events_of_failed_stride(model, phase, params, zero, overrides, x_init, t_max) -> str:
+    """The events a failed stride met, named with their times (``fall at 0.8148 s``), from one
+    ordinary run of the phase from the same state; empty when that run cannot say."""
+    names = model.compiled().state_names
+    try:
+        run = model.simulate(phase, params, zero=zero, overrides=overrides,
+                             x0=dict(zip(names, (float(v) for v in x_init))),
+                             t_end=None if t_max is None else float(t_max))
+    except Exception:  # noqa: BLE001 - only a better message is at stake; the error stands
+        return ""
+    evs = getattr(run, "t_events", None) or {}
+    return "; ".join(f"{k} at {float(v[0]):.6g} s" for k, v in evs.items() if len(v))
+
 def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=None,
                overrides=None, x0=None, initial=None, zero=(), options=None, rtol=None,
                atol=None, method="dopri5", max_steps=1_000_000, t_max=None,
@@ -274,9 +288,11 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
     # ------------------------------------------------------------------ one probe batch
     X, Xn, T, st, d = _probe(stride, x_init, p)
     if st[0] != 0:
+        why = stride.message(st[0]).rstrip(".")
+        events = _events_of_failed_stride(model, ph.name, params, zero, overrides, x_init, t_max)
         raise ModelError(f"the stride from the initial state of {model.name!r} ({_fmt(names, x_init)}) "
-                         f"fails: {stride.message(st[0])}; give an initial state on a gait "
-                         "(--x0, --initial)")
+                         f"fails: {why}{' (' + events + ')' if events else ''}; give an initial "
+                         "state on a gait (--x0, --initial)")
     ok = st == 0
     # ------------------------------------------------------------------ cyclic coordinates
     if ignore is None and decl is not None:

@@ -214,6 +214,20 @@ def test_bad_input_is_one_line_and_exit_2(capsys, argv, expect):
     assert err.count("\n") == 1 and "Traceback" not in err
 
 
+def test_a_failed_first_stride_names_the_events_it_met(capsys):
+    """A walker on a 0.5 rad uphill slope falls from its default state: the refusal says the
+    stride ended at the terminal `fall` event, and when (the same time a plain run reports)."""
+    code, text, err = _run(capsys, "--model", "compass-walker", "--section", "heel-strike",
+                           "--set", "gamma=-0.5")
+    assert code == 2 and err.count("\n") == 1, err
+    hit = re.search(r"fall at ([0-9.]+) s", err)
+    assert hit and "give an initial state on a gait" in err, err
+    from bondleg.runtime import load_model
+
+    run = load_model("compass-walker").simulate(overrides={"gamma": -0.5}, t_end=3.0)
+    assert float(hit.group(1)) == pytest.approx(float(run.t_events["fall"][0]), rel=1e-5)
+
+
 def test_a_phase_that_is_not_hybrid_and_an_output_not_conserved(capsys):
     code, _t, err = _run(capsys, "--model", "msd")
     assert code == 2 and "has no hybrid phase" in err
