@@ -22,14 +22,14 @@ import numpy as np
 from . import _abi as A
 from . import integrators
 from .errors import CodegenError
-from .results import SimulationResult
+from .results import PlainSuccess, SimulationResult
 from .status import MESSAGES, Status
 
 __all__ = ["CallPlan", "check_state", "check_params"]
 
 _F64 = np.dtype(np.float64)
 _TWO = (2,)
-_ND, _empty, isfinite = np.ndarray, np.empty, math.isfinite
+_ND, _empty, isfinite, _new = np.ndarray, np.empty, math.isfinite, object.__new__
 _STATUS, _NEVENTS, _NOUT, _NRHS, _NSTEPS, _NREJECT, _NJAC, _DETAIL, _MODE = (
     A.I_STATUS, A.I_NEVENTS, A.I_NOUT, A.I_NRHS, A.I_NSTEPS, A.I_NREJECT, A.I_NJAC,
     A.I_DETAIL, A.I_MODE)
@@ -108,8 +108,8 @@ class CallPlan:
     """
 
     __slots__ = ("model", "names", "args", "outputs", "ny", "max_events", "info", "finfo",
-                 "xf", "jac", "empty_t", "empty_x", "xshape", "pshape", "p_default", "y0",
-                 "output_names", "fn", "te_ok", "ep", "p_plain")
+                 "xf", "jac", "empty_t", "empty_x", "xshape", "pshape", "p_default", "n_t",
+                 "output_names", "state_names", "fn", "te_ok", "ep", "p_plain")
 
     def __init__(self, model, named: dict, outputs: bool, want_y: bool, max_events: int, jac):
         self.model = model
@@ -126,13 +126,14 @@ class CallPlan:
         self.xshape = (model.n_states,)
         self.pshape = (model.n_params,) if model.n_params else (-1,)  # (-1,): never plain
         self.p_default = check_params(model, None)
-        self.y0 = _empty((0, 0))
+        self.n_t = -1  # the grid length the mode (and empty outputs) buffers have
         self.te_ok = None  # the bytes of the last grid (not of two points) that passed
         self.fn = None  # the compiled driver (integrators.entry compiles it on first use)
         self.ep = None  # its overload for plain arguments (None: not looked up, False: none)
         pd = self.p_default
         self.p_plain = bool(pd.dtype == _F64 and pd.ndim == 1 and pd.flags.num & _CWA == _CWA)
         self.output_names = model.output_names if self.outputs else ()
+        self.state_names = model.state_names
         # the event dicts of a run without events: empty read-only arrays, shared
         e_t, e_x = np.empty(0), np.empty((0, model.n_states))
         e_t.flags.writeable = e_x.flags.writeable = False
@@ -144,13 +145,80 @@ class CallPlan:
 
         A writeable, aligned, C-contiguous float64 ``x0``/``p`` of the right length (``p``
         finite) and such a ``t_eval`` of two increasing finite times (or the values of the
-        last longer grid that passed) are checked inline and go to the driver's compiled
-        overload directly (:func:`codegen._jit.entry_point`: these are the types it was
-        compiled for); anything else goes through the model's checks, which name what is
-        wrong, and through numba's dispatcher.
+        last longer grid that passed) are checked by one fused test and go to the driver's
+        compiled overload directly (:func:`codegen._jit.entry_point`: these are the types
+        it was compiled for); anything else takes :meth:`checked` (the model's checks,
+        which name what is wrong) and numba's dispatcher. A run that succeeds without
+        events gives a :class:`~codegen.results.PlainSuccess`.
         """
+        if p is None:
+            p = self.p_default
+        fn = self.ep  # the overload (None: not looked up yet, False: none)
+        if not (fn and type(x0) is _ND and type(p) is _ND and type(t_eval) is _ND
+                and x0.dtype is _F64 and p.dtype is _F64 and t_eval.dtype is _F64
+                and x0.shape == self.xshape and p.shape == self.pshape and t_eval.ndim == 1
+                and x0.flags.num & p.flags.num & t_eval.flags.num & _CWA == _CWA):
+            fn = None
+        elif t_eval.shape == _TWO:
+            t0, t1 = t_eval.tolist()
+            # one sum decides: finite parameters and a finite, positive span (anything
+            # else, an overflowing sum of finite values included, is looked at in detail)
+            if not (t1 > t0 and isfinite(sum(p.tolist(), t1 - t0))):
+                fn = None
+        elif not (t_eval.tobytes() == self.te_ok and isfinite(sum(p.tolist()))):
+            fn = None  # not the values of the last longer grid that passed
+        if fn is None:
+            x0, t_eval, p, plain = self.checked(x0, t_eval, p)
+            if plain:
+                fn = self.ep
+        a = self.args
+        a[_IX0] = x0
+        a[_IP] = p
+        a[_ITE] = t_eval
+        n_t = t_eval.shape[0]
+        if n_t != self.n_t:
+            self.resize(n_t)
+        out_x = a[_IOX] = _empty((n_t, self.xshape[0]))
+        if self.outputs:
+            out_y = a[_IOY] = _empty((n_t, self.ny))
+        else:
+            out_y = None
+        xf = a[_IXF] = _empty(self.xshape[0])
+        if fn:
+            fn(*a)
+        else:  # through numba's dispatcher (which types the arguments)
+            self.dispatch(plain)
+        iv = self.info.tolist()
+        if iv[_STATUS] != 0 or iv[_NEVENTS] != 0 or iv[_NOUT] != n_t:
+            # a failure, a terminal event or events recorded: the general decoding (which
+            # copies the shared mode buffer out)
+            return self.model._result(t_eval, dict(zip(self.names, a)), self.outputs,
+                                      self.max_events)
+        r = _new(PlainSuccess)  # the fields every such run has alike are made when read
+        r.t = t_eval.copy()
+        r.x = out_x
+        r.y = out_y
+        r.status = 0
+        r.message = _SUCCESS
+        r.n_rhs = iv[_NRHS]
+        r.n_steps = iv[_NSTEPS]
+        r.n_rejected = iv[_NREJECT]
+        r.n_jac = iv[_NJAC]
+        r.t_reached = self.finfo.item(_FI_T)
+        r.state_names = self.state_names
+        r.output_names = self.output_names
+        r.status_detail = iv[_DETAIL]
+        r.x_final = xf
+        r.final_mode = iv[_MODE]
+        r._plan = self
+        r._n = n_t
+        return r
+
+    def checked(self, x0, t_eval, p) -> tuple:
+        """``(x0, t_eval, p, plain)`` checked by the model (raising, naming what is wrong);
+        ``plain``: all three have the layout of the driver's compiled overload."""
         model = self.model
-        plain = True  # every argument of the plain layout: the compiled overload takes them
+        plain = True
         if not (type(x0) is _ND and x0.dtype is _F64 and x0.shape == self.xshape
                 and x0.flags.num & _CWA == _CWA):
             x0 = check_state(model, x0)
@@ -181,41 +249,28 @@ class CallPlan:
         else:
             te = model._t_eval(te)
             plain = False
+        return x0, te, p, plain
+
+    def dispatch(self, plain: bool) -> None:
+        """Run :attr:`args` through numba's dispatcher; after a run with arguments of the
+        plain layout, look the compiled overload up (once)."""
         a = self.args
-        n_t = te.shape[0]
-        a[_IX0] = x0
-        a[_IP] = p
-        a[_ITE] = te
-        out_x = a[_IOX] = _empty((n_t, self.xshape[0]))
-        out_y = a[_IOY] = _empty((n_t, self.ny)) if self.outputs else self.no_y(n_t)
-        out_m = a[_IOM] = _empty(n_t, dtype=_I64)
-        xf = a[_IXF] = _empty(self.xshape[0])
-        fn = self.ep if plain else None
-        if not fn:  # not plain, not looked up yet (None) or no overload to call (False)
-            fn = self.fn
-            if fn is None:
-                fn = self.fn = (_READY.get("integrate")
-                                or integrators.entry("integrate", tuple(a)))
-            fn(*a)
-            if plain and self.ep is None:  # compiled for these types now: found once
-                from ._jit import entry_point
+        fn = self.fn
+        if fn is None:
+            fn = self.fn = (_READY.get("integrate") or integrators.entry("integrate", tuple(a)))
+        fn(*a)
+        if plain and self.ep is None:  # compiled for these types now: found once
+            from ._jit import entry_point
 
-                self.ep = entry_point(fn, a) or False
-        else:
-            fn(*a)
-        iv = self.info.tolist()
-        if iv[_STATUS] != 0 or iv[_NEVENTS] != 0 or iv[_NOUT] != n_t:
-            # a failure, a terminal event or events recorded: the general decoding
-            return model._result(te, dict(zip(self.names, a)), self.outputs, self.max_events)
-        return SimulationResult(
-            te.copy(), out_x, out_y if self.outputs else None, 0, _SUCCESS,
-            self.empty_t.copy(), self.empty_x.copy(), iv[_NRHS], iv[_NSTEPS], iv[_NREJECT],
-            iv[_NJAC], self.finfo.item(_FI_T), model.state_names,
-            self.output_names, iv[_DETAIL], out_m, (), (), None, None, xf, iv[_MODE])
+            self.ep = entry_point(fn, a) or False
 
-    def no_y(self, n_t: int) -> np.ndarray:
-        """The (n_t, 0) outputs buffer of a run without outputs (holds nothing: shared)."""
-        y = self.y0
-        if y.shape[0] != n_t:
-            y = self.y0 = _empty((n_t, 0))
-        return y
+    def resize(self, n_t: int) -> None:
+        """The buffers that depend on the grid's length and are not kept by a result: the
+        (n_t, 0) outputs of a run without outputs (hold nothing) and the mode of every row
+        (a run this plan reads as a success has one mode, 0: its result makes ``mode``
+        when read; the general decoding copies it)."""
+        self.n_t = n_t
+        a = self.args
+        a[_IOM] = _empty(n_t, _I64)
+        if not self.outputs:
+            a[_IOY] = _empty((n_t, self.ny))

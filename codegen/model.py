@@ -364,12 +364,17 @@ class CompiledModel(ArgumentChecks):
         if u is None and (events is None or events is False):
             key = (events, outputs, rtol, atol, method, max_steps, max_step, first_step,
                    max_events, jacobian)
-            try:  # this thread's plan of these options (see codegen._call)
-                plan = self._local.plans[key]
+            try:  # this thread's plan of these options (see codegen._call): the last one
+                local = self._local  # used (one comparison), else by its options' hash
+                last = local.last
+                plan = last[1] if last[0] == key else None
+                if plan is None:
+                    plan = local.plans[key]
+                    local.last = (key, plan)
             except (AttributeError, KeyError):
                 plan = None
-            except TypeError:  # an option that is not a plain value (an array atol, ...)
-                plan = key = None
+            except (TypeError, ValueError):  # an option that is not a plain value (an array
+                plan = key = None  # atol, ...): not kept
             if plan is not None and (jacobian is not None or plan.jac is self.jacobian):
                 return plan.call(x0, t_eval, p)
         scratch = self._scratch()
@@ -394,6 +399,7 @@ class CompiledModel(ArgumentChecks):
             if len(plans) > 64:
                 plans.clear()
             plans[key] = plan
+            self._local.last = (key, plan)
         return plan.call(x0, te, pv)
 
     def _scratch(self) -> dict:

@@ -2,6 +2,8 @@
 owned results, and the checks that protect users kept (shapes, non-finite parameters,
 t_eval) on the fast path too."""
 
+import copy
+import pickle
 import threading
 
 import numpy as np
@@ -9,6 +11,7 @@ import pytest
 
 from codegen import compile_model, integrators
 from codegen.errors import CodegenError
+from codegen.results import SimulationResult
 from tests.codegen import systems as S
 
 
@@ -202,3 +205,83 @@ def test_plain_arguments_go_to_the_compiled_overload_others_to_the_dispatcher(dp
     # without a compiled overload to call (entry_point found none), the dispatcher runs it
     plan.ep = False
     np.testing.assert_array_equal(dp.simulate(x0, te, p).x, r1.x)
+
+
+_FIELDS = ("t", "x", "y", "status", "message", "t_events", "x_events", "n_rhs", "n_steps",
+           "n_rejected", "n_jac", "t_reached", "state_names", "output_names", "status_detail",
+           "mode", "mode_names", "transitions", "t_sections", "x_sections", "x_final",
+           "final_mode")
+
+
+def _same(a, b):
+    """Field by field, bit for bit (arrays by value, shape and dtype; dicts entry by entry)."""
+    if isinstance(a, dict):
+        assert a.keys() == b.keys()
+        for k in a:
+            _same(a[k], b[k])
+    elif isinstance(a, np.ndarray):
+        assert isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape
+        assert a.tobytes() == b.tobytes()
+    else:
+        assert type(a) is type(b) and a == b
+
+
+@pytest.mark.parametrize("n_t, outputs", [(2, False), (2, True), (21, False)])
+def test_fast_result_equals_the_general_decoding(dp, n_t, outputs):
+    """The result of the fast path (its lazily made fields included) equals, field by field
+    and bit for bit, the general decoding of the same run through numba's dispatcher
+    (PreparedRun.result, which decodes every field from the driver's buffers)."""
+    x0, p = np.array([1.2, -0.4, 0.0, 0.3]), dp.default_params()
+    te = np.linspace(0.0, 0.05, n_t)
+    for _ in range(3):  # the plan, the overload found, then the fused checks only
+        r = dp.simulate(x0, te, p, outputs=outputs)
+    assert type(r).__name__ == "PlainSuccess" and isinstance(r, SimulationResult)
+    run = dp.prepare_run(te, p.copy(), outputs=outputs)
+    run.x0[:] = x0
+    run.fn(*run.args)
+    ref = run.result()
+    assert type(ref) is SimulationResult
+    for name in _FIELDS:
+        _same(getattr(r, name), getattr(ref, name))
+    assert repr(r) == repr(ref)
+
+
+def test_lazy_fields_are_fresh_assignable_and_survive_copies(dp):
+    x0, te = np.array([1.2, -0.4, 0.0, 0.3]), np.array([0.0, 0.01])
+    a, b = dp.simulate(x0, te), dp.simulate(x0, te)
+    assert a.mode is not b.mode and a.t_events is not b.t_events
+    a.mode[0] = 7  # writeable and a's own
+    assert b.mode.tolist() == [0, 0] and a.mode.tolist() == [7, 0]
+    a.t_events["extra"] = np.ones(1)
+    assert "extra" not in b.t_events and "extra" not in dp.simulate(x0, te).t_events
+    b.transitions = ("set",)
+    b.mode = np.array([3, 4])
+    assert b.transitions == ("set",) and b.mode.tolist() == [3, 4]
+    for c in (pickle.loads(pickle.dumps(a)), copy.copy(a), copy.deepcopy(a)):
+        for name in _FIELDS:
+            _same(getattr(c, name), getattr(a, name))
+
+
+def test_fused_checks_fall_back_to_the_detailed_ones(dp):
+    """What the one-sum test cannot decide goes to the detailed checks: finite parameters
+    whose sum overflows run (the run itself fails, with a status, not an error), a
+    non-finite one is named even when the grid is longer (the repeated-grid path)."""
+    x0, te, p = np.array([1.2, -0.4, 0.0, 0.3]), np.array([0.0, 0.01]), dp.default_params()
+    dp.simulate(x0, te, p)
+    dp.simulate(x0, te, p)
+    big = p.copy()
+    big[:2] = 1e308  # finite, their sum is not
+    r = dp.simulate(x0, te, big)
+    assert isinstance(r.status, int)
+    grid = np.linspace(0.0, 0.01, 11)
+    dp.simulate(x0, grid, p)
+    dp.simulate(x0, grid, p)
+    q = p.copy()
+    q[dp.param_names.index("g")] = np.nan
+    with pytest.raises(CodegenError, match=r"parameter `g` = nan of model"):
+        dp.simulate(x0, grid, q)
+    for bad in ([0.0, -np.inf], [-np.inf, 0.0], [0.0, np.inf]):
+        with pytest.raises(CodegenError, match="`t_eval` contains non-finite values"):
+            dp.simulate(x0, np.array(bad), p)
+    with pytest.raises(CodegenError, match=r"`x0` has 3 entries"):
+        dp.simulate(x0[:3], te)  # p None: the defaults, the same checks
