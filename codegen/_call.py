@@ -109,6 +109,7 @@ class CallPlan:
 
     __slots__ = ("model", "names", "args", "outputs", "ny", "max_events", "info", "finfo",
                  "xf", "jac", "empty_t", "empty_x", "xshape", "pshape", "p_default", "n_t",
+                 "xt_shape", "yt_shape",
                  "output_names", "state_names", "fn", "te_ok", "ep", "p_plain")
 
     def __init__(self, model, named: dict, outputs: bool, want_y: bool, max_events: int, jac):
@@ -178,12 +179,12 @@ class CallPlan:
         n_t = t_eval.shape[0]
         if n_t != self.n_t:
             self.resize(n_t)
-        out_x = a[_IOX] = _empty((n_t, self.xshape[0]))
+        out_x = a[_IOX] = _empty(self.xt_shape)
         if self.outputs:
-            out_y = a[_IOY] = _empty((n_t, self.ny))
+            out_y = a[_IOY] = _empty(self.yt_shape)
         else:
             out_y = None
-        xf = a[_IXF] = _empty(self.xshape[0])
+        xf = a[_IXF] = _empty(self.xshape)
         if fn:
             fn(*a)
         else:  # through numba's dispatcher (which types the arguments)
@@ -270,6 +271,7 @@ class CallPlan:
         (a run this plan reads as a success has one mode, 0: its result makes ``mode``
         when read; the general decoding copies it)."""
         self.n_t = n_t
+        self.xt_shape, self.yt_shape = (n_t, self.xshape[0]), (n_t, self.ny)
         a = self.args
         a[_IOM] = _empty(n_t, _I64)
         if not self.outputs:
