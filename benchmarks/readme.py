@@ -214,9 +214,6 @@ def main() -> int:
     return 0
 
 
-if __name__ == "__main__":
-    raise SystemExit(main())
-
 
 def _us(v: float) -> str:
     return f"{v:.0f} us" if v < 1e3 else f"{v / 1e3:.3g} ms"
@@ -242,3 +239,7 @@ def mujoco_rows(mj: dict) -> list:
                     f"solref {r['solref_steps']} dt, {m['n_steps']} steps: {_us(mt)} | "
                     f"{c[f'speedup_{kind}']:.1f}x faster |")
     return rows
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -2,15 +2,20 @@
 
 A :class:`CallPlan` holds the driver's argument list of one set of options
 (tolerances, method, events, outputs, limits) with every option checked and every
-buffer that is copied out after the run (the event log, counters, final state)
-allocated; a call then checks only ``x0``, ``p`` and ``t_eval``, puts them in
-the list, allocates the two arrays the result keeps (its states and outputs) and
-calls the driver. A run that succeeds without events is read back without any
-event bookkeeping; any other run goes through the model's general decoding.
+buffer that is copied out after the run (the event log, counters, the mode of every
+row) allocated; a call then checks ``x0``, ``p`` and ``t_eval`` with one fused test,
+puts them in the list, allocates the arrays the result keeps (its states, outputs and
+final state) and calls the driver's compiled overload. A run that succeeds without
+events is read back as a :class:`~codegen.results.PlainSuccess`, whose always-alike
+fields are made when read; any other run goes through the model's general decoding.
+Arguments the fused test does not pass (other layouts, lists, a new longer grid,
+non-finite values) take :meth:`CallPlan.checked`: the same checks and messages as the
+first call.
 
-Measured on the double pendulum (t_end 0.01, 2 cores under load 4): 20.2 us per
-``simulate`` before, with 4.4 us in the driver call (see benchmarks/bench_hybrid.py
-for the current numbers).
+Measured on the double pendulum (t_end 0.01, 2 cores, CPU time; see
+benchmarks/bench_calls.py and benchmarks/calls_results.json): 20.2 us per ``simulate``
+at first, with 4.4 us in the driver call; then 5.5 us above the driver under load 4;
+now 3.3 us above it under load 1.4 (main before: 4.7 us in the same run).
 """
 
 from __future__ import annotations
