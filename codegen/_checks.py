@@ -35,12 +35,22 @@ def what_plural(what):
             "u": "inputs"}.get(what, "entries")
 
 
+def _floats(v, what: str) -> np.ndarray:
+    """``v`` as a contiguous float64 array, or a CodegenError naming the argument (a string,
+    a dict or a ragged list is not numbers)."""
+    try:
+        return np.ascontiguousarray(v, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise CodegenError(f"`{what}` must be numbers (a float array or a list of floats); got "
+                           f"{type(v).__name__} {str(v)[:40]!r} ({err})") from None
+
+
 class ArgumentChecks:
     """The argument checks, for a class with the model's names and compiled SPEC."""
 
     # -- argument checks -------------------------------------------------------
     def _vec(self, v, n, what, names):
-        a = _writeable(np.ascontiguousarray(v, dtype=np.float64))
+        a = _writeable(_floats(v, what))
         if a.ndim != 1 or a.shape[0] != n:
             got = f"{a.shape[0]} entries" if a.ndim == 1 else f"shape {a.shape}"
             raise CodegenError(
@@ -66,8 +76,8 @@ class ArgumentChecks:
                 self._u_none = (np.zeros(1), np.zeros((1, nu)))
             return self._u_none
         if isinstance(u, tuple) and len(u) == 2:
-            ut = _writeable(np.ascontiguousarray(u[0], dtype=np.float64))
-            uv = _writeable(np.ascontiguousarray(u[1], dtype=np.float64))
+            ut = _writeable(_floats(u[0], "u times"))
+            uv = _writeable(_floats(u[1], "u values"))
             if uv.ndim == 1 and nu == 1:
                 uv = uv[:, None].copy()
             if ut.ndim != 1 or ut.shape[0] < 1:
@@ -146,7 +156,7 @@ class ArgumentChecks:
         return out
 
     def _t_eval(self, t_eval):
-        te = _writeable(np.ascontiguousarray(t_eval, dtype=np.float64))
+        te = _writeable(_floats(t_eval, "t_eval"))
         if te.ndim != 1 or te.shape[0] < 1:
             raise CodegenError("`t_eval` must be a non-empty 1-dimensional array")
         # fast path: finite ends and positive differences imply every entry is finite
@@ -176,7 +186,7 @@ class ArgumentChecks:
             rtol = 100 * _EPS
         if isinstance(atol, float) and atol >= 0:
             return rtol, np.full(self.n_states, atol)
-        a = np.asarray(atol, dtype=np.float64)
+        a = _floats(atol, "atol")
         if a.ndim == 0:
             a = np.full(self.n_states, float(a))
         a = self._vec(a, self.n_states, "atol", self.state_names)

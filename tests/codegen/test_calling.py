@@ -80,3 +80,21 @@ def test_build_args_are_in_the_abi_order(ball):
     run = ball.prepare_run(np.linspace(0, 1, 3))
     assert tuple(run.named) == _abi.INTEGRATE_ARGS
     assert run.args == tuple(run.named.values())
+
+
+@pytest.mark.parametrize("x0, t_eval, p, what", [
+    ("abc", [0.0, 1.0], None, "`x0` must be numbers"),
+    ([0.0, "x"], [0.0, 1.0], None, "`x0` must be numbers"),
+    ({"a": 1}, [0.0, 1.0], None, "`x0` must be numbers"),
+    ([0.0, 0.0], ["a", "b"], None, "`t_eval` must be numbers"),
+    ([0.0, 0.0], [0.0, 1.0], "xyz", "`p` must be numbers"),
+])
+def test_text_for_numbers_is_a_clear_error(ball, x0, t_eval, p, what):
+    """Strings or a dict where the API takes numbers: a CodegenError naming the argument (it was
+    numpy's bare 'could not convert string to float'), on the first call and on a repeat."""
+    from codegen.errors import CodegenError
+
+    ball.simulate(np.zeros(ball.n_states), [0.0, 1.0])  # a plan exists: the repeat path
+    for _ in range(2):
+        with pytest.raises(CodegenError, match=what):
+            ball.simulate(x0, t_eval, p=p)
