@@ -33,6 +33,8 @@ import math
 
 import numpy as np
 
+from benchmarks.mujoco_leg import MuJoCoRun
+
 #: the run (s) and the output grid step (s)
 T_END = 2.0
 GRID_DT = 1e-3
@@ -244,24 +246,16 @@ class JansenReference:
         return self._sol[key](np.asarray(t, dtype=float))[0]
 
 
-class MuJoCoJansen:
+class MuJoCoJansen(MuJoCoRun):
     """The MJCF linkage at one time step: state conversion, rollouts, the crank angle."""
 
     def __init__(self, case: "JansenCase", n_steps: int, tuned: bool = True,
                  solref_steps: float = SOLREF_STEPS, refsafe: bool = False):
-        import mujoco
-
-        self.mj = mujoco
         self.case = case
-        self.dt = case.t_end / n_steps
-        self.n_steps = n_steps
-        self.xml = jansen_mjcf(case.values, case.ref_angles0, self.dt, solref_steps=solref_steps,
-                               refsafe=refsafe, rigid_loops=tuned)
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
-        self.data = mujoco.MjData(self.model)
-        self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        self.nstate = mujoco.mj_stateSize(self.model, self.spec)
-        m = self.model
+        self._load(jansen_mjcf(case.values, case.ref_angles0, case.t_end / n_steps,
+                               solref_steps=solref_steps, refsafe=refsafe, rigid_loops=tuned),
+                   case.t_end, n_steps)
+        mujoco, m = self.mj, self.model
         jid = {TREE[b][1]: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, TREE[b][1])
                for b in BODIES}
         self.qadr = {h: int(m.jnt_qposadr[j]) for h, j in jid.items()}
@@ -269,7 +263,6 @@ class MuJoCoJansen:
         self.site_pairs = [(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{c[0]}_1"),
                             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{c[0]}_2"))
                            for c in CLOSURES]
-        self._models: list = []
 
     def qpos_of(self, x) -> np.ndarray:
         """MuJoCo's joint angles from a bondleg state (body angles relative to the reference)."""
@@ -315,9 +308,6 @@ class MuJoCoJansen:
         mujoco.mj_getState(m, d, s, self.spec)
         return s
 
-    def states(self, X) -> np.ndarray:
-        return np.array([self.state(x) for x in np.atleast_2d(X)])
-
     def compared(self, rolled) -> np.ndarray:
         """The crank angle from rollout states (..., nstep, nstate): shape (..., nstep, 1)."""
         q = rolled[..., 1:1 + self.model.nq]
@@ -334,23 +324,6 @@ class MuJoCoJansen:
             for s1, s2 in self.site_pairs:
                 gap = max(gap, float(np.linalg.norm(d.site_xpos[s1] - d.site_xpos[s2])))
         return gap
-
-    def rollout(self, S0, out=None, runner=None, datas=None):
-        """Roll out from the states `S0` (B, nstate) into `out` (B, nstep, nstate)."""
-        from mujoco import rollout
-
-        S0 = np.ascontiguousarray(np.atleast_2d(S0))
-        if out is None:
-            out = np.empty((S0.shape[0], self.n_steps, self.nstate))
-        if len(self._models) != S0.shape[0]:
-            self._models = [self.model] * S0.shape[0]
-        call = rollout.rollout if runner is None else runner.rollout
-        call(self._models, [self.data] if datas is None else datas, S0, nstep=self.n_steps,
-             state=out, skip_checks=True)
-        return out
-
-    def times(self) -> np.ndarray:
-        return self.dt * np.arange(1, self.n_steps + 1)
 
 
 class JansenCase:

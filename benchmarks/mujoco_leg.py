@@ -244,63 +244,26 @@ class Reference:
         return z[2], z[3]
 
 
-class MuJoCoLeg:
-    """The MJCF leg at one time step: state conversion, rollouts, angles."""
+class MuJoCoRun:
+    """What the MJCF models of ``bench_mujoco`` share: the model compiled from its XML at one
+    time step, its full physics state size, rollouts from many states, the output times.
+    A subclass gives ``state(x)`` (MuJoCo's state from a bondleg state vector)."""
 
-    def __init__(self, prob: Swing, n_steps: int, rigid_loop: bool = True,
-                 solref_steps: float = SOLREF_STEPS):
+    def _load(self, xml: str, t_end: float, n_steps: int) -> None:
         import mujoco
 
         self.mj = mujoco
-        self.prob = prob
-        self.dt = prob.t_end / n_steps
+        self.dt = t_end / n_steps
         self.n_steps = n_steps
-        self.xml = leg_mjcf(prob.values, self.dt, rigid_loop=rigid_loop,
-                            solref_steps=solref_steps)
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.xml = xml
+        self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
         self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self.nstate = mujoco.mj_stateSize(self.model, self.spec)
-        jnt = {mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_JOINT, j): j
-               for j in range(self.model.njnt)}
-        self.qadr = {k: int(self.model.jnt_qposadr[j]) for k, j in jnt.items()}
-        self.dofadr = {k: int(self.model.jnt_dofadr[j]) for k, j in jnt.items()}
         self._models: list = []
-
-    def state(self, x) -> np.ndarray:
-        """MuJoCo's full physics state from a bondleg state vector (loop closed)."""
-        (hx, hy, th1, th2), (vx, vy, w1, w2) = _q0(x, self.prob.state_names)
-        m, d = self.model, self.data
-        mujoco = self.mj
-        mujoco.mj_resetData(m, d)
-        qpos = {"x": hx, "y": hy, "hip": th1, "knee": th2, "ankle": -th2, "o4": th2}
-        qvel = {"x": vx, "y": vy, "hip": w1, "knee": w2, "ankle": -w2, "o4": w2}
-        for k in qpos:
-            d.qpos[self.qadr[k]] = qpos[k]
-            d.qvel[self.dofadr[k]] = qvel[k]
-        mujoco.mj_forward(m, d)
-        s = np.empty(self.nstate)
-        mujoco.mj_getState(m, d, s, self.spec)
-        return s
 
     def states(self, X) -> np.ndarray:
         return np.array([self.state(x) for x in np.atleast_2d(X)])
-
-    def angles(self, rolled) -> tuple:
-        """(th1, th2) from rollout states (..., nstep, nstate); time is column 0."""
-        q = rolled[..., 1:1 + self.model.nq]
-        return q[..., self.qadr["hip"]], q[..., self.qadr["knee"]]
-
-    def compared(self, rolled) -> np.ndarray:
-        """The compared angles (hip, knee) from rollout states: shape (..., nstep, 2)."""
-        return np.stack(self.angles(rolled), axis=-1)
-
-    def loop_gap(self, rolled) -> float:
-        """Largest departure of the loop's joints from the parallelogram (rad)."""
-        q = rolled[..., 1:1 + self.model.nq]
-        k = q[..., self.qadr["knee"]]
-        return float(max(np.abs(q[..., self.qadr["ankle"]] + k).max(),
-                         np.abs(q[..., self.qadr["o4"]] - k).max()))
 
     def rollout(self, S0, out=None, runner=None, datas=None):
         """Roll out from the states `S0` (B, nstate) into `out` (B, nstep, nstate).
@@ -323,6 +286,52 @@ class MuJoCoLeg:
     def times(self) -> np.ndarray:
         return self.dt * np.arange(1, self.n_steps + 1)
 
+
+class MuJoCoLeg(MuJoCoRun):
+    """The MJCF leg at one time step: state conversion, rollouts, angles."""
+
+    def __init__(self, prob: Swing, n_steps: int, rigid_loop: bool = True,
+                 solref_steps: float = SOLREF_STEPS):
+        self.prob = prob
+        self._load(leg_mjcf(prob.values, prob.t_end / n_steps, rigid_loop=rigid_loop,
+                            solref_steps=solref_steps), prob.t_end, n_steps)
+        mujoco = self.mj
+        jnt = {mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_JOINT, j): j
+               for j in range(self.model.njnt)}
+        self.qadr = {k: int(self.model.jnt_qposadr[j]) for k, j in jnt.items()}
+        self.dofadr = {k: int(self.model.jnt_dofadr[j]) for k, j in jnt.items()}
+
+    def state(self, x) -> np.ndarray:
+        """MuJoCo's full physics state from a bondleg state vector (loop closed)."""
+        (hx, hy, th1, th2), (vx, vy, w1, w2) = _q0(x, self.prob.state_names)
+        m, d = self.model, self.data
+        mujoco = self.mj
+        mujoco.mj_resetData(m, d)
+        qpos = {"x": hx, "y": hy, "hip": th1, "knee": th2, "ankle": -th2, "o4": th2}
+        qvel = {"x": vx, "y": vy, "hip": w1, "knee": w2, "ankle": -w2, "o4": w2}
+        for k in qpos:
+            d.qpos[self.qadr[k]] = qpos[k]
+            d.qvel[self.dofadr[k]] = qvel[k]
+        mujoco.mj_forward(m, d)
+        s = np.empty(self.nstate)
+        mujoco.mj_getState(m, d, s, self.spec)
+        return s
+
+    def angles(self, rolled) -> tuple:
+        """(th1, th2) from rollout states (..., nstep, nstate); time is column 0."""
+        q = rolled[..., 1:1 + self.model.nq]
+        return q[..., self.qadr["hip"]], q[..., self.qadr["knee"]]
+
+    def compared(self, rolled) -> np.ndarray:
+        """The compared angles (hip, knee) from rollout states: shape (..., nstep, 2)."""
+        return np.stack(self.angles(rolled), axis=-1)
+
+    def loop_gap(self, rolled) -> float:
+        """Largest departure of the loop's joints from the parallelogram (rad)."""
+        q = rolled[..., 1:1 + self.model.nq]
+        k = q[..., self.qadr["knee"]]
+        return float(max(np.abs(q[..., self.qadr["ankle"]] + k).max(),
+                         np.abs(q[..., self.qadr["o4"]] - k).max()))
 
 class LegCase:
     """The leg swing as ``bench_mujoco`` compares it (see :class:`benchmarks.mujoco_jansen.JansenCase`).
