@@ -185,10 +185,10 @@ def _probe(stride, x, p):
 
 
 
-def _events_of_failed_stride(model, phase, params, zero, overrides, x_init, t_max) -> str:
+def _events_of_failed_stride(model, phase, params, zero, overrides, names, x_init,
+                             t_max) -> str:
     """The events a failed stride met, named with their times (``fall at 0.8148 s``), from one
     ordinary run of the phase from the same state; empty when that run cannot say."""
-    names = model.compiled().state_names
     try:
         run = model.simulate(phase, params, zero=zero, overrides=overrides,
                              x0=dict(zip(names, (float(v) for v in x_init))),
@@ -289,7 +289,8 @@ def setup_gait(model, phase=None, *, section=None, ignore=None, hold=(), params=
     X, Xn, T, st, d = _probe(stride, x_init, p)
     if st[0] != 0:
         why = stride.message(st[0]).rstrip(".")
-        events = _events_of_failed_stride(model, ph.name, params, zero, overrides, x_init, t_max)
+        events = _events_of_failed_stride(model, ph.name, params, zero, overrides, names, x_init,
+                                          t_max)
         raise ModelError(f"the stride from the initial state of {model.name!r} ({_fmt(names, x_init)}) "
                          f"fails: {why}{' (' + events + ')' if events else ''}; give an initial "
                          "state on a gait (--x0, --initial)")

@@ -231,11 +231,9 @@ def _guide(moving: np.ndarray, axis) -> tuple:
     The line is the travel's own direction, or `axis` when the point does not move."""
     c = moving.mean(axis=0)
     d = moving - c
-    try:
-        u = np.linalg.svd(d, full_matrices=False)[2][0] if np.ptp(d) > 1e-12 else None
-    except (np.linalg.LinAlgError, ValueError):
-        u = None
-    if u is None:
+    if np.ptp(d) > 1e-12:  # the travel's principal direction
+        u = np.linalg.svd(d, full_matrices=False)[2][0]
+    else:  # a point at rest: the joint's axis when it is a number (else along x)
         try:
             u = np.array([float(axis[0]), float(axis[1])])
         except (TypeError, ValueError, IndexError):
