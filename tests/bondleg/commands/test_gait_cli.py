@@ -26,9 +26,12 @@ DEG = math.pi / 180.0
 
 
 def _run(capsys, *argv):
+    """(exit code, stdout, stderr without the one-time compile notes, which start "bondleg: ";
+    a first use of the batch integrator in a fresh cache prints one)."""
     code = main(["gait", *argv])
     out = capsys.readouterr()
-    return code, out.out, out.err
+    err = "".join(ln for ln in out.err.splitlines(keepends=True) if not ln.startswith("bondleg: "))
+    return code, out.out, err
 
 
 def _rows(path):
