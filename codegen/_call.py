@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from . import _abi as A
-from . import integrators
+from . import _cdrive, integrators
 from .errors import CodegenError
 from .results import PlainSuccess, SimulationResult
 from .status import MESSAGES, Status
@@ -115,7 +115,7 @@ class CallPlan:
     __slots__ = ("model", "names", "args", "outputs", "ny", "max_events", "info", "finfo",
                  "xf", "jac", "empty_t", "empty_x", "xshape", "pshape", "p_default", "n_t",
                  "xt_shape", "yt_shape",
-                 "output_names", "state_names", "fn", "te_ok", "ep", "p_plain")
+                 "output_names", "state_names", "fn", "te_ok", "ep", "p_plain", "cd")
 
     def __init__(self, model, named: dict, outputs: bool, want_y: bool, max_events: int, jac):
         self.model = model
@@ -136,6 +136,7 @@ class CallPlan:
         self.te_ok = None  # the bytes of the last grid (not of two points) that passed
         self.fn = None  # the compiled driver (integrators.entry compiles it on first use)
         self.ep = None  # its overload for plain arguments (None: not looked up, False: none)
+        self.cd = None  # the C driver's runner (codegen._cdrive; None: not made, False: none)
         pd = self.p_default
         self.p_plain = bool(pd.dtype == _F64 and pd.ndim == 1 and pd.flags.num & _CWA == _CWA)
         self.output_names = model.output_names if self.outputs else ()
@@ -262,6 +263,18 @@ class CallPlan:
         plain layout, look the compiled overload up (once)."""
         a = self.args
         fn = self.fn
+        use_c = _cdrive.wanted()
+        if use_c or (use_c is None and fn is None and "integrate" not in _READY):
+            # a first run in this process: in C, without loading numba (codegen._cdrive)
+            cd = self.cd
+            if cd is None:
+                fn_c = _cdrive.library() if _cdrive.servable(a) else None
+                cd = self.cd = _cdrive.Runner(fn_c, a) if fn_c is not None else False
+            if cd:
+                cd()
+                if plain and self.ep is None:  # the fused fast path of call() takes it now
+                    self.ep = cd
+                return
         if fn is None:
             fn = self.fn = (_READY.get("integrate") or integrators.entry("integrate", tuple(a)))
         fn(*a)

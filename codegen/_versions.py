@@ -13,7 +13,7 @@ from importlib import metadata
 __all__ = ["GENERATOR_VERSION", "versions"]
 
 #: Bump when generated code changes; part of every cache key.
-GENERATOR_VERSION = "3.0"
+GENERATOR_VERSION = "3.1"
 
 
 @functools.lru_cache(maxsize=1)

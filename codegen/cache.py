@@ -466,21 +466,29 @@ def load_source(key: str, body: str):
 _BINARY_NAME = re.compile(r"bl_[0-9a-f]{32}\.(so|dylib|dll)")
 
 
-def _binary_path(name: str) -> Path:
+#: the cache folders binaries live in: a model's kernels, or the model-independent
+#: integrators (the C driver of codegen._cdrive)
+_BINARY_FOLDERS = ("kernels", "integrators")
+
+
+def _binary_path(name: str, folder: str = "kernels") -> Path:
     if not _BINARY_NAME.fullmatch(name):
         raise CodegenError(f"a cached binary is named bl_<32 hex digits>.so; got {name!r}")
-    return cache_dir() / "kernels" / name
+    if folder not in _BINARY_FOLDERS:
+        raise CodegenError(f"a cached binary lives in {' or '.join(_BINARY_FOLDERS)}; got "
+                           f"{folder!r}")
+    return cache_dir() / folder / name
 
 
-def load_binary(name: str) -> Path | None:
+def load_binary(name: str, folder: str = "kernels") -> Path | None:
     """The path of the cached binary `name` if it is there and intact, else None.
 
     `name` is ``bl_<content hash>.so``: the caller's hash of everything the file is
     built from. Beside it, ``<name>.sha256`` holds the checksum of its bytes; a file
     whose checksum does not match is removed with a :class:`CodegenCacheWarning`
-    (the caller builds it again).
+    (the caller builds it again). `folder`: ``kernels`` or ``integrators``.
     """
-    path = _binary_path(name)
+    path = _binary_path(name, folder)
     try:
         data = path.read_bytes()
         want = path.with_name(name + ".sha256").read_text().strip()
@@ -501,10 +509,11 @@ def load_binary(name: str) -> Path | None:
     return path
 
 
-def store_binary(name: str, build) -> Path:
-    """Build the binary `name` into the cache: ``build(tmp_path)`` writes it, then its
-    checksum is recorded and it is moved into place (atomically); returns its path."""
-    path = _binary_path(name)
+def store_binary(name: str, build, folder: str = "kernels") -> Path:
+    """Build the binary `name` into the cache folder `folder`: ``build(tmp_path)`` writes
+    it, then its checksum is recorded and it is moved into place (atomically); returns its
+    path."""
+    path = _binary_path(name, folder)
     _mkdir_private(path.parent)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=name, suffix=".tmp")
     os.close(fd)

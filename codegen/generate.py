@@ -321,7 +321,7 @@ def generate_module(system, events, key: str) -> str:
         "",
         "import numpy as np",
         "",
-        "from codegen._jit import carray, leaf_kernel, stack_array",
+        "from codegen._lazyjit import carray, leaf_kernel, stack_array",
         "",
         f"SPEC = {pprint.pformat(spec, width=100, sort_dicts=False)}",
         f"N_STATES = {n}",

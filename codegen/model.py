@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _abi, _call, _run, cache, integrators
+from . import _abi, _call, _lazyjit, _run, cache, integrators
 from . import status as _status
 from ._checks import METHODS, ArgumentChecks, _writeable
 from .batch import PreparedBatch
@@ -133,8 +133,9 @@ class CompiledModel(ArgumentChecks):
 
     @property
     def kernels(self):
-        """The generated module (``rhs``, ``outputs``, ``events``, their C wrappers, ``SPEC``)."""
-        return self._mod
+        """The generated module (``rhs``, ``outputs``, ``events``, their C wrappers, ``SPEC``);
+        its numba kernels are made on this first access (:mod:`codegen._lazyjit`)."""
+        return _lazyjit.materialize(self._mod)
 
     # -- kernel addresses ------------------------------------------------------
     def _cfunc(self, name):
@@ -143,7 +144,7 @@ class CompiledModel(ArgumentChecks):
         if cf is None:
             from . import _jit
 
-            py = getattr(self._mod, name)
+            py = getattr(_lazyjit.materialize(self._mod), name)
             cf = cache.guard_numba(lambda: _jit.kernel_cfunc(py), self.path,
                                    f"kernel `{name}` of {self.name!r}", py)
             self._cfuncs[name] = cf
@@ -373,6 +374,10 @@ class CompiledModel(ArgumentChecks):
                     local.last = (key, plan)
             except (AttributeError, KeyError):
                 plan = None
+                try:  # the first call of this thread: is the key a plain value?
+                    hash(key)
+                except TypeError:
+                    key = None
             except (TypeError, ValueError):  # an option that is not a plain value (an array
                 plan = key = None  # atol, ...): not kept
             if plan is not None and (jacobian is not None or plan.jac is self.jacobian):
@@ -707,7 +712,7 @@ class CompiledModel(ArgumentChecks):
         if self._c_rhs is None:
             from . import _jit
 
-            py = self._mod.rhs_void_c
+            py = _lazyjit.materialize(self._mod).rhs_void_c
             self._c_rhs = cache.guard_numba(lambda: _jit.c_rhs_callback(py), self.path,
                                             f"kernel `rhs_void_c` of {self.name!r}", py)
         return self._c_rhs

@@ -13,6 +13,7 @@ import sympy as sp
 
 from bondgraph.system import DerivedSystem, StateInfo
 
+from . import _cdrive
 from .integrators import _STATE, COMPILE_SECONDS, ENTRY_POINTS, is_cached
 from .model import compile_model
 
@@ -33,8 +34,15 @@ def warmup(entries=ENTRY_POINTS, log=None) -> dict:
     dict
         name -> seconds spent (compile or cache load).
     """
-    model = _tiny_model()
     times = {}
+    # the C driver of first runs (codegen._cdrive): built once, like the integrators
+    t0 = time.perf_counter()
+    if _cdrive.library(build=False) is None:
+        built = _cdrive.library() is not None
+        times["c_driver"] = time.perf_counter() - t0
+        if log is not None and built:
+            log(f"c_driver: built in {times['c_driver']:.1f} s")
+    model = _tiny_model()
     runs = {
         "integrate": lambda: [model.simulate([1.0], [0.0, 0.1], outputs=True, method=m)
                               for m in ("dopri5", "rosenbrock23", "radau5")],

@@ -157,14 +157,19 @@ void bl_table_input(void *ctx, double t, double *u)
         u[j] = uv[k * nu + j] + sf * (uv[(k + 1) * nu + j] - uv[k * nu + j]);
 }
 
+/* rms(v / scale) over the entries whose scale is finite (an infinite absolute tolerance
+ * takes an entry out of every norm); 0 if none is */
 static double rms_norm(const double *v, const double *scale, int n)
 {
     double acc = 0.0;
+    int m = 0;
     for (int i = 0; i < n; ++i) {
+        if (scale[i] == INFINITY) continue;
         double r = v[i] / scale[i];
         acc += r * r;
+        m += 1;
     }
-    return sqrt(acc / n);
+    return m > 0 ? sqrt(acc / m) : 0.0;
 }
 
 static int first_nonfinite(const double *v, int n)
@@ -473,14 +478,16 @@ int bl_dp_step(bl_dopri5 *s, double tf)
         {
             /* rms(err / (atol + rtol max(|y|, |y_new|))) and the finiteness of y_new, f_new */
             double acc = 0.0;
-            int all_finite = 1;
+            int all_finite = 1, m_ctl = 0;
             for (int i = 0; i < n; ++i) {
+                if (!(isfinite(y_new[i]) && isfinite(f_new[i]))) all_finite = 0;
+                if (s->atol[i] == INFINITY) continue;  /* not error-controlled */
                 double sc = s->atol[i] + dmax(fabs(y[i]), fabs(y_new[i])) * rtol;
                 double r = err[i] / sc;
                 acc += r * r;
-                if (!(isfinite(y_new[i]) && isfinite(f_new[i]))) all_finite = 0;
+                m_ctl += 1;
             }
-            error_norm = sqrt(acc / n);
+            error_norm = m_ctl > 0 ? sqrt(acc / m_ctl) : 0.0;
             finite = isfinite(error_norm) && all_finite;
         }
         if (!finite) {
@@ -550,10 +557,17 @@ int bl_dp_step(bl_dopri5 *s, double tf)
             int k = s->ev_order[j];
             double te = s->ev_root[k];
             if (s->n_events < s->max_ev) {
-                s->ev_t[s->n_events] = te;
-                s->ev_k[s->n_events] = k;
                 bl_dp_dense(s, te, s->yq);
-                for (int i = 0; i < n; ++i) s->ev_x[s->n_events * n + i] = s->yq[i];
+                if (s->ev_rows) {
+                    double *row = s->ev_rows + s->n_events * (2 + n);
+                    row[0] = te;
+                    row[1] = (double)k;
+                    for (int i = 0; i < n; ++i) row[2 + i] = s->yq[i];
+                } else {
+                    s->ev_t[s->n_events] = te;
+                    s->ev_k[s->n_events] = k;
+                    for (int i = 0; i < n; ++i) s->ev_x[s->n_events * n + i] = s->yq[i];
+                }
             }
             s->n_events += 1;
             s->last_event = k;

@@ -68,6 +68,9 @@ typedef struct bl_dopri5 {
     double *ev_t;             /* max_ev */
     int *ev_k;                /* max_ev */
     double *ev_x;             /* max_ev * n_states */
+    /* or, when not NULL, one row per event instead of ev_t, ev_k, ev_x:
+     * [t, event index, x...] (max_ev rows of 2 + n_states) */
+    double *ev_rows;
     long max_ev;
     /* the solution */
     double t, h_abs;
