@@ -8,7 +8,9 @@ grid), interleaved in one process:
 
 - ``driver``: the compiled integrator alone, ``prepared.fn(*prepared.args)``;
 - ``run_into``: :meth:`codegen._run.PreparedRun.run_into` (copies x0 and p in, no checks);
-- ``simulate``: :meth:`codegen.CompiledModel.simulate` with the same arrays.
+- ``simulate``: :meth:`codegen.CompiledModel.simulate` with the same arrays;
+- ``simulate_c_driver``: the same through the C driver of a process's first runs
+  (:mod:`codegen._cdrive`, ``BONDLEG_DRIVER=c``), on a twin of the model.
 
 Each figure is the CPU time (``time.process_time``) of a block of calls divided by
 the block's size, median and minimum over interleaved rounds; the machine is shared,
@@ -44,6 +46,30 @@ def _block_us(fn, n: int) -> float:
     return (time.process_time() - t0) / n * 1e6
 
 
+def _c_driver_twin(dp, x0, te, p, ref):
+    """A twin of `dp` whose plan of this call runs the C driver (codegen._cdrive), or None
+    (a tree without it, or no C compiler)."""
+    try:
+        from codegen import _cdrive
+        from codegen.model import CompiledModel
+    except ImportError:
+        return None
+    if _cdrive.library() is None:
+        return None
+    twin = CompiledModel(dp.kernels, dp.key, True, dp.source)
+    old = os.environ.get("BONDLEG_DRIVER")
+    os.environ["BONDLEG_DRIVER"] = "c"  # the plan made now keeps the C driver
+    try:
+        r = twin.simulate(x0, te, p)
+    finally:
+        if old is None:
+            os.environ.pop("BONDLEG_DRIVER")
+        else:
+            os.environ["BONDLEG_DRIVER"] = old
+    assert np.array_equal(r.x, ref.x) and r.n_rhs == ref.n_rhs, "not the same run"
+    return twin
+
+
 def measure(rounds: int = 15, block: int = 2000) -> dict:
     """The three calls on both grids, interleaved; microseconds of CPU per call."""
     from codegen import compile_model
@@ -63,6 +89,9 @@ def measure(rounds: int = 15, block: int = 2000) -> dict:
         calls = {"driver": lambda fn=fn, args=args: fn(*args),
                  "run_into": lambda run=run: run.run_into(x0, p),
                  "simulate": lambda te=te: dp.simulate(x0, te, p)}
+        twin = _c_driver_twin(dp, x0, te, p, ref)
+        if twin is not None:  # the same call through the C driver of first runs
+            calls["simulate_c_driver"] = lambda te=te, twin=twin: twin.simulate(x0, te, p)
         for f in calls.values():  # warm
             _block_us(f, 200)
         rows = {k: [] for k in calls}
@@ -79,6 +108,8 @@ def measure(rounds: int = 15, block: int = 2000) -> dict:
             "simulate_over_driver": med["simulate"] / med["driver"],
             "simulate_over_run_into": med["simulate"] / med["run_into"],
         }
+        if "simulate_c_driver" in med:
+            out[label]["c_driver_over_simulate"] = med["simulate_c_driver"] / med["simulate"]
     return out
 
 
@@ -119,6 +150,10 @@ def format_table(r: dict) -> str:
                      f"{c['overhead_simulate_us']:.2f} us (target <= 5), "
                      f"{c['simulate_over_driver']:.2f}x the driver, "
                      f"{c['simulate_over_run_into']:.2f}x run_into")
+        if "simulate_c_driver" in m:
+            lines.append(f"    simulate, C driver  {m['simulate_c_driver']:8.2f} us   (first runs, "
+                         f"before the compiled integrators load; "
+                         f"{c['c_driver_over_simulate']:.2f}x simulate)")
         b = r.get("baseline", {}).get("calls", {}).get(label)
         if b:
             lines.append(f"    baseline simulate   {b['us_median']['simulate']:8.2f} us   overhead "

@@ -30,6 +30,7 @@ from bondgraph.errors import ModelError
 from bondgraph.expressions import as_expr, check_identifier, parse_expression
 from bondgraph.symbolic import quick_float_zero, symbols_in
 
+from . import _lazyjit
 from . import _symbolic as sym
 from ._printers import c_comment, c_kernel_body, dyn_rows_table, py_kernel, py_kernel_body
 from ._spec import EventSpec
@@ -341,6 +342,8 @@ def generate_module(system, events, key: str) -> str:
         f"C_SOURCES = {c_sources!r}",
         "",
         "",
+    ]
+    numba = [
         py_kernel("rhs", n, nu, np_, rhs_doc, body["rhs"]),
         "",
         py_kernel("outputs", n, nu, np_, out_doc, body["outputs"]),
@@ -359,4 +362,4 @@ def generate_module(system, events, key: str) -> str:
                   c_abi=("N_STATES", "_NU", "_NP", "_NE")),
         _C_RHS_VOID,
     ]
-    return "\n".join(parts)
+    return "\n".join(parts) + _lazyjit.numba_section("\n".join(numba))

@@ -168,12 +168,13 @@ def test_other_methods_never_take_the_c_driver(monkeypatch, compiled):
 
 def test_a_first_simulate_does_not_import_numba(run_python):
     """A cached model run in a fresh process: the C kernels, the C driver, no numba."""
+    env = {"BONDLEG_KERNELS": "auto", "BONDLEG_DRIVER": "auto"}  # the C kernels
     run_python("from bondleg.runtime import load_model; "
-               "load_model('double-pendulum').simulate(t_end=0.1)")  # compiled and cached
+               "load_model('double-pendulum').simulate(t_end=0.1)", env=env)  # cached now
     out = run_python(
         "import sys; from bondleg.runtime import load_model\n"
         "r = load_model('double-pendulum').simulate(t_end=0.5)\n"
-        "print(r.status, 'numba' in sys.modules, r.x.shape)")
+        "print(r.status, 'numba' in sys.modules, r.x.shape)", env=env)
     assert out.split() == ["0", "False", "(1001,", "4)"]  # the default grid: 1000 steps
 
 

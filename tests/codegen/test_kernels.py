@@ -164,7 +164,11 @@ def test_codegen_imports_without_numba(run_python):
 
 
 def test_import_and_cached_load_without_sympy_or_matplotlib(compiled, run_python):
-    """`import codegen` imports neither; loading a cached model and simulating adds numba only."""
+    """`import codegen` imports neither; loading a cached model and simulating adds neither
+    (nor numba: the C kernels and the C driver of a first run, codegen._cdrive; numba only
+    without a C compiler)."""
+    from codegen import _ckernels
+
     model = compiled("msd")
     model.simulate([1.0, 0.0], [0.0, 0.5])
     code = ("import sys\n"
@@ -175,4 +179,5 @@ def test_import_and_cached_load_without_sympy_or_matplotlib(compiled, run_python
             "r = m.simulate([1.0, 0.0], [0.0, 0.5])\n"
             "print(r.status, 'sympy' in sys.modules, 'matplotlib' in sys.modules, "
             "'numba' in sys.modules, m.cache_hit)\n")
-    assert run_python(code).split() == ["0", "False", "False", "True", "True"]
+    numba = "True" if _ckernels.compiler_identity() is None else "False"
+    assert run_python(code).split() == ["0", "False", "False", numba, "True"]

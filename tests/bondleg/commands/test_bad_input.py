@@ -211,8 +211,9 @@ def test_ctrl_c_is_a_clean_stop(tmp_path):
     status 130, one line, no table."""
     cache = tmp_path / "cache"
     rc, err, took = _interrupt_when(
-        ["simulate", "--model", "msd", "--t-end", "1", "--out", "o.csv"], tmp_path,
-        "compiling the integrators", {"BONDLEG_CACHE_DIR": str(cache)})
+        # (Rosenbrock: a plain Dormand-Prince run would take the C driver and compile nothing)
+        ["simulate", "--model", "msd", "--t-end", "1", "--method", "rosenbrock23", "--out",
+         "o.csv"], tmp_path, "compiling the integrators", {"BONDLEG_CACHE_DIR": str(cache)})
     assert rc == 130, err
     assert err.strip().splitlines()[-1] == "bondleg simulate: interrupted", err
     assert "Traceback" not in err and "Exception ignored" not in err, err
