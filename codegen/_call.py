@@ -57,6 +57,15 @@ def _plain(a, n: int) -> bool:
             and a.flags.num & _CWA == _CWA)
 
 
+def hashable(key) -> bool:
+    """Whether a plan's options `key` can be kept (an array ``atol`` cannot)."""
+    try:
+        hash(key)
+    except TypeError:
+        return False
+    return True
+
+
 def check_state(model, x0) -> np.ndarray:
     """``x0`` as the driver takes it (shape checked; see ``ArgumentChecks._vec``)."""
     if _plain(x0, model.n_states):

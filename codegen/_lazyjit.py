@@ -74,7 +74,10 @@ def materialize(mod):
     ns = mod.__dict__
     if PENDING not in ns and "NUMBA_SOURCE" not in ns:
         return mod
-    with _LOCK:
+    from .cache import private_umask
+
+    # numba makes its cache folder beside the module when a dispatcher is made: privately
+    with _LOCK, private_umask():
         src = ns.pop("NUMBA_SOURCE", None)
         if src is not None:
             path = ns.get("__file__") or "<bondleg kernels>"

@@ -133,8 +133,7 @@ class CompiledModel(ArgumentChecks):
 
     @property
     def kernels(self):
-        """The generated module (``rhs``, ``outputs``, ``events``, their C wrappers, ``SPEC``);
-        its numba kernels are made on this first access (:mod:`codegen._lazyjit`)."""
+        """The generated module (``rhs``, ``outputs``, ``events``, C wrappers, ``SPEC``; numba)."""
         return _lazyjit.materialize(self._mod)
 
     # -- kernel addresses ------------------------------------------------------
@@ -372,12 +371,8 @@ class CompiledModel(ArgumentChecks):
                 if plan is None:
                     plan = local.plans[key]
                     local.last = (key, plan)
-            except (AttributeError, KeyError):
-                plan = None
-                try:  # the first call of this thread: is the key a plain value?
-                    hash(key)
-                except TypeError:
-                    key = None
+            except (AttributeError, KeyError):  # not kept yet (kept if its options are plain)
+                plan, key = None, (key if _call.hashable(key) else None)
             except (TypeError, ValueError):  # an option that is not a plain value (an array
                 plan = key = None  # atol, ...): not kept
             if plan is not None and (jacobian is not None or plan.jac is self.jacobian):

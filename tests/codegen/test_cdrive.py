@@ -82,6 +82,16 @@ def test_double_pendulum_with_outputs_bit_for_bit(monkeypatch, compiled):
     assert np.abs(e - e[0]).max() < 1e-7
 
 
+def test_read_only_inputs(monkeypatch, compiled):
+    model = compiled("double_pendulum")
+    x0, t, p = np.array([0.9, -0.4, 0.0, 1.0]), np.linspace(0.0, 1.0, 11), model.params()
+    for a in (x0, t, p):
+        a.flags.writeable = False
+    rc, rn = both(monkeypatch, model, x0, t, p)
+    assert_same(rc, rn)
+    assert_same(rc, model.simulate(x0.copy(), t.copy(), p.copy()))
+
+
 def test_terminal_event_matches_the_free_fall(monkeypatch, S, compiled):
     model = compiled("ball", events={"ground": S.EventSpecs.ground})
     g = model.params()[model.param_index["g"]]

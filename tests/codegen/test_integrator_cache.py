@@ -150,7 +150,8 @@ def test_read_only_arrays_do_not_compile_the_integrators_again(compiled, run_pyt
     (a new user's first study did it). The same call with read-only inputs uses the one
     compiled signature."""
     model = compiled("msd")
-    out = run_python(READ_ONLY.replace("KEY", repr(model.key)))
+    # (the compiled integrators: a plain run would take the C driver of first runs)
+    out = run_python(READ_ONLY.replace("KEY", repr(model.key)), env={"BONDLEG_DRIVER": "numba"})
     got = json.loads(out.strip().splitlines()[-1])
     assert got["sigs"] == {"integrate": 1, "integrate_batch": 1}, got
     assert got["equal"]
