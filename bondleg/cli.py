@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 # subcommand modules, in the order `bondleg --help` lists them
@@ -18,6 +19,14 @@ COMMANDS = ("models", "equations", "compile", "simulate", "linearize", "fit", "a
 
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors: ``bondleg <command>: error: ...`` and exit status 2."""
+
+    #: a negative number as a flag's value, with an exponent too (``--rtol -1e-6`` reaches the
+    #: flag's own check; argparse's pattern has no exponent and read it as an unknown flag)
+    _NEGATIVE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = self._NEGATIVE
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")

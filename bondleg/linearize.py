@@ -40,12 +40,12 @@ def modes(eigenvalues):
     return wn, zeta
 
 
-def _rows(a):
-    return [[float(v) for v in row] for row in np.asarray(a, dtype=float)]
+def _rows(a):  # (+ 0.0: no -0.0 in the JSON, an exact zero of a product with a negative)
+    return [[float(v) + 0.0 for v in row] for row in np.asarray(a, dtype=float)]
 
 
 def _pairs(lam):
-    return [[float(z.real), float(z.imag)] for z in np.asarray(lam, dtype=complex)]
+    return [[float(z.real) + 0.0, float(z.imag) + 0.0] for z in np.asarray(lam, dtype=complex)]
 
 
 def _sorted_eigs(A):

@@ -96,6 +96,8 @@ def test_cli_json(tmp_path):
     d = json.loads(out.read_text())
     for k in ("states", "inputs", "outputs", "x0", "A", "B", "C", "D", "eigenvalues"):
         assert k in d
+    # no "-0.0" in the file (exact zeros of the double pendulum's kinematic rows)
+    assert "-0.0," not in out.read_text() and "-0.0]" not in out.read_text()
     w = sorted(abs(complex(a, b)) for a, b in d["eigenvalues"])
     np.testing.assert_allclose(w[::2], double_pendulum_frequencies(
         0.5, 0.5, 0.45, 0.56, 0.5 * 0.45**2 / 12, 0.5 * 0.56**2 / 12, 9.81), rtol=1e-12)

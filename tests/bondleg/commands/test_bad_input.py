@@ -62,6 +62,8 @@ CASES = [
     (SIM + ["--t-end", "nan"], 2, "`--t-end nan`"),
     (SIM + ["--t-end", "-1"], 2, "`--t-end -1.0`"),
     (SIM + ["--rtol", "nan"], 2, "`--rtol nan`"),
+    # a negative number with an exponent is a value, not an unknown flag
+    (SIM + ["--rtol", "-1e-6"], 2, "`--rtol -1e-06`: must be a positive finite number"),
     (SIM + ["--atol", "-1"], 2, "`--atol -1.0`"),
     (SIM + ["--t-end", "1e6"], 2, "the limit is"),
     (["simulate", "--model", "pendulum", "--t-end", "1", "--dt", "1e-9", "--out", "o.csv"], 2,
