@@ -35,13 +35,14 @@ import hashlib
 import os
 import tempfile
 import threading
+import warnings
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from . import _abi, cache
-from .errors import CodegenError
+from .errors import CodegenCacheWarning, CodegenError
 
 __all__ = ["library", "wanted", "run", "DRIVERS", "SOURCES", "FLAGS"]
 
@@ -101,10 +102,8 @@ def library(build: bool = True):
     Built into the cache on first use (about 0.5 s), loaded from there afterwards; with
     ``build=False`` only an existing build is loaded.
 
-    Raises
-    ------
-    CodegenError
-        If the compiler fails on the driver (a bug).
+    A compiler that fails on it (a bug) or a library that does not load gives None, with a
+    :class:`CodegenCacheWarning`, once per process: the compiled integrators run instead.
     """
     got = _STATE.get("lib")
     if got is not None:
@@ -123,16 +122,23 @@ def library(build: bool = True):
         texts = _texts()
         name = _name(texts, text)
         path = cache.load_binary(name, folder="integrators")
-        if path is None:
-            if not build:
-                return None
-            path = cache.store_binary(name, _build(cc, texts), folder="integrators")
+        if path is None and not build:
+            return None
         try:
-            lib = ctypes.CDLL(str(path))
-        except OSError:
-            path.unlink(missing_ok=True)
-            path = cache.store_binary(name, _build(cc, texts), folder="integrators")
-            lib = ctypes.CDLL(str(path))
+            if path is None:
+                path = cache.store_binary(name, _build(cc, texts), folder="integrators")
+            try:
+                lib = ctypes.CDLL(str(path))
+            except OSError:  # a library that does not load: built again, once
+                path.unlink(missing_ok=True)
+                path = cache.store_binary(name, _build(cc, texts), folder="integrators")
+                lib = ctypes.CDLL(str(path))
+        except (CodegenError, OSError) as err:
+            # the compiled integrators serve every run instead (slower to start, the same bits)
+            warnings.warn(f"the C driver of first runs is not available ({err}); the compiled "
+                          "integrators run instead", CodegenCacheWarning, stacklevel=3)
+            _STATE["lib"] = False
+            return None
         fn = lib.bl_drive
         fn.argtypes = (_P, _P, _P)
         fn.restype = ctypes.c_int

@@ -206,3 +206,25 @@ def test_an_array_atol_on_the_first_call_of_a_thread(compiled):
     th.join()
     ref = model.simulate(np.ones(model.n_states), t, atol=1e-9)
     assert np.array_equal(got["r"].x, ref.x)
+
+
+def test_a_driver_that_does_not_build_falls_back_to_the_compiled_integrators(monkeypatch,
+                                                                               compiled):
+    """A compiler that fails on the driver: one warning, and the compiled integrators run."""
+    from codegen import CodegenCacheWarning
+
+    def broken(cc, texts):
+        def build(out):
+            raise CodegenError("the C compiler `cc` failed on the C driver (exit 1)")
+        return build
+
+    monkeypatch.setattr(_cdrive, "_STATE", {})
+    monkeypatch.setattr(_cdrive, "_name", lambda texts, ident: "bl_" + "0" * 32 + ".so")
+    monkeypatch.setattr(_cdrive, "_build", broken)
+    with pytest.warns(CodegenCacheWarning, match="C driver of first runs is not available"):
+        assert _cdrive.library() is None
+    assert _cdrive.library() is None  # once per process
+    monkeypatch.setenv("BONDLEG_DRIVER", "c")
+    _forget_plans(compiled("vdp"))
+    r = compiled("vdp").simulate([2.0, 0.0], np.linspace(0, 1, 11))
+    assert r.success and r.n_steps > 0
