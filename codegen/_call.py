@@ -278,7 +278,8 @@ class CallPlan:
             cd = self.cd
             if cd is None:
                 fn_c = _cdrive.library() if _cdrive.servable(a) else None
-                cd = self.cd = _cdrive.Runner(fn_c, a) if fn_c is not None else False
+                cd = self.cd = (_cdrive.Runner(fn_c, a, self if use_c is None else None)
+                                if fn_c is not None else False)
             if cd:
                 cd()
                 if plain and self.ep is None:  # the fused fast path of call() takes it now

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _abi, cache
+from . import _abi, cache, integrators
 from .errors import CodegenCacheWarning, CodegenError
 
 __all__ = ["library", "wanted", "run", "DRIVERS", "SOURCES", "FLAGS"]
@@ -58,6 +58,7 @@ FLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-s
 _STATE: dict = {}  # "lib": (ctypes function) or False (no compiler / failed)
 _LOCK = threading.Lock()
 _F64, _I64 = np.float64, np.int64
+_READY = integrators.READY
 _P = ctypes.c_void_p
 
 
@@ -200,8 +201,11 @@ class Runner:
         If an array is not C-contiguous float64/int64 (a bug of the caller).
     """
 
-    def __init__(self, fn, a: list):
+    def __init__(self, fn, a: list, plan=None):
         self.fn = fn
+        #: the plan whose calls this runs until the compiled integrators are loaded (None:
+        #: for good, ``BONDLEG_DRIVER=c``)
+        self.plan = plan
         ix = _IX
         kern = a[ix["kern"]]
         self.kern3 = np.array([kern[_abi.K_RHS], kern[_abi.K_OUTPUTS], kern[_abi.K_EVENTS]],
@@ -240,6 +244,15 @@ class Runner:
         """Run the plan's argument list as it is now (the arguments, passed as the compiled
         overload gets them, are that list's entries)."""
         a = self.a
+        plan = self.plan
+        if plan is not None and "integrate" in _READY:
+            # the compiled integrators are loaded now (by another run): from here on the plan
+            # takes them, 2-3 us a call faster (the same bits)
+            plan.ep = None
+            plan.cd = False
+            self.plan = None
+            _READY["integrate"](*a)
+            return
         ptr = self.ptr
         x0, p, te, out_x, out_y, out_m, xf = (a[i] for i in _PER_CALL)
         last = self.last

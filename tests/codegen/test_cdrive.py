@@ -228,3 +228,33 @@ def test_a_driver_that_does_not_build_falls_back_to_the_compiled_integrators(mon
     _forget_plans(compiled("vdp"))
     r = compiled("vdp").simulate([2.0, 0.0], np.linspace(0, 1, 11))
     assert r.success and r.n_steps > 0
+
+
+def test_a_plan_moves_to_the_compiled_integrators_once_they_load(monkeypatch, compiled):
+    """auto: a plan's calls take the C driver until the compiled integrator is loaded in the
+    process, then the integrator (the same bits)."""
+    from codegen import integrators
+
+    model = compiled("double_pendulum")
+    x0, t = np.array([0.9, -0.4, 0.0, 1.0]), np.linspace(0.0, 1.0, 11)
+    monkeypatch.delenv("BONDLEG_DRIVER", raising=False)
+    loaded = integrators.READY.pop("integrate", None)
+    try:
+        _forget_plans(model)
+        r1 = model.simulate(x0, t)
+        plan = model._local.last[1]
+        assert isinstance(plan.cd, _cdrive.Runner)  # not loaded: the C driver
+    finally:
+        if loaded is not None:
+            integrators.READY["integrate"] = loaded
+    integrators.entry("integrate", tuple(plan.args))  # loaded (as another run would)
+    used = []
+    real = _cdrive.Runner.__call__
+    monkeypatch.setattr(_cdrive.Runner, "__call__",
+                        lambda self, *a: (used.append(self.plan is not None), real(self, *a)))
+    r2, r3 = model.simulate(x0, t), model.simulate(x0, t)
+    # at most one call reached the runner, which handed it to the integrator
+    assert used in ([], [True])
+    assert plan.ep and not isinstance(plan.ep, _cdrive.Runner)  # the compiled overload
+    assert_same(r1, r2)
+    assert_same(r1, r3)
