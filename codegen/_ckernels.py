@@ -37,7 +37,8 @@ from . import _cbuild, cache
 from .errors import CodegenCacheWarning, CodegenError
 
 __all__ = ["backend", "load_kernels", "compiler_identity", "kernel_flags", "KERNEL_CFLAGS",
-           "LARGE_C_CHARS", "LARGE_OUTPUTS_C_CHARS", "KERNEL_OPTS", "BACKENDS"]
+           "LARGE_C_CHARS", "LARGE_OUTPUTS_C_CHARS", "LARGE_DERIV_C_CHARS", "KERNEL_OPTS",
+           "BACKENDS"]
 
 #: Flags of a kernel library: -O1 builds in about half the time of -O2 and the kernels
 #: run as fast (benchmarks/bench_compile.py, "flags"); no fast-math, no FMA contraction,
@@ -56,6 +57,13 @@ LARGE_C_CHARS = 100_000
 #: per stage of every step, and is often the largest (every bond's effort and flow).
 #: Jansen's outputs, 86 kB: gcc -O1 1.36 s, -O0 0.21 s; the Linkage Leg's, 42 kB, stays -O1.
 LARGE_OUTPUTS_C_CHARS = 60_000
+#: The same for a derivative kernel the integrators call per step or per stage (``jac``,
+#: ``sens``, ``var``: :mod:`codegen.derivatives` builds each kernel in a library of its
+#: own). Measured on the Linkage Leg (gcc 12, 2-core Xeon, 2026-12-21, CPU s to build / ns
+#: per call, -O1 against -O0): ``jac`` (79 kB) 1.3 / 1300 against 0.15 / 2700; ``sens`` of
+#: 10 parameters (113 kB) 2.4 / 2050 against 0.26 / 3150: a run of the leg swing with its
+#: sensitivities pays the difference back in about a dozen runs.
+LARGE_DERIV_C_CHARS = 150_000
 #: Values of ``$BONDLEG_KERNEL_OPT``: ``auto`` (-O1, -O0 above :data:`LARGE_C_CHARS`) or
 #: a level for every kernel.
 KERNEL_OPTS = ("auto", "O0", "O1", "O2")
@@ -113,10 +121,11 @@ def compiler_identity():
     return got
 
 
-def kernel_flags(source: str, hot: bool = True) -> tuple:
+def kernel_flags(source: str, hot: bool = True, large: int | None = None) -> tuple:
     """The compiler flags of the library of `source` (:data:`KERNEL_CFLAGS`, the level by
     ``$BONDLEG_KERNEL_OPT`` and the size of the text: :data:`LARGE_C_CHARS` for a library
-    with the rhs (`hot`), :data:`LARGE_OUTPUTS_C_CHARS` for the outputs alone).
+    with the rhs (`hot`), :data:`LARGE_OUTPUTS_C_CHARS` for the outputs alone, or `large`
+    characters when given).
 
     Raises
     ------
@@ -126,7 +135,8 @@ def kernel_flags(source: str, hot: bool = True) -> tuple:
     want = os.environ.get("BONDLEG_KERNEL_OPT", "auto").strip() or "auto"
     if want not in KERNEL_OPTS:
         raise CodegenError(f"BONDLEG_KERNEL_OPT is {want!r}; use one of {', '.join(KERNEL_OPTS)}")
-    large = LARGE_C_CHARS if hot else LARGE_OUTPUTS_C_CHARS
+    if large is None:
+        large = LARGE_C_CHARS if hot else LARGE_OUTPUTS_C_CHARS
     level = ("-O0" if len(source) > large else "-O1") if want == "auto" else f"-{want}"
     return (level, *KERNEL_CFLAGS[1:])
 
@@ -160,11 +170,12 @@ def _build(cc, source: str, what: str, flags: tuple):
     return build
 
 
-def load_kernels(source: str, what: str, functions=("rhs", "events")):
+def load_kernels(source: str, what: str, functions=("rhs", "events"), large: int | None = None):
     """``(library, addresses)`` of the C kernels ``bl_<f>`` for `functions` in `source`.
 
     Built into the kernel cache on first use, loaded from there afterwards. A cached
     library that fails to load is rebuilt once, with a :class:`CodegenCacheWarning`.
+    `large`: the size of text above which it is built at -O0 (:func:`kernel_flags`).
 
     Raises
     ------
@@ -176,7 +187,7 @@ def load_kernels(source: str, what: str, functions=("rhs", "events")):
         raise CodegenError("no C compiler found for the kernels; install one (e.g. "
                            "`apt-get install gcc`) or set BONDLEG_KERNELS=numba")
     cc, text = ident
-    flags = kernel_flags(source, hot="rhs" in functions)
+    flags = kernel_flags(source, hot="rhs" in functions, large=large)
     name = _library_name(source, text, flags)
     path = cache.load_binary(name) or cache.store_binary(name, _build(cc, source, what, flags))
     try:

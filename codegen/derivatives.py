@@ -45,7 +45,11 @@ __all__ = ["compile_derivatives", "load_derivatives", "derivative_key", "Compile
            "DERIVATIVE_VERSION", "state_input_jacobian_c"]
 
 #: Bump when the text of generated derivative kernels changes (part of their cache key).
-DERIVATIVE_VERSION = "1.2"
+DERIVATIVE_VERSION = "1.4"
+#: The kernels the integrators call per step or per stage (built at -O1 up to
+#: :data:`codegen._ckernels.LARGE_DERIV_C_CHARS`; the others, called once per point asked
+#: for, as an outputs library: -O0 above :data:`codegen._ckernels.LARGE_OUTPUTS_C_CHARS`).
+HOT = ("jac", "sens", "var")
 
 
 def _selection(kinds, outputs, sens_params, model):
@@ -181,14 +185,15 @@ def generate_derivatives(system, events, kinds, outputs, sens_params, key, model
             "jac_ev": "d(events)/d[x, u, p] (n_e x W)",
             "sens": "[xdot, J_x S~ + J_p s]: forward sensitivities",
             "var": "[xdot, J_x Phi + J_p Pi]: the variational system of the state"}
-    c_parts = [f"/* bondleg {GENERATOR_VERSION}: derivative kernels of {c_comment(system.name)} "
-               "(generated, do not edit) */\n#include <math.h>\n\n"
-               + dyn_rows_table(plan, plan["dyn"], "c")]
+    c_head = (f"/* bondleg {GENERATOR_VERSION}: derivative kernels of {c_comment(system.name)} "
+              "(generated, do not edit) */\n#include <math.h>\n\n"
+              + dyn_rows_table(plan, plan["dyn"], "c"))
+    c_sources = {}
     py_parts = []
     for kind in kinds:
         kp = dplan[kind]
-        c_parts.append(c_function(f"bl_{kind}", what[kind],
-                                  deriv_body(kp, names, nx[kind], nu, npx[kind], "c")))
+        c_sources[kind] = c_head + c_function(
+            f"bl_{kind}", what[kind], deriv_body(kp, names, nx[kind], nu, npx[kind], "c"))
         doc = f"{what[kind]} of {system.name!r}; returns 0 or 1 + the singular state's index"
         py_parts.append(py_function(f"{kind}_c", doc,
                                     (nx[kind], max(nu, 1), max(npx[kind], 1),
@@ -200,7 +205,7 @@ def generate_derivatives(system, events, kinds, outputs, sens_params, key, model
              "from codegen._jit import carray, stack_array", "",
              f"SPEC = {pprint.pformat(spec, width=100, sort_dicts=False)}",
              dyn_rows_table(plan, plan["dyn"], "py"),
-             f"C_SOURCE = {''.join(c_parts)!r}", "", ""]
+             f"C_SOURCES = {c_sources!r}", "", ""]
     parts.extend(py_parts)
     return "\n".join(parts)
 
@@ -277,31 +282,33 @@ class CompiledDerivatives:
                 f"outputs={len(self.outputs)}, sens_params={list(self.sens_params)})")
 
     def address(self, kind: str) -> int:
-        """The C address of kernel `kind` (built on first use)."""
+        """The C address of kernel `kind` (built on first use, each kernel on its own: a
+        C library per kernel, at the level of :data:`HOT` or cold kernels)."""
         if kind not in self.kinds:
             raise CodegenError(f"these derivatives hold {', '.join(self.kinds)}, not {kind!r}")
-        if not self._addr:
-            from . import _ckernels
+        got = self._addr.get(kind)
+        if got is not None:
+            return got
+        from . import _ckernels
 
-            backend = self.model.backend or _ckernels.backend()
-            if backend == "c":
-                lib, addrs = _ckernels.load_kernels(self._mod.C_SOURCE,
-                                                    f"the derivatives of {self.model.name!r}",
-                                                    self.kinds)
-                self._keep.append(lib)
-                self._addr.update(zip(self.kinds, addrs))
-            else:
-                from . import _jit
+        backend = self.model.backend or _ckernels.backend()
+        if backend == "c":
+            large = _ckernels.LARGE_DERIV_C_CHARS if kind in HOT else \
+                _ckernels.LARGE_OUTPUTS_C_CHARS
+            lib, (addr,) = _ckernels.load_kernels(
+                self._mod.C_SOURCES[kind], f"the derivatives ({kind}) of {self.model.name!r}",
+                (kind,), large=large)
+            self._keep.append(lib)
+        else:
+            from . import _jit
 
-                path = cache.module_path(self.key)
-                for kd in self.kinds:
-                    py = getattr(self._mod, f"{kd}_c")
-                    cf = cache.guard_numba(lambda py=py: _jit.kernel_cfunc(py), path,
-                                           f"derivative kernel `{kd}` of {self.model.name!r}",
-                                           py)
-                    self._keep.append(cf)
-                    self._addr[kd] = cf.address
-        return self._addr[kind]
+            py = getattr(self._mod, f"{kind}_c")
+            cf = cache.guard_numba(lambda: _jit.kernel_cfunc(py), cache.module_path(self.key),
+                                   f"derivative kernel `{kind}` of {self.model.name!r}", py)
+            self._keep.append(cf)
+            addr = cf.address
+        self._addr[kind] = addr
+        return addr
 
     # -- evaluation at points -------------------------------------------------------------
     def evaluate(self, kind, t, x, p=None, u=None) -> np.ndarray:
