@@ -500,6 +500,10 @@ def _deriv_kernel(dag, ctx, cols, rows, k_sens):
                 for i in dyn:
                     col[i] = sp.Symbol(f"JX_{i}_{c}")
                 JX[c] = col
+        elif rows == "sens":
+            _sens_after_product(colvals, cols, k_sens, n, kin, dyn, factors, ctx["symmetric"],
+                                XD, put, let)
+            rows = "done"
         else:
             for c, (col, B) in enumerate(colvals):
                 sol = _substitute(factors, B, c, ctx["symmetric"], let)
@@ -507,7 +511,9 @@ def _deriv_kernel(dag, ctx, cols, rows, k_sens):
                     col[i] = sol[a]
                 JX[c] = col
     # the kernel's outputs
-    if rows == "xdot":
+    if rows == "done":
+        pass
+    elif rows == "xdot":
         W = len(cols)
         for i in range(n):
             for c in range(W):
@@ -545,9 +551,7 @@ def _deriv_kernel(dag, ctx, cols, rows, k_sens):
             put(("out", i, XD[i]), XD[i])
         S = [[sp.Symbol(f"xs_{n + i * k + j}") for j in range(k)] for i in range(n)]
         for j in range(k):
-            p = cols[n + j]
-            scale = sp.Piecewise((sp.Abs(p), sp.Ne(p, 0)), (sp.Integer(1), True))
-            sj = let(f"JS_{j}", scale)
+            sj = let(f"JS_{j}", _scale(cols[n + j]))
             for i in range(n):
                 terms = [JX[l][i] * S[l][j] for l in range(n) if JX[l][i] != 0]
                 if JX[n + j][i] != 0:
@@ -561,6 +565,46 @@ def _deriv_kernel(dag, ctx, cols, rows, k_sens):
         reads |= _reads_of(s, names, memo)
     reads = frozenset(r for r in reads if r == "tt" or r[:3] in ("xs_", "us_", "ps_"))
     return sym.KernelPlan(tuple(st), reads)
+
+
+def _scale(p):
+    """The scale ``s_j`` of a sensitivity column: ``|p_j|``, or 1 where ``p_j = 0``."""
+    return sp.Piecewise((sp.Abs(p), sp.Ne(p, 0)), (sp.Integer(1), True))
+
+
+def _sens_after_product(colvals, cols, k, n, kin, dyn, factors, symmetric, XD, put, let):
+    """The outputs of ``sens`` on an unrolled solve, the product before the solve.
+
+    The dynamic rows of ``J_x S~ + J_p s`` are ``A^-1 (B_x S~ + B_p s)``, ``B`` the
+    right-hand sides of the columns before the solve: ``k`` solves instead of one per
+    column (``n + k``), and ``B`` is sparser than its solution (the factors of ``A`` fill
+    every dynamic row). The kinematic rows are the product itself.
+    """
+    S = [[sp.Symbol(f"xs_{n + i * k + j}") for j in range(k)] for i in range(n)]
+    for i in range(n):
+        put(("out", i, XD[i]), XD[i])
+    # each column's right-hand side named once (it serves every parameter); on a dynamic
+    # row i the name JX_i_c holds the value before the solve
+    B = [[let(f"JX_{i}_{c}", b) for i, b in zip(dyn, Bc, strict=True)]
+         for c, (_col, Bc) in enumerate(colvals)]
+    for j in range(k):
+        sj = let(f"JS_{j}", _scale(cols[n + j]))
+        comb = []
+        for a in range(len(dyn)):
+            terms = [B[c][a] * S[c][j] for c in range(n) if B[c][a] != 0]
+            if B[n + j][a] != 0:
+                terms.append(B[n + j][a] * sj)
+            comb.append(sp.Add(*terms) if terms else _ZERO)
+        sol = _substitute(factors, comb, j, symmetric, let)
+        for a, i in enumerate(dyn):
+            put(("out", n + i * k + j, sol[a]), sol[a])
+        for i in kin:
+            col = [colvals[c][0][i] for c in range(n + k)]
+            terms = [col[c] * S[c][j] for c in range(n) if col[c] != 0]
+            if col[n + j] != 0:
+                terms.append(col[n + j] * sj)
+            v = sp.Add(*terms) if terms else _ZERO
+            put(("out", n + i * k + j, v), v)
 
 
 def _numeric_base(ctx, st, put, XD):
