@@ -45,7 +45,7 @@ __all__ = ["compile_derivatives", "load_derivatives", "derivative_key", "Compile
            "DERIVATIVE_VERSION", "state_input_jacobian_c"]
 
 #: Bump when the text of generated derivative kernels changes (part of their cache key).
-DERIVATIVE_VERSION = "1.4"
+DERIVATIVE_VERSION = "1.5"
 #: The kernels the integrators call per step or per stage (built at -O1 up to
 #: :data:`codegen._ckernels.LARGE_DERIV_C_CHARS`; the others, called once per point asked
 #: for, as an outputs library: -O0 above :data:`codegen._ckernels.LARGE_OUTPUTS_C_CHARS`).
