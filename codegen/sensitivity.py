@@ -38,6 +38,7 @@ Output sensitivities follow afterwards at the output times:
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,35 +128,38 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
     k = len(derivs.sens_params)
     pv = cm._p(p)
     x0 = cm._vec(x0, n, "x0", cm.state_names)
-    scale = np.where(pv[list(derivs.sens_params)] != 0.0,
-                     np.abs(pv[list(derivs.sens_params)]), 1.0)
+    if error_control not in ("state", "all"):
+        raise CodegenError(f"`error_control` must be 'state' or 'all', got {error_control!r}")
+    # the columns' scales (after p's entries, where the kernel reads them): relative changes
+    # of the parameters where the sensitivities are error-controlled with the state's atol;
+    # 1 where they are not (the step-size control does not see them: nothing to unscale)
+    scaled = error_control == "all"
+    scale = derivs.scales(pv) if scaled else np.ones(k)
     S0 = np.zeros((n, k)) if S0 is None else np.asarray(S0, dtype=np.float64)
     if S0.shape != (n, k):
         raise CodegenError(f"`S0` has shape {S0.shape}; expected ({n}, {k})")
-    z0 = np.concatenate([x0, (S0 * scale).ravel()])
+    z0 = np.concatenate([x0, (S0 * scale).ravel() if scaled else S0.ravel()])
     (te, ut, uv, term, dirs, act, rtol, atol_x, m, max_steps, h_max,
      h_first) = cm._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
                             first_step)
-    if error_control == "state":
-        atol_s = np.full(n * k, np.inf)  # an infinite atol: not error-controlled
-    elif error_control == "all":
-        atol_s = np.repeat(atol_x, k)
-    else:
-        raise CodegenError(f"`error_control` must be 'state' or 'all', got {error_control!r}")
+    # an infinite atol: not error-controlled (CVODES's errconS = SUNFALSE)
+    atol_s = np.repeat(atol_x, k) if scaled else np.full(n * k, np.inf)
     atol_z = np.concatenate([atol_x, atol_s])
     kern = _kernels(derivs, act is not cm._no_events and bool(act.any()))
     max_events = max(int(max_events), 1)
-    r = _run.execute(kern, z0, pv.copy(), te, ut, uv, atol_z, rtol, m, max_steps, h_max,
-                     h_first, cm._tables(term, dirs, act, pv.shape[0]), want_y=False,
-                     n_outputs=0, max_events=max_events, max_transitions=1, max_sections=1)
+    pz = np.concatenate([pv, scale])
+    r = _run.execute(kern, z0, pz, te, ut, uv, atol_z, rtol, m, max_steps, h_max,
+                     h_first, _run.plain_tables(term, dirs, act, pz.shape[0]), want_y=False,
+                     n_outputs=0, max_events=max_events, max_transitions=1, max_sections=1,
+                     scratch=_scratch(derivs))
     info, finfo = r["info"], r["finfo"]
     status = int(info[_abi.I_STATUS])
     detail = int(info[_abi.I_DETAIL])
     t_reached = float(finfo[_abi.FI_T])
     nout = int(info[_abi.I_NOUT])
     Z = r["out_x"][:nout]
-    # unscaled in place, in the run's own output array: one contiguous pass, x times 1
-    Z *= np.concatenate([np.ones(n), np.tile(1.0 / scale, n)])
+    if scaled:  # unscaled in place, in the run's own output array: one contiguous pass
+        Z *= np.concatenate([np.ones(n), np.tile(1.0 / scale, n)])
     X = Z[:, :n].copy()
     S = Z[:, n:].reshape(nout, n, k)
     nev = int(info[_abi.I_NEVENTS])
@@ -186,6 +190,18 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
         state_names=cm.state_names, y=y, dy=dy, output_names=onames, status=status,
         message=message, n_rhs=int(info[_abi.I_NRHS]), n_steps=int(info[_abi.I_NSTEPS]),
         t_reached=t_reached, t_events=td, x_events=xd)
+
+
+def _scratch(derivs) -> dict:
+    """This thread's reusable buffers of the sensitivity runs of `derivs` (the event log and
+    counters of :func:`codegen._run.build_args`; the outputs are fresh every run)."""
+    local = derivs.__dict__.get("_sens_local")
+    if local is None:
+        local = derivs.__dict__["_sens_local"] = threading.local()
+    d = getattr(local, "d", None)
+    if d is None:
+        d = local.d = {}
+    return d
 
 
 def _kernels(derivs, events: bool) -> np.ndarray:
