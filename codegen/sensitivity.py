@@ -4,14 +4,17 @@ The method: the variational equations appended to the state, one augmented
 system whose right-hand side is a generated kernel (:mod:`codegen._jacobian`,
 kind ``sens``)::
 
-    z = [x, S~],   S~[:, j] = S[:, j] s_j,   s_j = |p_j| (1 where p_j = 0)
+    z = [x, S~],   S~[:, j] = S[:, j] s_j
     z' = [f(x, u, p, t),  J_x(x, u, p, t) S~ + J_p(x, u, p, t) s]
 
 integrated by the same compiled integrators as any model (the events and
-outputs kernels read ``x``, the leading part of ``z``). The columns of ``S~``
-are the change of ``x`` for a relative change of each parameter, so they share
-the units and tolerances of ``x`` (the scale keeps parameters of very different
-sizes on one footing; it is undone in the result). This is the
+outputs kernels read ``x``, the leading part of ``z``). The scales ``s`` are
+read by the kernel after the parameters. Where the sensitivities are
+error-controlled (``"all"``), ``s_j = |p_j|`` (1 where ``p_j = 0``): the columns
+of ``S~`` are then the change of ``x`` for a relative change of each
+parameter, so they share the units and tolerances of ``x`` (parameters of very
+different sizes on one footing; the scale is undone in the result). Where they
+are not (``"state"``), ``s_j = 1`` and ``S~ = S``. This is the
 simultaneous-corrector approach of CVODES's forward sensitivities, with an
 explicit (or any) Runge-Kutta method. The staggered alternative (the
 sensitivities solved after each accepted state step) needs an implicit method's
