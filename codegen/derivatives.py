@@ -45,7 +45,7 @@ __all__ = ["compile_derivatives", "load_derivatives", "derivative_key", "Compile
            "DERIVATIVE_VERSION", "state_input_jacobian_c"]
 
 #: Bump when the text of generated derivative kernels changes (part of their cache key).
-DERIVATIVE_VERSION = "1.6"
+DERIVATIVE_VERSION = "1.7"
 #: The kernels the integrators call per step or per stage (built at -O1 up to
 #: :data:`codegen._ckernels.LARGE_DERIV_C_CHARS`; the others, called once per point asked
 #: for, as an outputs library: -O0 above :data:`codegen._ckernels.LARGE_OUTPUTS_C_CHARS`).
@@ -173,7 +173,7 @@ def generate_derivatives(system, events, kinds, outputs, sens_params, key, model
              "jac_ev": len(events) * W, "sens": n * (1 + k), "var": n * (1 + n)}
     nx = {kind: (n * (1 + k) if kind == "sens" else n * (1 + n) if kind == "var" else n)
           for kind in kinds}
-    npx = {kind: (np_ + k * n if kind == "var" else np_ + k if kind == "sens" else np_)
+    npx = {kind: (np_ + k * n if kind == "var" else np_ + 1 if kind == "sens" else np_)
            for kind in kinds}
     spec = {"model": system.name, "model_key": model_key, "key": key,
             "version": DERIVATIVE_VERSION, "generator": GENERATOR_VERSION, "kinds": list(kinds),
@@ -184,7 +184,7 @@ def generate_derivatives(system, events, kinds, outputs, sens_params, key, model
             "jac_xu": "dxdot/d[x, u] (n x (n + n_u), row major: [A | B])",
             "jac_out": "d(selected outputs)/d[x, u, p] (n_y x W)",
             "jac_ev": "d(events)/d[x, u, p] (n_e x W)",
-            "sens": "[xdot, J_x S~ + J_p s]: forward sensitivities (s after p's n_p entries)",
+            "sens": "[xdot, J_x S~ + J_p s]: forward sensitivities (p[n_p]: scaled or not)",
             "var": "[xdot, J_x Phi + J_p Pi]: the variational system of the state"}
     c_head = (f"/* bondleg {GENERATOR_VERSION}: derivative kernels of {c_comment(system.name)} "
               "(generated, do not edit) */\n#include <math.h>\n\n"
@@ -350,13 +350,14 @@ class CompiledDerivatives:
         return np.where(q != 0.0, np.abs(q), 1.0)
 
     def _p_of(self, kind, p):
-        """The parameter vector kernel `kind` reads: the model's, then ``sens``' scales
-        (:meth:`scales`) or ``var``'s ``Pi = dp/dx0`` (zero: no parameter set from x0)."""
+        """The parameter vector kernel `kind` reads: the model's, then ``sens``' flag (1:
+        the columns scaled by :meth:`scales`) or ``var``'s ``Pi = dp/dx0`` (zero: no
+        parameter set from x0)."""
         pv = self.model._p(p)
         extra = int(self.spec["n_p"][kind]) - pv.shape[0]
         if extra <= 0:
             return pv
-        tail = self.scales(pv) if kind == "sens" else np.zeros(extra)
+        tail = np.ones(extra) if kind == "sens" else np.zeros(extra)
         return np.concatenate([pv, tail])
 
     def jacobian(self, t, x, p=None, u=None) -> np.ndarray:

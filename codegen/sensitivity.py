@@ -8,8 +8,8 @@ kind ``sens``)::
     z' = [f(x, u, p, t),  J_x(x, u, p, t) S~ + J_p(x, u, p, t) s]
 
 integrated by the same compiled integrators as any model (the events and
-outputs kernels read ``x``, the leading part of ``z``). The scales ``s`` are
-read by the kernel after the parameters. Where the sensitivities are
+outputs kernels read ``x``, the leading part of ``z``). A flag after the
+parameters tells the kernel which scales ``s`` to use. Where the sensitivities are
 error-controlled (``"all"``), ``s_j = |p_j|`` (1 where ``p_j = 0``): the columns
 of ``S~`` are then the change of ``x`` for a relative change of each
 parameter, so they share the units and tolerances of ``x`` (parameters of very
@@ -150,7 +150,7 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
     atol_z = np.concatenate([atol_x, atol_s])
     kern = _kernels(derivs, act is not cm._no_events and bool(act.any()))
     max_events = max(int(max_events), 1)
-    pz = np.concatenate([pv, scale])
+    pz = np.concatenate([pv, [1.0 if scaled else 0.0]])  # the kernel's flag: scaled or not
     r = _run.execute(kern, z0, pz, te, ut, uv, atol_z, rtol, m, max_steps, h_max,
                      h_first, _run.plain_tables(term, dirs, act, pz.shape[0]), want_y=False,
                      n_outputs=0, max_events=max_events, max_transitions=1, max_sections=1,
