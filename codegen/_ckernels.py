@@ -60,9 +60,11 @@ LARGE_OUTPUTS_C_CHARS = 60_000
 #: The same for a derivative kernel the integrators call per step or per stage (``jac``,
 #: ``sens``, ``var``: :mod:`codegen.derivatives` builds each kernel in a library of its
 #: own). Measured on the Linkage Leg (gcc 12, 2-core Xeon, 2026-12-21, CPU s to build / ns
-#: per call, -O1 against -O0): ``jac`` (79 kB) 1.3 / 1300 against 0.15 / 2700; ``sens`` of
-#: 10 parameters (113 kB) 2.4 / 2050 against 0.26 / 3150: a run of the leg swing with its
-#: sensitivities pays the difference back in about a dozen runs.
+#: per call in a C loop, -O1 against -O0): ``jac`` (79 kB) 1.3 / 1250 against 0.15 / 2700;
+#: ``sens`` of 10 parameters (108 kB) 2.4 / 1730 against 0.21 / 4890. The build is paid once
+#: per model and selection (cached); the calls are repaid by heavy use: the 2.2 s more of
+#: ``sens`` by about 4,000 runs of the leg swing with sensitivities (0.5 ms each), the 1.2 s
+#: of ``jac`` by about 800,000 Jacobians. ``BONDLEG_KERNEL_OPT=O0`` favours the first result.
 LARGE_DERIV_C_CHARS = 150_000
 #: Values of ``$BONDLEG_KERNEL_OPT``: ``auto`` (-O1, -O0 above :data:`LARGE_C_CHARS`) or
 #: a level for every kernel.
