@@ -152,7 +152,7 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
     max_events = max(int(max_events), 1)
     pz = np.concatenate([pv, [1.0 if scaled else 0.0]])  # the kernel's flag: scaled or not
     r = _run.execute(kern, z0, pz, te, ut, uv, atol_z, rtol, m, max_steps, h_max,
-                     h_first, _run.plain_tables(term, dirs, act, pz.shape[0]), want_y=False,
+                     h_first, _tables(derivs, term, dirs, act, pz.shape[0]), want_y=False,
                      n_outputs=0, max_events=max_events, max_transitions=1, max_sections=1,
                      scratch=_scratch(derivs))
     info, finfo = r["info"], r["finfo"]
@@ -205,6 +205,19 @@ def _scratch(derivs) -> dict:
     if d is None:
         d = local.d = {}
     return d
+
+
+def _tables(derivs, term, dirs, act, n_p):
+    """The one-mode tables of a sensitivity run (``n_p``: the parameters and the kernel's
+    flag), kept for the model's default event settings as the model keeps its own."""
+    memo = derivs.__dict__.setdefault("_sens_tables", {})
+    got = memo.get(id(act))
+    if got is not None and got[0] is act and got[1].mode_p.shape[1] == n_p:
+        return got[1]
+    tables = _run.plain_tables(term, dirs, act, n_p)
+    if any(act is v[2] for v in derivs.model._event_defaults.values()):
+        memo[id(act)] = (act, tables)
+    return tables
 
 
 def _kernels(derivs, events: bool) -> np.ndarray:
