@@ -4,14 +4,17 @@ The method: the variational equations appended to the state, one augmented
 system whose right-hand side is a generated kernel (:mod:`codegen._jacobian`,
 kind ``sens``)::
 
-    z = [x, S~],   S~[:, j] = S[:, j] s_j,   s_j = |p_j| (1 where p_j = 0)
+    z = [x, S~],   S~[:, j] = S[:, j] s_j
     z' = [f(x, u, p, t),  J_x(x, u, p, t) S~ + J_p(x, u, p, t) s]
 
 integrated by the same compiled integrators as any model (the events and
-outputs kernels read ``x``, the leading part of ``z``). The columns of ``S~``
-are the change of ``x`` for a relative change of each parameter, so they share
-the units and tolerances of ``x`` (the scale keeps parameters of very different
-sizes on one footing; it is undone in the result). This is the
+outputs kernels read ``x``, the leading part of ``z``). A flag after the
+parameters tells the kernel which scales ``s`` to use. Where the sensitivities are
+error-controlled (``"all"``), ``s_j = |p_j|`` (1 where ``p_j = 0``): the columns
+of ``S~`` are then the change of ``x`` for a relative change of each
+parameter, so they share the units and tolerances of ``x`` (parameters of very
+different sizes on one footing; the scale is undone in the result). Where they
+are not (``"state"``), ``s_j = 1`` and ``S~ = S``. This is the
 simultaneous-corrector approach of CVODES's forward sensitivities, with an
 explicit (or any) Runge-Kutta method. The staggered alternative (the
 sensitivities solved after each accepted state step) needs an implicit method's
@@ -38,6 +41,7 @@ Output sensitivities follow afterwards at the output times:
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,35 +131,38 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
     k = len(derivs.sens_params)
     pv = cm._p(p)
     x0 = cm._vec(x0, n, "x0", cm.state_names)
-    scale = np.where(pv[list(derivs.sens_params)] != 0.0,
-                     np.abs(pv[list(derivs.sens_params)]), 1.0)
+    if error_control not in ("state", "all"):
+        raise CodegenError(f"`error_control` must be 'state' or 'all', got {error_control!r}")
+    # the columns' scales (after p's entries, where the kernel reads them): relative changes
+    # of the parameters where the sensitivities are error-controlled with the state's atol;
+    # 1 where they are not (the step-size control does not see them: nothing to unscale)
+    scaled = error_control == "all"
+    scale = derivs.scales(pv) if scaled else np.ones(k)
     S0 = np.zeros((n, k)) if S0 is None else np.asarray(S0, dtype=np.float64)
     if S0.shape != (n, k):
         raise CodegenError(f"`S0` has shape {S0.shape}; expected ({n}, {k})")
-    z0 = np.concatenate([x0, (S0 * scale).ravel()])
+    z0 = np.concatenate([x0, (S0 * scale).ravel() if scaled else S0.ravel()])
     (te, ut, uv, term, dirs, act, rtol, atol_x, m, max_steps, h_max,
      h_first) = cm._prepare(t_eval, u, events, rtol, atol, method, max_steps, max_step,
                             first_step)
-    if error_control == "state":
-        atol_s = np.full(n * k, np.inf)  # an infinite atol: not error-controlled
-    elif error_control == "all":
-        atol_s = np.repeat(atol_x, k)
-    else:
-        raise CodegenError(f"`error_control` must be 'state' or 'all', got {error_control!r}")
+    # an infinite atol: not error-controlled (CVODES's errconS = SUNFALSE)
+    atol_s = np.repeat(atol_x, k) if scaled else np.full(n * k, np.inf)
     atol_z = np.concatenate([atol_x, atol_s])
     kern = _kernels(derivs, act is not cm._no_events and bool(act.any()))
     max_events = max(int(max_events), 1)
-    r = _run.execute(kern, z0, pv.copy(), te, ut, uv, atol_z, rtol, m, max_steps, h_max,
-                     h_first, cm._tables(term, dirs, act, pv.shape[0]), want_y=False,
-                     n_outputs=0, max_events=max_events, max_transitions=1, max_sections=1)
+    pz = np.concatenate([pv, [1.0 if scaled else 0.0]])  # the kernel's flag: scaled or not
+    r = _run.execute(kern, z0, pz, te, ut, uv, atol_z, rtol, m, max_steps, h_max,
+                     h_first, _tables(derivs, term, dirs, act, pz.shape[0]), want_y=False,
+                     n_outputs=0, max_events=max_events, max_transitions=1, max_sections=1,
+                     scratch=_scratch(derivs))
     info, finfo = r["info"], r["finfo"]
     status = int(info[_abi.I_STATUS])
     detail = int(info[_abi.I_DETAIL])
     t_reached = float(finfo[_abi.FI_T])
     nout = int(info[_abi.I_NOUT])
     Z = r["out_x"][:nout]
-    # unscaled in place, in the run's own output array: one contiguous pass, x times 1
-    Z *= np.concatenate([np.ones(n), np.tile(1.0 / scale, n)])
+    if scaled:  # unscaled in place, in the run's own output array: one contiguous pass
+        Z *= np.concatenate([np.ones(n), np.tile(1.0 / scale, n)])
     X = Z[:, :n].copy()
     S = Z[:, n:].reshape(nout, n, k)
     nev = int(info[_abi.I_NEVENTS])
@@ -186,6 +193,31 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
         state_names=cm.state_names, y=y, dy=dy, output_names=onames, status=status,
         message=message, n_rhs=int(info[_abi.I_NRHS]), n_steps=int(info[_abi.I_NSTEPS]),
         t_reached=t_reached, t_events=td, x_events=xd)
+
+
+def _scratch(derivs) -> dict:
+    """This thread's reusable buffers of the sensitivity runs of `derivs` (the event log and
+    counters of :func:`codegen._run.build_args`; the outputs are fresh every run)."""
+    local = derivs.__dict__.get("_sens_local")
+    if local is None:
+        local = derivs.__dict__["_sens_local"] = threading.local()
+    d = getattr(local, "d", None)
+    if d is None:
+        d = local.d = {}
+    return d
+
+
+def _tables(derivs, term, dirs, act, n_p):
+    """The one-mode tables of a sensitivity run (``n_p``: the parameters and the kernel's
+    flag), kept for the model's default event settings as the model keeps its own."""
+    memo = derivs.__dict__.setdefault("_sens_tables", {})
+    got = memo.get(id(act))
+    if got is not None and got[0] is act and got[1].mode_p.shape[1] == n_p:
+        return got[1]
+    tables = _run.plain_tables(term, dirs, act, n_p)
+    if any(act is v[2] for v in derivs.model._event_defaults.values()):
+        memo[id(act)] = (act, tables)
+    return tables
 
 
 def _kernels(derivs, events: bool) -> np.ndarray:
