@@ -39,6 +39,7 @@ import graphlib
 import sympy as sp
 from sympy.matrices.exceptions import NonInvertibleMatrixError
 
+from ._digraph import DiGraph
 from ._symbolic import Memo, linear_split, memo_xreplace, quick_float_zero, time_derivative
 from .causality import Causality, assign_causality
 from .errors import DerivationError, ModelError
@@ -305,18 +306,13 @@ def derive_equations(
             value[v] = sp.sympify(rules[v].expr, strict=True).xreplace(value)
         order = ()
     else:
-        import networkx as nx  # 0.15-0.25 s to import: only for the loops it tears
-
-        dep = nx.DiGraph()
-        dep.add_nodes_from(rules)
+        dep = DiGraph(rules)
         for v in rules:
             for s_ in preds[v]:
                 dep.add_edge(s_, v)  # s_ must be known before v
-        cond = nx.condensation(dep)
-        order = nx.topological_sort(cond)
+        order = dep.condensation_order()
     moving = set(state_syms) | {T} | set(fg.inputs) | {pr[0] for pr in fg.probes}
-    for c in order:
-        members = cond.nodes[c]["members"]
+    for members in order:
         if len(members) == 1:
             (v,) = members
             if not dep.has_edge(v, v):
@@ -497,24 +493,21 @@ def _acyclic_order(preds: dict):
 
 def _solve_loop(members, rules, dep, value, els, fg, moving=frozenset()):
     """Tear and solve one algebraic loop (a strongly connected set of bond variables)."""
-    import networkx as nx
-
     members = set(members)
-    sub = dep.subgraph(members).copy()
+    sub = dep.subgraph(members)
     tears = [v for v in members if rules[v].divides]
-    sub.remove_nodes_from(tears)
+    for v in tears:
+        sub.remove_node(v)
     while True:
-        try:
-            cyc = nx.find_cycle(sub)
-        except nx.NetworkXNoCycle:
+        cyc_nodes = sub.find_cycle()
+        if cyc_nodes is None:
             break
-        cyc_nodes = {u for u, _ in cyc}
         best = max(cyc_nodes, key=lambda v: (sub.in_degree(v) * sub.out_degree(v), str(v)))
         tears.append(best)
         sub.remove_node(best)
     tears = sorted(set(tears), key=str)
     local = dict(value)
-    for v in nx.topological_sort(sub):
+    for v in sub.topological_order():
         local[v] = sp.sympify(rules[v].expr, strict=True).xreplace(local)
     torn = set(tears)
     known = {k: w for k, w in local.items() if k not in torn}  # once, not once per tear

@@ -1,0 +1,102 @@
+"""bondgraph._digraph against networkx (the reference it replaces on the derivation path).
+
+The derivation tears each algebraic loop at the cycles a search meets first, so the
+torn variables depend on every order: the components in causal order, the nodes of a
+loop's subgraph, the cycle found. The same random graphs, built the same way, must
+give the same components in the same order, the same subgraph order and the same
+tears with networkx and with DiGraph.
+"""
+
+import random
+
+import networkx as nx
+import pytest
+import sympy as sp
+
+from bondgraph._digraph import DiGraph
+
+
+def _tears_nx(dep, members):
+    members = set(members)
+    sub = dep.subgraph(members).copy()
+    order = list(sub)
+    tears = []
+    while True:
+        try:
+            cyc = nx.find_cycle(sub)
+        except nx.NetworkXNoCycle:
+            break
+        nodes = {u for u, _ in cyc}
+        best = max(nodes, key=lambda v: (sub.in_degree(v) * sub.out_degree(v), str(v)))
+        tears.append(best)
+        sub.remove_node(best)
+    return order, tears, list(nx.topological_sort(sub))
+
+
+def _tears_own(dep, members):
+    members = set(members)
+    sub = dep.subgraph(members)
+    order = list(sub)
+    tears = []
+    while True:
+        nodes = sub.find_cycle()
+        if nodes is None:
+            break
+        best = max(nodes, key=lambda v: (sub.in_degree(v) * sub.out_degree(v), str(v)))
+        tears.append(best)
+        sub.remove_node(best)
+    return order, tears, sub.topological_order()
+
+
+def _random_graph(rng, n, p, self_loops):
+    nodes = [sp.Symbol(f"v{k}_{rng.randrange(1000)}") for k in range(n)]
+    nodes = list(dict.fromkeys(nodes))
+    preds = {v: {u for u in nodes if (u is not v or self_loops) and rng.random() < p}
+             for v in nodes}
+    return nodes, preds
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_same_components_subgraphs_and_tears_as_networkx(seed):
+    rng = random.Random(seed)
+    n = rng.choice([3, 6, 12, 30, 60])
+    nodes, preds = _random_graph(rng, n, rng.choice([0.03, 0.08, 0.2]), seed % 3 == 0)
+    ref = nx.DiGraph()
+    ref.add_nodes_from(nodes)
+    own = DiGraph(nodes)
+    for v in nodes:
+        for u in preds[v]:  # the same set, iterated in the same order
+            ref.add_edge(u, v)
+            own.add_edge(u, v)
+    cond = nx.condensation(ref)
+    ref_order = [cond.nodes[c]["members"] for c in nx.topological_sort(cond)]
+    own_order = own.condensation_order()
+    assert own_order == ref_order
+    for a, b in zip(own_order, ref_order):
+        assert list(a) == list(b)  # the same sets, iterated in the same order
+    for members in own_order:
+        assert _tears_own(own, members) == _tears_nx(ref, members)
+    assert own.find_cycle() == (None if nx.is_directed_acyclic_graph(ref) else
+                                {u for u, _ in nx.find_cycle(ref)})
+    if nx.is_directed_acyclic_graph(ref):
+        assert own.topological_order() == list(nx.topological_sort(ref))
+
+
+def test_small_cases():
+    g = DiGraph("abc")
+    assert g.find_cycle() is None
+    assert g.condensation_order() == [{"a"}, {"b"}, {"c"}]
+    g.add_edge("a", "b")
+    g.add_edge("b", "c")
+    g.add_edge("c", "b")
+    g.add_edge("a", "a")
+    assert g.find_cycle() == {"b", "c"}  # a's successors in order: b first
+    g.add_edge("a", "b")  # again: kept once, in its place
+    assert list(g.succ["a"]) == ["b", "a"]
+    assert g.condensation_order() == [{"a"}, {"b", "c"}]
+    assert g.has_edge("a", "a") and not g.has_edge("b", "a")
+    g.remove_node("a")
+    assert g.find_cycle() == {"b", "c"}
+    assert (g.in_degree("b"), g.out_degree("b")) == (1, 1)
+    g.remove_node("c")
+    assert g.topological_order() == ["b"]
