@@ -17,7 +17,7 @@ this against networkx on random graphs.
 
 from __future__ import annotations
 
-__all__ = ["DiGraph"]
+__all__ = ["DiGraph", "bipartite_matching"]
 
 
 class DiGraph:
@@ -221,3 +221,77 @@ class DiGraph:
 
 
 _END = object()
+
+
+def bipartite_matching(adjacency, n_cols: int) -> list:
+    """A maximum matching of rows to columns (Hopcroft and Karp), as a list: the column
+    of each row, or -1.
+
+    `adjacency[i]` lists the columns of row ``i`` in increasing order. The search
+    visits rows and columns in the order scipy's ``maximum_bipartite_matching`` does
+    (breadth first from the unmatched rows in order, then from each of them a search
+    that looks at all of a row's columns for a free one before going deeper through
+    the last one it could), so that where several maximum matchings exist it returns
+    the same one (the symbolic solves built on it keep their form).
+
+    Parameters
+    ----------
+    adjacency : sequence of sequences of int
+        Length n_rows.
+    n_cols : int
+
+    Returns
+    -------
+    list of int, length n_rows
+    """
+    n_rows = len(adjacency)
+    free = n_rows  # the column side's "unmatched" marker, a row of its own
+    inf = float("inf")
+    col_of = [-1] * n_rows
+    row_of = [free] * n_cols
+    dist = [inf] * (n_rows + 1)
+    parent = [0] * n_rows
+    while True:
+        queue = []
+        for v in range(n_rows):
+            dist[v] = 0 if col_of[v] < 0 else inf
+            if col_of[v] < 0:
+                queue.append(v)
+        dist[free] = inf
+        head = 0
+        while head < len(queue):
+            v = queue[head]
+            head += 1
+            if dist[v] < dist[free]:
+                for u in adjacency[v]:
+                    if dist[row_of[u]] == inf:
+                        dist[row_of[u]] = dist[v] + 1
+                        queue.append(row_of[u])
+        if dist[free] == inf:
+            break
+        for w in range(n_rows):
+            if col_of[w] >= 0:
+                continue
+            stack = [w]
+            done = False
+            while stack and not done:
+                v = stack.pop()
+                for u in adjacency[v]:
+                    yu = row_of[u]
+                    if dist[yu] != dist[v] + 1:
+                        continue
+                    if yu == free:  # an augmenting path: flip it back to w
+                        done = True
+                        while True:
+                            dist[v] = inf
+                            u_prev = col_of[v]
+                            row_of[u] = v
+                            col_of[v] = u
+                            u = u_prev
+                            if v == w:
+                                break
+                            v = parent[v]
+                        break
+                    stack.append(yu)
+                    parent[yu] = v
+    return col_of

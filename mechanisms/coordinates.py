@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
+from bondgraph._digraph import DiGraph, bipartite_matching
 from bondgraph.errors import ModelError
 
 __all__ = ["CoordinateChoice", "choose_coordinates", "block_cramer", "SINGULAR", "REGULAR"]
@@ -196,26 +197,32 @@ def block_cramer(A: sp.Matrix, b: sp.Matrix, what: str = "system"):
     rule in order. The denominators are the blocks' determinants, whose product
     is ``det A``: nothing else can vanish.
     """
-    # scipy.sparse loads in ~0.1 s: only when coordinates are chosen
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components, maximum_bipartite_matching
-
     n = A.shape[0]
     if n == 0:
         return sp.zeros(0, 1)
     pattern = np.array([[1 if A[i, j] != 0 else 0 for j in range(n)] for i in range(n)])
-    match = maximum_bipartite_matching(csr_matrix(pattern), perm_type="column")
-    if np.any(match < 0):
+    # the matching decides the order of the columns in each block (the form of the
+    # solution), and is the one scipy.sparse.csgraph found here before (no scipy: its
+    # import took longer than the solve)
+    match = bipartite_matching([np.flatnonzero(pattern[i]).tolist() for i in range(n)], n)
+    if any(c < 0 for c in match):
         raise ModelError(f"{what}: structurally singular (no perfect matching)")
     col_of = {i: int(match[i]) for i in range(n)}
     row_of_col = {c: r for r, c in col_of.items()}
     # row i needs row k when A[i, col_of[k]] != 0
     adj = np.zeros((n, n), dtype=int)
+    dep = DiGraph(range(n))
     for i in range(n):
         for j in range(n):
             if pattern[i, j] and row_of_col[j] != i:
                 adj[i, row_of_col[j]] = 1
-    ncomp, labels = connected_components(csr_matrix(adj), directed=True, connection="strong")
+                dep.add_edge(i, row_of_col[j])
+    # the blocks (strongly connected rows); the solution does not depend on their numbering
+    labels = [0] * n
+    ncomp = 0
+    for ncomp, comp in enumerate(dep.strongly_connected_components(), start=1):
+        for i in comp:
+            labels[i] = ncomp - 1
     comp_rows = {c: [i for i in range(n) if labels[i] == c] for c in range(ncomp)}
     deps = {c: set() for c in range(ncomp)}
     for i in range(n):

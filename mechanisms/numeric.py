@@ -14,6 +14,8 @@ import sympy as sp
 
 from bondgraph.errors import ModelError
 
+from .levmar import levenberg_marquardt
+
 __all__ = ["NumericKinematics", "SweepResult"]
 
 
@@ -202,7 +204,8 @@ class NumericKinematics:
     def solve(self, q0, free, *, tol=None, max_iter=60):
         """Solve ``Phi = 0`` for the coordinates `free` (indices), the others held at `q0`.
 
-        Returns ``(q, residual, ok)``: Levenberg-Marquardt from `q0`, polished by
+        Returns ``(q, residual, ok)``: Levenberg-Marquardt from `q0`
+        (:func:`~mechanisms.levmar.levenberg_marquardt`), polished by
         Newton (least-squares steps) until ``|Phi| < tol`` (default
         ``1e-13 * length scale``) or no progress.
         """
@@ -228,14 +231,20 @@ class NumericKinematics:
 
         r0 = self.phi(q)
         if np.max(np.abs(r0)) > tol:
-            # scipy.optimize loads in ~0.3 s of CPU: only when the loops are not closed already
-            from scipy.optimize import least_squares
-
-            method = "lm" if self.n_rows >= free.size else "trf"
             try:
-                sol = least_squares(fun, q[free], jac=jac, method=method, xtol=1e-15,
-                                    ftol=1e-15, gtol=1e-15, max_nfev=200 * (free.size + 1))
-                q[free] = sol.x
+                if self.n_rows >= free.size:
+                    # MINPACK's algorithm without scipy.optimize, whose import (0.3-0.6 s)
+                    # took longer than reading the model
+                    q[free] = levenberg_marquardt(fun, jac, q[free],
+                                                  max_nfev=200 * (free.size + 1))
+                else:
+                    # fewer loop rows than unknowns: which point of the solution set is
+                    # found is scipy's trust-region choice
+                    from scipy.optimize import least_squares
+
+                    sol = least_squares(fun, q[free], jac=jac, method="trf", xtol=1e-15,
+                                        ftol=1e-15, gtol=1e-15, max_nfev=200 * (free.size + 1))
+                    q[free] = sol.x
             except (ValueError, np.linalg.LinAlgError):
                 pass
         best = float(np.max(np.abs(self.phi(q))))
