@@ -10,6 +10,7 @@ tears with networkx and with DiGraph.
 import random
 
 import networkx as nx
+import numpy as np
 import pytest
 import sympy as sp
 
@@ -100,3 +101,21 @@ def test_small_cases():
     assert (g.in_degree("b"), g.out_degree("b")) == (1, 1)
     g.remove_node("c")
     assert g.topological_order() == ["b"]
+
+
+def test_matching_is_scipys():
+    """bipartite_matching returns the matching scipy.sparse.csgraph does (the block Cramer
+    solve of mechanisms orders each block's columns by it)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import maximum_bipartite_matching
+
+    from bondgraph._digraph import bipartite_matching
+
+    rng = np.random.default_rng(0)
+    for t in range(600):
+        m = int(rng.integers(1, 12))
+        n = int(rng.integers(1, 12)) if t % 2 else m
+        pattern = (rng.random((m, n)) < rng.choice([0.15, 0.3, 0.6])).astype(int)
+        ref = maximum_bipartite_matching(csr_matrix(pattern), perm_type="column")
+        got = bipartite_matching([np.flatnonzero(row).tolist() for row in pattern], n)
+        assert got == [int(c) for c in ref]
