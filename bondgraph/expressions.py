@@ -302,6 +302,18 @@ _MAX_DOUBLE = 1.7976931348623157e308
 _LITERAL_OK = re.compile(r"[0-9.eE+-]*\Z")
 
 
+class _Later:
+    """The text of a node, or `default`, found only when a message needs it."""
+
+    __slots__ = ("builder", "node", "default")
+
+    def __init__(self, builder, node, default):
+        self.builder, self.node, self.default = builder, node, default
+
+    def __str__(self) -> str:
+        return self.builder.literal_text(self.node) or self.default
+
+
 class _Builder:
     def __init__(self, names, functions, unknown=None, text=""):
         self.names = names
@@ -310,6 +322,13 @@ class _Builder:
         self.text = text
 
     def literal_text(self, node) -> str:
+        # the text is ASCII (checked before), so the offsets count characters; on one line
+        # (nearly always) a slice, where ast.get_source_segment splits the text each call
+        if "\n" not in self.text and "\r" not in self.text:
+            a, b = node.col_offset, node.end_col_offset
+            if getattr(node, "lineno", 1) == 1 == getattr(node, "end_lineno", 1) and \
+                    a is not None and b is not None:
+                return self.text[a:b]
         try:
             return ast.get_source_segment(self.text, node) or ""
         except (TypeError, ValueError, IndexError):
@@ -327,7 +346,7 @@ class _Builder:
                      result.as_coeff_Add()[0] if result.is_Add else None)
             problem = None if coeff is None else _constant_problem(coeff)
         if problem:
-            raise _Refused(f"{_shorten(what, 60)!r} {problem}", node)
+            raise _Refused(f"{_shorten(str(what), 60)!r} {problem}", node)
         return result
 
     def lookup(self, name, node):
@@ -395,7 +414,7 @@ class _Builder:
                                node)
             a = self.build(node.left, d)
             b = self.build(node.right, d)
-            what = self.literal_text(node) or "the expression"
+            what = _Later(self, node, "the expression")  # the text only for a message
             if op is ast.Add:
                 return self.checked(a + b, node, what)
             if op is ast.Sub:
@@ -469,7 +488,7 @@ class _Builder:
                 raise _Refused("the first argument of where() must be a comparison", node)
             return fn(cond, self.build(node.args[1], d), self.build(node.args[2], d))
         args = [self.build(a, d) for a in node.args]
-        return self.checked(fn(*args), node, self.literal_text(node) or f"{fname}(...)")
+        return self.checked(fn(*args), node, _Later(self, node, f"{fname}(...)"))
 
 
 class _ContractPrinter(sp.printing.str.StrPrinter):
