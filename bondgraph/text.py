@@ -75,25 +75,40 @@ def format_system(system, latex: bool = False, outputs: bool = True) -> str:
         lines.append(c + f"dependent (derivative causality): {', '.join(system.dependent)}")
     display = None
     if large:
-        mapping, xcache = {}, Memo()
+        # each shared subexpression printed once, with the ones inside it printed as their
+        # names (by the printer: rebuilding the expressions in the names cost as much again)
+        # (the text; sympy's LaTeX printer looks at whole products, so the LaTeX form
+        # prints each subexpression rebuilt in the names of those inside it)
+        shared = name_shared(eqs + outs, system.names_in_use())
         lines.append(c + "shared subexpressions (each uses only those before it):")
-        for e, text in name_shared(eqs + outs, system.names_in_use()):
-            body = e.func(*[memo_xreplace(a, mapping, xcache) for a in e.args])
-            name = sp.Symbol(text, real=True)
-            lines.append(f"{name} = {_latex(body)}" if latex else f"  {name} = {_str(body)}")
-            mapping[e] = name
+        if latex:
+            mapping, xcache = {}, Memo()
+            for e, text in shared:
+                body = e.func(*[memo_xreplace(a, mapping, xcache) for a in e.args])
+                mapping[e] = sp.Symbol(text, real=True)
+                lines.append(f"{_latex(mapping[e])} = {_latex(body)}")
 
-        def show(e):
-            return memo_xreplace(e, mapping, xcache)
+            def show(e):
+                return memo_xreplace(e, mapping, xcache)
+        else:
+            names: dict = {}
+            printer = _named_printer(names)
+            for e, text in shared:
+                body = printer.body(e)
+                names[e] = text
+                lines.append(f"  {text} = {body}")
+
+        def pr(e, limit=SIMPLIFY_NODES):
+            return _latex(show(e)) if latex else printer.doprint(e)
     else:
         display = _Display(size)
-        show = display
 
-    def pr(e, limit=SIMPLIFY_NODES):
-        shown = display(e, limit) if display is not None else show(e)
-        return _latex(shown) if latex else _str(shown)
+        def pr(e, limit=SIMPLIFY_NODES):
+            shown = display(e, limit)
+            return _latex(shown) if latex else _str(shown)
 
     if latex:
+        show = show if large else display
         lines.append(r"M = " + _latex(sp.Matrix(system.M).applyfunc(show)))
         lines.append(r"F = " + _latex(sp.Matrix(system.F).applyfunc(show)))
     else:
@@ -112,6 +127,38 @@ def format_system(system, latex: bool = False, outputs: bool = True) -> str:
         lines.append(c + f"(display simplification stopped after {SIMPLIFY_SECONDS:g} s of CPU "
                          "time: later entries are shown as derived)")
     return "\n".join(lines)
+
+
+def _named_printer(names: dict):
+    """sympy's text printer, in stored term order, that writes each expression found in
+    `names` (expression -> name) as its name, an atom; ``body(e)`` prints `e` itself in
+    full and its parts by name."""
+    from sympy.printing.str import StrPrinter
+
+    class Named(StrPrinter):
+        root = None
+
+        def _name(self, expr):
+            if expr is self.root or not isinstance(expr, sp.Basic):
+                return None
+            return names.get(expr)
+
+        def _print(self, expr, **kwargs):
+            hit = self._name(expr)
+            return hit if hit is not None else super()._print(expr, **kwargs)
+
+        def parenthesize(self, item, level, strict=False):
+            hit = self._name(item)
+            return hit if hit is not None else super().parenthesize(item, level, strict)
+
+        def body(self, e):
+            self.root = e
+            try:
+                return self.doprint(e)
+            finally:
+                self.root = None
+
+    return Named({"order": "none"})
 
 
 def _str(e) -> str:
