@@ -247,27 +247,53 @@ def bench_chains(chains, rounds: int, integ: Path, base: Path) -> dict:
 
 
 def bench_equations(rounds: int, integ: Path, base: Path) -> dict:
-    """`bondleg equations --model NAME` of every shipped model, from an empty cache."""
+    """`bondleg equations --model NAME` of every shipped model, from an empty cache.
+
+    Python's compiled bytecode of the code is there, as it is in an installation after
+    its first run: in a cache of this benchmark's own (``PYTHONPYCACHEPREFIX``), filled
+    by one unmeasured run of each command (the tree is not written). ``nopyc_*`` is the
+    same as a shell with ``PYTHONDONTWRITEBYTECODE=1`` sees it when no bytecode of the tree
+    was ever written: each process compiles the sources it imports (0.1-0.3 s more).
+    """
     from bondleg.models import list_models
 
     py = sys.executable
     out = {}
+    pyc = base / "pycache"
     for name, _doc in list_models():
         cmd = [py, "-m", "bondleg.cli", "equations", "--model", name]
-        rows = {"wall_s": [], "cpu_s": [], "cached_wall_s": [], "cached_cpu_s": []}
+        _run(cmd, _bytecode_env(_env(_fresh_cache(base, integ)), pyc, write=True))  # bytecode
+        rows = {"wall_s": [], "cpu_s": [], "cached_wall_s": [], "cached_cpu_s": [],
+                "nopyc_wall_s": [], "nopyc_cpu_s": []}
         for _ in range(rounds):
             cache = _fresh_cache(base, integ)
-            rows["wall_s"].append(_run(cmd, _env(cache))[0])
+            rows["wall_s"].append(_run(cmd, _bytecode_env(_env(cache), pyc))[0])
             rows["cpu_s"].append(_LAST_CPU[0])
             # the same again: the derivation is now in the cache
-            rows["cached_wall_s"].append(_run(cmd, _env(cache))[0])
+            rows["cached_wall_s"].append(_run(cmd, _bytecode_env(_env(cache), pyc))[0])
             rows["cached_cpu_s"].append(_LAST_CPU[0])
+            nopyc = dict(_env(_fresh_cache(base, integ)), PYTHONDONTWRITEBYTECODE="1")
+            nopyc.pop("PYTHONPYCACHEPREFIX", None)
+            rows["nopyc_wall_s"].append(_run(cmd, nopyc)[0])
+            rows["nopyc_cpu_s"].append(_LAST_CPU[0])
         out[name] = {k: statistics.median(v) for k, v in rows.items()}
         out[name]["load_average"] = _load()
-        print(f"  equations {name}: {out[name]['cpu_s']:.2f} s CPU from an empty cache, "
-              f"{out[name]['cached_cpu_s']:.2f} s with the derivation cached",
-              file=sys.stderr, flush=True)
+        print(f"  equations {name}: {out[name]['cpu_s']:.2f} s CPU ({out[name]['wall_s']:.2f} s "
+              f"wall) from an empty cache, {out[name]['cached_cpu_s']:.2f} s with the "
+              f"derivation cached, {out[name]['nopyc_cpu_s']:.2f} s compiling the sources, "
+              f"load {out[name]['load_average']}", file=sys.stderr, flush=True)
     return out
+
+
+def _bytecode_env(env: dict, prefix: Path, write: bool = False) -> dict:
+    """`env` reading Python bytecode from (and with `write`, writing it to) `prefix`."""
+    env = dict(env)
+    env["PYTHONPYCACHEPREFIX"] = str(prefix)
+    if write:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+    else:
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
+    return env
 
 
 def _env(cache: Path, tree: Path | None = None) -> dict:
@@ -460,9 +486,11 @@ def format_table(r) -> str:
         lines.append("bondleg equations (CPU s; from an empty cache / derivation cached; "
                      "target < 2 s):")
         for name, e in r["equations"].items():
+            nopyc = (f", sources compiled {e['nopyc_cpu_s']:.2f} s CPU / "
+                     f"{e['nopyc_wall_s']:.2f} s wall" if "nopyc_cpu_s" in e else "")
             lines.append(f"  {name:18s} {e['cpu_s']:6.2f} / {e['cached_cpu_s']:5.2f} s CPU  "
                          f"(wall {e['wall_s']:.2f} / {e['cached_wall_s']:.2f} s, load "
-                         f"{e['load_average']})")
+                         f"{e['load_average']}{nopyc})")
     if "fourbar" not in r:
         return "\n".join(lines)
     lines.append(f"{'integrators compiled once per installation':58s} "
@@ -515,12 +543,18 @@ def main(argv=None) -> int:
                     help="only the chains, Jansen and the equations (skip the rest)")
     ap.add_argument("--sections", default="chains,equations,jansen",
                     help="with --only-scaling: which of chains, equations, jansen to run")
+    ap.add_argument("--only-equations", action="store_true",
+                    help="only `bondleg equations` of every shipped model (--only-scaling "
+                    "--sections equations); --update-committed then replaces only its entry "
+                    "of benchmarks/scaling_results.json")
     ap.add_argument("--integrators-from", default=None,
                     help="a kernel cache whose compiled integrators to copy (skips the "
                     "once-per-installation compile)")
     ap.add_argument("--update-committed", action="store_true",
                     help="also rewrite the committed benchmarks/compile_results.json")
     args = ap.parse_args(argv)
+    if args.only_equations:
+        args.only_scaling, args.sections = True, "equations"
     r = bench(args.rounds, args.baseline_rev,
               chains=tuple(int(c) for c in args.chains.split(",") if c.strip()),
               only_scaling=args.only_scaling,
@@ -530,6 +564,20 @@ def main(argv=None) -> int:
 
     r["machine"] = _machine()
     r["date"] = time.strftime("%Y-%m-%d")
+    sections = tuple(x.strip() for x in args.sections.split(","))
+    committed = HERE / "scaling_results.json"
+    if args.only_scaling and set(sections) != {"chains", "equations", "jansen"} \
+            and args.update_committed and committed.exists():
+        # some sections only: they replace their entries of the committed file, with when,
+        # where and at what load they ran; the other entries stay
+        import json
+
+        merged = json.loads(committed.read_text())
+        for sec in sections:
+            merged[sec] = r[sec]
+            merged[f"{sec}_run"] = {k: r[k] for k in ("date", "machine", "rounds",
+                                                      "load_average_start", "load_average_end")}
+        r = merged
     # the scaling section alone has its own committed file (the README quotes both)
     outs = write_results(r, args.out, "scaling_results.json" if args.only_scaling
                          else "compile_results.json", args.update_committed)

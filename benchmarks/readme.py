@@ -109,7 +109,21 @@ def performance_lines() -> list:
             rows.append(f"| Jansen's linkage, new model to its first result, CPU (target < 3 s) | "
                         f"{j['first_result_cpu_s']:.2f} s ({j['first_result_s']:.1f} s wall) | | |")
         eq = scale.get("equations")
-        if eq:
+        if eq and all("nopyc_cpu_s" in e for e in eq.values()):
+            name, cold = max(eq.items(), key=lambda kv: kv[1]["cpu_s"])
+            wname, wall = max(eq.items(), key=lambda kv: kv[1]["wall_s"])
+            cname, cached = max(eq.items(), key=lambda kv: kv[1]["cached_cpu_s"])
+            nname, nopyc = max(eq.items(), key=lambda kv: kv[1]["nopyc_cpu_s"])
+            run = scale.get("equations_run", {})
+            load = run.get("load_average_start")
+            rows.append(f"| `bondleg equations` of every shipped model from an empty cache, the "
+                        f"slowest, CPU (target < 2 s) | {cold['cpu_s']:.2f} s ({name}; the "
+                        f"slowest wall {wall['wall_s']:.2f} s, {wname}, load "
+                        f"{wall['load_average']}{'' if load is None else f', {load} at the start'})"
+                        f" | derivation cached: {cached['cached_cpu_s']:.2f} s ({cname}); each "
+                        f"process compiling the sources (no bytecode): {nopyc['nopyc_cpu_s']:.2f} s "
+                        f"({nname}) | |")
+        elif eq:
             name, worst = max(eq.items(), key=lambda kv: kv[1]["cached_cpu_s"])
             cold = max(eq.items(), key=lambda kv: kv[1]["cpu_s"])
             rows.append(f"| `bondleg equations` of every shipped model, the slowest, CPU, "
