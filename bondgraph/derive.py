@@ -39,9 +39,9 @@ import graphlib
 import sympy as sp
 from sympy.matrices.exceptions import NonInvertibleMatrixError
 
-from ._digraph import DiGraph
 from ._symbolic import Memo, linear_split, memo_xreplace, quick_float_zero, time_derivative
 from .causality import Causality, assign_causality
+from .digraph import DiGraph
 from .errors import DerivationError, ModelError
 from .graph import LAW_SYMBOLS, FrozenGraph, T, sanitize
 from .system import DerivedSystem, StateInfo

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from bondgraph._digraph import DiGraph, bipartite_matching
+from bondgraph.digraph import DiGraph, bipartite_matching
 from bondgraph.errors import ModelError
 
 __all__ = ["CoordinateChoice", "choose_coordinates", "block_cramer", "SINGULAR", "REGULAR"]

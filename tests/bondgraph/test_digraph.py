@@ -1,4 +1,4 @@
-"""bondgraph._digraph against networkx (the reference it replaces on the derivation path).
+"""bondgraph.digraph against networkx (the reference it replaces on the derivation path).
 
 The derivation tears each algebraic loop at the cycles a search meets first, so the
 torn variables depend on every order: the components in causal order, the nodes of a
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from bondgraph._digraph import DiGraph
+from bondgraph.digraph import DiGraph
 
 
 def _tears_nx(dep, members):
@@ -109,7 +109,7 @@ def test_matching_is_scipys():
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import maximum_bipartite_matching
 
-    from bondgraph._digraph import bipartite_matching
+    from bondgraph.digraph import bipartite_matching
 
     rng = np.random.default_rng(0)
     for t in range(600):
