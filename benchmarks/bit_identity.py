@@ -2,7 +2,7 @@
 
 ``python -m benchmarks.bit_identity save FILE.npz`` runs representative models through the
 public API (every method, events, input-table knots, the closed-chain singularity indicator,
-the parallel batch) and saves every array of the results; ``... compare FILE.npz`` runs them
+the parallel batch, a hybrid runner's strides) and saves every array of the results; ``... compare FILE.npz`` runs them
 again and compares exactly (``np.array_equal``, NaN equal to NaN), printing the first
 difference of each array that differs. Exit status 0 when everything is bit-identical.
 """
@@ -78,7 +78,33 @@ def runs() -> dict:
     b = cm.simulate_batch(run["x0"], run["t_eval"], Pl, u=run["u"], events=run["events"],
                           outputs=True)
     _record(out, "leg.batch", b)
+    _hybrid(out)
     return out
+
+
+def _hybrid(out: dict) -> None:
+    """The SLIP runner of tests/codegen/hybrid_models.py: mode transitions with resets, a
+    section event, every method, one run and a strides batch on threads."""
+    from codegen import compile_model
+    from codegen.hybrid import compile_hybrid
+    from tests.codegen import hybrid_models as H
+
+    system, events, hybrid = H.slip()
+    cm = compile_model(system, events=events)
+    hy = compile_hybrid(cm, hybrid, system)
+    p = cm.params(alpha=1.19)
+    x0 = np.array([0.0, 1.0, 5.0, 0.0])
+    X0 = np.tile(x0, (6, 1))
+    X0[:, 1] += np.linspace(0.0, 0.02, 6)
+    for m in ("dopri5", "rosenbrock23", "radau5"):
+        r = hy.simulate(x0, np.linspace(0.0, 2.0, 41), p, strides=2, method=m, rtol=1e-8,
+                        atol=1e-10)
+        _record(out, f"slip.{m}", r)
+        out[f"slip.{m}.mode"] = np.asarray(r.mode)
+        s = hy.strides(X0, p, n=2, method=m, rtol=1e-8, atol=1e-10)
+        for attr in ("x", "t", "status", "t_sections", "x_sections", "x_final", "t_final",
+                     "final_mode", "n_rhs", "n_steps", "n_transitions"):
+            out[f"slip.strides.{m}.{attr}"] = np.asarray(getattr(s, attr))
 
 
 def main(argv=None) -> int:
