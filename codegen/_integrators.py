@@ -173,7 +173,7 @@ from codegen._integrators_steps import (
     radau_step,
     rb_step,
 )
-from codegen._jit import call_kernel, call_reset, kernel, leaf_kernel
+from codegen._jit import call_kernel, call_reset, inline_kernel, kernel, leaf_kernel
 
 
 @leaf_kernel
@@ -224,15 +224,29 @@ def initial_step(kern, method, t, tf, h_first, h_max, rtol, atol, y, f, p, ut, u
     return min(100.0 * h0, h1, span, h_max), 0
 
 
-@leaf_kernel
-def segment(kern, t, p, t_eval, ut, uv, atol, rtol, h_max, h_first, max_steps, method, want_y,
-             dense, mode, t_run0, section, strides, watch, ev_term, ev_dir, ev_act, out_x, out_y, out_m,
-             elog, slog, work, mwork, cwork, cvec, ework, iwork, rres, u, ss, cnt):
+@inline_kernel
+def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, ev_cfg, out_x,
+            out_y, out_m, elog, slog, work, mwork, cwork, cvec, ework, iwork, rres, u, ss, cnt):
     """Integrate in one mode from (t, work[W_Y]) until t_eval[-1], a terminal event or the
     last stride; returns ``(status, detail, t reached, the terminal event or -1)``.
 
     The state where it stopped is left in work[W_Y] (at a terminal event: the event state).
+    Inlined into :func:`drive` (numba IR): compiled separately, its machine code was made
+    and optimised once more for nothing (measured 2.5 s of LLVM time). Its arguments stay
+    at most 30: CPython passes a call with more as ``f(*args)``, which numba cannot inline.
     """
+    rtol = fopt[F_RTOL]
+    h_max = fopt[F_H_MAX]
+    h_first = fopt[F_H_FIRST]
+    method = iopt[O_METHOD]
+    max_steps = iopt[O_MAX_STEPS]
+    want_y = iopt[O_WANT_Y] != 0
+    dense = iopt[O_DENSE] != 0
+    section = iopt[O_SECTION]
+    strides = iopt[O_STRIDES]
+    ev_term = ev_cfg[mode, EV_TERMINAL]
+    ev_dir = ev_cfg[mode, EV_DIRECTION]
+    ev_act = ev_cfg[mode, EV_ACTIVE]
     n = work.shape[1]
     n_t = t_eval.shape[0]
     tf = t_eval[n_t - 1]
@@ -448,11 +462,6 @@ def _drive(kern, x0, p, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p,
     n = x0.shape[0]
     n_p = pw.shape[0]
     n_t = t_eval.shape[0]
-    rtol = fopt[F_RTOL]
-    h_max = fopt[F_H_MAX]
-    h_first = fopt[F_H_FIRST]
-    method = iopt[O_METHOD]
-    max_steps = iopt[O_MAX_STEPS]
     want_y = iopt[O_WANT_Y] != 0
     dense = iopt[O_DENSE] != 0
     section = iopt[O_SECTION]
@@ -514,10 +523,9 @@ def _drive(kern, x0, p, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p,
                     detail = mode
                     break
             status, detail, t, k = segment(
-                kern, t, pw, t_eval, ut, uv, atol, rtol, h_max, h_first, max_steps, method,
-                want_y, dense, mode, t0, section, strides, n_trans > 0, ev_cfg[mode, EV_TERMINAL],
-                ev_cfg[mode, EV_DIRECTION], ev_cfg[mode, EV_ACTIVE], out_x, out_y, out_m, elog,
-                slog, work, mwork, cwork, cvec, ework, iwork, rres, u, ss, cnt)
+                kern, t, pw, t_eval, ut, uv, atol, fopt, iopt, mode, t0, n_trans > 0, ev_cfg,
+                out_x, out_y, out_m, elog, slog, work, mwork, cwork, cvec, ework, iwork, rres, u,
+                ss, cnt)
             if status != ST_EVENT:
                 break
             tr = -1
@@ -634,6 +642,12 @@ def integrate(kern, x0, p, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode
           rres, u, ss, cnt, pw, rbuf)
 
 
+#: the same, inlined into :func:`integrate_batch` (numba IR), so that the batch links
+#: :func:`drive` and not :func:`integrate`: the two compile independently of each other (on
+#: two processes, :mod:`codegen.prebuild`), each optimising drive's code once
+_integrate_row = kernel(integrate.py_func, inline=True)
+
+
 @kernel
 def integrate_batch(kern, X0, P, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p, trans,
                     out_x, out_y, out_m, elog, tlog, slog, info, finfo, xf, lo, hi):
@@ -641,14 +655,14 @@ def integrate_batch(kern, X0, P, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes
     only itself.
 
     Compiled without the GIL: the caller runs row ranges on several threads at once
-    (:func:`codegen._run.execute`). A serial loop around the compiled :func:`integrate`
-    compiles in about a second, where numba's parallel loop took as long again as the
+    (:func:`codegen._run.execute`). A serial loop around :func:`integrate`'s body
+    compiles in a few seconds, where numba's parallel loop took as long again as the
     integrators (measured: 43 s of a 131 s warm-up under load).
     """
     for b in range(lo, hi):
-        integrate(kern, X0[b], P[b], t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p,
-                  trans, out_x[b], out_y[b], out_m[b], elog[b], tlog[b], slog[b], info[b],
-                  finfo[b], xf[b])
+        _integrate_row(kern, X0[b], P[b], t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes,
+                       mode_p, trans, out_x[b], out_y[b], out_m[b], elog[b], tlog[b], slog[b],
+                       info[b], finfo[b], xf[b])
 
 
 @kernel

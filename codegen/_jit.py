@@ -29,15 +29,22 @@ from numba.extending import intrinsic
 
 __all__ = ["kernel", "leaf_kernel", "inline_kernel", "parallel_kernel", "prange", "carray",
            "call_kernel", "call_reset", "kernel_cfunc", "reset_cfunc", "stack_array", "cache_path_of", "no_loop_vectorize", "c_rhs_callback", "c_rhs_u_callback",
-           "C_KERNEL_SIG", "NUMBA_VERSION", "np", "entry_point"]
+           "C_KERNEL_SIG", "NUMBA_VERSION", "np", "entry_point", "signature", "cache_files_of",
+           "light_final_module"]
 
 NUMBA_VERSION = numba.__version__
 
 _OPTS = dict(cache=True, nogil=True, error_model="numpy")
 
 
-def kernel(fn):
-    """Compile ``fn`` in nopython mode, cached on disk, releasing the GIL."""
+def kernel(fn, inline=False):
+    """Compile ``fn`` in nopython mode, cached on disk, releasing the GIL.
+
+    With ``inline=True`` it is inlined into its jitted callers (numba IR) and never compiled
+    on its own.
+    """
+    if inline:
+        return numba.njit(inline="always", **_OPTS)(fn)
     return numba.njit(**_OPTS)(fn)
 
 
@@ -194,6 +201,63 @@ def no_loop_vectorize():
         numba.config.LOOP_VECTORIZE = old
 
 
+#: (module name, function name) pairs whose libraries skip numba's whole-module passes
+_LIGHT: set = set()
+
+
+@contextlib.contextmanager
+def light_final_module(module_name: str, names):
+    """While active, the functions `names` of module `module_name` skip numba's final
+    whole-module optimisation (their own code is still optimised function by function).
+
+    For thin wrappers around a big compiled callee (``integrate``, ``integrate_batch``
+    around the integrators' ``drive``): numba links the callee's already optimised code into
+    the wrapper and runs LLVM's whole pipeline over all of it again, which cost 1.8 s
+    (``integrate``) and 2.3 s (``integrate_batch``) of a 33 s compile, to change nothing that
+    matters: the callee is called once per run. The results are the same bits (nothing here
+    licenses other floating-point arithmetic). A no-op on a numba whose code library has
+    another layout.
+    """
+    pairs = {(module_name, n) for n in names}
+    ok = _patch_final_module()
+    if ok:
+        _LIGHT.update(pairs)
+    try:
+        yield ok
+    finally:
+        _LIGHT.difference_update(pairs)
+
+
+def _patch_final_module() -> bool:
+    try:
+        from numba.core.codegen import CPUCodeLibrary
+
+        orig = CPUCodeLibrary._optimize_final_module
+    except (ImportError, AttributeError):
+        return False
+    if getattr(orig, "_bondleg_light", False):
+        return True
+
+    def _optimize_final_module(self):
+        if _LIGHT and any(n == self.name and _defines(self, m) for m, n in _LIGHT):
+            return None
+        return orig(self)
+
+    _optimize_final_module._bondleg_light = True
+    CPUCodeLibrary._optimize_final_module = _optimize_final_module
+    return True
+
+
+def _defines(library, module_name: str) -> bool:
+    """Whether `library` holds a function of the Python module `module_name` (its mangled
+    name contains the module's)."""
+    try:
+        return any(module_name in fn.name for fn in library._final_module.functions
+                   if not fn.is_declaration)
+    except AttributeError:
+        return False
+
+
 def cache_path_of(py_func):
     """The directory where numba caches ``py_func`` (None if it cannot be located)."""
     try:
@@ -202,6 +266,35 @@ def cache_path_of(py_func):
         return FunctionCache(py_func)._cache_path
     except Exception:  # noqa: BLE001 - an uncacheable function or another numba layout
         return None
+
+
+_SIG_DTYPES = {"i": types.int64, "f": types.float64, "c": types.complex128}
+
+
+def signature(codes: str) -> tuple:
+    """numba argument types from a compact spelling, one code per argument.
+
+    ``i``, ``f``: an int64 or float64 scalar; ``I<k>``, ``F<k>``, ``C<k>``: a C-contiguous,
+    writeable array of ``k`` dimensions of int64, float64 or complex128 (what the
+    integrators pass their helpers). E.g. ``signature("I1 f F2")``.
+    """
+    out = []
+    for code in codes.split():
+        dtype = _SIG_DTYPES[code[0].lower()]
+        out.append(dtype if len(code) == 1 else types.Array(dtype, int(code[1:]), "C"))
+    return tuple(out)
+
+
+def cache_files_of(dispatcher) -> tuple:
+    """``(index file, [data files])`` of numba's disk cache of ``dispatcher`` (paths that may
+    not exist yet), or ``(None, [])`` for another numba layout."""
+    from pathlib import Path
+
+    try:
+        index = Path(dispatcher._cache._cache_file._index_path)
+    except AttributeError:
+        return None, []
+    return index, sorted(index.parent.glob(f"{index.stem}.*.nbc"))
 
 
 def entry_point(dispatcher, args):

@@ -48,6 +48,9 @@ ENTRY_POINTS = ("integrate", "integrate_batch", "rhs_many", "outputs_many")
 COMPILE_SECONDS = {"integrate": "20-60 s", "integrate_batch": "1-10 s", "rhs_many": "1-2 s",
                    "outputs_many": "1-2 s"}
 
+#: the entry points that only allocate and call the driver (``drive``), compiled without a
+#: second whole-module optimisation of its code (:func:`compiling`)
+WRAPPERS = ("integrate", "integrate_batch")
 #: the files of the integrator source, in the order they are joined
 SOURCE_PARTS = ("_integrators_core.py", "_integrators_steps.py", "_integrators.py")
 #: modules the integrator source imports constants from (part of its content hash)
@@ -163,8 +166,6 @@ def entry(name: str, args: tuple):
         return disp
     import numba
 
-    from ._jit import no_loop_vectorize
-
     mod = module()
     disp = getattr(mod, name)
     sig = tuple(numba.typeof(a) for a in args)
@@ -174,7 +175,7 @@ def entry(name: str, args: tuple):
     with _ctrl_c_kept() as interrupted:
         def build():
             try:
-                with no_loop_vectorize():
+                with compiling(mod):
                     return disp.compile(sig)
             finally:
                 if interrupted:  # before guard_numba mistakes the aftermath for a bad cache
@@ -183,6 +184,18 @@ def entry(name: str, args: tuple):
         cache.guard_numba(build, _STATE["path"], f"the integrator `{name}`", disp.py_func)
     READY[name] = disp
     return disp
+
+
+@contextlib.contextmanager
+def compiling(mod):
+    """The settings the integrators compile under (here and in :mod:`codegen.prebuild`'s second
+    process): LLVM's loop vectorizer off (:func:`codegen._jit.no_loop_vectorize`), and the
+    thin wrappers :data:`WRAPPERS` without a second whole-module pass over the driver's code
+    (:func:`codegen._jit.light_final_module`)."""
+    from ._jit import light_final_module, no_loop_vectorize
+
+    with no_loop_vectorize(), light_final_module(mod.__name__, WRAPPERS):
+        yield
 
 
 @contextlib.contextmanager

@@ -13,6 +13,7 @@ import sympy as sp
 
 from bondgraph.system import DerivedSystem, StateInfo
 
+from . import prebuild
 from .integrators import _STATE, COMPILE_SECONDS, ENTRY_POINTS, is_cached
 from .model import compile_model
 
@@ -33,31 +34,39 @@ def warmup(entries=ENTRY_POINTS, log=None) -> dict:
     dict
         name -> seconds spent (compile or cache load).
     """
-    model = _tiny_model()
+    entries = tuple(entries)
     times = {}
-    runs = {
-        "integrate": lambda: [model.simulate([1.0], [0.0, 0.1], outputs=True, method=m)
-                              for m in ("dopri5", "rosenbrock23", "radau5")],
-        "integrate_batch": lambda: model.simulate_batch(np.ones((2, 1)), [0.0, 0.1],
-                                                        outputs=True),
-        "rhs_many": lambda: model.rhs(0.0, [1.0]),
-        "outputs_many": lambda: model.outputs(0.0, [1.0]),
-    }
-    for name in entries:
-        cached = is_cached(name)
-        if log is not None and not cached:
-            log(f"{name}: compiling, about {COMPILE_SECONDS[name]} on 2 cores ...")
-        t0 = time.perf_counter()
-        _STATE["quiet"] = log is not None  # the log says it instead
-        try:
-            runs[name]()
-        finally:
-            _STATE["quiet"] = False
-        times[name] = time.perf_counter() - t0
-        if log is not None:
-            log(f"{name}: {'loaded from the cache' if cached else 'compiled'} in "
-                f"{times[name]:.1f} s")
+    # the second process starts first: it compiles while this one builds the tiny model
+    with prebuild.parallel(entries, log=log):
+        model = _tiny_model()
+        runs = {
+            "integrate": lambda: [model.simulate([1.0], [0.0, 0.1], outputs=True, method=m)
+                                  for m in ("dopri5", "rosenbrock23", "radau5")],
+            "integrate_batch": lambda: model.simulate_batch(np.ones((2, 1)), [0.0, 0.1],
+                                                            outputs=True),
+            "rhs_many": lambda: model.rhs(0.0, [1.0]),
+            "outputs_many": lambda: model.outputs(0.0, [1.0]),
+        }
+        for name in entries:
+            times[name] = _one(name, runs[name], log)
     return times
+
+
+def _one(name, run, log) -> float:
+    """Compile (or load) entry point `name` by calling `run`; the seconds it took."""
+    cached = is_cached(name)
+    if log is not None and not cached:
+        log(f"{name}: compiling, about {COMPILE_SECONDS[name]} on 2 cores ...")
+    t0 = time.perf_counter()
+    _STATE["quiet"] = log is not None  # the log says it instead
+    try:
+        run()
+    finally:
+        _STATE["quiet"] = False
+    took = time.perf_counter() - t0
+    if log is not None:
+        log(f"{name}: {'loaded from the cache' if cached else 'compiled'} in {took:.1f} s")
+    return took
 
 
 def _tiny_model():
