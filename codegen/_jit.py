@@ -268,7 +268,7 @@ def cache_path_of(py_func):
         return None
 
 
-_SIG_DTYPES = {"i": types.int64, "f": types.float64, "c": types.complex128}
+_SIG_DTYPES = {"i": types.int64, "f": types.float64, "c": types.complex128, "r": types.float64}
 
 
 def signature(codes: str) -> tuple:
@@ -276,12 +276,14 @@ def signature(codes: str) -> tuple:
 
     ``i``, ``f``: an int64 or float64 scalar; ``I<k>``, ``F<k>``, ``C<k>``: a C-contiguous,
     writeable array of ``k`` dimensions of int64, float64 or complex128 (what the
-    integrators pass their helpers). E.g. ``signature("I1 f F2")``.
+    integrators pass their helpers); ``R<k>``: a read-only float64 one. E.g.
+    ``signature("I1 f F2")``.
     """
     out = []
     for code in codes.split():
         dtype = _SIG_DTYPES[code[0].lower()]
-        out.append(dtype if len(code) == 1 else types.Array(dtype, int(code[1:]), "C"))
+        out.append(dtype if len(code) == 1 else
+                   types.Array(dtype, int(code[1:]), "C", readonly=code[0] == "R"))
     return tuple(out)
 
 

@@ -39,7 +39,7 @@ import threading
 import time
 from pathlib import Path
 
-__all__ = ["Session", "parallel", "worker", "SIGNATURES", "FIRST", "AFTER_DRIVE"]
+__all__ = ["Session", "parallel", "worker", "jobs", "SIGNATURES", "FIRST", "AFTER_DRIVE", "HISTORY"]
 
 #: the argument types of what the second process compiles (:func:`codegen._jit.signature`):
 #: the types ``drive`` calls ``radau_step`` with, and those of a batch call
@@ -47,11 +47,15 @@ SIGNATURES = {
     "radau_step": "I1 f f f f f F1 F1 F1 F2 I1 F1 i F2 F3 C2 C1 I1 I1 F1 F1 I1",
     "locate_root": "I1 i f f F1 F1 F1 F1 F1 F1 F1 F1 i f f f f F1 F1 F2 I1 F1 F1 F1",
     "integrate_batch": "I1 F2 F2 F1 F1 F2 F1 F1 I1 I3 I2 F2 I2 F3 F3 I2 F3 F3 F3 I2 F2 F2 i i",
+    # CompiledModel.rhs / outputs at one point (t a read-only broadcast)
+    "rhs_many": "I1 R1 F2 F1 F2 F1 F2 I1",
+    "outputs_many": "I1 R1 F2 F1 F2 F1 F2 I1",
 }
 #: compiled by the second process from its start, in this order (the order in which the
 #: typing of ``drive`` here asks for them): job -> the functions whose cache files it hands
 #: over (``event_at`` is compiled as part of ``locate_root``)
-FIRST = {"radau_step": ("radau_step",), "locate_root": ("locate_root", "event_at")}
+FIRST = {"radau_step": ("radau_step",), "locate_root": ("locate_root", "event_at"),
+         "rhs_many": ("rhs_many",), "outputs_many": ("outputs_many",)}
 #: compiled by the second process once ``drive`` is in the cache
 AFTER_DRIVE = {"integrate_batch": ("integrate_batch",)}
 #: the longest this process waits for one function of the second process (s)
@@ -68,18 +72,25 @@ def jobs() -> int:
     return 2 if (os.cpu_count() or 1) >= 2 else 1
 
 
+_ACTIVE: list = []  # the session in progress (one per process)
+#: per finished session of this process: function -> "second process", "cached already" or
+#: "compiled here: <why>"
+HISTORY: list = []
+
+
 @contextlib.contextmanager
 def parallel(entries, log=None):
     """While the block compiles the integrator entry points `entries` (by calling them), a
     second process compiles the parts listed in :data:`FIRST` and :data:`AFTER_DRIVE`.
 
-    Nothing happens (the block compiles everything) when ``integrate`` is cached already,
-    is not among `entries`, or :func:`jobs` is 1.
+    Nothing happens (the block compiles everything itself) when ``drive`` is cached already
+    (or neither ``integrate`` nor ``integrate_batch`` is to be compiled), inside another
+    such block, or when :func:`jobs` is 1.
 
     Parameters
     ----------
     entries : iterable of str
-        Entry points the block will compile.
+        Entry points the block will compile (or load, when cached).
     log : callable (str) -> None, optional
         Progress lines.
 
@@ -87,21 +98,36 @@ def parallel(entries, log=None):
     ------
     Session or None
     """
-    from . import integrators
-
-    entries = tuple(entries)
-    if jobs() < 2 or "integrate" not in entries or integrators.is_cached("integrate"):
+    plan = None if _ACTIVE or jobs() < 2 else _plan(tuple(entries))
+    if plan is None:
         yield None
         return
-    session = Session(with_batch="integrate_batch" in entries
-                      and not integrators.is_cached("integrate_batch"), log=log)
+    session = Session(*plan, log=log)
+    _ACTIVE.append(session)
     try:
         session.start()
         yield session
     except BaseException:
         session.close(kill=True)  # Ctrl-C: no waiting
         raise
+    finally:
+        _ACTIVE.clear()
     session.close()
+
+
+def _plan(entries):
+    """``(jobs from the start, jobs once drive is compiled)`` for `entries`, or None when the
+    second process would have nothing worth its start (about a second)."""
+    from . import integrators
+
+    mod = integrators.module()
+    todo = [e for e in entries if not integrators.is_cached(e)]
+    if not {"integrate", "integrate_batch"} & set(todo) or _cached(mod.drive):
+        return None
+    first = [job for job in FIRST if (job in todo or job not in integrators.ENTRY_POINTS)
+             and not all(_cached(getattr(mod, n)) for n in FIRST[job])]
+    after = [job for job in AFTER_DRIVE if job in todo and "integrate" in todo]
+    return first, after
 
 
 class Session:
@@ -109,21 +135,25 @@ class Session:
 
     Parameters
     ----------
-    with_batch : bool
-        Whether the second process also compiles ``integrate_batch`` once ``drive`` is done.
+    first : list of str
+        Jobs of :data:`FIRST` the second process starts with.
+    after : list of str
+        Jobs of :data:`AFTER_DRIVE` it compiles once ``drive`` is compiled here.
     log : callable (str) -> None, optional
     """
 
-    def __init__(self, with_batch: bool = True, log=None):
-        self.with_batch = with_batch
+    def __init__(self, first, after, log=None):
+        self.first = list(first)
+        self.after = list(after)
         self.log = log
         self.proc = None
         self.folder = None
         self.worker_cache = None
-        self.results: dict = {}  # name -> message of the second process
+        self.results: dict = {}  # job -> message of the second process
         self.ready = threading.Condition()
         self.hooked: list = []
         self.stderr: list = []
+        self.handed: dict = {}  # function -> "second process" or why it was compiled here
         self.t0 = time.perf_counter()
 
     # ------------------------------------------------------------------ start, stop
@@ -136,29 +166,27 @@ class Session:
         self.folder = path.parent / f"{_PREFIX}{os.getpid()}"
         shutil.rmtree(self.folder, ignore_errors=True)
         self.folder.mkdir(mode=0o700)
-        first = [job for job, names in FIRST.items()
-                 if not all(_cached(getattr(mod, n)) for n in names)]
         env = dict(os.environ)
         env["NUMBA_CACHE_DIR"] = str(self.folder)
         root = str(Path(__file__).resolve().parent.parent)  # this code, whatever the cwd
         env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")])
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "codegen.prebuild", mod.__name__, str(path), str(os.getpid()),
-             ",".join(first)],
+             ",".join(self.first)],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
             cwd=self.folder, env=env, text=True)
         threading.Thread(target=self._read, daemon=True, name="bondleg-prebuild-out").start()
         threading.Thread(target=self._drain, daemon=True, name="bondleg-prebuild-err").start()
-        for job in first:
+        for job in self.first:
             for name in FIRST[job]:
                 self._hook(getattr(mod, name), before=job)
-        if self.with_batch and not _cached(mod.integrate_batch):
-            for job, names in AFTER_DRIVE.items():
-                self._hook(mod.drive, after=job)
-                for name in names:
-                    self._hook(getattr(mod, name), before=job)
-        self._say(f"second process started for {', '.join(first) or 'nothing yet'}"
-                  + (", then integrate_batch" if self.with_batch else ""))
+        if self.after:
+            self._hook(mod.drive, after=tuple(self.after))
+        for job in self.after:
+            for name in AFTER_DRIVE[job]:
+                self._hook(getattr(mod, name), before=job)
+        self._say(f"second process (pid {self.proc.pid}) compiles "
+                  + ", ".join(self.first + [f"then {j}" for j in self.after]))
 
     def close(self, kill: bool = False) -> None:
         """Remove the hooks, end the second process (at once with `kill`), remove its folder."""
@@ -179,6 +207,8 @@ class Session:
             self.proc = None
         if self.folder is not None:
             shutil.rmtree(self.folder, ignore_errors=True)
+            self.folder = None
+        HISTORY.append(dict(self.handed))
 
     # ------------------------------------------------------------------ the two pipes
     def _read(self) -> None:
@@ -203,46 +233,53 @@ class Session:
 
     def _say(self, line: str) -> None:
         if self.log is not None:
-            self.log(f"[{time.perf_counter() - self.t0:5.1f} s, cpu {time.process_time():5.1f}] {line}")
+            self.log(f"[{time.perf_counter() - self.t0:5.1f} s] {line}")
+
+    def _fail(self, job: str, why: str) -> None:
+        with self.ready:
+            self.results.setdefault(job, {"name": job, "error": why})
+            self.ready.notify_all()
 
     # ------------------------------------------------------------------ hand-over
-    def _hook(self, disp, before=None, after=None) -> None:
+    def _hook(self, disp, before=None, after=()) -> None:
         orig = disp.compile  # the bound method of the class
 
         def compile(sig):
             if before is not None:
                 self._take(disp, before)
             out = orig(sig)
-            if after is not None and disp.__dict__.pop("compile", None) is not None:  # once
+            if after and disp.__dict__.pop("compile", None) is not None:  # once
                 self._order(after, disp)
             return out
 
         disp.__dict__["compile"] = compile
         self.hooked.append(disp)
 
-    def _wait(self, name: str):
+    def _wait(self, job: str):
         deadline = time.monotonic() + WAIT_S
         with self.ready:
-            while name not in self.results and "__end__" not in self.results:
+            while job not in self.results and "__end__" not in self.results:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     return None
                 self.ready.wait(min(left, 1.0))
-            return self.results.get(name)
+            return self.results.get(job)
 
     def _take(self, disp, job: str) -> None:
         """Move the second process's cache files of ``disp`` (made by `job`) into place, before
         ``disp`` compiles (it then loads them)."""
         disp.__dict__.pop("compile", None)  # once
-        if _cached(disp):
-            return
         name = disp.py_func.__name__
+        if _cached(disp):
+            self.handed[name] = "cached already"
+            return
         t0 = time.perf_counter()
-        msg = self._wait(job)
+        msg = self._wait(job) or {}
         waited = time.perf_counter() - t0
-        files = (msg or {}).get("files", {}).get(name)
+        files = msg.get("files", {}).get(name)
         if not files:
-            why = (msg or {}).get("error") or "; ".join(self.stderr[-3:]) or "it ended early"
+            why = msg.get("error") or "; ".join(self.stderr[-3:]) or "it ended early"
+            self.handed[name] = f"compiled here: {why}"
             self._say(f"{name}: the second process did not compile it ({why}); compiling it here")
             return
         index, _ = _cache_files(disp)
@@ -250,27 +287,27 @@ class Session:
             for f in sorted(files, key=lambda f: f.endswith(".nbi")):  # the index last
                 os.replace(f, index.parent / Path(f).name)
         except OSError as err:
+            self.handed[name] = f"compiled here: {err}"
             self._say(f"{name}: cannot move its cache files ({err}); compiling it here")
             return
+        self.handed[name] = "second process"
         if name != job:
-            self._say(f"{name}: compiled by the second process with {job}")
             return
-        self._say(f"{name}: compiled by the second process in {msg['seconds']:.1f} s "
-                  f"({msg['cpu']:.1f} s CPU)"
+        self._say(f"{name}: compiled by the second process in {msg['seconds']:.1f} s"
                   + (f" (waited {waited:.1f} s for it)" if waited >= 0.1 else ""))
 
-    def _order(self, name: str, dep) -> None:
+    def _order(self, jobs, dep) -> None:
         """``dep`` (drive) is compiled and cached: give the second process its files, then
-        ask for `name`."""
-        if self.proc is None or self.proc.poll() is not None:
-            return
+        ask for `jobs`."""
+        deadline = time.monotonic() + 60.0
         with self.ready:
-            while self.worker_cache is None and "__end__" not in self.results:
+            while (self.worker_cache is None and "__end__" not in self.results
+                   and time.monotonic() < deadline):
                 self.ready.wait(1.0)
-        if self.worker_cache is None:
-            return
         index, data = _cache_files(dep)
         try:
+            if self.worker_cache is None or self.proc.poll() is not None:
+                raise OSError("the second process has ended")
             self.worker_cache.mkdir(parents=True, exist_ok=True)
             for f in [*data, index]:  # the index last
                 dst = self.worker_cache / f.name
@@ -280,13 +317,15 @@ class Session:
                 except OSError:
                     shutil.copy2(f, tmp)
                 os.replace(tmp, dst)
-            self.proc.stdin.write(json.dumps({"compile": name}) + "\n")
+            for job in jobs:
+                self.proc.stdin.write(json.dumps({"compile": job}) + "\n")
             self.proc.stdin.flush()
-        except OSError as err:
-            self._say(f"{name}: cannot hand it to the second process ({err}); compiling it here")
+        except (OSError, ValueError) as err:
+            for job in jobs:
+                self._fail(job, str(err))
             return
-        self._say(f"{dep.py_func.__name__.lstrip('_')} compiled; {name} started in the second "
-                  "process")
+        self._say(f"{dep.py_func.__name__.lstrip('_')} compiled; {', '.join(jobs)} started in "
+                  "the second process")
 
 
 def _cache_files(disp):
