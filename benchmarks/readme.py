@@ -65,9 +65,23 @@ def performance_lines() -> list:
                     f"{cli['bondleg_sweep_s']:.3g} s"
                     f" | `simulate_batch` of the same runs, warm: {cli['simulate_batch_s']:.3g} s | "
                     f"{cli['ratio']:.2f}x |")
-    if comp:
+    warm = _load("warmup_results.json")
+    if warm:
+        w = warm["warmup"]
+        two, one = w["two_processes"], w["one_process"]
+        before = w.get("baseline")
+        loads = ", ".join(str(x["load_before"]) for x in two["runs"])
+        rows.append(
+            "| `bondleg warmup`: the integrators compiled once per installation, empty cache, "
+            f"on two processes (target < 30 s; load {loads}) | {two['wall_s']:.1f} s wall, "
+            f"{two['cpu_s']:.1f} s CPU | in one process: {one['wall_s']:.1f} s wall, "
+            f"{one['cpu_s']:.1f} s CPU"
+            + (f"; before: {before['wall_s']:.1f} s wall, {before['cpu_s']:.1f} s CPU | "
+               f"{before['wall_s'] / two['wall_s']:.2f}x faster |" if before else " | |"))
+    elif comp:
         rows.append(f"| integrators, compiled once per installation | "
                     f"{comp['integrators_once_s']:.0f} s | | |")
+    if comp:
         for name, target in (("fourbar", 3.0), ("linkage-leg", 5.0)):
             e = comp[name]
             rows.append(f"| new {name}, nothing to its first result (target < {target:g} s) | "
