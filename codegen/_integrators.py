@@ -642,12 +642,6 @@ def integrate(kern, x0, p, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode
           rres, u, ss, cnt, pw, rbuf)
 
 
-#: the same, inlined into :func:`integrate_batch` (numba IR), so that the batch links
-#: :func:`drive` and not :func:`integrate`: the two compile independently of each other (on
-#: two processes, :mod:`codegen.prebuild`), each optimising drive's code once
-_integrate_row = kernel(integrate.py_func, inline=True)
-
-
 @kernel
 def integrate_batch(kern, X0, P, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p, trans,
                     out_x, out_y, out_m, elog, tlog, slog, info, finfo, xf, lo, hi):
@@ -655,14 +649,40 @@ def integrate_batch(kern, X0, P, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes
     only itself.
 
     Compiled without the GIL: the caller runs row ranges on several threads at once
-    (:func:`codegen._run.execute`). A serial loop around :func:`integrate`'s body
-    compiles in a few seconds, where numba's parallel loop took as long again as the
-    integrators (measured: 43 s of a 131 s warm-up under load).
+    (:func:`codegen._run.execute`). A serial loop calling :func:`drive` compiles in a few
+    seconds, where numba's parallel loop took as long again as the integrators (measured:
+    43 s of a 131 s warm-up under load). It calls ``drive`` and not :func:`integrate`, so
+    that the two compile independently of each other (on two processes,
+    :mod:`codegen.prebuild`). The work arrays are allocated once for the rows and those that
+    :func:`integrate` allocates zeroed are zeroed before each row: every row starts as a
+    separate ``integrate`` call would.
     """
+    n = X0.shape[1]
+    n_ev = max(ev_cfg.shape[2], 1)
+    work = np.empty((N_WORK, n))
+    mwork = np.empty((3, n, n))
+    cwork = np.empty((n, n), dtype=np.complex128)
+    cvec = np.empty(n, dtype=np.complex128)
+    ework = np.zeros((6, n_ev))
+    iwork = np.zeros(n_ev + 2 * n + 1, dtype=np.int64)
+    rres = np.zeros(4)
+    u = np.zeros(max(uv.shape[1], 1))
+    ss = np.zeros(N_SS)
+    cnt = np.zeros(N_CNT, dtype=np.int64)
+    pw = np.empty(P.shape[1])
+    rbuf = np.zeros(n + P.shape[1] + iopt[O_RESET_WORK])
     for b in range(lo, hi):
-        _integrate_row(kern, X0[b], P[b], t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes,
-                       mode_p, trans, out_x[b], out_y[b], out_m[b], elog[b], tlog[b], slog[b],
-                       info[b], finfo[b], xf[b])
+        if b > lo:
+            ework[:] = 0.0
+            iwork[:] = 0
+            rres[:] = 0.0
+            u[:] = 0.0
+            ss[:] = 0.0
+            cnt[:] = 0
+            rbuf[:] = 0.0
+        drive(kern, X0[b], P[b], t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p, trans,
+              out_x[b], out_y[b], out_m[b], elog[b], tlog[b], slog[b], info[b], finfo[b], xf[b],
+              work, mwork, cwork, cvec, ework, iwork, rres, u, ss, cnt, pw, rbuf)
 
 
 @kernel

@@ -37,14 +37,8 @@ NUMBA_VERSION = numba.__version__
 _OPTS = dict(cache=True, nogil=True, error_model="numpy")
 
 
-def kernel(fn, inline=False):
-    """Compile ``fn`` in nopython mode, cached on disk, releasing the GIL.
-
-    With ``inline=True`` it is inlined into its jitted callers (numba IR) and never compiled
-    on its own.
-    """
-    if inline:
-        return numba.njit(inline="always", **_OPTS)(fn)
+def kernel(fn):
+    """Compile ``fn`` in nopython mode, cached on disk, releasing the GIL."""
     return numba.njit(**_OPTS)(fn)
 
 

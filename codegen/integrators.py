@@ -50,11 +50,12 @@ COMPILE_SECONDS = {"integrate": "20-60 s", "integrate_batch": "1-10 s", "rhs_man
 
 #: the compiled functions of the integrator module whose library gets numba's whole-module
 #: optimisation: the driver, where the step functions and helpers are linked and inlined,
-#: and the evaluators called from Python. The others skip it (:func:`compiling`): the
+#: and the entry points called from Python. The others skip it (:func:`compiling`): the
 #: helpers' own machine code never runs (only their code linked into ``drive`` does, and
-#: drive's whole-module pass optimises it there), and ``integrate`` / ``integrate_batch``
-#: only allocate and call ``drive``, whose code is optimised already
-OPTIMISED_WHOLE = ("drive", "rhs_many", "outputs_many", "rhs_loop")
+#: drive's whole-module pass optimises it there), and ``integrate_batch`` allocates once per
+#: call and then only calls ``drive``, whose code is optimised already. (``integrate``
+#: without it cost 0.3 us more per call, on its allocations.)
+OPTIMISED_WHOLE = ("drive", "integrate", "rhs_many", "outputs_many", "rhs_loop")
 #: the files of the integrator source, in the order they are joined
 SOURCE_PARTS = ("_integrators_core.py", "_integrators_steps.py", "_integrators.py")
 #: modules the integrator source imports constants from (part of its content hash)
