@@ -204,13 +204,14 @@ def light_final_module(module_name: str, names):
     """While active, the functions `names` of module `module_name` skip numba's final
     whole-module optimisation (their own code is still optimised function by function).
 
-    For thin wrappers around a big compiled callee (``integrate``, ``integrate_batch``
-    around the integrators' ``drive``): numba links the callee's already optimised code into
-    the wrapper and runs LLVM's whole pipeline over all of it again, which cost 1.8 s
-    (``integrate``) and 2.3 s (``integrate_batch``) of a 33 s compile, to change nothing that
-    matters: the callee is called once per run. The results are the same bits (nothing here
+    numba links every callee's optimised code into each caller's library and runs LLVM's
+    whole pipeline over all of it again, at every level of a call tree. For a helper whose
+    own machine code never runs (only its code linked into a caller that is optimised whole)
+    and for a thin loop around a big callee (``integrate_batch`` around the integrators'
+    ``drive``) that pass is wasted: measured 2.3 s (``integrate_batch``) and 1.5 s (the
+    integrators' helpers) of a 33 s compile. The results are the same bits (nothing here
     licenses other floating-point arithmetic). A no-op on a numba whose code library has
-    another layout.
+    another layout (yields False then).
     """
     pairs = {(module_name, n) for n in names}
     ok = _patch_final_module()

@@ -43,9 +43,10 @@ __all__ = ["module", "entry", "is_cached", "source", "ENTRY_POINTS",
 ENTRY_POINTS = ("integrate", "integrate_batch", "rhs_many", "outputs_many")
 
 #: Rough one-time compile cost of each entry point on 2 cores, for the first-run message
-#: (measured 2026-12-21 under a load of 4-5 on 2 cores: integrate 77 s wall, 30-35 s of CPU;
-#: integrate_batch, a serial loop around the compiled integrate, 1-9 s; the others 1 s).
-COMPILE_SECONDS = {"integrate": "20-60 s", "integrate_batch": "1-10 s", "rhs_many": "1-2 s",
+#: (measured 2026-12-21 on two processes, codegen.prebuild: integrate 20 s of CPU in this
+#: process, 20-25 s wall on a quiet machine, 55 s under a load of 4; integrate_batch, a loop
+#: around the driver, 3-6 s alone; the others 1 s).
+COMPILE_SECONDS = {"integrate": "20-40 s", "integrate_batch": "3-10 s", "rhs_many": "1-2 s",
                    "outputs_many": "1-2 s"}
 
 #: the compiled functions of the integrator module whose library gets numba's whole-module

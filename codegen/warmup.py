@@ -1,7 +1,8 @@
 """Compiling the integrators ahead of time: every entry point run once on a tiny model.
 
 Split from :mod:`codegen.integrators` (which the compiled model imports), so that the
-model is imported here and not there.
+model is imported here and not there. A second process compiles parts of the integrators
+meanwhile (:mod:`codegen.prebuild`), started before the tiny model is built.
 """
 
 from __future__ import annotations

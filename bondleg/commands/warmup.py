@@ -4,6 +4,9 @@ The integrators (Dormand-Prince 5(4), Rosenbrock 2(3), Radau IIA 5, the
 parallel batch driver) are compiled once per installation into the kernel
 cache; without this command the first simulation of an installation pays
 for it. ``make venv`` runs it. Running it again only loads what is cached.
+A second process compiles parts of the integrators meanwhile
+(:mod:`codegen.prebuild`; ``BONDLEG_COMPILE_JOBS=1``: one process), and each
+part done is a line on stderr.
 """
 
 from __future__ import annotations
