@@ -17,7 +17,9 @@ Whole processes, each into a fresh kernel cache of its own:
   per second, this code against the baseline in alternating processes (needs
   ``--baseline-rev``).
 
-The machine is shared: compare CPU seconds when the load average is not near 0.
+The machine is shared: compare CPU seconds when the load average is not near 0. Run as
+``nice -n -10 python -m benchmarks.bench_warmup ...`` (as root), the processes measured run
+ahead of the others' work, which comes closer to a quiet machine (the niceness is recorded).
 """
 
 from __future__ import annotations
@@ -78,7 +80,8 @@ def bench(rounds: int = 2, baseline_rev: str | None = None, speed_rounds: int = 
     base = Path(tempfile.mkdtemp(prefix="bondleg-bench-warmup-"))
     res: dict = {"rounds": rounds, "baseline_rev": baseline_rev, "cpus": os.cpu_count(),
                  "machine": platform.machine(), "python": platform.python_version(),
-                 "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+                 "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                 "niceness": os.nice(0)}
     try:
         old = B._export_tree(baseline_rev, base) if baseline_rev else None
         kinds = {"two_processes": (None, {}), "one_process": (None, {"BONDLEG_COMPILE_JOBS": "1"})}
@@ -124,7 +127,7 @@ def bench(rounds: int = 2, baseline_rev: str | None = None, speed_rounds: int = 
 
 def format_table(r) -> str:
     lines = [f"bondleg warmup --no-models from an empty cache ({r['date']}, {r['cpus']} CPUs, "
-             f"median of {r['rounds']}; target < 30 s wall)"]
+             f"niceness {r.get('niceness', 0)}, median of {r['rounds']}; target < 30 s wall)"]
     for kind, e in r["warmup"].items():
         loads = ", ".join(str(x["load_before"]) for x in e["runs"])
         lines.append(f"  {kind:14s} {e['wall_s']:6.1f} s wall {e['cpu_s']:6.1f} s CPU  "

@@ -105,14 +105,21 @@ def parallel(entries, log=None):
     session = Session(*plan, log=log)
     _ACTIVE.append(session)
     try:
-        session.start()
+        try:
+            session.start()
+        except OSError as err:  # no second process here: this one compiles everything
+            session.close(kill=True)
+            session._say(f"no second process ({err}); compiling in this one")
+            session = None
         yield session
     except BaseException:
-        session.close(kill=True)  # Ctrl-C: no waiting
+        if session is not None:
+            session.close(kill=True)  # Ctrl-C: no waiting
         raise
     finally:
         _ACTIVE.clear()
-    session.close()
+    if session is not None:
+        session.close()
 
 
 def _plan(entries):
@@ -247,7 +254,13 @@ class Session:
         def compile(sig):
             if before is not None:
                 self._take(disp, before)
+                misses = _misses(disp)
             out = orig(sig)
+            if before is not None and _misses(disp) > misses:  # not the signature it made
+                name = disp.py_func.__name__
+                self.handed[name] = "compiled here: another signature"
+                self._say(f"{name}: the second process compiled another signature; compiled in "
+                          "this process instead")
             if after and disp.__dict__.pop("compile", None) is not None:  # once
                 self._order(after, disp)
             return out
@@ -280,7 +293,8 @@ class Session:
         if not files:
             why = msg.get("error") or "; ".join(self.stderr[-3:]) or "it ended early"
             self.handed[name] = f"compiled here: {why}"
-            self._say(f"{name}: the second process did not compile it ({why}); compiling it here")
+            self._say(f"{name}: the second process did not compile it ({why}); compiled in "
+                      "this process instead")
             return
         index, _ = _cache_files(disp)
         try:
@@ -288,7 +302,8 @@ class Session:
                 os.replace(f, index.parent / Path(f).name)
         except OSError as err:
             self.handed[name] = f"compiled here: {err}"
-            self._say(f"{name}: cannot move its cache files ({err}); compiling it here")
+            self._say(f"{name}: cannot move its cache files ({err}); compiled in this process "
+                      "instead")
             return
         self.handed[name] = "second process"
         if name != job:
@@ -326,6 +341,14 @@ class Session:
             return
         self._say(f"{dep.py_func.__name__.lstrip('_')} compiled; {', '.join(jobs)} started in "
                   "the second process")
+
+
+def _misses(disp) -> int:
+    """How often ``disp`` compiled instead of loading from the cache, in this process."""
+    try:
+        return sum(disp.stats.cache_misses.values())
+    except AttributeError:
+        return 0
 
 
 def _cache_files(disp):

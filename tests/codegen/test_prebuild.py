@@ -83,7 +83,7 @@ def test_warmup_on_two_processes_hands_everything_over(tmp_path, compiled):
     assert "second process (pid" in err, err
     for name in HANDED:
         assert f"{name}: compiled by the second process" in err, (name, err)
-    assert "compiling it here" not in err, err
+    assert "in this process instead" not in err, err
     assert not list((cache / "integrators").glob("prebuild-*")), "private folder left"
     assert not [p for p in cache.rglob("*") if "tmp" in p.name or p.suffix == ".part"]
 
