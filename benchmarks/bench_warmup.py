@@ -6,8 +6,8 @@ Whole processes, each into a fresh kernel cache of its own:
 
 - ``bondleg warmup --no-models`` (the integrators alone): wall seconds, and the CPU seconds
   of the process with its children (the second compile process of
-  :mod:`codegen.prebuild` included), with the load average before each run; the same with
-  ``BONDLEG_COMPILE_JOBS=1`` (everything in one process, this code); with
+  :mod:`codegen.prebuild` included), with the load average before each run, on two
+  processes (``BONDLEG_COMPILE_JOBS=2``) and in one (``=1``); with
   ``--baseline-rev``, the same for that revision's code. Rounds alternate between them, so
   that a change of the machine's load falls on all alike. Target (issue 20): under 30 s
   wall on 2 cores.
@@ -84,7 +84,8 @@ def bench(rounds: int = 2, baseline_rev: str | None = None, speed_rounds: int = 
                  "niceness": os.nice(0)}
     try:
         old = B._export_tree(baseline_rev, base) if baseline_rev else None
-        kinds = {"two_processes": (None, {}), "one_process": (None, {"BONDLEG_COMPILE_JOBS": "1"})}
+        kinds = {"two_processes": (None, {"BONDLEG_COMPILE_JOBS": "2"}),
+                 "one_process": (None, {"BONDLEG_COMPILE_JOBS": "1"})}
         if old is not None:
             kinds["baseline"] = (old, {})
         runs = {k: [] for k in kinds}

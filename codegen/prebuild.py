@@ -24,7 +24,8 @@ fails, or its signature of a function differs from the one asked for, this proce
 compiles that function itself (slower, never wrong). Ctrl-C, or the end of this process,
 ends the second one (it dies with its parent) and removes its folder.
 
-``BONDLEG_COMPILE_JOBS=1`` (or a single CPU) compiles everything in this process.
+``BONDLEG_COMPILE_JOBS=1`` compiles everything in this process, ``=2`` always uses the second
+one; by default it is used when a CPU is free (:func:`jobs`).
 """
 
 from __future__ import annotations
@@ -64,12 +65,25 @@ _PREFIX = "prebuild-"
 
 
 def jobs() -> int:
-    """How many processes compile the integrators: ``BONDLEG_COMPILE_JOBS``, else 2 when the
-    machine has 2 CPUs or more."""
+    """How many processes compile the integrators: ``BONDLEG_COMPILE_JOBS`` (1 or 2), else 2
+    when the machine has 2 CPUs or more and a CPU to spare (1-minute load average below the
+    number of CPUs minus 1), else 1.
+
+    The second process costs 5-6 s of CPU more in all (its start, its own copies of shared
+    helpers, loading what it hands over). On a busy machine Linux shares the CPUs between
+    sessions, not processes: the two processes then split one session's share, and one
+    process finished first (measured at a load average of 3-5 on 2 CPUs: 32-56 s wall in one
+    process against 38-69 s on two).
+    """
     raw = os.environ.get("BONDLEG_COMPILE_JOBS", "").strip()
     if raw.isdigit() and int(raw) >= 1:
         return min(int(raw), 2)
-    return 2 if (os.cpu_count() or 1) >= 2 else 1
+    cpus = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (OSError, AttributeError):  # not measurable here
+        load = 0.0
+    return 2 if cpus >= 2 and load < cpus - 1 else 1
 
 
 _ACTIVE: list = []  # the session in progress (one per process)
@@ -98,7 +112,12 @@ def parallel(entries, log=None):
     ------
     Session or None
     """
-    plan = None if _ACTIVE or jobs() < 2 else _plan(tuple(entries))
+    plan = None if _ACTIVE else _plan(tuple(entries))
+    if plan is not None and jobs() < 2:
+        if log is not None:
+            log(f"one process (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; "
+                "BONDLEG_COMPILE_JOBS=2 uses two)")
+        plan = None
     if plan is None:
         yield None
         return
