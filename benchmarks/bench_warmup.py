@@ -69,6 +69,20 @@ print("JSON", out)
 '''
 
 
+SPLIT = r'''
+import re, resource, time
+t0 = time.perf_counter()
+from codegen.warmup import warmup
+lines = []
+warmup(log=lines.append)
+ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+waited = sum(float(x) for x in re.findall(r"waited ([0-9.]+) s", " ".join(lines)))
+print("JSON", {"wall_s": time.perf_counter() - t0, "main_cpu_s": time.process_time(),
+               "second_cpu_s": ru.ru_utime + ru.ru_stime, "main_waited_s": waited,
+               "log": lines})
+'''
+
+
 def _warmup(env, cwd=None) -> dict:
     load = B._load()
     wall, _ = B._run([sys.executable, "-m", "bondleg.cli", "warmup", "--no-models"], env,
@@ -105,6 +119,24 @@ def bench(rounds: int = 2, baseline_rev: str | None = None, speed_rounds: int = 
                     caches[kind] = cache
                 else:
                     shutil.rmtree(cache, ignore_errors=True)
+        # where the CPU goes on two processes: the main one (its CPU plus what it waited for
+        # the second is the wall time on an idle machine), and the second
+        split = []
+        for _ in range(rounds):
+            cache = B._fresh_cache(base, None)
+            load = B._load()
+            _, data = B._run([sys.executable, "-c", SPLIT],
+                             {**B._env(cache), "BONDLEG_COMPILE_JOBS": "2"})
+            data["load_before"] = load
+            split.append(data)
+            shutil.rmtree(cache, ignore_errors=True)
+            print(f"  two processes, split: main {data['main_cpu_s']:.1f} s CPU (waited "
+                  f"{data['main_waited_s']:.1f} s), second {data['second_cpu_s']:.1f} s CPU, "
+                  f"{data['wall_s']:.1f} s wall (load {load})", file=sys.stderr, flush=True)
+        res["two_processes_split"] = {
+            "main_cpu_s": statistics.median(d["main_cpu_s"] for d in split),
+            "main_waited_s": statistics.median(d["main_waited_s"] for d in split),
+            "second_cpu_s": statistics.median(d["second_cpu_s"] for d in split), "runs": split}
         res["warmup"] = {k: {"wall_s": statistics.median(r["wall_s"] for r in v),
                              "cpu_s": statistics.median(r["cpu_s"] for r in v), "runs": v}
                          for k, v in runs.items()}
@@ -133,6 +165,11 @@ def format_table(r) -> str:
         loads = ", ".join(str(x["load_before"]) for x in e["runs"])
         lines.append(f"  {kind:14s} {e['wall_s']:6.1f} s wall {e['cpu_s']:6.1f} s CPU  "
                      f"(load before: {loads})")
+    sp = r.get("two_processes_split")
+    if sp:
+        lines.append(f"  two processes: the main one {sp['main_cpu_s']:.1f} s CPU (waited "
+                     f"{sp['main_waited_s']:.1f} s for the second: on an idle machine the wall "
+                     f"time), the second {sp['second_cpu_s']:.1f} s CPU")
     if "leg_swing_integrator_us" in r:
         s = r["leg_swing_integrator_us"]
         lines.append("Linkage Leg swing, the integrator call (fastest of the rounds)")

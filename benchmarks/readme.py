@@ -70,14 +70,18 @@ def performance_lines() -> list:
         w = warm["warmup"]
         two, one = w["two_processes"], w["one_process"]
         before = w.get("baseline")
+        sp = warm.get("two_processes_split")
         loads = ", ".join(str(x["load_before"]) for x in two["runs"])
+        idle = (f"the main process {sp['main_cpu_s']:.1f} s CPU + {sp['main_waited_s']:.1f} s "
+                "waiting for the second (the wall time on an idle machine); " if sp else "")
         rows.append(
-            "| `bondleg warmup`: the integrators compiled once per installation, empty cache, "
-            f"on two processes (target < 30 s; load {loads}) | {two['wall_s']:.1f} s wall, "
-            f"{two['cpu_s']:.1f} s CPU | in one process: {one['wall_s']:.1f} s wall, "
-            f"{one['cpu_s']:.1f} s CPU"
+            "| `bondleg warmup`: the integrators compiled once per installation, empty cache "
+            f"(target < 30 s wall on 2 cores) | two processes: {idle}{two['wall_s']:.1f} s wall "
+            f"at load {loads}, {two['cpu_s']:.1f} s CPU in all | one process: "
+            f"{one['wall_s']:.1f} s wall, {one['cpu_s']:.1f} s CPU"
             + (f"; before: {before['wall_s']:.1f} s wall, {before['cpu_s']:.1f} s CPU | "
-               f"{before['wall_s'] / two['wall_s']:.2f}x faster |" if before else " | |"))
+               f"{before['cpu_s'] / one['cpu_s']:.2f}x less CPU in one process |"
+               if before else " | |"))
     elif comp:
         rows.append(f"| integrators, compiled once per installation | "
                     f"{comp['integrators_once_s']:.0f} s | | |")

@@ -49,14 +49,6 @@ ENTRY_POINTS = ("integrate", "integrate_batch", "rhs_many", "outputs_many")
 COMPILE_SECONDS = {"integrate": "20-40 s", "integrate_batch": "3-10 s", "rhs_many": "1-2 s",
                    "outputs_many": "1-2 s"}
 
-#: the compiled functions of the integrator module whose library gets numba's whole-module
-#: optimisation: the driver, where the step functions and helpers are linked and inlined,
-#: and the entry points called from Python. The others skip it (:func:`compiling`): the
-#: helpers' own machine code never runs (only their code linked into ``drive`` does, and
-#: drive's whole-module pass optimises it there), and ``integrate_batch`` allocates once per
-#: call and then only calls ``drive``, whose code is optimised already. (``integrate``
-#: without it cost 0.3 us more per call, on its allocations.)
-OPTIMISED_WHOLE = ("drive", "integrate", "rhs_many", "outputs_many", "rhs_loop")
 #: the files of the integrator source, in the order they are joined
 SOURCE_PARTS = ("_integrators_core.py", "_integrators_steps.py", "_integrators.py")
 #: modules the integrator source imports constants from (part of its content hash)
@@ -181,10 +173,10 @@ def entry(name: str, args: tuple):
     from . import prebuild
 
     # integrate / integrate_batch: a second process compiles parts of them meanwhile
-    with prebuild.parallel((name,)), _ctrl_c_kept() as interrupted:
+    with prebuild.parallel((name,), mod, _STATE["path"]), _ctrl_c_kept() as interrupted:
         def build():
             try:
-                with compiling(mod):
+                with prebuild.compiling(mod):
                     return disp.compile(sig)
             finally:
                 if interrupted:  # before guard_numba mistakes the aftermath for a bad cache
@@ -193,21 +185,6 @@ def entry(name: str, args: tuple):
         cache.guard_numba(build, _STATE["path"], f"the integrator `{name}`", disp.py_func)
     READY[name] = disp
     return disp
-
-
-@contextlib.contextmanager
-def compiling(mod):
-    """The settings the integrators compile under (here and in :mod:`codegen.prebuild`'s second
-    process): LLVM's loop vectorizer off (:func:`codegen._jit.no_loop_vectorize`), and
-    numba's whole-module pass only for :data:`OPTIMISED_WHOLE`
-    (:func:`codegen._jit.light_final_module`; measured: 33 s of CPU for the serial compile
-    of everything before, 3-4 s less after)."""
-    from ._jit import light_final_module, no_loop_vectorize
-
-    light = tuple(k for k, v in vars(mod).items()
-                  if hasattr(v, "py_func") and k not in OPTIMISED_WHOLE)
-    with no_loop_vectorize(), light_final_module(mod.__name__, light):
-        yield
 
 
 @contextlib.contextmanager

@@ -40,7 +40,8 @@ import threading
 import time
 from pathlib import Path
 
-__all__ = ["Session", "parallel", "worker", "jobs", "SIGNATURES", "FIRST", "AFTER_DRIVE", "HISTORY"]
+__all__ = ["Session", "parallel", "compiling", "worker", "jobs", "SIGNATURES", "FIRST",
+           "AFTER_DRIVE", "ALWAYS", "OPTIMISED_WHOLE", "HISTORY"]
 
 #: the argument types of what the second process compiles (:func:`codegen._jit.signature`):
 #: the types ``drive`` calls ``radau_step`` with, and those of a batch call
@@ -59,6 +60,16 @@ FIRST = {"radau_step": ("radau_step",), "locate_root": ("locate_root", "event_at
          "rhs_many": ("rhs_many",), "outputs_many": ("outputs_many",)}
 #: compiled by the second process once ``drive`` is in the cache
 AFTER_DRIVE = {"integrate_batch": ("integrate_batch",)}
+#: the compiled functions of the integrator module whose library gets numba's whole-module
+#: optimisation: the driver, where the step functions and helpers are linked and inlined,
+#: and the entry points called from Python. The others skip it (:func:`compiling`): the
+#: helpers' own machine code never runs (only their code linked into ``drive`` does, and
+#: drive's whole-module pass optimises it there), and ``integrate_batch`` allocates once per
+#: call and then only calls ``drive``, whose code is optimised already. (``integrate``
+#: without it cost 0.3 us more per call, on its allocations.)
+OPTIMISED_WHOLE = ("drive", "integrate", "rhs_many", "outputs_many", "rhs_loop")
+#: jobs of :data:`FIRST` run whenever drive is compiled (the others: when their entry point is)
+ALWAYS = ("radau_step", "locate_root")
 #: the longest this process waits for one function of the second process (s)
 WAIT_S = 900.0
 _PREFIX = "prebuild-"
@@ -79,11 +90,30 @@ def jobs() -> int:
     if raw.isdigit() and int(raw) >= 1:
         return min(int(raw), 2)
     cpus = os.cpu_count() or 1
+    return 2 if cpus >= 2 and _load() < cpus - 1 else 1
+
+
+def _load() -> float:
     try:
-        load = os.getloadavg()[0]
+        return os.getloadavg()[0]
     except (OSError, AttributeError):  # not measurable here
-        load = 0.0
-    return 2 if cpus >= 2 and load < cpus - 1 else 1
+        return 0.0
+
+
+@contextlib.contextmanager
+def compiling(mod):
+    """The settings the integrators compile under (in :func:`codegen.integrators.entry` and in
+    the second process): LLVM's loop vectorizer off (:func:`codegen._jit.no_loop_vectorize`), and
+    numba's whole-module pass only for :data:`OPTIMISED_WHOLE`
+    (:func:`codegen._jit.light_final_module`; measured: 33 s of CPU for the serial compile
+    of everything before, 3-4 s less after)."""
+    from ._jit import light_final_module, no_loop_vectorize
+
+    light = tuple(k for k, v in vars(mod).items()
+                  if hasattr(v, "py_func") and k not in OPTIMISED_WHOLE)
+    with no_loop_vectorize(), light_final_module(mod.__name__, light):
+        yield
+
 
 
 _ACTIVE: list = []  # the session in progress (one per process)
@@ -93,7 +123,7 @@ HISTORY: list = []
 
 
 @contextlib.contextmanager
-def parallel(entries, log=None):
+def parallel(entries, mod, path, log=None):
     """While the block compiles the integrator entry points `entries` (by calling them), a
     second process compiles the parts listed in :data:`FIRST` and :data:`AFTER_DRIVE`.
 
@@ -105,6 +135,10 @@ def parallel(entries, log=None):
     ----------
     entries : iterable of str
         Entry points the block will compile (or load, when cached).
+    mod : module
+        The imported integrator module (:func:`codegen.integrators.module`).
+    path : pathlib.Path
+        Its file in the cache.
     log : callable (str) -> None, optional
         Progress lines.
 
@@ -112,16 +146,16 @@ def parallel(entries, log=None):
     ------
     Session or None
     """
-    plan = None if _ACTIVE else _plan(tuple(entries))
+    plan = None if _ACTIVE else _plan(tuple(entries), mod)
     if plan is not None and jobs() < 2:
         if log is not None:
-            log(f"one process (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; "
+            log(f"one process ({os.cpu_count()} CPUs, load average {_load():.1f}; "
                 "BONDLEG_COMPILE_JOBS=2 uses two)")
         plan = None
     if plan is None:
         yield None
         return
-    session = Session(*plan, log=log)
+    session = Session(*plan, mod=mod, path=Path(path), log=log)
     _ACTIVE.append(session)
     try:
         try:
@@ -141,16 +175,13 @@ def parallel(entries, log=None):
         session.close()
 
 
-def _plan(entries):
+def _plan(entries, mod):
     """``(jobs from the start, jobs once drive is compiled)`` for `entries`, or None when the
     second process would have nothing worth its start (about a second)."""
-    from . import integrators
-
-    mod = integrators.module()
-    todo = [e for e in entries if not integrators.is_cached(e)]
+    todo = [e for e in entries if not _cached(getattr(mod, e))]
     if not {"integrate", "integrate_batch"} & set(todo) or _cached(mod.drive):
         return None
-    first = [job for job in FIRST if (job in todo or job not in integrators.ENTRY_POINTS)
+    first = [job for job in FIRST if (job in todo or job in ALWAYS)
              and not all(_cached(getattr(mod, n)) for n in FIRST[job])]
     after = [job for job in AFTER_DRIVE if job in todo and "integrate" in todo]
     return first, after
@@ -165,10 +196,14 @@ class Session:
         Jobs of :data:`FIRST` the second process starts with.
     after : list of str
         Jobs of :data:`AFTER_DRIVE` it compiles once ``drive`` is compiled here.
+    mod, path
+        The integrator module and its file (as for :func:`parallel`).
     log : callable (str) -> None, optional
     """
 
-    def __init__(self, first, after, log=None):
+    def __init__(self, first, after, mod, path, log=None):
+        self.mod = mod
+        self.path = path
         self.first = list(first)
         self.after = list(after)
         self.log = log
@@ -184,10 +219,7 @@ class Session:
 
     # ------------------------------------------------------------------ start, stop
     def start(self) -> None:
-        from . import integrators
-
-        mod = integrators.module()
-        path = integrators._STATE["path"]
+        mod, path = self.mod, self.path
         _remove_stale(path.parent)
         self.folder = path.parent / f"{_PREFIX}{os.getpid()}"
         shutil.rmtree(self.folder, ignore_errors=True)
@@ -430,7 +462,6 @@ def worker(argv) -> int:
     os.umask(0o077)  # the cache is private (codegen.cache._check_tree)
     from . import cache
     from ._jit import cache_files_of, signature
-    from .integrators import compiling
 
     mod = cache.import_file(name, Path(path))
 

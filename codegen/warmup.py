@@ -15,7 +15,7 @@ import sympy as sp
 from bondgraph.system import DerivedSystem, StateInfo
 
 from . import prebuild
-from .integrators import _STATE, COMPILE_SECONDS, ENTRY_POINTS, is_cached
+from .integrators import _STATE, COMPILE_SECONDS, ENTRY_POINTS, is_cached, module, module_path
 from .model import compile_model
 
 __all__ = ["warmup"]
@@ -38,7 +38,7 @@ def warmup(entries=ENTRY_POINTS, log=None) -> dict:
     entries = tuple(entries)
     times = {}
     # the second process starts first: it compiles while this one builds the tiny model
-    with prebuild.parallel(entries, log=log):
+    with prebuild.parallel(entries, module(), module_path(), log=log):
         model = _tiny_model()
         runs = {
             "integrate": lambda: [model.simulate([1.0], [0.0, 0.1], outputs=True, method=m)
