@@ -43,9 +43,10 @@ __all__ = ["module", "entry", "is_cached", "source", "ENTRY_POINTS",
 ENTRY_POINTS = ("integrate", "integrate_batch", "rhs_many", "outputs_many")
 
 #: Rough one-time compile cost of each entry point on 2 cores, for the first-run message
-#: (measured 2026-12-21 on two processes, codegen.prebuild: integrate 20 s of CPU in this
-#: process, 20-25 s wall on a quiet machine, 55 s under a load of 4; integrate_batch, a loop
-#: around the driver, 3-6 s alone; the others 1 s).
+#: (measured 2026-12-21, benchmarks/bench_warmup.py: all four 22 s of CPU in this process
+#: with the second one (codegen.prebuild), 28 s in one process, 26-34 s wall at a load of 2,
+#: 40-70 s at a load of 3-5; integrate_batch, a loop around the driver, 3-6 s alone; the
+#: others 1 s).
 COMPILE_SECONDS = {"integrate": "20-40 s", "integrate_batch": "3-10 s", "rhs_many": "1-2 s",
                    "outputs_many": "1-2 s"}
 
