@@ -77,20 +77,21 @@ _PREFIX = "prebuild-"
 
 def jobs() -> int:
     """How many processes compile the integrators: ``BONDLEG_COMPILE_JOBS`` (1 or 2), else 2
-    when the machine has 2 CPUs or more and a CPU to spare (1-minute load average below the
-    number of CPUs minus 1), else 1.
+    when the machine has 2 CPUs or more and about a CPU to spare (1-minute load average below
+    the number of CPUs minus 0.5), else 1.
 
     The second process costs 5-6 s of CPU more in all (its start, its own copies of shared
     helpers, loading what it hands over). On a busy machine Linux shares the CPUs between
-    sessions, not processes: the two processes then split one session's share, and one
-    process finished first (measured at a load average of 3-5 on 2 CPUs: 32-56 s wall in one
-    process against 38-69 s on two).
+    sessions, not processes: the two processes then split one session's share. Measured on
+    2 CPUs, ``bondleg warmup --no-models``: at a load average of 0.8-1.1, 21.5 s on two
+    processes and 27.4 s in one; at 2.1-2.4, 30.0 s and 28.1 s (medians); at 3-5, 38-69 s
+    and 32-56 s.
     """
     raw = os.environ.get("BONDLEG_COMPILE_JOBS", "").strip()
     if raw.isdigit() and int(raw) >= 1:
         return min(int(raw), 2)
     cpus = os.cpu_count() or 1
-    return 2 if cpus >= 2 and _load() < cpus - 1 else 1
+    return 2 if cpus >= 2 and _load() < cpus - 0.5 else 1
 
 
 def _load() -> float:
