@@ -173,7 +173,7 @@ from codegen._integrators_steps import (
     radau_step,
     rb_step,
 )
-from codegen._jit import call_kernel, call_reset, kernel, leaf_kernel
+from codegen._jit import call_kernel, call_reset, inline_kernel, kernel, leaf_kernel
 
 
 @leaf_kernel
@@ -224,15 +224,29 @@ def initial_step(kern, method, t, tf, h_first, h_max, rtol, atol, y, f, p, ut, u
     return min(100.0 * h0, h1, span, h_max), 0
 
 
-@leaf_kernel
-def segment(kern, t, p, t_eval, ut, uv, atol, rtol, h_max, h_first, max_steps, method, want_y,
-             dense, mode, t_run0, section, strides, watch, ev_term, ev_dir, ev_act, out_x, out_y, out_m,
-             elog, slog, work, mwork, cwork, cvec, ework, iwork, rres, u, ss, cnt):
+@inline_kernel
+def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, ev_cfg, out_x,
+            out_y, out_m, elog, slog, work, mwork, cwork, cvec, ework, iwork, rres, u, ss, cnt):
     """Integrate in one mode from (t, work[W_Y]) until t_eval[-1], a terminal event or the
     last stride; returns ``(status, detail, t reached, the terminal event or -1)``.
 
     The state where it stopped is left in work[W_Y] (at a terminal event: the event state).
+    Inlined into :func:`drive` (numba IR): compiled separately, its machine code was made
+    and optimised once more for nothing (measured 2.5 s of LLVM time). Its arguments stay
+    at most 30: CPython passes a call with more as ``f(*args)``, which numba cannot inline.
     """
+    rtol = fopt[F_RTOL]
+    h_max = fopt[F_H_MAX]
+    h_first = fopt[F_H_FIRST]
+    method = iopt[O_METHOD]
+    max_steps = iopt[O_MAX_STEPS]
+    want_y = iopt[O_WANT_Y] != 0
+    dense = iopt[O_DENSE] != 0
+    section = iopt[O_SECTION]
+    strides = iopt[O_STRIDES]
+    ev_term = ev_cfg[mode, EV_TERMINAL]
+    ev_dir = ev_cfg[mode, EV_DIRECTION]
+    ev_act = ev_cfg[mode, EV_ACTIVE]
     n = work.shape[1]
     n_t = t_eval.shape[0]
     tf = t_eval[n_t - 1]
@@ -448,11 +462,6 @@ def _drive(kern, x0, p, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p,
     n = x0.shape[0]
     n_p = pw.shape[0]
     n_t = t_eval.shape[0]
-    rtol = fopt[F_RTOL]
-    h_max = fopt[F_H_MAX]
-    h_first = fopt[F_H_FIRST]
-    method = iopt[O_METHOD]
-    max_steps = iopt[O_MAX_STEPS]
     want_y = iopt[O_WANT_Y] != 0
     dense = iopt[O_DENSE] != 0
     section = iopt[O_SECTION]
@@ -514,10 +523,9 @@ def _drive(kern, x0, p, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p,
                     detail = mode
                     break
             status, detail, t, k = segment(
-                kern, t, pw, t_eval, ut, uv, atol, rtol, h_max, h_first, max_steps, method,
-                want_y, dense, mode, t0, section, strides, n_trans > 0, ev_cfg[mode, EV_TERMINAL],
-                ev_cfg[mode, EV_DIRECTION], ev_cfg[mode, EV_ACTIVE], out_x, out_y, out_m, elog,
-                slog, work, mwork, cwork, cvec, ework, iwork, rres, u, ss, cnt)
+                kern, t, pw, t_eval, ut, uv, atol, fopt, iopt, mode, t0, n_trans > 0, ev_cfg,
+                out_x, out_y, out_m, elog, slog, work, mwork, cwork, cvec, ework, iwork, rres, u,
+                ss, cnt)
             if status != ST_EVENT:
                 break
             tr = -1
@@ -641,14 +649,40 @@ def integrate_batch(kern, X0, P, t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes
     only itself.
 
     Compiled without the GIL: the caller runs row ranges on several threads at once
-    (:func:`codegen._run.execute`). A serial loop around the compiled :func:`integrate`
-    compiles in about a second, where numba's parallel loop took as long again as the
-    integrators (measured: 43 s of a 131 s warm-up under load).
+    (:func:`codegen._run.execute`). A serial loop calling :func:`drive` compiles in a few
+    seconds, where numba's parallel loop took as long again as the integrators (measured:
+    43 s of a 131 s warm-up under load). It calls ``drive`` and not :func:`integrate`, so
+    that the two compile independently of each other (on two processes,
+    :mod:`codegen.prebuild`). The work arrays are allocated once for the rows and those that
+    :func:`integrate` allocates zeroed are zeroed before each row: every row starts as a
+    separate ``integrate`` call would.
     """
+    n = X0.shape[1]
+    n_ev = max(ev_cfg.shape[2], 1)
+    work = np.empty((N_WORK, n))
+    mwork = np.empty((3, n, n))
+    cwork = np.empty((n, n), dtype=np.complex128)
+    cvec = np.empty(n, dtype=np.complex128)
+    ework = np.zeros((6, n_ev))
+    iwork = np.zeros(n_ev + 2 * n + 1, dtype=np.int64)
+    rres = np.zeros(4)
+    u = np.zeros(max(uv.shape[1], 1))
+    ss = np.zeros(N_SS)
+    cnt = np.zeros(N_CNT, dtype=np.int64)
+    pw = np.empty(P.shape[1])
+    rbuf = np.zeros(n + P.shape[1] + iopt[O_RESET_WORK])
     for b in range(lo, hi):
-        integrate(kern, X0[b], P[b], t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p,
-                  trans, out_x[b], out_y[b], out_m[b], elog[b], tlog[b], slog[b], info[b],
-                  finfo[b], xf[b])
+        if b > lo:
+            ework[:] = 0.0
+            iwork[:] = 0
+            rres[:] = 0.0
+            u[:] = 0.0
+            ss[:] = 0.0
+            cnt[:] = 0
+            rbuf[:] = 0.0
+        drive(kern, X0[b], P[b], t_eval, ut, uv, atol, fopt, iopt, ev_cfg, modes, mode_p, trans,
+              out_x[b], out_y[b], out_m[b], elog[b], tlog[b], slog[b], info[b], finfo[b], xf[b],
+              work, mwork, cwork, cvec, ework, iwork, rres, u, ss, cnt, pw, rbuf)
 
 
 @kernel

@@ -43,9 +43,11 @@ __all__ = ["module", "entry", "is_cached", "source", "ENTRY_POINTS",
 ENTRY_POINTS = ("integrate", "integrate_batch", "rhs_many", "outputs_many")
 
 #: Rough one-time compile cost of each entry point on 2 cores, for the first-run message
-#: (measured 2026-12-21 under a load of 4-5 on 2 cores: integrate 77 s wall, 30-35 s of CPU;
-#: integrate_batch, a serial loop around the compiled integrate, 1-9 s; the others 1 s).
-COMPILE_SECONDS = {"integrate": "20-60 s", "integrate_batch": "1-10 s", "rhs_many": "1-2 s",
+#: (measured 2026-12-21, benchmarks/bench_warmup.py: all four 22 s of CPU in this process
+#: with the second one (codegen.prebuild), 28 s in one process, 26-34 s wall at a load of 2,
+#: 40-70 s at a load of 3-5; integrate_batch, a loop around the driver, 3-6 s alone; the
+#: others 1 s).
+COMPILE_SECONDS = {"integrate": "20-40 s", "integrate_batch": "3-10 s", "rhs_many": "1-2 s",
                    "outputs_many": "1-2 s"}
 
 #: the files of the integrator source, in the order they are joined
@@ -163,18 +165,19 @@ def entry(name: str, args: tuple):
         return disp
     import numba
 
-    from ._jit import no_loop_vectorize
-
     mod = module()
     disp = getattr(mod, name)
     sig = tuple(numba.typeof(a) for a in args)
     if not is_cached(name):
         _say_compiling(name, _STATE["path"])
 
-    with _ctrl_c_kept() as interrupted:
+    from . import prebuild
+
+    # integrate / integrate_batch: a second process compiles parts of them meanwhile
+    with prebuild.parallel((name,), mod, _STATE["path"]), _ctrl_c_kept() as interrupted:
         def build():
             try:
-                with no_loop_vectorize():
+                with prebuild.compiling(mod):
                     return disp.compile(sig)
             finally:
                 if interrupted:  # before guard_numba mistakes the aftermath for a bad cache
