@@ -108,7 +108,9 @@ def performance_lines() -> list:
                             f"`CompiledModel.simulate`: {sim:.0f} us | {sp_ / sim:.2f}x |")
     if scale:
         targets = {"8": 2.0, "16": 4.0, "32": 15.0}
-        load = f"load {scale.get('load_average_start', '?')} on {m.get('cores', '?')} cores"
+        run = scale.get("chains_run", scale)  # a run of some sections records its own load
+        load = (f"load {run.get('load_average_start', '?')} on {m.get('cores', '?')} cores, "
+                f"{run.get('date', scale.get('date', '?'))}")
         for n, e in scale["chains"].items():
             if n == "growth_exponent" or n not in targets:
                 continue
