@@ -86,7 +86,8 @@ def _digest() -> str:
     h = hashlib.sha256(source().encode())
     for name in _CONSTANT_MODULES:
         h.update((_HERE / name).read_bytes())
-    h.update(repr(sorted(versions().items())).encode())
+    # (its own source and constants, not the rest of codegen: an edit elsewhere keeps them)
+    h.update(repr(sorted((k, v) for k, v in versions().items() if k != "codegen")).encode())
     return h.hexdigest()[:20]
 
 

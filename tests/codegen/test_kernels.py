@@ -181,3 +181,24 @@ def test_import_and_cached_load_without_sympy_or_matplotlib(compiled, run_python
             "'numba' in sys.modules, m.cache_hit)\n")
     numba = "True" if _ckernels.compiler_identity() is None else "False"
     assert run_python(code).split() == ["0", "False", "False", numba, "True"]
+
+
+def test_a_changed_generator_never_loads_the_former_modules(monkeypatch, S):
+    """The module key covers codegen's own source (an upgrade that changed the generator but
+    not GENERATOR_VERSION); the integrators' key does not (their own source is in it)."""
+    import hashlib
+    from pathlib import Path
+
+    from codegen import _versions, integrators
+    from codegen.generate import model_key, normalize_events
+
+    h = hashlib.sha256()
+    for path in sorted((Path(_versions.__file__).parent).glob("*.py")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes())
+    assert _versions.versions()["codegen"] == h.hexdigest()[:20]  # computed independently
+    system = S.msd()
+    evs = normalize_events(system, None)
+    before, integ = model_key(system, evs), integrators._digest()
+    monkeypatch.setattr(_versions, "codegen_digest", lambda: "0" * 20)
+    assert model_key(system, evs) != before
+    assert integrators._digest() == integ
