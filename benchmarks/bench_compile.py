@@ -104,9 +104,9 @@ print("JSON", {"import": t1 - t0, "derive": t2 - t1, "compile_model": t3 - t2,
                "first_simulate": t4 - t3, "n_rhs": r.n_rhs})
 '''
 
-LEG_WARM = r'''
-import statistics, time
-import numpy as np
+#: the Linkage Leg swing of case 3 (its compiled model, parameters, initial state, 1 ms
+#: grid) that the warm scripts time (also benchmarks/bench_warmup.py)
+LEG_SWING = r'''
 from bondleg import leg
 from leg_models import linkage_leg as LL
 from leg_models.parameters import load_case
@@ -116,7 +116,12 @@ pv, u = leg.phase_inputs(lp, "swing")
 p = cm.params(**pv)
 x0 = LL.initial_state(lp, "swing", cm.state_names)
 te = leg._grid(0.0, lp.swing_duration, 1e-3)
-out = {}
+'''
+
+LEG_WARM = r'''
+import statistics, time
+import numpy as np
+''' + LEG_SWING + r'''out = {}
 for rtol, atol in ((3e-4, 1e-6), (1e-8, 1e-10)):
     sim = lambda: cm.simulate(x0, te, p, events=False, rtol=rtol, atol=atol)
     r = sim()

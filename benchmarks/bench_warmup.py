@@ -41,16 +41,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 SPEED = r'''
 import json, time, sys
-from bondleg import leg
-from leg_models import linkage_leg as LL
-from leg_models.parameters import load_case
-cm = leg.compiled_leg()
-lp = load_case(3)
-pv, u = leg.phase_inputs(lp, "swing")
-p = cm.params(**pv)
-x0 = LL.initial_state(lp, "swing", cm.state_names)
-te = leg._grid(0.0, lp.swing_duration, 1e-3)
-out = {}
+''' + B.LEG_SWING + r'''out = {}
 for method, rtol, atol in (("dopri5", 1e-8, 1e-10), ("rosenbrock23", 1e-5, 1e-8),
                            ("radau5", 1e-8, 1e-10)):
     prepared = cm.prepare_run(te, p, events=False, rtol=rtol, atol=atol, method=method)

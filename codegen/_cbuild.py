@@ -15,10 +15,12 @@ from pathlib import Path
 
 from .errors import CodegenError
 
-__all__ = ["find_compiler", "compile_shared", "compile_executable", "CFLAGS"]
+__all__ = ["find_compiler", "compile_shared", "compile_executable", "CFLAGS", "SHARED_FLAGS"]
 
 #: Flags for every build: optimised C99 without fast-math (results match the numba kernels).
 CFLAGS = ("-O2", "-std=c99", "-Werror=implicit-function-declaration")
+#: ... and of every shared library (:func:`compile_shared`; its own flags follow)
+SHARED_FLAGS = (*CFLAGS, "-fPIC", "-shared", "-fvisibility=hidden")
 
 
 def find_compiler(cc: str | None = None) -> list:
@@ -68,7 +70,7 @@ def _run(cmd, what):
 
 def compile_shared(compiler, sources, output: Path, include=(), extra=()) -> Path:
     """Build the shared library ``output`` from ``sources`` (symbols hidden by default)."""
-    cmd = [*compiler, *CFLAGS, "-fPIC", "-shared", "-fvisibility=hidden", *extra]
+    cmd = [*compiler, *SHARED_FLAGS, *extra]
     for d in include:
         cmd += ["-I", str(d)]
     cmd += [str(s) for s in sources] + ["-o", str(output), "-lm"]

@@ -2,7 +2,7 @@
 
 Loading numba's compiled integrators costs about 0.7 s in every new process (numba's
 own start-up: its import and the registries its first compiled function needs), more
-than a small model takes to derive and build. :func:`run` does the one run that
+than a small model takes to derive and build. :class:`Runner` does the one run that
 :meth:`codegen.CompiledModel.simulate` most often starts with, a plain Dormand-Prince run
 (one mode, no transitions), in C: ``codegen/csrc/bl_drive.c`` on the C port of the
 integrator (``bl_dopri5.c``, the same operations in the same order as the compiled
@@ -41,19 +41,19 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _abi, cache, integrators
+from . import _abi, _cbuild, cache, integrators
 from .errors import CodegenCacheWarning, CodegenError
 
-__all__ = ["library", "wanted", "run", "DRIVERS", "SOURCES", "FLAGS"]
+__all__ = ["library", "wanted", "servable", "Runner", "DRIVERS", "SOURCES", "EXTRA_FLAGS"]
 
 #: Values of ``$BONDLEG_DRIVER``.
 DRIVERS = ("auto", "c", "numba")
 #: The C files of the driver library (codegen/csrc), all part of its content hash.
 SOURCES = ("bl_dopri5.c", "bl_drive.c")
 HEADERS = ("bl_dopri5.h", "bl_model.h")
-#: Its flags: as the kernels' (no fast-math, no FMA contraction), at -O2.
-FLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared",
-         "-Werror=implicit-function-declaration")
+#: Its flags beyond those of every shared library (codegen._cbuild.compile_shared: -O2,
+#: C99, symbols hidden but ``bl_drive``): as the kernels', no FMA contraction.
+EXTRA_FLAGS = ("-ffp-contract=off", "-fno-math-errno")
 
 _STATE: dict = {}  # "lib": (ctypes function) or False (no compiler / failed)
 _LOCK = threading.Lock()
@@ -69,7 +69,8 @@ def _texts() -> dict:
 
 def _name(texts: dict, ident: str) -> str:
     h = hashlib.sha256()
-    for part in (*(f"{k}\0{v}" for k, v in sorted(texts.items())), ident, " ".join(FLAGS)):
+    flags = " ".join((*_cbuild.SHARED_FLAGS, *EXTRA_FLAGS))  # what compile_shared runs
+    for part in (*(f"{k}\0{v}" for k, v in sorted(texts.items())), ident, flags):
         h.update(part.encode())
         h.update(b"\0")
     return f"bl_{h.hexdigest()[:32]}.so"
@@ -80,20 +81,8 @@ def _build(cc, texts):
         with tempfile.TemporaryDirectory(dir=out.parent) as tmp:
             for name, text in texts.items():
                 (Path(tmp) / name).write_text(text, encoding="utf-8")
-            import subprocess
-
-            cmd = [*cc, *FLAGS, "-I", tmp, *(str(Path(tmp) / s) for s in SOURCES), "-o",
-                   str(out), "-lm"]
-            try:
-                proc = subprocess.run(cmd, capture_output=True, text=True)
-            except OSError as err:
-                raise CodegenError(f"cannot run the C compiler `{cc[0]}` for the C driver: "
-                                   f"{err}") from None
-            if proc.returncode != 0:
-                tail = "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-12:])
-                raise CodegenError(f"the C compiler `{cc[0]}` failed on the C driver (exit "
-                                   f"{proc.returncode}); this is a bug in codegen, please "
-                                   f"report it:\n{tail}")
+            _cbuild.compile_shared(cc, [Path(tmp) / s for s in SOURCES], out, include=[tmp],
+                                   extra=EXTRA_FLAGS)
     return build
 
 
@@ -279,12 +268,3 @@ def _check(name, arr):
         raise CodegenError(f"codegen: the C driver got `{name}` that is not a C-contiguous "
                            "float64/int64 array (a bug; set BONDLEG_DRIVER=numba)")
 
-
-def run(a: list) -> bool:
-    """Run the argument list `a` (:data:`codegen._abi.INTEGRATE_ARGS` order) in C if the
-    driver serves it (see :func:`servable`); False if it does not (nothing is written)."""
-    fn = library()
-    if fn is None or not servable(a):
-        return False
-    Runner(fn, a)()
-    return True

@@ -11,6 +11,7 @@ named by :func:`codegen._abi.integrate_args`, and returns the raw arrays, which
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -21,7 +22,7 @@ from . import integrators
 from .results import TransitionRecord, _message
 from .status import Status
 
-__all__ = ["Tables", "plain_tables", "build_args", "execute", "event_dicts", "transitions",
+__all__ = ["Tables", "plain_tables", "thread_scratch", "build_args", "execute", "event_dicts", "transitions",
            "status_message", "PreparedRun", "dispatch"]
 
 _READY = integrators.READY
@@ -63,6 +64,18 @@ def plain_tables(term, dirs, act, n_p: int) -> Tables:
     ev = np.ascontiguousarray(np.stack([term, dirs, act])[None, :, :], dtype=np.int64)
     return Tables(ev_cfg=ev, modes=np.ones((1, A.N_MODE), dtype=np.int64),
                   mode_p=np.full((1, n_p), np.nan), trans=np.zeros((0, A.N_TRANS), dtype=np.int64))
+
+
+def thread_scratch(owner, attr: str) -> dict:
+    """This thread's reusable buffers of `owner`'s runs (the ``scratch`` of
+    :func:`build_args`), kept in the ``threading.local`` named `attr` on it."""
+    local = owner.__dict__.get(attr)
+    if local is None:
+        local = owner.__dict__[attr] = threading.local()
+    d = getattr(local, "d", None)
+    if d is None:
+        d = local.d = {}
+    return d
 
 
 def build_args(kern, x0, p, te, ut, uv, atol, rtol, method, max_steps, h_max, h_first, tables,

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 import re
-import threading
 import warnings
 from pathlib import Path
 
@@ -404,13 +403,7 @@ class CompiledModel(ArgumentChecks):
 
     def _scratch(self) -> dict:
         """This thread's reusable buffers of one-run calls (see codegen._run.build_args)."""
-        local = self.__dict__.get("_local")
-        if local is None:
-            local = self.__dict__["_local"] = threading.local()
-        d = getattr(local, "d", None)
-        if d is None:
-            d = local.d = {}
-        return d
+        return _run.thread_scratch(self, "_local")
 
     def _tables(self, term, dirs, act, n_p):
         """The one-mode tables of a plain run (kept for the default event settings)."""

@@ -41,7 +41,6 @@ Output sensitivities follow afterwards at the output times:
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -154,7 +153,7 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
     r = _run.execute(kern, z0, pz, te, ut, uv, atol_z, rtol, m, max_steps, h_max,
                      h_first, _tables(derivs, term, dirs, act, pz.shape[0]), want_y=False,
                      n_outputs=0, max_events=max_events, max_transitions=1, max_sections=1,
-                     scratch=_scratch(derivs))
+                     scratch=_run.thread_scratch(derivs, "_sens_local"))
     info, finfo = r["info"], r["finfo"]
     status = int(info[_abi.I_STATUS])
     detail = int(info[_abi.I_DETAIL])
@@ -193,18 +192,6 @@ def simulate_sensitivities(derivs, x0, t_eval, p=None, u=None, *, S0=None, event
         state_names=cm.state_names, y=y, dy=dy, output_names=onames, status=status,
         message=message, n_rhs=int(info[_abi.I_NRHS]), n_steps=int(info[_abi.I_NSTEPS]),
         t_reached=t_reached, t_events=td, x_events=xd)
-
-
-def _scratch(derivs) -> dict:
-    """This thread's reusable buffers of the sensitivity runs of `derivs` (the event log and
-    counters of :func:`codegen._run.build_args`; the outputs are fresh every run)."""
-    local = derivs.__dict__.get("_sens_local")
-    if local is None:
-        local = derivs.__dict__["_sens_local"] = threading.local()
-    d = getattr(local, "d", None)
-    if d is None:
-        d = local.d = {}
-    return d
 
 
 def _tables(derivs, term, dirs, act, n_p):
