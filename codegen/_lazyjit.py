@@ -60,9 +60,10 @@ _CLOSE = "'''\n"
 
 def numba_section(text: str) -> str:
     """The module text that keeps `text` (the numba kernels) for :func:`materialize`: a raw
-    string whose lines are the file's own lines of that code."""
-    if "'''" in text or "\r" in text:  # not expected of generated code: say so at once
-        raise ValueError("codegen: generated kernel text holds ''' or a carriage return")
+    string whose lines are the file's own lines of that code (or, for text a raw string
+    cannot hold, its escaped form on one line: then tracebacks miss the file's lines)."""
+    if "'''" in text or "\r" in text:  # (a name in a docstring): one escaped line instead
+        return "\nNUMBA_SOURCE = " + repr(text) + "\n"
     return ("\n# the numba kernels, compiled into this module when they are needed "
             "(codegen._lazyjit)\n" + _OPEN + text + ("" if text.endswith("\n") else "\n")
             + _CLOSE)
@@ -84,7 +85,8 @@ def materialize(mod):
             try:
                 with open(path, encoding="utf-8") as f:
                     whole = f.read()
-                line = whole.count("\n", 0, whole.index(_OPEN)) + 2
+                # the string starts with the newline after its opening quotes
+                line = whole.count("\n", 0, whole.index(_OPEN)) + 1
             except (OSError, ValueError):
                 line = 1
             code = compile("\n" * (line - 1) + src, path, "exec")

@@ -202,3 +202,24 @@ def test_a_changed_generator_never_loads_the_former_modules(monkeypatch, S):
     monkeypatch.setattr(_versions, "codegen_digest", lambda: "0" * 20)
     assert model_key(system, evs) != before
     assert integrators._digest() == integ
+
+
+@pytest.mark.parametrize("doc", ['"""plain"""', '"""a \'\'\' in it"""'])
+def test_the_numba_half_compiles_with_the_files_line_numbers(tmp_path, doc):
+    """codegen._lazyjit: the kept text runs when asked for; a function's first line is its
+    line in the file (text a raw string cannot hold goes on one escaped line instead)."""
+    import importlib.util
+
+    from codegen import _lazyjit
+
+    text = f"def f():\n    {doc}\n    return 42\n"
+    path = tmp_path / "m.py"
+    path.write_text("X = 1\n" + _lazyjit.numba_section(text))
+    spec = importlib.util.spec_from_file_location("lazy_m", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert "f" not in mod.__dict__  # not compiled at import
+    assert _lazyjit.materialize(mod).f() == 42
+    lines = path.read_text().splitlines()
+    if "'''" not in doc:
+        assert lines[mod.f.__code__.co_firstlineno - 1] == "def f():"
