@@ -133,6 +133,7 @@ from codegen._abi import (
 from codegen._integrators_core import (
     dense_eval,
     dense_eval_inline,
+    dp_dense_coeffs,
     event_at,
     f_at,
     first_nonfinite,
@@ -160,6 +161,7 @@ from codegen._integrators_steps import (
     SS_H,
     SS_H_ABS,
     SS_T_NEW,
+    W_DC,
     W_F,
     W_F_NEW,
     W_S0,
@@ -261,6 +263,18 @@ def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, e
     s4 = work[W_S0 + 4]
     s5 = work[W_S0 + 5]
     s6 = work[W_S0 + 6]
+    # the rows the interpolant reads: Dormand-Prince's r1..r4, formed once per step when a
+    # row or an event needs them; Rosenbrock's and Radau's own stage rows
+    if method == METHOD_DOPRI5:
+        c0 = work[W_DC]
+        c1 = work[W_DC + 1]
+        c2 = work[W_DC + 2]
+        c3 = work[W_DC + 3]
+    else:
+        c0 = s0
+        c1 = s1
+        c2 = s2
+        c3 = s3
     yq = work[W_YQ]
     ye = work[W_YE]
     n_events_k = ev_term.shape[0]
@@ -336,6 +350,9 @@ def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, e
         t_new = ss[SS_T_NEW]
         h = ss[SS_H]
         cnt[C_NSTEP] += 1
+        if method == METHOD_DOPRI5 and (any_event or (dense and cnt[C_NOUT] < n_t
+                                                      and t_eval[cnt[C_NOUT]] < t_new)):
+            dp_dense_coeffs(h, y, y_new, s0, s2, s3, s4, s5, s6, c0, c1, c2, c3)
         # ---------------------------------------------------------------- events
         t_stop = t_new
         k_stop = -1
@@ -357,7 +374,7 @@ def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, e
                     # skip the trivial zero at the start of a step that ended on it
                     if g_old[k] == 0.0 and g_new[k] == 0.0:
                         continue
-                    ev_root[k] = locate_root(kern, method, t, h, y, s0, s1, s2, s3, s4, s5, s6,
+                    ev_root[k] = locate_root(kern, method, t, h, y, c0, c1, c2, c3,
                                              k, t, t_new, g_old[k], g_new[k], p, ut, uv, hint,
                                              u, yq, g_tmp)
                 elif disarmed[k] != 0.0:
@@ -366,7 +383,7 @@ def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, e
                         continue
                     tm = t + 0.5 * h
                     if not have_mid:
-                        st = event_at(kern, method, t, h, y, s0, s1, s2, s3, s4, s5, s6, tm, p,
+                        st = event_at(kern, method, t, h, y, c0, c1, c2, c3, tm, p,
                                       ut, uv, hint, u, yq, g_mid)
                         if st != 0:
                             return ST_SINGULAR, st - 1, t, -1
@@ -376,7 +393,7 @@ def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, e
                         continue
                     # out and back within the step: the crossing that fires is in its second half
                     disarmed[k] = 0.0
-                    ev_root[k] = locate_root(kern, method, t, h, y, s0, s1, s2, s3, s4, s5, s6,
+                    ev_root[k] = locate_root(kern, method, t, h, y, c0, c1, c2, c3,
                                              k, tm, t_new, gm, g_new[k], p, ut, uv, hint, u, yq,
                                              g_tmp)
                 else:
@@ -395,7 +412,7 @@ def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, e
                 if n_events < max_ev:
                     elog[n_events, 0] = te
                     elog[n_events, 1] = k
-                    dense_eval(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, (te - t) / h, yq)
+                    dense_eval(method, t, h, y, c0, c1, c2, c3, (te - t) / h, yq)
                     for i in range(n):
                         elog[n_events, 2 + i] = yq[i]
                 cnt[C_NEVENTS] = n_events + 1
@@ -405,7 +422,7 @@ def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, e
                     # a section crossing (a terminal one is counted by the driver)
                     n_sec = cnt[C_NSECTION]
                     if n_sec < max_sec:
-                        dense_eval(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, (te - t) / h,
+                        dense_eval(method, t, h, y, c0, c1, c2, c3, (te - t) / h,
                                    yq)
                         slog[n_sec, 0] = te
                         for i in range(n):
@@ -416,7 +433,7 @@ def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, e
                 if stop != ST_SUCCESS:
                     t_stop = te
                     k_stop = k
-                    dense_eval(method, t, h, y, s0, s1, s2, s3, s4, s5, s6, (te - t) / h, ye)
+                    dense_eval(method, t, h, y, c0, c1, c2, c3, (te - t) / h, ye)
                     break
             for k in range(n_events_k):
                 g_old[k] = g_new[k]
@@ -433,13 +450,11 @@ def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, e
                     if want_y:
                         st = write_outputs(kern, te, y_new, n_out, p, ut, uv, hint, u, out_y)
                 else:
-                    dense_eval_inline(method, t, h, y, s0, s1, s2, s3, s4, s5, s6,
-                                      (te - t) / h, yq)
-                    for i in range(n):
-                        out_x[n_out, i] = yq[i]
+                    xr = out_x[n_out]  # the row itself: no copy through yq
+                    dense_eval_inline(method, t, h, y, c0, c1, c2, c3, (te - t) / h, xr)
                     st = 0
                     if want_y:
-                        st = write_outputs(kern, te, yq, n_out, p, ut, uv, hint, u, out_y)
+                        st = write_outputs(kern, te, xr, n_out, p, ut, uv, hint, u, out_y)
                 if st != 0:
                     cnt[C_NOUT] = n_out
                     return ST_SINGULAR, st - 1, t, -1

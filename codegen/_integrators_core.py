@@ -61,6 +61,17 @@ DP_P = np.array([
      -1453857185.0 / 822651844.0],
     [0.0, 40617522.0 / 29380423.0, -110615467.0 / 29380423.0, 69997945.0 / 29380423.0],
 ])
+# the same quartic interpolant in Hairer's nested form (DOPRI5's CONTD5), which costs 4
+# multiplications and 4 additions per state and output row, against 7 and 6 of the P form:
+#   y(t + s h) = y + s (r1 + (1 - s) (r2 + s (r3 + (1 - s) r4)))
+#   r1 = y_new - y, r2 = h K1 - r1, r3 = r1 - h K7 - r2, r4 = h sum_i D_i K_i,
+# with D_i = P[i, 3] (the s^4 column); r1..r4 are formed once per step (dp_dense_coeffs)
+DP_D1 = -12715105075.0 / 11282082432.0
+DP_D3 = 87487479700.0 / 32700410799.0
+DP_D4 = -10690763975.0 / 1880347072.0
+DP_D5 = 701980252875.0 / 199316789632.0
+DP_D6 = -1453857185.0 / 822651844.0
+DP_D7 = 69997945.0 / 29380423.0
 
 # Rosenbrock 2(3): d = 1 / (2 + sqrt 2), e32 = 6 + sqrt 2
 RB_D = 1.0 / (2.0 + math.sqrt(2.0))
@@ -98,10 +109,6 @@ SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 EPS = 2.220446049250313e-16
-
-# rows of the (N_WORK, n) work array of integrate_core
-N_WORK = 33
-
 
 @leaf_kernel
 def interp_u(t, ut, uv, hint, u):
@@ -165,52 +172,58 @@ def first_nonfinite(v):
 
 
 @leaf_kernel
-def dense_eval(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, s, y):
+def dp_dense_coeffs(h, y, y_new, s0, s2, s3, s4, s5, s6, r1, r2, r3, r4):
+    """The dense-output rows r1..r4 of an accepted Dormand-Prince step (s0..s6: its stages)."""
+    for i in range(y.shape[0]):
+        a0 = s0[i]
+        a6 = s6[i]
+        d1 = y_new[i] - y[i]
+        d2 = h * a0 - d1
+        r1[i] = d1
+        r2[i] = d2
+        r3[i] = d1 - h * a6 - d2
+        r4[i] = h * (DP_D1 * a0 + DP_D3 * s2[i] + DP_D4 * s3[i] + DP_D5 * s4[i]
+                     + DP_D6 * s5[i] + DP_D7 * a6)
+
+
+@leaf_kernel
+def dense_eval(method, t_old, h, y_old, c0, c1, c2, c3, s, y):
     """Interpolant at t_old + s h into y.
 
-    s0..s6: DP stage derivatives; RB: k1, k2; Radau: the columns of Q.
+    c0..c3: DP the rows r1..r4 of :func:`dp_dense_coeffs`; RB: k1, k2; Radau: the columns
+    of Q.
     """
     n = y.shape[0]
     if method == 0:
-        s2_ = s * s
-        s3_ = s2_ * s
-        s4_ = s3_ * s
-        q0 = DP_P[0, 0] * s + DP_P[0, 1] * s2_ + DP_P[0, 2] * s3_ + DP_P[0, 3] * s4_
-        q2 = DP_P[2, 0] * s + DP_P[2, 1] * s2_ + DP_P[2, 2] * s3_ + DP_P[2, 3] * s4_
-        q3 = DP_P[3, 0] * s + DP_P[3, 1] * s2_ + DP_P[3, 2] * s3_ + DP_P[3, 3] * s4_
-        q4 = DP_P[4, 0] * s + DP_P[4, 1] * s2_ + DP_P[4, 2] * s3_ + DP_P[4, 3] * s4_
-        q5 = DP_P[5, 0] * s + DP_P[5, 1] * s2_ + DP_P[5, 2] * s3_ + DP_P[5, 3] * s4_
-        q6 = DP_P[6, 0] * s + DP_P[6, 1] * s2_ + DP_P[6, 2] * s3_ + DP_P[6, 3] * s4_
+        s1 = 1.0 - s
         for i in range(n):
-            y[i] = y_old[i] + h * (q0 * s0[i] + q2 * s2[i] + q3 * s3[i] + q4 * s4[i]
-                                   + q5 * s5[i] + q6 * s6[i])
+            y[i] = y_old[i] + s * (c0[i] + s1 * (c1[i] + s * (c2[i] + s1 * c3[i])))
     elif method == 1:
-        c1 = s * (1.0 - s) / (1.0 - 2.0 * RB_D)
-        c2 = s * (s - 2.0 * RB_D) / (1.0 - 2.0 * RB_D)
+        c1_ = s * (1.0 - s) / (1.0 - 2.0 * RB_D)
+        c2_ = s * (s - 2.0 * RB_D) / (1.0 - 2.0 * RB_D)
         for i in range(n):
-            y[i] = y_old[i] + h * (c1 * s0[i] + c2 * s1[i])
+            y[i] = y_old[i] + h * (c1_ * c0[i] + c2_ * c1[i])
     else:
         sq = s * s
         sc = sq * s
         for i in range(n):
-            y[i] = y_old[i] + s * s0[i] + sq * s1[i] + sc * s2[i]
+            y[i] = y_old[i] + s * c0[i] + sq * c1[i] + sc * c2[i]
 
 
 dense_eval_inline = inline_kernel(dense_eval.py_func)
 
 
 @leaf_kernel
-def event_at(kern, method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, tau, p, ut, uv, hint,
-             u, yq, g):
+def event_at(kern, method, t_old, h, y_old, c0, c1, c2, c3, tau, p, ut, uv, hint, u, yq, g):
     """g(tau) on the interpolant of the current step; returns the events status."""
-    dense_eval(method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, (tau - t_old) / h, yq)
+    dense_eval(method, t_old, h, y_old, c0, c1, c2, c3, (tau - t_old) / h, yq)
     interp_u(tau, ut, uv, hint, u)
     return call_kernel(kern[K_EVENTS], tau, yq, u, p, g)
 
 
 @leaf_kernel
-def locate_root(kern, method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, k, ta, tb, ga, gb,
-                p, ut, uv, hint, u, yq, g):
+def locate_root(kern, method, t_old, h, y_old, c0, c1, c2, c3, k, ta, tb, ga, gb, p, ut, uv,
+                hint, u, yq, g):
     """Brent's method for g_k = 0 on [ta, tb] with g_k(ta) ga <= 0 <= ... gb.
 
     Returns the root; the bracket is narrowed to 4 eps |t| + 1e-13.
@@ -275,8 +288,7 @@ def locate_root(kern, method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, k, ta
             b += tol
         else:
             b -= tol
-        event_at(kern, method, t_old, h, y_old, s0, s1, s2, s3, s4, s5, s6, b, p, ut, uv, hint,
-                 u, yq, g)
+        event_at(kern, method, t_old, h, y_old, c0, c1, c2, c3, b, p, ut, uv, hint, u, yq, g)
         fb = g[k]
     return b
 

@@ -231,6 +231,7 @@ W_F1 = 15
 W_K3 = 16
 W_DFDT = 17
 W_Z = 18  # Radau Z, W, Fs, dW, Z0: three rows each, from 18
+W_DC = 18  # Dormand-Prince: the dense-output rows r1..r4 (18..21; Radau's rows otherwise)
 W_YE = 33  # the state at a located event
 N_WORK = 34
 

@@ -38,21 +38,15 @@
 #define DP_E6 (-22.0 / 525.0)
 #define DP_E7 (1.0 / 40.0)
 
-/* dense output: y(t + s h) = y + h * sum_i K_i * sum_j P[i][j] s^(j+1) */
-static const double DP_P[7][4] = {
-    {1.0, -8048581381.0 / 2820520608.0, 8663915743.0 / 2820520608.0,
-     -12715105075.0 / 11282082432.0},
-    {0.0, 0.0, 0.0, 0.0},
-    {0.0, 131558114200.0 / 32700410799.0, -68118460800.0 / 10900136933.0,
-     87487479700.0 / 32700410799.0},
-    {0.0, -1754552775.0 / 470086768.0, 14199869525.0 / 1410260304.0,
-     -10690763975.0 / 1880347072.0},
-    {0.0, 127303824393.0 / 49829197408.0, -318862633887.0 / 49829197408.0,
-     701980252875.0 / 199316789632.0},
-    {0.0, -282668133.0 / 205662961.0, 2019193451.0 / 616988883.0,
-     -1453857185.0 / 822651844.0},
-    {0.0, 40617522.0 / 29380423.0, -110615467.0 / 29380423.0, 69997945.0 / 29380423.0},
-};
+/* dense output, the quartic of scipy's RK45 in Hairer's nested form (DOPRI5's CONTD5):
+ * y(t + s h) = y + s (r1 + (1 - s) (r2 + s (r3 + (1 - s) r4))), r1 = y_new - y,
+ * r2 = h K1 - r1, r3 = r1 - h K7 - r2, r4 = h sum_i D_i K_i (D_i: the s^4 column of P) */
+#define DP_D1 (-12715105075.0 / 11282082432.0)
+#define DP_D3 (87487479700.0 / 32700410799.0)
+#define DP_D4 (-10690763975.0 / 1880347072.0)
+#define DP_D5 (701980252875.0 / 199316789632.0)
+#define DP_D6 (-1453857185.0 / 822651844.0)
+#define DP_D7 (69997945.0 / 29380423.0)
 
 #define SAFETY 0.9
 #define MIN_FACTOR 0.2
@@ -81,7 +75,7 @@ size_t bl_dp_work_size(const bl_model *m)
     size_t n = (size_t)m->n_states;
     size_t ne = (size_t)imax(m->n_events, 1);
     size_t nu = (size_t)imax(m->n_inputs, 1);
-    return sizeof(double) * (16 * n + nu + 4 * ne) + sizeof(int) * (4 * ne);
+    return sizeof(double) * (20 * n + nu + 4 * ne) + sizeof(int) * (4 * ne);
 }
 
 void bl_dp_setup(bl_dopri5 *s, const bl_model *m, void *work)
@@ -99,6 +93,7 @@ void bl_dp_setup(bl_dopri5 *s, const bl_model *m, void *work)
     s->y_new = d; d += n;
     s->f_new = d; d += n;
     for (int j = 0; j < 7; ++j) { s->k[j] = d; d += n; }
+    for (int j = 0; j < 4; ++j) { s->dc[j] = d; d += n; }
     s->yt = d; d += n;
     s->yq = d; d += n;
     s->err = d; d += n;
@@ -179,25 +174,31 @@ static int first_nonfinite(const double *v, int n)
     return -1;
 }
 
-void bl_dp_dense(const bl_dopri5 *s, double tq, double *y)
+void bl_dp_dense(bl_dopri5 *s, double tq, double *y)
 {
     int n = s->m->n_states;
     double h = s->h;
-    double sf = (tq - s->t) / h;
-    double s2_ = sf * sf;
-    double s3_ = s2_ * sf;
-    double s4_ = s3_ * sf;
-    double q0 = DP_P[0][0] * sf + DP_P[0][1] * s2_ + DP_P[0][2] * s3_ + DP_P[0][3] * s4_;
-    double q2 = DP_P[2][0] * sf + DP_P[2][1] * s2_ + DP_P[2][2] * s3_ + DP_P[2][3] * s4_;
-    double q3 = DP_P[3][0] * sf + DP_P[3][1] * s2_ + DP_P[3][2] * s3_ + DP_P[3][3] * s4_;
-    double q4 = DP_P[4][0] * sf + DP_P[4][1] * s2_ + DP_P[4][2] * s3_ + DP_P[4][3] * s4_;
-    double q5 = DP_P[5][0] * sf + DP_P[5][1] * s2_ + DP_P[5][2] * s3_ + DP_P[5][3] * s4_;
-    double q6 = DP_P[6][0] * sf + DP_P[6][1] * s2_ + DP_P[6][2] * s3_ + DP_P[6][3] * s4_;
-    const double *y_old = s->y;
     double *const *k = s->k;
+    double *r1 = s->dc[0], *r2 = s->dc[1], *r3 = s->dc[2], *r4 = s->dc[3];
+    const double *y_old = s->y;
+    if (!s->dense_ok) {
+        const double *y_new = s->y_new;
+        for (int i = 0; i < n; ++i) {
+            double a0 = k[0][i], a6 = k[6][i];
+            double d1 = y_new[i] - y_old[i];
+            double d2 = h * a0 - d1;
+            r1[i] = d1;
+            r2[i] = d2;
+            r3[i] = d1 - h * a6 - d2;
+            r4[i] = h * (DP_D1 * a0 + DP_D3 * k[2][i] + DP_D4 * k[3][i] + DP_D5 * k[4][i]
+                         + DP_D6 * k[5][i] + DP_D7 * a6);
+        }
+        s->dense_ok = 1;
+    }
+    double sf = (tq - s->t) / h;
+    double s1 = 1.0 - sf;
     for (int i = 0; i < n; ++i)
-        y[i] = y_old[i] + h * (q0 * k[0][i] + q2 * k[2][i] + q3 * k[3][i] + q4 * k[4][i]
-                               + q5 * k[5][i] + q6 * k[6][i]);
+        y[i] = y_old[i] + sf * (r1[i] + s1 * (r2[i] + sf * (r3[i] + s1 * r4[i])));
 }
 
 /* g(tau) on the interpolant of the current step; the status of the events kernel */
@@ -521,6 +522,7 @@ int bl_dp_step(bl_dopri5 *s, double tf)
         }
     }
     s->nstep += 1;
+    s->dense_ok = 0;  /* r1..r4 of this step are formed on the first bl_dp_dense */
     s->h = h;
     s->t_new = t_new;
     s->t_stop = t_new;
@@ -586,6 +588,7 @@ void bl_dp_commit(bl_dopri5 *s)
 {
     int n = s->m->n_states;
     s->t = s->t_new;
+    s->dense_ok = 0;
     for (int i = 0; i < n; ++i) {
         s->y[i] = s->y_new[i];
         s->f[i] = s->f_new[i];
@@ -597,6 +600,7 @@ void bl_dp_stop_at_event(bl_dopri5 *s)
     int n = s->m->n_states;
     bl_dp_dense(s, s->t_stop, s->yq);
     for (int i = 0; i < n; ++i) s->y[i] = s->yq[i];
+    s->dense_ok = 0;
     s->t = s->t_stop;
     s->status = BL_EVENT;
 }

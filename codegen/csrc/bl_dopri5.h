@@ -3,8 +3,10 @@
  * Step control as scipy's RK45: FSAL, error h * E . K, norm
  * rms(err / (atol + rtol * max(|y|, |y_new|))), step factor min(10, 0.9 norm^(-1/5)) on
  * acceptance (at most 1 after a rejection), max(0.2, 0.9 norm^(-1/5)) on rejection, the
- * initial step of scipy's select_initial_step, and the 4th-order dense output
- * y(t + s h) = y + h (K^T P) [s, s^2, s^3, s^4]. Events g_k = 0 are checked after every
+ * initial step of scipy's select_initial_step, and scipy's 4th-order dense output
+ * (Shampine's quartic) evaluated in Hairer's nested form,
+ * y(t + s h) = y + s (r1 + (1 - s) (r2 + s (r3 + (1 - s) r4))), its rows r1..r4 formed
+ * once per step on the first bl_dp_dense. Events g_k = 0 are checked after every
  * accepted step with scipy's sign-change rule and located on the interpolant by Brent's
  * method. The arithmetic follows codegen/_integrator_src.py operation by operation, so
  * the two agree to rounding.
@@ -80,6 +82,8 @@ typedef struct bl_dopri5 {
     int terminal;             /* a terminal event at t_stop */
     int last_event;           /* the event that stopped the step, -1 if none */
     double *y_new, *f_new, *k[7];
+    double *dc[4];            /* the dense-output rows r1..r4 of the step */
+    int dense_ok;             /* dc holds the rows of the current step */
     double *yt, *yq, *err, *scale, *u;
     double *g_old, *g_new, *g_tmp, *ev_root;
     int *ev_order;
@@ -94,7 +98,7 @@ int bl_dp_begin(bl_dopri5 *s, double t0, const double *x0);
 int bl_dp_start(bl_dopri5 *s, double span);
 int bl_dp_restart(bl_dopri5 *s);
 int bl_dp_step(bl_dopri5 *s, double t_end);
-void bl_dp_dense(const bl_dopri5 *s, double tq, double *yq);
+void bl_dp_dense(bl_dopri5 *s, double tq, double *yq);
 void bl_dp_commit(bl_dopri5 *s);
 void bl_dp_stop_at_event(bl_dopri5 *s);
 void bl_dp_inputs(bl_dopri5 *s, double t);

@@ -54,7 +54,9 @@ static int write_row(bl_dopri5 *s, long row, double te, const double *xr, double
     const bl_model *m = s->m;
     int n = m->n_states;
     out_m[row] = mode;
-    for (int i = 0; i < n; ++i) out_x[row * n + i] = xr[i];
+    double *xo = out_x + row * n;
+    if (xr != xo)  /* the interpolant writes the row itself */
+        for (int i = 0; i < n; ++i) xo[i] = xr[i];
     if (want_y) {
         bl_dp_inputs(s, te);
         int st = m->outputs(te, xr, s->u, s->p, out_y + row * m->n_outputs);
@@ -164,8 +166,9 @@ BL_EXPORT int bl_drive(void *const *ptr, const int64_t *dim, const double *opt)
                         if (dense) {
                             const double *xr = s.y_new;
                             if (te != s.t_new) {
-                                bl_dp_dense(&s, te, s.yq);
-                                xr = s.yq;
+                                double *xo = out_x + n_out * n;
+                                bl_dp_dense(&s, te, xo);
+                                xr = xo;
                             }
                             if (write_row(&s, n_out, te, xr, out_x, out_y, out_m, want_y,
                                           mode) != BL_SUCCESS)

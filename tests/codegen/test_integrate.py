@@ -34,6 +34,34 @@ def test_dense_output_coefficients_match_scipy():
     np.testing.assert_allclose(ns["DP_P"], RK45.P, rtol=1e-15, atol=0)
 
 
+def test_dense_output_nested_form_is_scipys_interpolant(rng):
+    """The compiled interpolant (Hairer's nested form, rows formed once per step) is scipy
+    RK45's quartic y + h K^T P [s, s^2, s^3, s^4] on random stages: equal to 32 eps of the
+    step's scale max|y| + h max|K| (measured: 13 eps at worst over 2000 draws, the P form's
+    own rounding with its coefficients near 10), and y_new at s = 1."""
+    from codegen import integrators
+
+    K = integrators.module()
+    n = 7
+    for _ in range(20):
+        y = rng.normal(size=n)
+        S = rng.normal(size=(7, n))
+        h = float(rng.uniform(1e-3, 0.5))
+        y_new = y + h * (RK45.B @ S[:6])  # b7 = 0 (FSAL)
+        S[6] = rng.normal(size=n)
+        r = np.zeros((4, n))
+        K.dp_dense_coeffs(h, y, y_new, S[0], S[2], S[3], S[4], S[5], S[6], r[0], r[1], r[2],
+                          r[3])
+        for s in (0.0, 0.1, 0.37, 0.5, 0.9, 1.0):
+            out = np.empty(n)
+            K.dense_eval(0, 0.0, h, y, r[0], r[1], r[2], r[3], s, out)
+            ref = y + h * (S.T @ RK45.P @ (s ** np.arange(1, 5)))
+            scale = np.abs(y).max() + h * np.abs(S).max()
+            np.testing.assert_allclose(out, ref, rtol=0, atol=32 * 2.2e-16 * scale)
+            if s == 1.0:
+                np.testing.assert_allclose(out, y_new, rtol=0, atol=2 * 2.2e-16 * scale)
+
+
 def test_msd_closed_form(compiled):
     model = compiled("msd")
     m, c, k = model.default_params()
