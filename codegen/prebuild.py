@@ -47,7 +47,7 @@ __all__ = ["Session", "parallel", "compiling", "worker", "jobs", "SIGNATURES", "
 #: the types ``drive`` calls ``radau_step`` with, and those of a batch call
 SIGNATURES = {
     "radau_step": "I1 f f f f f F1 F1 F1 F2 I1 F1 i F2 F3 C2 C1 I1 I1 F1 F1 I1",
-    "locate_root": "I1 i f f F1 F1 F1 F1 F1 F1 F1 F1 i f f f f F1 F1 F2 I1 F1 F1 F1",
+    "locate_root": "I1 i f f F1 F1 F1 F1 F1 i f f f f F1 F1 F2 I1 F1 F1 F1",
     "integrate_batch": "I1 F2 F2 F1 F1 F2 F1 F1 I1 I3 I2 F2 I2 F3 F3 I2 F3 F3 F3 I2 F2 F2 i i",
     # CompiledModel.rhs / outputs at one point (t a read-only broadcast)
     "rhs_many": "I1 R1 F2 F1 F2 F1 F2 I1",
