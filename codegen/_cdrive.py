@@ -164,7 +164,8 @@ def servable(a: list) -> bool:
 
 _IX = {name: i for i, name in enumerate(_abi.INTEGRATE_ARGS)}
 #: the argument slots whose arrays a plan replaces at every call
-_PER_CALL = tuple(_IX[k] for k in ("x0", "p", "t_eval", "out_x", "out_y", "out_m", "xf"))
+_I_X0, _I_P, _I_TE, _I_OX, _I_OY, _I_OM, _I_XF = (
+    _IX[k] for k in ("x0", "p", "t_eval", "out_x", "out_y", "out_m", "xf"))
 _addressof, _from_buffer = ctypes.addressof, ctypes.c_char.from_buffer
 
 
@@ -227,7 +228,7 @@ class Runner:
                             dtype=_F64)
         self._call = (self.ptr, _address(self.dim), _address(self.opt))
         self.a = a
-        self.last = (None, None, None, None)
+        self.last = (None, None, None, None, None)
 
     def __call__(self, *_ignored) -> None:
         """Run the plan's argument list as it is now (the arguments, passed as the compiled
@@ -243,7 +244,11 @@ class Runner:
             _READY["integrate"](*a)
             return
         ptr = self.ptr
-        x0, p, te, out_x, out_y, out_m, xf = (a[i] for i in _PER_CALL)
+        x0 = a[_I_X0]
+        p = a[_I_P]
+        te = a[_I_TE]
+        out_m = a[_I_OM]
+        out_y = a[_I_OY]
         last = self.last
         if x0 is not last[0]:  # a caller's repeated x0, p, t_eval: the same arrays
             ptr[1] = _address(x0)
@@ -254,10 +259,11 @@ class Runner:
             self.dim[2] = te.shape[0]
         if out_m is not last[3]:
             ptr[13] = _address(out_m)
-        self.last = (x0, p, te, out_m)  # kept alive while their addresses are
-        ptr[11] = _address(out_x)  # the result's own arrays: new at every call
-        ptr[12] = _address(out_y)
-        ptr[15] = _address(xf)
+        if out_y is not last[4]:  # without outputs, the plan's own empty (n_t, 0) rows
+            ptr[12] = _address(out_y)
+        self.last = (x0, p, te, out_m, out_y)  # kept alive while their addresses are
+        ptr[11] = _address(a[_I_OX])  # the result's own arrays: new at every call
+        ptr[15] = _address(a[_I_XF])
         if self.fn(*self._call) != 0:
             raise MemoryError("codegen: the C driver could not allocate its work space")
 

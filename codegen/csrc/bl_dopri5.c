@@ -1,6 +1,10 @@
 /* bondleg: Dormand-Prince 5(4) with events (see bl_dopri5.h). Part of bondleg (MIT licence). */
 #include "bl_dopri5.h"
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <float.h>
 #include <math.h>
 #include <string.h>
@@ -197,7 +201,19 @@ void bl_dp_dense(bl_dopri5 *s, double tq, double *y)
     }
     double sf = (tq - s->t) / h;
     double s1 = 1.0 - sf;
-    for (int i = 0; i < n; ++i)
+    int i = 0;
+#if defined(__SSE2__)
+    /* two states at a time: the same multiplications and additions in the same order (so
+     * the same bits as the scalar loop and codegen's compiled integrator) */
+    const __m128d vs = _mm_set1_pd(sf), vs1 = _mm_set1_pd(s1);
+    for (; i + 2 <= n; i += 2) {
+        __m128d a = _mm_add_pd(_mm_loadu_pd(r3 + i), _mm_mul_pd(vs1, _mm_loadu_pd(r4 + i)));
+        a = _mm_add_pd(_mm_loadu_pd(r2 + i), _mm_mul_pd(vs, a));
+        a = _mm_add_pd(_mm_loadu_pd(r1 + i), _mm_mul_pd(vs1, a));
+        _mm_storeu_pd(y + i, _mm_add_pd(_mm_loadu_pd(y_old + i), _mm_mul_pd(vs, a)));
+    }
+#endif
+    for (; i < n; ++i)
         y[i] = y_old[i] + sf * (r1[i] + s1 * (r2[i] + sf * (r3[i] + s1 * r4[i])));
 }
 
