@@ -124,7 +124,7 @@ class CallPlan:
     __slots__ = ("model", "names", "args", "outputs", "ny", "max_events", "info", "finfo",
                  "xf", "jac", "empty_t", "empty_x", "xshape", "pshape", "p_default", "n_t",
                  "xt_shape", "yt_shape",
-                 "output_names", "state_names", "fn", "te_ok", "ep", "p_plain", "cd")
+                 "output_names", "state_names", "fn", "te_ok", "p_ok", "ep", "p_plain", "cd")
 
     def __init__(self, model, named: dict, outputs: bool, want_y: bool, max_events: int, jac):
         self.model = model
@@ -143,6 +143,7 @@ class CallPlan:
         self.p_default = check_params(model, None)
         self.n_t = -1  # the grid length the mode (and empty outputs) buffers have
         self.te_ok = None  # the bytes of the last grid (not of two points) that passed
+        self.p_ok = None  # the bytes of the last p found finite on the fast path
         self.fn = None  # the compiled driver (integrators.entry compiles it on first use)
         self.ep = None  # its overload for plain arguments (None: not looked up, False: none)
         self.cd = None  # the C driver's runner (codegen._cdrive; None: not made, False: none)
@@ -181,8 +182,15 @@ class CallPlan:
             # else, an overflowing sum of finite values included, is looked at in detail)
             if not (t1 > t0 and isfinite(sum(p.tolist(), t1 - t0))):
                 fn = None
-        elif not (t_eval.tobytes() == self.te_ok and isfinite(sum(p.tolist()))):
+        elif t_eval.tobytes() != self.te_ok:
             fn = None  # not the values of the last longer grid that passed
+        else:
+            pb = p.tobytes()  # the last p found finite again (a sweep over x0): no sum
+            if pb != self.p_ok:
+                if isfinite(sum(p.tolist())):
+                    self.p_ok = pb
+                else:
+                    fn = None
         if fn is None:
             x0, t_eval, p, plain = self.checked(x0, t_eval, p)
             if plain:

@@ -170,6 +170,7 @@ from codegen._integrators_steps import (
     W_YE,
     W_YQ,
     W_YT,
+    dp_dense_rows,
     dp_step,
     radau_start,
     radau_step,
@@ -439,6 +440,20 @@ def segment(kern, t, p, t_eval, ut, uv, atol, fopt, iopt, mode, t_run0, watch, e
                 g_old[k] = g_new[k]
         # --------------------------------------------------- dense output on t_eval
         n_out = cnt[C_NOUT]
+        if dense and method == METHOD_DOPRI5 and n >= 8 and n_out < n_t and \
+                t_eval[n_out] <= t_stop:
+            # the step's rows in one call (vectorised over the states), then their modes
+            # and outputs
+            n_end = dp_dense_rows(t_eval, n_out, t_stop, t, h, t_new, work, out_x)
+            while n_out < n_end:
+                out_m[n_out] = mode
+                if want_y:
+                    st = write_outputs(kern, t_eval[n_out], out_x[n_out], n_out, p, ut, uv,
+                                       hint, u, out_y)
+                    if st != 0:
+                        cnt[C_NOUT] = n_out
+                        return ST_SINGULAR, st - 1, t, -1
+                n_out += 1
         while n_out < n_t and t_eval[n_out] <= t_stop:
             te = t_eval[n_out]
             if dense:

@@ -141,9 +141,15 @@ def interp_u(t, ut, uv, hint, u):
 
 @inline_kernel
 def f_at(kern, t, y, p, ut, uv, hint, u, out):
-    """rhs at (t, y) into out, with u interpolated at t when the model has inputs."""
-    if uv.shape[1] > 0:
-        interp_u(t, ut, uv, hint, u)
+    """rhs at (t, y) into out, with u interpolated at t when the model has inputs (a
+    one-row table, a constant input, is copied here: no call of :func:`interp_u`)."""
+    nu = uv.shape[1]
+    if nu > 0:
+        if ut.shape[0] == 1:
+            for j in range(nu):
+                u[j] = uv[0, j]
+        else:
+            interp_u(t, ut, uv, hint, u)
     return call_kernel(kern[K_RHS], t, y, u, p, out)
 
 

@@ -28,7 +28,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = ["kernel", "leaf_kernel", "inline_kernel", "parallel_kernel", "prange", "carray",
-           "call_kernel", "call_reset", "kernel_cfunc", "reset_cfunc", "stack_array", "cache_path_of", "no_loop_vectorize", "c_rhs_callback", "c_rhs_u_callback",
+           "call_kernel", "call_reset", "kernel_cfunc", "reset_cfunc", "stack_array", "cache_path_of", "no_loop_vectorize", "vectorized", "c_rhs_callback", "c_rhs_u_callback",
            "C_KERNEL_SIG", "NUMBA_VERSION", "np", "entry_point", "signature", "cache_files_of",
            "light_final_module"]
 
@@ -197,6 +197,9 @@ def no_loop_vectorize():
 
 #: (module name, function name) pairs whose libraries skip numba's whole-module passes
 _LIGHT: set = set()
+#: (module name, function name) pairs whose libraries are optimised with LLVM's loop
+#: vectorizer on, inside :func:`no_loop_vectorize`
+_VECTORIZE: set = set()
 
 
 @contextlib.contextmanager
@@ -223,6 +226,28 @@ def light_final_module(module_name: str, names):
         _LIGHT.difference_update(pairs)
 
 
+@contextlib.contextmanager
+def vectorized(module_name: str, names):
+    """While active, the functions `names` of module `module_name` are optimised with LLVM's
+    loop vectorizer on, even inside :func:`no_loop_vectorize`.
+
+    For a loop over the state vector that runs often enough to pay for the vectorizer's
+    run-time alias checks and scalar remainder: the interpolant's rows (13 states, 629
+    rows a run on the Linkage Leg's 1 ms grid). The vectorised code is linked into the
+    callers and stays vectorised there. The same bits: without fast-math flags LLVM only
+    packs the same multiplications and additions, in the same order. Yields False on a
+    numba whose code library has another layout (the functions stay scalar then).
+    """
+    pairs = {(module_name, n) for n in names}
+    ok = _patch_final_module()
+    if ok:
+        _VECTORIZE.update(pairs)
+    try:
+        yield ok
+    finally:
+        _VECTORIZE.difference_update(pairs)
+
+
 def _patch_final_module() -> bool:
     try:
         from numba.core.codegen import CPUCodeLibrary
@@ -236,6 +261,13 @@ def _patch_final_module() -> bool:
     def _optimize_final_module(self):
         if _LIGHT and any(n == self.name and _defines(self, m) for m, n in _LIGHT):
             return None
+        if _VECTORIZE and any(n == self.name and _defines(self, m) for m, n in _VECTORIZE):
+            old = numba.config.LOOP_VECTORIZE
+            numba.config.LOOP_VECTORIZE = 1
+            try:
+                return orig(self)
+            finally:
+                numba.config.LOOP_VECTORIZE = old
         return orig(self)
 
     _optimize_final_module._bondleg_light = True

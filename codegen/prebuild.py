@@ -41,7 +41,7 @@ import time
 from pathlib import Path
 
 __all__ = ["Session", "parallel", "compiling", "worker", "jobs", "SIGNATURES", "FIRST",
-           "AFTER_DRIVE", "ALWAYS", "OPTIMISED_WHOLE", "HISTORY"]
+           "AFTER_DRIVE", "ALWAYS", "OPTIMISED_WHOLE", "VECTORIZED", "HISTORY"]
 
 #: the argument types of what the second process compiles (:func:`codegen._jit.signature`):
 #: the types ``drive`` calls ``radau_step`` with, and those of a batch call
@@ -68,6 +68,9 @@ AFTER_DRIVE = {"integrate_batch": ("integrate_batch",)}
 #: call and then only calls ``drive``, whose code is optimised already. (``integrate``
 #: without it cost 0.3 us more per call, on its allocations.)
 OPTIMISED_WHOLE = ("drive", "integrate", "rhs_many", "outputs_many", "rhs_loop")
+#: helpers optimised whole with LLVM's loop vectorizer on (:func:`codegen._jit.vectorized`):
+#: Dormand-Prince's output rows of a step, whose vectorised code is linked into ``drive``
+VECTORIZED = ("dp_dense_rows",)
 #: jobs of :data:`FIRST` run whenever drive is compiled (the others: when their entry point is)
 ALWAYS = ("radau_step", "locate_root")
 #: the longest this process waits for one function of the second process (s)
@@ -108,11 +111,12 @@ def compiling(mod):
     numba's whole-module pass only for :data:`OPTIMISED_WHOLE`
     (:func:`codegen._jit.light_final_module`; measured: 33 s of CPU for the serial compile
     of everything before, 3-4 s less after)."""
-    from ._jit import light_final_module, no_loop_vectorize
+    from ._jit import light_final_module, no_loop_vectorize, vectorized
 
     light = tuple(k for k, v in vars(mod).items()
-                  if hasattr(v, "py_func") and k not in OPTIMISED_WHOLE)
-    with no_loop_vectorize(), light_final_module(mod.__name__, light):
+                  if hasattr(v, "py_func") and k not in OPTIMISED_WHOLE + VECTORIZED)
+    with no_loop_vectorize(), light_final_module(mod.__name__, light), \
+            vectorized(mod.__name__, VECTORIZED):
         yield
 
 

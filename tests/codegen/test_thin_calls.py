@@ -280,6 +280,18 @@ def test_fused_checks_fall_back_to_the_detailed_ones(dp):
     q[dp.param_names.index("g")] = np.nan
     with pytest.raises(CodegenError, match=r"parameter `g` = nan of model"):
         dp.simulate(x0, grid, q)
+    # the last p found finite is remembered by its bytes: the same array spoiled in place
+    # is looked at again
+    r2 = p.copy()
+    dp.simulate(x0, grid, r2)
+    dp.simulate(x0, grid, r2)
+    r2[dp.param_names.index("m1")] = np.inf
+    with pytest.raises(CodegenError, match=r"parameter `m1` = inf of model"):
+        dp.simulate(x0, grid, r2)
+    big = p.copy()
+    big[:2] = 1e308
+    for _ in range(2):  # finite, with an overflowing sum, on the repeated grid: it runs
+        assert isinstance(dp.simulate(x0, grid, big).status, int)
     for bad in ([0.0, -np.inf], [-np.inf, 0.0], [0.0, np.inf]):
         with pytest.raises(CodegenError, match="`t_eval` contains non-finite values"):
             dp.simulate(x0, np.array(bad), p)
