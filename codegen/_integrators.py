@@ -170,7 +170,6 @@ from codegen._integrators_steps import (
     W_YE,
     W_YQ,
     W_YT,
-    dp_dense_rows,
     dp_step,
     radau_start,
     radau_step,
@@ -225,6 +224,60 @@ def initial_step(kern, method, t, tf, h_first, h_max, rtol, atol, y, f, p, ut, u
     else:
         h1 = (0.01 / max(d1, d2)) ** (1.0 / (order + 1.0))
     return min(100.0 * h0, h1, span, h_max), 0
+
+
+@leaf_kernel
+def dp_dense_rows(t_eval, j, t_stop, t, h, t_new, work, out_x):
+    """Rows j, j + 1, ... of an accepted Dormand-Prince step [t, t_new] up to t_stop into
+    out_x (y_new at t_new, else :func:`dense_eval`'s operations on the rows r1..r4 in work);
+    returns the next row. For 8 states or more, once per step, four rows at a time (their
+    chains overlap: 7.5 against 12 ns a row, 13 states), with LLVM's loop vectorizer on
+    (codegen.prebuild.VECTORIZED)."""
+    n_t = t_eval.shape[0]
+    n = work.shape[1]
+    y = work[W_Y]
+    y_new = work[W_Y_NEW]
+    c0 = work[W_DC]
+    c1 = work[W_DC + 1]
+    c2 = work[W_DC + 2]
+    c3 = work[W_DC + 3]
+    while j + 3 < n_t and t_eval[j + 3] < t_new and t_eval[j + 3] <= t_stop:
+        sa = (t_eval[j] - t) / h
+        sb = (t_eval[j + 1] - t) / h
+        sc = (t_eval[j + 2] - t) / h
+        sd = (t_eval[j + 3] - t) / h
+        ua = 1.0 - sa
+        ub = 1.0 - sb
+        uc = 1.0 - sc
+        ud = 1.0 - sd
+        xa = out_x[j]
+        xb = out_x[j + 1]
+        xc = out_x[j + 2]
+        xd = out_x[j + 3]
+        for i in range(n):
+            a0 = c0[i]
+            a1 = c1[i]
+            a2 = c2[i]
+            a3 = c3[i]
+            yi = y[i]
+            xa[i] = yi + sa * (a0 + ua * (a1 + sa * (a2 + ua * a3)))
+            xb[i] = yi + sb * (a0 + ub * (a1 + sb * (a2 + ub * a3)))
+            xc[i] = yi + sc * (a0 + uc * (a1 + sc * (a2 + uc * a3)))
+            xd[i] = yi + sd * (a0 + ud * (a1 + sd * (a2 + ud * a3)))
+        j += 4
+    while j < n_t and t_eval[j] <= t_stop:
+        te = t_eval[j]
+        xr = out_x[j]
+        if te == t_new:
+            for i in range(n):
+                xr[i] = y_new[i]
+        else:
+            s = (te - t) / h
+            s1 = 1.0 - s
+            for i in range(n):
+                xr[i] = y[i] + s * (c0[i] + s1 * (c1[i] + s * (c2[i] + s1 * c3[i])))
+        j += 1
+    return j
 
 
 @inline_kernel

@@ -261,66 +261,6 @@ def step_end(t, h_abs, tf, ut, n_knots, cnt):
 
 
 @leaf_kernel
-def dp_dense_rows(t_eval, j, t_stop, t, h, t_new, work, out_x):
-    """The output rows j, j + 1, ... of one accepted Dormand-Prince step [t, t_new], up to
-    t_stop, into out_x (y_new itself at t_new, else the interpolant of :func:`dense_eval`,
-    the same operations, on the rows r1..r4 that :func:`dp_dense_coeffs` left in work);
-    returns the next row. For 8 states or more (fewer take the rows one at a time, inline).
-
-    Compiled with LLVM's loop vectorizer on (codegen.prebuild.VECTORIZED), once per step
-    (a call per row would cost more than the row), four rows at a time: their
-    interpolants are independent chains of 8 dependent operations per state, which one
-    row at a time leaves waiting on each other (measured on 13 states and 631 rows: 7.5
-    against 12 ns a row).
-    """
-    n_t = t_eval.shape[0]
-    n = work.shape[1]
-    y = work[W_Y]
-    y_new = work[W_Y_NEW]
-    c0 = work[W_DC]
-    c1 = work[W_DC + 1]
-    c2 = work[W_DC + 2]
-    c3 = work[W_DC + 3]
-    while j + 3 < n_t and t_eval[j + 3] < t_new and t_eval[j + 3] <= t_stop:
-        sa = (t_eval[j] - t) / h
-        sb = (t_eval[j + 1] - t) / h
-        sc = (t_eval[j + 2] - t) / h
-        sd = (t_eval[j + 3] - t) / h
-        ua = 1.0 - sa
-        ub = 1.0 - sb
-        uc = 1.0 - sc
-        ud = 1.0 - sd
-        xa = out_x[j]
-        xb = out_x[j + 1]
-        xc = out_x[j + 2]
-        xd = out_x[j + 3]
-        for i in range(n):
-            a0 = c0[i]
-            a1 = c1[i]
-            a2 = c2[i]
-            a3 = c3[i]
-            yi = y[i]
-            xa[i] = yi + sa * (a0 + ua * (a1 + sa * (a2 + ua * a3)))
-            xb[i] = yi + sb * (a0 + ub * (a1 + sb * (a2 + ub * a3)))
-            xc[i] = yi + sc * (a0 + uc * (a1 + sc * (a2 + uc * a3)))
-            xd[i] = yi + sd * (a0 + ud * (a1 + sd * (a2 + ud * a3)))
-        j += 4
-    while j < n_t and t_eval[j] <= t_stop:
-        te = t_eval[j]
-        xr = out_x[j]
-        if te == t_new:
-            for i in range(n):
-                xr[i] = y_new[i]
-        else:
-            s = (te - t) / h
-            s1 = 1.0 - s
-            for i in range(n):
-                xr[i] = y[i] + s * (c0[i] + s1 * (c1[i] + s * (c2[i] + s1 * c3[i])))
-        j += 1
-    return j
-
-
-@leaf_kernel
 def explicit_error(err, y, y_new, f_new, atol, rtol):
     """rms(err / scale), scale = atol + rtol max(|y|, |y_new|), and whether y_new, f_new are finite."""
     n = y.shape[0]
