@@ -178,27 +178,34 @@ static int first_nonfinite(const double *v, int n)
     return -1;
 }
 
-void bl_dp_dense(bl_dopri5 *s, double tq, double *y)
+/* the rows r1..r4 of the accepted step, from its stages */
+static void dense_coeffs(bl_dopri5 *s)
 {
     int n = s->m->n_states;
     double h = s->h;
     double *const *k = s->k;
     double *r1 = s->dc[0], *r2 = s->dc[1], *r3 = s->dc[2], *r4 = s->dc[3];
-    const double *y_old = s->y;
-    if (!s->dense_ok) {
-        const double *y_new = s->y_new;
-        for (int i = 0; i < n; ++i) {
-            double a0 = k[0][i], a6 = k[6][i];
-            double d1 = y_new[i] - y_old[i];
-            double d2 = h * a0 - d1;
-            r1[i] = d1;
-            r2[i] = d2;
-            r3[i] = d1 - h * a6 - d2;
-            r4[i] = h * (DP_D1 * a0 + DP_D3 * k[2][i] + DP_D4 * k[3][i] + DP_D5 * k[4][i]
-                         + DP_D6 * k[5][i] + DP_D7 * a6);
-        }
-        s->dense_ok = 1;
+    const double *y_old = s->y, *y_new = s->y_new;
+    for (int i = 0; i < n; ++i) {
+        double a0 = k[0][i], a6 = k[6][i];
+        double d1 = y_new[i] - y_old[i];
+        double d2 = h * a0 - d1;
+        r1[i] = d1;
+        r2[i] = d2;
+        r3[i] = d1 - h * a6 - d2;
+        r4[i] = h * (DP_D1 * a0 + DP_D3 * k[2][i] + DP_D4 * k[3][i] + DP_D5 * k[4][i]
+                     + DP_D6 * k[5][i] + DP_D7 * a6);
     }
+    s->dense_ok = 1;
+}
+
+void bl_dp_dense(bl_dopri5 *s, double tq, double *y)
+{
+    int n = s->m->n_states;
+    double h = s->h;
+    const double *r1 = s->dc[0], *r2 = s->dc[1], *r3 = s->dc[2], *r4 = s->dc[3];
+    const double *y_old = s->y;
+    if (!s->dense_ok) dense_coeffs(s);
     double sf = (tq - s->t) / h;
     double s1 = 1.0 - sf;
     int i = 0;
@@ -216,6 +223,63 @@ void bl_dp_dense(bl_dopri5 *s, double tq, double *y)
     for (; i < n; ++i)
         y[i] = y_old[i] + sf * (r1[i] + s1 * (r2[i] + sf * (r3[i] + s1 * r4[i])));
 }
+
+/* one state of four rows: the same operations as bl_dp_dense */
+#define BL_ROW4(I, A0, A1, A2, A3, YI)                                                    \
+    do {                                                                                 \
+        xa[I] = YI + sa * (A0 + ua * (A1 + sa * (A2 + ua * A3)));                         \
+        xb[I] = YI + sb * (A0 + ub * (A1 + sb * (A2 + ub * A3)));                         \
+        xc[I] = YI + sc * (A0 + uc * (A1 + sc * (A2 + uc * A3)));                         \
+        xd[I] = YI + sd * (A0 + ud * (A1 + sd * (A2 + ud * A3)));                         \
+    } while (0)
+
+long bl_dp_dense_rows(bl_dopri5 *s, const double *t_eval, long j, long n_t, double *out_x)
+{
+    const int n = s->m->n_states;
+    const double t = s->t, h = s->h, t_new = s->t_new, t_stop = s->t_stop;
+    if (j < n_t && t_eval[j] < t_new && t_eval[j] <= t_stop && !s->dense_ok) dense_coeffs(s);
+    const double *r1 = s->dc[0], *r2 = s->dc[1], *r3 = s->dc[2], *r4 = s->dc[3];
+    const double *y = s->y;
+    /* four rows at a time (their chains overlap), for 8 states or more */
+    while (n >= 8 && j + 3 < n_t && t_eval[j + 3] < t_new && t_eval[j + 3] <= t_stop) {
+        const double sa = (t_eval[j] - t) / h, sb = (t_eval[j + 1] - t) / h;
+        const double sc = (t_eval[j + 2] - t) / h, sd = (t_eval[j + 3] - t) / h;
+        const double ua = 1.0 - sa, ub = 1.0 - sb, uc = 1.0 - sc, ud = 1.0 - sd;
+        double *xa = out_x + j * n, *xb = xa + n, *xc = xb + n, *xd = xc + n;
+        int i = 0;
+#if defined(__SSE2__)
+        const __m128d vsa = _mm_set1_pd(sa), vsb = _mm_set1_pd(sb), vsc = _mm_set1_pd(sc),
+                      vsd = _mm_set1_pd(sd), vua = _mm_set1_pd(ua), vub = _mm_set1_pd(ub),
+                      vuc = _mm_set1_pd(uc), vud = _mm_set1_pd(ud);
+        for (; i + 2 <= n; i += 2) {
+            const __m128d a0 = _mm_loadu_pd(r1 + i), a1 = _mm_loadu_pd(r2 + i),
+                          a2 = _mm_loadu_pd(r3 + i), a3 = _mm_loadu_pd(r4 + i),
+                          yi = _mm_loadu_pd(y + i);
+#define BL_ROW2(X, VS, VU)                                                                 \
+    _mm_storeu_pd((X) + i, _mm_add_pd(yi, _mm_mul_pd(VS, _mm_add_pd(a0, _mm_mul_pd(VU,      \
+        _mm_add_pd(a1, _mm_mul_pd(VS, _mm_add_pd(a2, _mm_mul_pd(VU, a3)))))))))
+            BL_ROW2(xa, vsa, vua);
+            BL_ROW2(xb, vsb, vub);
+            BL_ROW2(xc, vsc, vuc);
+            BL_ROW2(xd, vsd, vud);
+#undef BL_ROW2
+        }
+#endif
+        for (; i < n; ++i) BL_ROW4(i, r1[i], r2[i], r3[i], r4[i], y[i]);
+        j += 4;
+    }
+    while (j < n_t && t_eval[j] <= t_stop) {
+        double *xr = out_x + j * n;
+        if (t_eval[j] == t_new) {
+            for (int i = 0; i < n; ++i) xr[i] = s->y_new[i];
+        } else {
+            bl_dp_dense(s, t_eval[j], xr);
+        }
+        j += 1;
+    }
+    return j;
+}
+#undef BL_ROW4
 
 /* g(tau) on the interpolant of the current step; the status of the events kernel */
 static int event_at(bl_dopri5 *s, double tau)

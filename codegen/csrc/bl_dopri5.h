@@ -99,6 +99,9 @@ int bl_dp_start(bl_dopri5 *s, double span);
 int bl_dp_restart(bl_dopri5 *s);
 int bl_dp_step(bl_dopri5 *s, double t_end);
 void bl_dp_dense(bl_dopri5 *s, double tq, double *yq);
+/* the rows j, j + 1, ... of t_eval (n_t times) up to s.t_stop into out_x (n_states a row),
+ * as bl_dp_dense (y_new itself at t_new); returns the next row */
+long bl_dp_dense_rows(bl_dopri5 *s, const double *t_eval, long j, long n_t, double *out_x);
 void bl_dp_commit(bl_dopri5 *s);
 void bl_dp_stop_at_event(bl_dopri5 *s);
 void bl_dp_inputs(bl_dopri5 *s, double t);

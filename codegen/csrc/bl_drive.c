@@ -161,20 +161,16 @@ BL_EXPORT int bl_drive(void *const *ptr, const int64_t *dim, const double *opt)
             if (!(n_t == 1 || tf <= t0) && bl_dp_start(&s, tf - t0) == BL_SUCCESS) {
                 while (s.t < tf) {
                     if (bl_dp_step(&s, tf) != BL_SUCCESS) break;
-                    while (n_out < n_t && t_eval[n_out] <= s.t_stop) {
-                        double te = t_eval[n_out];
-                        if (dense) {
-                            const double *xr = s.y_new;
-                            if (te != s.t_new) {
-                                double *xo = out_x + n_out * n;
-                                bl_dp_dense(&s, te, xo);
-                                xr = xo;
-                            }
-                            if (write_row(&s, n_out, te, xr, out_x, out_y, out_m, want_y,
-                                          mode) != BL_SUCCESS)
-                                break;
-                        }
-                        n_out += 1;
+                    if (dense) {
+                        /* the step's rows at once (four at a time), then their modes and
+                         * outputs */
+                        long j = bl_dp_dense_rows(&s, t_eval, n_out, n_t, out_x);
+                        while (n_out < j && write_row(&s, n_out, t_eval[n_out],
+                                                      out_x + n_out * n, out_x, out_y, out_m,
+                                                      want_y, mode) == BL_SUCCESS)
+                            n_out += 1;
+                    } else {
+                        while (n_out < n_t && t_eval[n_out] <= s.t_stop) n_out += 1;
                     }
                     if (s.status != BL_SUCCESS) break;
                     if (s.terminal) {

@@ -194,10 +194,21 @@ def robertson():
                                    k2 * b**2])
 
 
+def bidiagonal9():
+    """Nine states, x_i' = -a_i x_i + x_(i+1), x_9' = -a_9 x_9, a_i = i / 2 (M = I): the
+    exact solution is expm(A t) x0; 9 states take the integrators' vectorised output rows
+    (8 states or more), with an odd remainder. Output: s = the sum of the states."""
+    xs = sp.symbols("x1:10")
+    a = [sp.Rational(i, 2) for i in range(1, 10)]
+    F = [-a[i] * xs[i] + (xs[i + 1] if i < 8 else 0) for i in range(9)]
+    return make_system("bidiagonal9", xs, (), {}, sp.eye(9), F, outputs={"s": sum(xs)})
+
+
 ALL = {
     "msd": msd, "rlc": rlc, "pendulum": pendulum, "vdp": van_der_pol, "ball": bouncing_ball,
     "double_pendulum": double_pendulum, "two_mass": two_mass, "nonsym": nonsymmetric,
     "integrator": integrator, "blowup": blowup, "robertson": robertson,
+    "bidiagonal9": bidiagonal9,
 }
 
 

@@ -82,6 +82,28 @@ def test_double_pendulum_with_outputs_bit_for_bit(monkeypatch, compiled):
     assert np.abs(e - e[0]).max() < 1e-7
 
 
+def test_nine_states_rows_four_at_a_time_bit_for_bit_and_the_exact_solution(monkeypatch,
+                                                                              compiled):
+    """Output rows of 8 states or more are written four at a time (SSE2 in C, vectorised in
+    the compiled integrator): the two agree bit for bit, with outputs and without, on grids
+    whose rows per step are not multiples of four, and meet expm(A t) x0 (a closed form)."""
+    from scipy.linalg import expm
+
+    model = compiled("bidiagonal9")
+    assert model.n_states == 9
+    A = np.diag(-np.arange(1, 10) / 2.0) + np.diag(np.ones(8), 1)
+    x0 = np.linspace(1.0, -1.0, 9)
+    for t, outputs in ((np.linspace(0.0, 2.0, 203), True), (np.linspace(0.0, 2.0, 1001), False),
+                       (np.array([0.0, 0.3, 0.3000001, 2.0]), True)):
+        rc, rn = both(monkeypatch, model, x0, t, outputs=outputs, rtol=1e-8, atol=1e-10)
+        assert rc.success
+        assert_same(rc, rn)
+        exact = np.array([expm(A * tk) @ x0 for tk in t])
+        np.testing.assert_allclose(rc.x, exact, rtol=0, atol=1e-7)
+        if outputs:
+            np.testing.assert_allclose(rc.y[:, 0], exact.sum(axis=1), rtol=0, atol=1e-6)
+
+
 def test_read_only_inputs(monkeypatch, compiled):
     model = compiled("double_pendulum")
     x0, t, p = np.array([0.9, -0.4, 0.0, 1.0]), np.linspace(0.0, 1.0, 11), model.params()
