@@ -9,6 +9,7 @@ purpose. Missing result files are left out of the table.
 from __future__ import annotations
 
 import json
+import platform
 from pathlib import Path
 
 HERE = Path(__file__).parent
@@ -34,10 +35,23 @@ def performance_lines() -> list:
     scale = _load("scaling_results.json")
     meta = run or comp or {}
     m = meta.get("machine", {})
-    date = (comp or {}).get("date") or meta.get("date", "")
-    rows.append(f"Measured on {m.get('cpu', 'this machine')}, {m.get('cores', '?')} cores, "
-                f"Python {m.get('python', '?')}, numba {m.get('numba', '?')}"
-                + (f", {date}" if date else "") + ":")
+    # the committed files were measured at different times, on the machines the project had
+    # then: the heading says so; each file records its own machine (and date, where it has one)
+    dates, cpus = [], set()
+    for name in sorted(p.name for p in HERE.glob("*results*.json")):
+        d = _load(name) or {}
+        mach = d.get("machine")
+        cpu = mach.get("cpu") if isinstance(mach, dict) else None
+        if cpu and cpu != platform.machine():
+            cpus.add(cpu)
+        if isinstance(d.get("date"), str):
+            dates.append(d["date"][:10])
+    span = (f"dated runs {min(dates)} to {max(dates)}" if dates and min(dates) != max(dates)
+            else (dates[0] if dates else "one run"))
+    rows.append(f"Measured on {m.get('cores', '?')} cores, Python {m.get('python', '?')}, "
+                f"numba {m.get('numba', '?')}, {span}, CPUs "
+                f"{' and '.join(sorted(cpus)) or 'of this machine'} (each committed file under "
+                f"benchmarks/ records its machine and, where it has one, its date):")
     rows.append("| measurement | bondleg | baseline | ratio |")
     rows.append("|---|---|---|---|")
     if run:
@@ -91,7 +105,8 @@ def performance_lines() -> list:
             rows.append(f"| new {name}, nothing to its first result (target < {target:g} s) | "
                         f"{e['new_model_s']:.2f} s | gcc building its exported C: "
                         f"{e['gcc_build_exported_c_s']:.2f} s | |")
-        rows.append(f"| warm `bondleg simulate --model pendulum --t-end 5` (target < 1 s) | "
+        rows.append(f"| warm `bondleg simulate --model pendulum --t-end 5 --out p.csv` "
+                    f"(target < 1 s) | "
                     f"{comp['warm_simulate_pendulum_s']:.2f} s | `python -c \"import numpy\"`: "
                     f"{comp['python_import_numpy_s']:.2f} s | |")
         for tol, e in comp.get("leg_swing_us", {}).items():
