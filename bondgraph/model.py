@@ -653,8 +653,12 @@ class ModelSpec:
         if name is None:
             name = self.default_phase or next(iter(self.phases))
         if name not in self.phases:
+            import difflib
+
+            close = difflib.get_close_matches(str(name), list(self.phases), n=2)
+            hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
             raise ModelError(
-                f"model {self.name!r} has no phase {name!r}; its phases: "
+                f"model {self.name!r} has no phase {name!r}{hint}; its phases: "
                 f"{', '.join(self.phases)}")
         return self.phases[name]
 

@@ -208,7 +208,7 @@ def _join(name: str, runs: list) -> Run:
         for k, v in r.t_events.items():
             t_events[k] = np.concatenate([t_events.get(k, np.zeros(0)), v])
             x_events[k] = np.concatenate([x_events.get(k, np.zeros((0, x.shape[1]))), r.x_events[k]])
-    msg = "; ".join(f"{r.phase}: {r.message}" for r in runs)
+    msg = "; ".join(f"{r.phase}: {r.message.rstrip('.')}" for r in runs)
     return Run(model=first.model, phase=name, parameter_set=first.parameter_set, t=t, x=x, y=y,
                state_names=first.state_names, output_names=first.output_names,
                status=last.status, message=msg, t_events=t_events, x_events=x_events,

@@ -58,6 +58,7 @@ CASES = [
     (SIM + ["--x0", "nope=1"], 2, "unknown state `nope`"),
     (SIM + ["--zero", "m9"], 2, "not a removable element"),
     (SIM + ["--phase", "fly"], 2, "has no phase 'fly'"),
+    (SIM + ["--phase", "swng"], 2, "has no phase 'swng' (did you mean 'swing'?)"),
     (SIM + ["--t-end", "inf"], 2, "`--t-end inf`: must be a positive finite number"),
     (SIM + ["--t-end", "nan"], 2, "`--t-end nan`"),
     (SIM + ["--t-end", "-1"], 2, "`--t-end -1.0`"),
