@@ -146,28 +146,12 @@ class DiGraph:
         for i, comp in enumerate(comps):
             for n in comp:
                 where[n] = i
-        csucc = [{} for _ in comps]
-        cpred = [{} for _ in comps]
+        cg = DiGraph(range(len(comps)))  # the graph of components
         for u, nbrs in self.succ.items():
             for v in nbrs:
-                a, b = where[u], where[v]
-                if a != b:
-                    csucc[a][b] = None
-                    cpred[b][a] = None
-        indegree = {i: len(p) for i, p in enumerate(cpred) if p}
-        generation = [i for i, p in enumerate(cpred) if not p]
-        order = []
-        while generation:
-            nxt = []
-            for i in generation:
-                for j in csucc[i]:
-                    indegree[j] -= 1
-                    if indegree[j] == 0:
-                        nxt.append(j)
-                        del indegree[j]
-            order.extend(generation)
-            generation = nxt
-        return [comps[i] for i in order]
+                if where[u] != where[v]:
+                    cg.add_edge(where[u], where[v])
+        return [comps[i] for i in cg.topological_order()]
 
     def find_cycle(self):
         """The nodes of the first cycle a depth-first search meets (a set), or None.

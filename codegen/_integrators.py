@@ -272,10 +272,7 @@ def dp_dense_rows(t_eval, j, t_stop, t, h, t_new, work, out_x):
             for i in range(n):
                 xr[i] = y_new[i]
         else:
-            s = (te - t) / h
-            s1 = 1.0 - s
-            for i in range(n):
-                xr[i] = y[i] + s * (c0[i] + s1 * (c1[i] + s * (c2[i] + s1 * c3[i])))
+            dense_eval_inline(METHOD_DOPRI5, t, h, y, c0, c1, c2, c3, (te - t) / h, xr)
         j += 1
     return j
 

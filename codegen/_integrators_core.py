@@ -66,12 +66,7 @@ DP_P = np.array([
 #   y(t + s h) = y + s (r1 + (1 - s) (r2 + s (r3 + (1 - s) r4)))
 #   r1 = y_new - y, r2 = h K1 - r1, r3 = r1 - h K7 - r2, r4 = h sum_i D_i K_i,
 # with D_i = P[i, 3] (the s^4 column); r1..r4 are formed once per step (dp_dense_coeffs)
-DP_D1 = -12715105075.0 / 11282082432.0
-DP_D3 = 87487479700.0 / 32700410799.0
-DP_D4 = -10690763975.0 / 1880347072.0
-DP_D5 = 701980252875.0 / 199316789632.0
-DP_D6 = -1453857185.0 / 822651844.0
-DP_D7 = 69997945.0 / 29380423.0
+DP_D1, DP_D3, DP_D4, DP_D5, DP_D6, DP_D7 = (float(DP_P[i, 3]) for i in (0, 2, 3, 4, 5, 6))
 
 # Rosenbrock 2(3): d = 1 / (2 + sqrt 2), e32 = 6 + sqrt 2
 RB_D = 1.0 / (2.0 + math.sqrt(2.0))
